@@ -1,0 +1,248 @@
+//! The mesher's own quad mesh: points, counter-clockwise quads and a tag per
+//! point saying where it sits (interior, on a wall, on the image frame).
+//! `sanity_check` verifies the invariants every stage must keep.
+
+use glam::DVec2;
+use std::collections::HashMap;
+
+/// A side of the image frame (or of the extended far-field box).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize)]
+pub enum Side {
+    Left,
+    Right,
+    Bottom,
+    Top,
+}
+
+impl Side {
+    pub const ALL: [Side; 4] = [Side::Left, Side::Right, Side::Bottom, Side::Top];
+    fn bit(self) -> u8 {
+        match self {
+            Side::Left => 1,
+            Side::Right => 2,
+            Side::Bottom => 4,
+            Side::Top => 8,
+        }
+    }
+}
+
+/// Where a point lies. Frame sides are a bit set so that frame corners and
+/// the feet of walls standing on the frame carry both facts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct PointTag {
+    /// Bit set of `Side`s whose line the point lies on.
+    pub frame: u8,
+    /// The point lies on the isocontour (a solid's wall).
+    pub wall: bool,
+}
+
+impl PointTag {
+    pub const INTERIOR: PointTag = PointTag { frame: 0, wall: false };
+    pub fn on_side(self, s: Side) -> bool {
+        self.frame & s.bit() != 0
+    }
+    pub fn with_side(mut self, s: Side) -> Self {
+        self.frame |= s.bit();
+        self
+    }
+    pub fn is_boundary(self) -> bool {
+        self.frame != 0 || self.wall
+    }
+    /// Moving this point is allowed only along its boundary line/curve.
+    pub fn is_fixed_corner(self) -> bool {
+        self.frame.count_ones() >= 2 || (self.frame != 0 && self.wall)
+    }
+}
+
+#[derive(Debug, Clone, Default)]
+pub struct QuadMesh {
+    pub points: Vec<DVec2>,
+    pub tags: Vec<PointTag>,
+    /// Counter-clockwise quads (indices into `points`).
+    pub quads: Vec<[u32; 4]>,
+}
+
+/// A boundary edge: `nodes` run counter-clockwise around `quad`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct BoundaryEdge {
+    pub nodes: [u32; 2],
+    pub quad: u32,
+}
+
+/// Why a mesh fails its invariants; carries the ids involved.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum MeshDefect {
+    #[error("quad {quad} refers to point {point}, but there are only {points} points")]
+    PointOutOfRange { quad: u32, point: u32, points: usize },
+    #[error("quad {quad} repeats point {point}")]
+    RepeatedPoint { quad: u32, point: u32 },
+    #[error("quad {quad} is inverted or degenerate (corner {corner} area {area:e})")]
+    Inverted { quad: u32, corner: usize, area: f64 },
+    #[error("edge ({a}, {b}) is used {count} times in the same direction (quads {quads:?})")]
+    EdgeSameDirection { a: u32, b: u32, count: usize, quads: Vec<u32> },
+    #[error("point {point} is used by no quad")]
+    UnusedPoint { point: u32 },
+    #[error("point {point} is not a finite coordinate")]
+    NonFinite { point: u32 },
+    #[error("boundary is not a set of closed simple loops at point {point} ({out} edges leave, {into} enter)")]
+    OpenBoundary { point: u32, out: usize, into: usize },
+    #[error("point {point} lies on a boundary edge but is tagged interior")]
+    UntaggedBoundary { point: u32 },
+    #[error("tags has {tags} entries for {points} points")]
+    TagCount { tags: usize, points: usize },
+}
+
+/// Counts of what `sanity_check` verified.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct SanityReport {
+    pub quads: usize,
+    pub points: usize,
+    pub interior_edges: usize,
+    pub boundary_edges: usize,
+    pub boundary_loops: usize,
+}
+
+/// Signed area of corner k of a quad: (L_{k-1} × L_k), with L_k = P_{k+1}−P_k.
+pub fn corner_areas(p: [DVec2; 4]) -> [f64; 4] {
+    let mut a = [0.0; 4];
+    for (k, ak) in a.iter_mut().enumerate() {
+        let prev = p[k] - p[(k + 3) % 4];
+        let next = p[(k + 1) % 4] - p[k];
+        *ak = prev.perp_dot(next);
+    }
+    a
+}
+
+impl QuadMesh {
+    pub fn corners(&self, q: usize) -> [DVec2; 4] {
+        let c = self.quads[q];
+        [
+            self.points[c[0] as usize],
+            self.points[c[1] as usize],
+            self.points[c[2] as usize],
+            self.points[c[3] as usize],
+        ]
+    }
+
+    /// Total area of the quads (m² once scaled to metres).
+    pub fn area(&self) -> f64 {
+        (0..self.quads.len())
+            .map(|q| {
+                let p = self.corners(q);
+                0.5 * ((p[2] - p[0]).perp_dot(p[3] - p[1]))
+            })
+            .sum()
+    }
+
+    /// Boundary edges in a deterministic order (by quad, then local edge).
+    pub fn boundary_edges(&self) -> Vec<BoundaryEdge> {
+        let mut directed: HashMap<(u32, u32), u32> = HashMap::with_capacity(self.quads.len() * 4);
+        for (q, c) in self.quads.iter().enumerate() {
+            for k in 0..4 {
+                directed.insert((c[k], c[(k + 1) % 4]), q as u32);
+            }
+        }
+        let mut out = Vec::new();
+        for (q, c) in self.quads.iter().enumerate() {
+            for k in 0..4 {
+                let (a, b) = (c[k], c[(k + 1) % 4]);
+                if !directed.contains_key(&(b, a)) {
+                    out.push(BoundaryEdge { nodes: [a, b], quad: q as u32 });
+                }
+            }
+        }
+        out
+    }
+
+    /// The invariants of a valid conforming all-quad mesh:
+    /// indices in range, no repeated corner, every corner strictly convex-positive
+    /// (no inverted or degenerate quad), each directed edge used once (so every
+    /// interior edge is shared by exactly two quads with opposite orientation,
+    /// which also rules out hanging nodes), no unused point, the boundary made of
+    /// closed simple loops (one edge in and one out at each boundary point), and
+    /// boundary points tagged as such.
+    pub fn sanity_check(&self) -> Result<SanityReport, MeshDefect> {
+        let n = self.points.len();
+        if self.tags.len() != n {
+            return Err(MeshDefect::TagCount { tags: self.tags.len(), points: n });
+        }
+        for (i, p) in self.points.iter().enumerate() {
+            if !p.is_finite() {
+                return Err(MeshDefect::NonFinite { point: i as u32 });
+            }
+        }
+        let mut used = vec![false; n];
+        let mut directed: HashMap<(u32, u32), Vec<u32>> = HashMap::with_capacity(self.quads.len() * 4);
+        for (q, c) in self.quads.iter().enumerate() {
+            for (k, &v) in c.iter().enumerate() {
+                if v as usize >= n {
+                    return Err(MeshDefect::PointOutOfRange { quad: q as u32, point: v, points: n });
+                }
+                if c[..k].contains(&v) {
+                    return Err(MeshDefect::RepeatedPoint { quad: q as u32, point: v });
+                }
+                used[v as usize] = true;
+            }
+            let areas = corner_areas(self.corners(q));
+            for (corner, &area) in areas.iter().enumerate() {
+                if !(area > 0.0) {
+                    return Err(MeshDefect::Inverted { quad: q as u32, corner, area });
+                }
+            }
+            for k in 0..4 {
+                directed.entry((c[k], c[(k + 1) % 4])).or_default().push(q as u32);
+            }
+        }
+        if let Some(point) = used.iter().position(|u| !u) {
+            return Err(MeshDefect::UnusedPoint { point: point as u32 });
+        }
+        let mut keys: Vec<_> = directed.keys().copied().collect();
+        keys.sort_unstable();
+        let mut out_deg = vec![0usize; n];
+        let mut in_deg = vec![0usize; n];
+        let mut next = vec![u32::MAX; n];
+        let (mut interior, mut boundary) = (0, 0);
+        for (a, b) in keys {
+            let quads = &directed[&(a, b)];
+            if quads.len() > 1 {
+                return Err(MeshDefect::EdgeSameDirection { a, b, count: quads.len(), quads: quads.clone() });
+            }
+            if directed.contains_key(&(b, a)) {
+                interior += 1;
+            } else {
+                boundary += 1;
+                out_deg[a as usize] += 1;
+                in_deg[b as usize] += 1;
+                next[a as usize] = b;
+                if !self.tags[a as usize].is_boundary() {
+                    return Err(MeshDefect::UntaggedBoundary { point: a });
+                }
+            }
+        }
+        for i in 0..n {
+            if out_deg[i] != in_deg[i] || out_deg[i] > 1 {
+                return Err(MeshDefect::OpenBoundary { point: i as u32, out: out_deg[i], into: in_deg[i] });
+            }
+        }
+        let mut seen = vec![false; n];
+        let mut loops = 0;
+        for start in 0..n {
+            if out_deg[start] == 0 || seen[start] {
+                continue;
+            }
+            loops += 1;
+            let mut v = start;
+            while !seen[v] {
+                seen[v] = true;
+                v = next[v] as usize;
+            }
+        }
+        Ok(SanityReport {
+            quads: self.quads.len(),
+            points: n,
+            interior_edges: interior / 2,
+            boundary_edges: boundary,
+            boundary_loops: loops,
+        })
+    }
+}
