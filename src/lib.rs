@@ -2,7 +2,25 @@
 //!
 //! The pipeline, one module per stage (see ARCHITECTURE.md):
 //! field → level → contour → refine → smooth → quality.
+pub mod case;
+pub mod cli;
+pub mod contour;
+pub mod error;
+pub mod field;
+pub mod level;
 pub mod mesh;
+pub mod output;
+pub mod patches;
+pub mod pillow;
+pub mod pipeline;
 pub mod preview;
+pub mod progress;
 pub mod quality;
+pub mod refine;
+pub mod run;
+pub mod settings;
+pub mod smooth;
+pub mod topology;
 pub mod yplus;
+
+pub use error::ArchmeshError;

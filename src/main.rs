@@ -1,1 +1,55 @@
-fn main() {}
+//! The `archmesh` binary: parse flags, run, and turn errors into exit codes
+//! in one place.
+
+use archmesh::cli::{Cli, Command};
+use clap::Parser;
+use std::io::IsTerminal;
+use std::process::ExitCode;
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match run(cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("archmesh: error: {e}");
+            ExitCode::from(1)
+        }
+    }
+}
+
+fn run(cli: Cli) -> Result<(), archmesh::ArchmeshError> {
+    match cli.command {
+        Command::Mesh(args) => {
+            let settings = args.into_settings()?;
+            let show = !cli.quiet && std::io::stderr().is_terminal();
+            let mut progress = archmesh::progress::Spinner::new(show);
+            let outcome = archmesh::run::run_mesh(&settings, &mut progress)?;
+            progress.finish();
+            if !cli.quiet {
+                print_summary(&outcome, cli.verbose);
+            }
+            Ok(())
+        }
+    }
+}
+
+fn print_summary(o: &archmesh::run::RunOutcome, verbose: bool) {
+    let r = &o.report;
+    let q = &r.quality.paper;
+    println!(
+        "{} quads, {} points; scaled Jacobian min {:.3}, skew angle {:.1}–{:.1}°",
+        r.cells, r.points, q.scaled_jacobian.min, q.skew_angle.min, q.skew_angle.max
+    );
+    for w in r.warnings.iter().take(if verbose { usize::MAX } else { 5 }) {
+        println!("warning: {w}");
+    }
+    for f in &o.files {
+        if verbose
+            || !f
+                .components()
+                .any(|c| c.as_os_str() == "polyMesh" || c.as_os_str() == "system")
+        {
+            println!("wrote {}", f.display());
+        }
+    }
+}

@@ -37,7 +37,10 @@ pub struct PointTag {
 }
 
 impl PointTag {
-    pub const INTERIOR: PointTag = PointTag { frame: 0, wall: false };
+    pub const INTERIOR: PointTag = PointTag {
+        frame: 0,
+        wall: false,
+    };
     pub fn on_side(self, s: Side) -> bool {
         self.frame & s.bit() != 0
     }
@@ -73,13 +76,22 @@ pub struct BoundaryEdge {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum MeshDefect {
     #[error("quad {quad} refers to point {point}, but there are only {points} points")]
-    PointOutOfRange { quad: u32, point: u32, points: usize },
+    PointOutOfRange {
+        quad: u32,
+        point: u32,
+        points: usize,
+    },
     #[error("quad {quad} repeats point {point}")]
     RepeatedPoint { quad: u32, point: u32 },
     #[error("quad {quad} is inverted or degenerate (corner {corner} area {area:e})")]
     Inverted { quad: u32, corner: usize, area: f64 },
     #[error("edge ({a}, {b}) is used {count} times in the same direction (quads {quads:?})")]
-    EdgeSameDirection { a: u32, b: u32, count: usize, quads: Vec<u32> },
+    EdgeSameDirection {
+        a: u32,
+        b: u32,
+        count: usize,
+        quads: Vec<u32>,
+    },
     #[error("point {point} is used by no quad")]
     UnusedPoint { point: u32 },
     #[error("point {point} is not a finite coordinate")]
@@ -135,23 +147,29 @@ impl QuadMesh {
     }
 
     /// Boundary edges in a deterministic order (by quad, then local edge).
+    /// An edge a→b is on the boundary when no quad around `a` has b→a.
     pub fn boundary_edges(&self) -> Vec<BoundaryEdge> {
-        let mut directed: HashMap<(u32, u32), u32> = HashMap::with_capacity(self.quads.len() * 4);
-        for (q, c) in self.quads.iter().enumerate() {
-            for k in 0..4 {
-                directed.insert((c[k], c[(k + 1) % 4]), q as u32);
-            }
-        }
-        let mut out = Vec::new();
-        for (q, c) in self.quads.iter().enumerate() {
-            for k in 0..4 {
-                let (a, b) = (c[k], c[(k + 1) % 4]);
-                if !directed.contains_key(&(b, a)) {
-                    out.push(BoundaryEdge { nodes: [a, b], quad: q as u32 });
-                }
-            }
-        }
-        out
+        use rayon::prelude::*;
+        let around = crate::topology::PointQuads::new(self);
+        let has_reverse = |a: u32, b: u32| {
+            around.of(a).iter().any(|&q| {
+                let c = &self.quads[q as usize];
+                (0..4).any(|k| c[k] == b && c[(k + 1) % 4] == a)
+            })
+        };
+        (0..self.quads.len())
+            .into_par_iter()
+            .flat_map_iter(|q| {
+                let c = self.quads[q];
+                (0..4).filter_map(move |k| {
+                    let (a, b) = (c[k], c[(k + 1) % 4]);
+                    (!has_reverse(a, b)).then_some(BoundaryEdge {
+                        nodes: [a, b],
+                        quad: q as u32,
+                    })
+                })
+            })
+            .collect()
     }
 
     /// The invariants of a valid conforming all-quad mesh:
@@ -162,9 +180,23 @@ impl QuadMesh {
     /// closed simple loops (one edge in and one out at each boundary point), and
     /// boundary points tagged as such.
     pub fn sanity_check(&self) -> Result<SanityReport, MeshDefect> {
+        self.check(true)
+    }
+
+    /// The same invariants, except that quads need only a positive total
+    /// area, not four positive corners: dual contouring and the templates may
+    /// leave non-convex quads at the wall that stage 5 repairs.
+    pub fn sanity_check_topology(&self) -> Result<SanityReport, MeshDefect> {
+        self.check(false)
+    }
+
+    fn check(&self, strict: bool) -> Result<SanityReport, MeshDefect> {
         let n = self.points.len();
         if self.tags.len() != n {
-            return Err(MeshDefect::TagCount { tags: self.tags.len(), points: n });
+            return Err(MeshDefect::TagCount {
+                tags: self.tags.len(),
+                points: n,
+            });
         }
         for (i, p) in self.points.iter().enumerate() {
             if !p.is_finite() {
@@ -172,29 +204,57 @@ impl QuadMesh {
             }
         }
         let mut used = vec![false; n];
-        let mut directed: HashMap<(u32, u32), Vec<u32>> = HashMap::with_capacity(self.quads.len() * 4);
+        let mut directed: HashMap<(u32, u32), Vec<u32>> =
+            HashMap::with_capacity(self.quads.len() * 4);
         for (q, c) in self.quads.iter().enumerate() {
             for (k, &v) in c.iter().enumerate() {
                 if v as usize >= n {
-                    return Err(MeshDefect::PointOutOfRange { quad: q as u32, point: v, points: n });
+                    return Err(MeshDefect::PointOutOfRange {
+                        quad: q as u32,
+                        point: v,
+                        points: n,
+                    });
                 }
                 if c[..k].contains(&v) {
-                    return Err(MeshDefect::RepeatedPoint { quad: q as u32, point: v });
+                    return Err(MeshDefect::RepeatedPoint {
+                        quad: q as u32,
+                        point: v,
+                    });
                 }
                 used[v as usize] = true;
             }
-            let areas = corner_areas(self.corners(q));
-            for (corner, &area) in areas.iter().enumerate() {
+            let p = self.corners(q);
+            if strict {
+                let areas = corner_areas(p);
+                if let Some((corner, &area)) = areas.iter().enumerate().find(|(_, a)| !(**a > 0.0))
+                {
+                    return Err(MeshDefect::Inverted {
+                        quad: q as u32,
+                        corner,
+                        area,
+                    });
+                }
+            } else {
+                let area = 0.5 * (p[2] - p[0]).perp_dot(p[3] - p[1]);
                 if !(area > 0.0) {
-                    return Err(MeshDefect::Inverted { quad: q as u32, corner, area });
+                    return Err(MeshDefect::Inverted {
+                        quad: q as u32,
+                        corner: 0,
+                        area,
+                    });
                 }
             }
             for k in 0..4 {
-                directed.entry((c[k], c[(k + 1) % 4])).or_default().push(q as u32);
+                directed
+                    .entry((c[k], c[(k + 1) % 4]))
+                    .or_default()
+                    .push(q as u32);
             }
         }
         if let Some(point) = used.iter().position(|u| !u) {
-            return Err(MeshDefect::UnusedPoint { point: point as u32 });
+            return Err(MeshDefect::UnusedPoint {
+                point: point as u32,
+            });
         }
         let mut keys: Vec<_> = directed.keys().copied().collect();
         keys.sort_unstable();
@@ -205,7 +265,12 @@ impl QuadMesh {
         for (a, b) in keys {
             let quads = &directed[&(a, b)];
             if quads.len() > 1 {
-                return Err(MeshDefect::EdgeSameDirection { a, b, count: quads.len(), quads: quads.clone() });
+                return Err(MeshDefect::EdgeSameDirection {
+                    a,
+                    b,
+                    count: quads.len(),
+                    quads: quads.clone(),
+                });
             }
             if directed.contains_key(&(b, a)) {
                 interior += 1;
@@ -221,7 +286,11 @@ impl QuadMesh {
         }
         for i in 0..n {
             if out_deg[i] != in_deg[i] || out_deg[i] > 1 {
-                return Err(MeshDefect::OpenBoundary { point: i as u32, out: out_deg[i], into: in_deg[i] });
+                return Err(MeshDefect::OpenBoundary {
+                    point: i as u32,
+                    out: out_deg[i],
+                    into: in_deg[i],
+                });
             }
         }
         let mut seen = vec![false; n];

@@ -1,1 +1,1046 @@
-//! (being written)
+//! `preview.png` renderer: a quick look at a mesh without ParaView.
+//!
+//! The picture has two views of the same scene:
+//!
+//! * the **main view** shows the whole mesh bounding box, fitted to the
+//!   requested width with a light margin and the aspect ratio kept;
+//! * the **zoom inset**, in the top-right corner, magnifies a square region
+//!   around a focus point (typically a sharp wall corner). It has a coloured
+//!   frame, and a rectangle of the same colour in the main view marks the
+//!   region it shows.
+//!
+//! Each view draws, bottom to top: the optional grey drawing (faded), an
+//! optional per-cell tint (viridis colour map over a 0..1 scalar), and every
+//! mesh edge once as a thin anti-aliased dark line. Edges are binned by their
+//! on-screen length: short edges are drawn fainter, so regions with cells
+//! smaller than a pixel read as a tint rather than a black blot.
+//!
+//! Mesh coordinates are metres with y up; picture row 0 is the top.
+//! Everything is clipped to each view before it is handed to `tiny-skia`,
+//! so only geometry inside a view costs rasterisation time.
+
+use glam::DVec2;
+use image::{GrayImage, Rgb, RgbImage};
+use tiny_skia::{
+    Color, FillRule, Paint, PathBuilder, Pixmap, PremultipliedColorU8, Stroke, Transform,
+};
+
+/// Options for [`render_preview`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct PreviewOptions {
+    /// Output picture width in pixels. Default 1600; values below 16 are
+    /// raised to 16. The height follows from the mesh aspect ratio (at most
+    /// twice the width) and is at least tall enough for the inset.
+    pub width: u32,
+    /// Side of the (square) zoom inset as a fraction of the picture width,
+    /// in 0..1. Default 0.35. Values outside 0.05..0.9 are clamped.
+    pub inset_fraction: f64,
+    /// Half-width of the square region shown in the inset, in metres.
+    /// `None` (default) = 6 % of the larger side of the mesh bounding box.
+    pub inset_half_width: Option<f64>,
+}
+
+impl Default for PreviewOptions {
+    fn default() -> Self {
+        Self {
+            width: 1600,
+            inset_fraction: 0.35,
+            inset_half_width: None,
+        }
+    }
+}
+
+/// Colour of the inset frame and of the matching marker in the main view.
+pub const FRAME_COLOUR: [u8; 3] = [220, 30, 30];
+/// Colour of mesh edges (drawn with an alpha that depends on edge length).
+const EDGE_COLOUR: [u8; 3] = [20, 22, 34];
+/// Picture background where nothing is drawn.
+const PAPER: [u8; 3] = [255, 255, 255];
+/// Fraction of the drawing's darkness kept when fading it (0 = invisible).
+const BACKGROUND_STRENGTH: f64 = 0.3;
+/// Opacity of the per-cell tint.
+const TINT_ALPHA: u8 = 120;
+/// Number of colour bins the per-cell tint is quantised to.
+const TINT_BINS: usize = 32;
+/// Frame thickness of the inset in pixels.
+const FRAME_PX: u32 = 3;
+/// Marker rectangle line thickness in the main view, pixels.
+const MARKER_PX: u32 = 2;
+/// Edge opacity per pixel of on-screen cell thickness: an edge's alpha is
+/// `EDGE_INK * h` (clamped to `EDGE_ALPHA_MIN..=EDGE_ALPHA_MAX`), where `h` is
+/// the thinnest adjacent cell's thickness in pixels. Regions of sub-pixel
+/// cells then all get the same ink per pixel area (about `1 - exp(-2 ·
+/// EDGE_INK)` darkening) whatever their size or aspect ratio.
+const EDGE_INK: f64 = 0.22;
+/// Opacity of edges between cells thicker than about 4 px.
+const EDGE_ALPHA_MAX: f64 = 0.92;
+/// Lowest edge opacity.
+const EDGE_ALPHA_MIN: f64 = 0.004;
+/// Number of opacity levels edges are grouped into (one path each).
+const EDGE_BINS: usize = 24;
+
+/// Render a preview picture of a quad mesh.
+///
+/// * `background`: optional greyscale drawing (e.g. the input image), drawn
+///   faded under the mesh;
+/// * `background_extent`: `[xmin, ymin, xmax, ymax]` in metres that the
+///   background image covers (row 0 of the image is at `ymax`);
+/// * `points`: mesh vertices in metres (y up);
+/// * `quads`: vertex indices per cell; cells with out-of-range indices are
+///   skipped;
+/// * `cell_colour`: optional per-cell scalar in 0..1 (e.g. normalised layer
+///   index or quality) used to tint the cells; ignored if its length differs
+///   from `quads.len()`; non-finite values are not tinted;
+/// * `focus`: centre of the zoom inset, metres;
+/// * `opts`: picture size and inset settings.
+///
+/// Returns a blank (white) `width × width/2` picture if there are no valid
+/// quads or the mesh bounding box has zero or non-finite width or height.
+pub fn render_preview(
+    background: Option<&GrayImage>,
+    background_extent: [f64; 4],
+    points: &[DVec2],
+    quads: &[[u32; 4]],
+    cell_colour: Option<&[f32]>,
+    focus: DVec2,
+    opts: &PreviewOptions,
+) -> RgbImage {
+    let width = opts.width.max(16);
+    let Some(bbox) = mesh_bbox(points, quads) else {
+        return blank(width);
+    };
+    let Some(layout) = Layout::new(width, bbox, focus, opts) else {
+        return blank(width);
+    };
+    let cell_colour = cell_colour.filter(|c| c.len() == quads.len());
+    let background = background
+        .filter(|img| img.width() > 0 && img.height() > 0)
+        .and_then(|img| Background::new(img, background_extent));
+    let edges = unique_edges(points, quads);
+    let scene = Scene {
+        background,
+        points,
+        quads,
+        cell_colour,
+        edges: &edges,
+    };
+
+    let mut canvas = RgbImage::from_pixel(layout.width, layout.height, Rgb(PAPER));
+    let main = scene.render_view(&layout.main);
+    blit(&mut canvas, &main, layout.main.left, layout.main.top);
+    // Marker of the inset region in the main view.
+    let [x0, y0] = layout.main.to_canvas(layout.inset.world_min());
+    let [x1, y1] = layout.main.to_canvas(layout.inset.world_max());
+    draw_frame(
+        &mut canvas,
+        [x0.min(x1), y0.min(y1), x0.max(x1), y0.max(y1)],
+        MARKER_PX,
+        6.0,
+    );
+    let inset = scene.render_view(&layout.inset);
+    blit(&mut canvas, &inset, layout.inset.left, layout.inset.top);
+    let (l, t) = (f64::from(layout.inset.left), f64::from(layout.inset.top));
+    let (w, h) = (f64::from(layout.inset.w), f64::from(layout.inset.h));
+    draw_frame(&mut canvas, [l, t, l + w, t + h], FRAME_PX, 0.0);
+    canvas
+}
+
+/// White picture returned for empty or degenerate meshes.
+fn blank(width: u32) -> RgbImage {
+    RgbImage::from_pixel(width, (width / 2).max(1), Rgb(PAPER))
+}
+
+/// Bounding box `[xmin, ymin, xmax, ymax]` of the vertices used by valid quads.
+fn mesh_bbox(points: &[DVec2], quads: &[[u32; 4]]) -> Option<[f64; 4]> {
+    let mut lo = DVec2::splat(f64::INFINITY);
+    let mut hi = DVec2::splat(f64::NEG_INFINITY);
+    for q in quads {
+        if let Some(c) = quad_points(points, q) {
+            for p in c {
+                lo = lo.min(p);
+                hi = hi.max(p);
+            }
+        }
+    }
+    let ext = hi - lo;
+    (ext.is_finite() && ext.x > 0.0 && ext.y > 0.0).then_some([lo.x, lo.y, hi.x, hi.y])
+}
+
+/// Corner positions of a quad, or `None` if an index is out of range or a
+/// coordinate is not finite.
+fn quad_points(points: &[DVec2], q: &[u32; 4]) -> Option<[DVec2; 4]> {
+    let mut out = [DVec2::ZERO; 4];
+    for (o, &i) in out.iter_mut().zip(q) {
+        let p = *points.get(i as usize)?;
+        if !p.is_finite() {
+            return None;
+        }
+        *o = p;
+    }
+    Some(out)
+}
+
+/// A mesh edge: vertex indices `a < b` and the thickness in metres of the
+/// thinnest cell it bounds (cell area / longest cell edge).
+#[derive(Debug, Clone, Copy)]
+struct Edge {
+    a: u32,
+    b: u32,
+    thickness: f32,
+}
+
+/// Thickness of a quad in metres: |area| / longest edge (0 if degenerate).
+fn quad_thickness(c: &[DVec2; 4]) -> f64 {
+    let mut area2 = 0.0;
+    let mut longest: f64 = 0.0;
+    for k in 0..4 {
+        let (p, q) = (c[k], c[(k + 1) % 4]);
+        area2 += p.perp_dot(q);
+        longest = longest.max(p.distance(q));
+    }
+    if longest > 0.0 {
+        0.5 * area2.abs() / longest
+    } else {
+        0.0
+    }
+}
+
+/// All distinct edges of the valid quads.
+fn unique_edges(points: &[DVec2], quads: &[[u32; 4]]) -> Vec<Edge> {
+    let mut keys: Vec<(u64, f32)> = Vec::with_capacity(quads.len() * 4);
+    for q in quads {
+        let Some(c) = quad_points(points, q) else {
+            continue;
+        };
+        let h = quad_thickness(&c) as f32;
+        for k in 0..4 {
+            let (a, b) = (q[k], q[(k + 1) % 4]);
+            if a != b {
+                keys.push(((u64::from(a.min(b)) << 32) | u64::from(a.max(b)), h));
+            }
+        }
+    }
+    rayon::slice::ParallelSliceMut::par_sort_unstable_by_key(keys.as_mut_slice(), |k| k.0);
+    let mut out: Vec<Edge> = Vec::with_capacity(keys.len() / 2 + 4);
+    let mut last = u64::MAX;
+    for (key, h) in keys {
+        if key == last {
+            if let Some(e) = out.last_mut() {
+                e.thickness = e.thickness.min(h);
+            }
+            continue;
+        }
+        last = key;
+        out.push(Edge {
+            a: (key >> 32) as u32,
+            b: key as u32,
+            thickness: h,
+        });
+    }
+    out
+}
+
+/// A view: a pixel rectangle of the canvas showing a world rectangle.
+#[derive(Debug, Clone, Copy)]
+struct View {
+    /// Canvas column of the view's left edge.
+    left: u32,
+    /// Canvas row of the view's top edge.
+    top: u32,
+    /// Size in pixels.
+    w: u32,
+    h: u32,
+    /// World x at the left edge and world y at the top edge, metres.
+    wx0: f64,
+    wy1: f64,
+    /// Pixels per metre.
+    scale: f64,
+}
+
+impl View {
+    /// World → view-local pixel coordinates (x right, y down).
+    fn to_px(&self, p: DVec2) -> DVec2 {
+        DVec2::new((p.x - self.wx0) * self.scale, (self.wy1 - p.y) * self.scale)
+    }
+    /// World → canvas pixel coordinates.
+    fn to_canvas(&self, p: DVec2) -> [f64; 2] {
+        let q = self.to_px(p);
+        [q.x + f64::from(self.left), q.y + f64::from(self.top)]
+    }
+    /// World coordinates of the view's bottom-left corner.
+    fn world_min(&self) -> DVec2 {
+        DVec2::new(self.wx0, self.wy1 - f64::from(self.h) / self.scale)
+    }
+    /// World coordinates of the view's top-right corner.
+    fn world_max(&self) -> DVec2 {
+        DVec2::new(self.wx0 + f64::from(self.w) / self.scale, self.wy1)
+    }
+}
+
+/// Picture size and the two views.
+#[derive(Debug, Clone, Copy)]
+struct Layout {
+    width: u32,
+    height: u32,
+    main: View,
+    inset: View,
+}
+
+impl Layout {
+    fn new(width: u32, bbox: [f64; 4], focus: DVec2, opts: &PreviewOptions) -> Option<Self> {
+        let [xmin, ymin, xmax, ymax] = bbox;
+        let (bw, bh) = (xmax - xmin, ymax - ymin);
+        let margin = (f64::from(width) * 0.015).round().max(4.0) as u32;
+        let avail_w = width.checked_sub(2 * margin).filter(|&w| w >= 4)?;
+        let max_h = 2 * width;
+        let mut scale = f64::from(avail_w) / bw;
+        if bh * scale > f64::from(max_h) {
+            scale = f64::from(max_h) / bh;
+        }
+        if !(scale.is_finite() && scale > 0.0) {
+            return None;
+        }
+        let main_w = ((bw * scale).ceil() as u32).clamp(1, avail_w);
+        let main_h = ((bh * scale).ceil() as u32).clamp(1, max_h);
+
+        let frac = if opts.inset_fraction.is_finite() {
+            opts.inset_fraction.clamp(0.05, 0.9)
+        } else {
+            0.35
+        };
+        let side = ((f64::from(width) * frac).round() as u32).clamp(8, avail_w);
+        let height = (main_h + 2 * margin).max(side + 2 * margin);
+
+        // Main view: centred horizontally, at the bottom of the picture when
+        // the picture is taller than the mesh (to leave room for the inset).
+        let left = (width - main_w) / 2;
+        let top = height - margin - main_h;
+        // Centre the world box in the (rounded-up) pixel box.
+        let cx = 0.5 * (xmin + xmax);
+        let cy = 0.5 * (ymin + ymax);
+        let main = View {
+            left,
+            top,
+            w: main_w,
+            h: main_h,
+            wx0: cx - 0.5 * f64::from(main_w) / scale,
+            wy1: cy + 0.5 * f64::from(main_h) / scale,
+            scale,
+        };
+
+        let default_hw = 0.06 * bw.max(bh);
+        let hw = opts
+            .inset_half_width
+            .filter(|h| h.is_finite() && *h > 0.0)
+            .unwrap_or(default_hw);
+        let focus = if focus.is_finite() {
+            focus
+        } else {
+            DVec2::new(cx, cy)
+        };
+        let inset_scale = f64::from(side) / (2.0 * hw);
+        if !(inset_scale.is_finite() && inset_scale > 0.0) {
+            return None;
+        }
+        let inset = View {
+            left: width - margin - side,
+            top: margin,
+            w: side,
+            h: side,
+            wx0: focus.x - hw,
+            wy1: focus.y + hw,
+            scale: inset_scale,
+        };
+        Some(Self {
+            width,
+            height,
+            main,
+            inset,
+        })
+    }
+}
+
+/// Greyscale drawing with its world extent.
+struct Background<'a> {
+    img: &'a GrayImage,
+    extent: [f64; 4],
+}
+
+impl<'a> Background<'a> {
+    fn new(img: &'a GrayImage, extent: [f64; 4]) -> Option<Self> {
+        let [x0, y0, x1, y1] = extent;
+        let ok = extent.iter().all(|v| v.is_finite()) && x1 > x0 && y1 > y0;
+        ok.then_some(Self { img, extent })
+    }
+
+    /// Bilinearly interpolated grey value at world point `(x, y)`, or
+    /// `None` outside the image.
+    fn sample(&self, x: f64, y: f64) -> Option<f64> {
+        let [x0, y0, x1, y1] = self.extent;
+        let (w, h) = (self.img.width(), self.img.height());
+        let u = (x - x0) / (x1 - x0) * f64::from(w);
+        let v = (y1 - y) / (y1 - y0) * f64::from(h);
+        if !(0.0..=f64::from(w)).contains(&u) || !(0.0..=f64::from(h)).contains(&v) {
+            return None;
+        }
+        let (u, v) = (u - 0.5, v - 0.5);
+        let (iu, iv) = (u.floor(), v.floor());
+        let (fu, fv) = (u - iu, v - iv);
+        let px = |i: f64, j: f64| -> f64 {
+            let i = i.clamp(0.0, f64::from(w - 1)) as u32;
+            let j = j.clamp(0.0, f64::from(h - 1)) as u32;
+            f64::from(self.img.get_pixel(i, j)[0])
+        };
+        let top = px(iu, iv) * (1.0 - fu) + px(iu + 1.0, iv) * fu;
+        let bot = px(iu, iv + 1.0) * (1.0 - fu) + px(iu + 1.0, iv + 1.0) * fu;
+        Some(top * (1.0 - fv) + bot * fv)
+    }
+}
+
+/// Everything a view draws.
+struct Scene<'a> {
+    background: Option<Background<'a>>,
+    points: &'a [DVec2],
+    quads: &'a [[u32; 4]],
+    cell_colour: Option<&'a [f32]>,
+    edges: &'a [Edge],
+}
+
+impl Scene<'_> {
+    fn render_view(&self, view: &View) -> Pixmap {
+        // Layout guarantees w, h >= 1.
+        let mut pm = Pixmap::new(view.w, view.h).expect("view size is positive");
+        pm.fill(Color::from_rgba8(PAPER[0], PAPER[1], PAPER[2], 255));
+        if let Some(bg) = &self.background {
+            self.draw_background(&mut pm, view, bg);
+        }
+        if let Some(c) = self.cell_colour {
+            self.draw_tint(&mut pm, view, c);
+        }
+        self.draw_edges(&mut pm, view);
+        pm
+    }
+
+    fn draw_background(&self, pm: &mut Pixmap, view: &View, bg: &Background) {
+        let w = view.w as usize;
+        for (k, px) in pm.pixels_mut().iter_mut().enumerate() {
+            let (i, j) = ((k % w) as f64, (k / w) as f64);
+            let x = view.wx0 + (i + 0.5) / view.scale;
+            let y = view.wy1 - (j + 0.5) / view.scale;
+            if let Some(g) = bg.sample(x, y) {
+                let v = (255.0 - (255.0 - g) * BACKGROUND_STRENGTH)
+                    .round()
+                    .clamp(0.0, 255.0) as u8;
+                if let Some(c) = PremultipliedColorU8::from_rgba(v, v, v, 255) {
+                    *px = c;
+                }
+            }
+        }
+    }
+
+    fn draw_tint(&self, pm: &mut Pixmap, view: &View, colour: &[f32]) {
+        let clip = ClipRect::for_view(view);
+        let mut builders: Vec<PathBuilder> = (0..TINT_BINS).map(|_| PathBuilder::new()).collect();
+        // Cells smaller than a pixel are splatted: area-weighted colour sums.
+        let mut splat = Splat::new(view.w, view.h, 4);
+        let mut poly = Vec::with_capacity(8);
+        for (q, &c) in self.quads.iter().zip(colour) {
+            if !c.is_finite() {
+                continue;
+            }
+            let Some(corners) = quad_points(self.points, q) else {
+                continue;
+            };
+            let px = corners.map(|p| view.to_px(p));
+            let (lo, hi) = bounds(&px);
+            if hi.x < clip.lo.x || hi.y < clip.lo.y || lo.x > clip.hi.x || lo.y > clip.hi.y {
+                continue;
+            }
+            let t = f64::from(c).clamp(0.0, 1.0);
+            if (hi - lo).max_element() < 1.0 {
+                let area = 0.5
+                    * (0..4)
+                        .map(|k| px[k].perp_dot(px[(k + 1) % 4]))
+                        .sum::<f64>()
+                        .abs();
+                let rgb = viridis(t).map(f64::from);
+                let m = 0.5 * (lo + hi);
+                splat.add(m, [rgb[0] * area, rgb[1] * area, rgb[2] * area, area]);
+                continue;
+            }
+            poly.clear();
+            match clip.classify(lo, hi) {
+                Side::Outside => continue,
+                Side::Inside => poly.extend_from_slice(&px),
+                Side::Crossing => clip.clip_polygon(&px, &mut poly),
+            }
+            if poly.len() < 3 {
+                continue;
+            }
+            let bin = (t * (TINT_BINS - 1) as f64).round() as usize;
+            let pb = &mut builders[bin];
+            pb.move_to(poly[0].x as f32, poly[0].y as f32);
+            for p in &poly[1..] {
+                pb.line_to(p.x as f32, p.y as f32);
+            }
+            pb.close();
+        }
+        for (bin, pb) in builders.into_iter().enumerate() {
+            let Some(path) = pb.finish() else {
+                continue;
+            };
+            let [r, g, b] = viridis(bin as f64 / (TINT_BINS - 1) as f64);
+            let mut paint = Paint::default();
+            paint.set_color_rgba8(r, g, b, TINT_ALPHA);
+            paint.anti_alias = true;
+            pm.fill_path(
+                &path,
+                &paint,
+                FillRule::Winding,
+                Transform::identity(),
+                None,
+            );
+        }
+        if splat.used {
+            let a_max = f64::from(TINT_ALPHA) / 255.0;
+            for (px, s) in pm.pixels_mut().iter_mut().zip(splat.acc.chunks_exact(4)) {
+                if s[3] > 0.0 {
+                    let a = s[3].min(1.0) * a_max;
+                    let c = [s[0] / s[3], s[1] / s[3], s[2] / s[3]];
+                    blend(px, c, a);
+                }
+            }
+        }
+    }
+
+    fn draw_edges(&self, pm: &mut Pixmap, view: &View) {
+        let clip = ClipRect::for_view(view);
+        let mut builders: Vec<PathBuilder> = (0..EDGE_BINS).map(|_| PathBuilder::new()).collect();
+        // Edges shorter than a pixel are splatted as ink (alpha × length).
+        let mut ink = Splat::new(view.w, view.h, 1);
+        let alpha_of_bin = |bin: usize| {
+            let f = bin as f64 / (EDGE_BINS - 1) as f64;
+            EDGE_ALPHA_MIN * (EDGE_ALPHA_MAX / EDGE_ALPHA_MIN).powf(f)
+        };
+        let log_ratio = (EDGE_ALPHA_MAX / EDGE_ALPHA_MIN).ln();
+        for e in self.edges {
+            let (pa, pb) = (self.points[e.a as usize], self.points[e.b as usize]);
+            let (p, q) = (view.to_px(pa), view.to_px(pb));
+            let alpha = (EDGE_INK * f64::from(e.thickness) * view.scale)
+                .clamp(EDGE_ALPHA_MIN, EDGE_ALPHA_MAX);
+            let len = p.distance(q);
+            if len < 1.0 {
+                ink.add(0.5 * (p + q), [alpha * len]);
+                continue;
+            }
+            let Some((p0, p1)) = clip.clip_segment(p, q) else {
+                continue;
+            };
+            let f = (alpha / EDGE_ALPHA_MIN).ln() / log_ratio;
+            let bin = ((f * (EDGE_BINS - 1) as f64).round() as usize).min(EDGE_BINS - 1);
+            let builder = &mut builders[bin];
+            builder.move_to(p0.x as f32, p0.y as f32);
+            builder.line_to(p1.x as f32, p1.y as f32);
+        }
+        let stroke = Stroke {
+            width: 1.0,
+            ..Stroke::default()
+        };
+        for (bin, pb) in builders.into_iter().enumerate() {
+            let Some(path) = pb.finish() else {
+                continue;
+            };
+            let mut paint = Paint::default();
+            let a = (alpha_of_bin(bin) * 255.0).round().clamp(1.0, 255.0) as u8;
+            paint.set_color_rgba8(EDGE_COLOUR[0], EDGE_COLOUR[1], EDGE_COLOUR[2], a);
+            paint.anti_alias = true;
+            pm.stroke_path(&path, &paint, &stroke, Transform::identity(), None);
+        }
+        if ink.used {
+            let c = EDGE_COLOUR.map(f64::from);
+            for (px, s) in pm.pixels_mut().iter_mut().zip(&ink.acc) {
+                if *s > 0.0 {
+                    blend(px, c, 1.0 - (-s).exp());
+                }
+            }
+        }
+    }
+}
+
+/// Per-pixel accumulation buffer with `n` channels for sub-pixel geometry.
+struct Splat {
+    w: usize,
+    h: usize,
+    n: usize,
+    acc: Vec<f64>,
+    used: bool,
+}
+
+impl Splat {
+    fn new(w: u32, h: u32, n: usize) -> Self {
+        Self {
+            w: w as usize,
+            h: h as usize,
+            n,
+            acc: Vec::new(),
+            used: false,
+        }
+    }
+
+    /// Add `v` to the pixel containing view-pixel point `p` (ignored outside).
+    fn add(&mut self, p: DVec2, v: impl AsRef<[f64]>) {
+        if !(p.x >= 0.0 && p.y >= 0.0) {
+            return;
+        }
+        let (i, j) = (p.x as usize, p.y as usize);
+        if i >= self.w || j >= self.h {
+            return;
+        }
+        if !self.used {
+            self.acc = vec![0.0; self.w * self.h * self.n];
+            self.used = true;
+        }
+        let k = (j * self.w + i) * self.n;
+        for (a, b) in self.acc[k..k + self.n].iter_mut().zip(v.as_ref()) {
+            *a += b;
+        }
+    }
+}
+
+/// Source-over blend of colour `c` (0..255 per channel) with opacity `a`
+/// (0..1) onto an opaque pixel.
+fn blend(px: &mut PremultipliedColorU8, c: [f64; 3], a: f64) {
+    let a = a.clamp(0.0, 1.0);
+    let mix = |d: u8, s: f64| (f64::from(d) * (1.0 - a) + s * a).round().clamp(0.0, 255.0) as u8;
+    let (r, g, b) = (
+        mix(px.red(), c[0]),
+        mix(px.green(), c[1]),
+        mix(px.blue(), c[2]),
+    );
+    if let Some(v) = PremultipliedColorU8::from_rgba(r, g, b, 255) {
+        *px = v;
+    }
+}
+
+/// Bounding box `(min, max)` of a point set.
+fn bounds(pts: &[DVec2]) -> (DVec2, DVec2) {
+    let mut lo = DVec2::splat(f64::INFINITY);
+    let mut hi = DVec2::splat(f64::NEG_INFINITY);
+    for &p in pts {
+        lo = lo.min(p);
+        hi = hi.max(p);
+    }
+    (lo, hi)
+}
+
+/// Where a polygon lies relative to a clip rectangle.
+enum Side {
+    Inside,
+    Outside,
+    Crossing,
+}
+
+/// Axis-aligned clip rectangle in view pixel coordinates.
+struct ClipRect {
+    lo: DVec2,
+    hi: DVec2,
+}
+
+impl ClipRect {
+    /// The view's pixel rectangle grown by 2 px so clipped geometry has no
+    /// visible seams at the view border.
+    fn for_view(view: &View) -> Self {
+        Self {
+            lo: DVec2::splat(-2.0),
+            hi: DVec2::new(f64::from(view.w) + 2.0, f64::from(view.h) + 2.0),
+        }
+    }
+
+    fn classify(&self, lo: DVec2, hi: DVec2) -> Side {
+        if hi.x < self.lo.x || hi.y < self.lo.y || lo.x > self.hi.x || lo.y > self.hi.y {
+            Side::Outside
+        } else if lo.x >= self.lo.x && lo.y >= self.lo.y && hi.x <= self.hi.x && hi.y <= self.hi.y {
+            Side::Inside
+        } else {
+            Side::Crossing
+        }
+    }
+
+    /// Liang–Barsky segment clipping; `None` if the segment misses the box.
+    fn clip_segment(&self, p: DVec2, q: DVec2) -> Option<(DVec2, DVec2)> {
+        let d = q - p;
+        let (mut t0, mut t1) = (0.0_f64, 1.0_f64);
+        for (den, num) in [
+            (-d.x, p.x - self.lo.x),
+            (d.x, self.hi.x - p.x),
+            (-d.y, p.y - self.lo.y),
+            (d.y, self.hi.y - p.y),
+        ] {
+            if den == 0.0 {
+                if num < 0.0 {
+                    return None;
+                }
+            } else {
+                let t = num / den;
+                if den < 0.0 {
+                    t0 = t0.max(t);
+                } else {
+                    t1 = t1.min(t);
+                }
+                if t0 > t1 {
+                    return None;
+                }
+            }
+        }
+        Some((p + d * t0, p + d * t1))
+    }
+
+    /// Sutherland–Hodgman polygon clipping into `out`.
+    fn clip_polygon(&self, poly: &[DVec2], out: &mut Vec<DVec2>) {
+        let mut cur: Vec<DVec2> = poly.to_vec();
+        // (axis, bound, keep values >= bound?)
+        let planes = [
+            (0, self.lo.x, true),
+            (0, self.hi.x, false),
+            (1, self.lo.y, true),
+            (1, self.hi.y, false),
+        ];
+        for (axis, bound, keep_ge) in planes {
+            let inside = |p: DVec2| {
+                if keep_ge {
+                    p[axis] >= bound
+                } else {
+                    p[axis] <= bound
+                }
+            };
+            let mut next = Vec::with_capacity(cur.len() + 2);
+            for i in 0..cur.len() {
+                let a = cur[i];
+                let b = cur[(i + 1) % cur.len()];
+                let (ia, ib) = (inside(a), inside(b));
+                if ia {
+                    next.push(a);
+                }
+                if ia != ib {
+                    let t = (bound - a[axis]) / (b[axis] - a[axis]);
+                    next.push(a + (b - a) * t);
+                }
+            }
+            cur = next;
+            if cur.is_empty() {
+                break;
+            }
+        }
+        out.extend_from_slice(&cur);
+    }
+}
+
+/// Viridis colour map, piecewise linear through 9 stops, `t` in 0..1.
+fn viridis(t: f64) -> [u8; 3] {
+    const STOPS: [[f64; 3]; 9] = [
+        [68.0, 1.0, 84.0],
+        [71.0, 44.0, 122.0],
+        [59.0, 81.0, 139.0],
+        [44.0, 113.0, 142.0],
+        [33.0, 144.0, 141.0],
+        [39.0, 173.0, 129.0],
+        [92.0, 200.0, 99.0],
+        [170.0, 220.0, 50.0],
+        [253.0, 231.0, 37.0],
+    ];
+    let s = t.clamp(0.0, 1.0) * (STOPS.len() - 1) as f64;
+    let i = (s.floor() as usize).min(STOPS.len() - 2);
+    let f = s - i as f64;
+    let (a, b) = (STOPS[i], STOPS[i + 1]);
+    [0, 1, 2].map(|k| (a[k] + (b[k] - a[k]) * f).round() as u8)
+}
+
+/// Copy an opaque pixmap onto the canvas at `(left, top)`, clipped.
+fn blit(canvas: &mut RgbImage, pm: &Pixmap, left: u32, top: u32) {
+    let w = pm.width();
+    for (k, px) in pm.pixels().iter().enumerate() {
+        let (i, j) = (left + k as u32 % w, top + k as u32 / w);
+        if i < canvas.width() && j < canvas.height() {
+            let c = px.demultiply();
+            canvas.put_pixel(i, j, Rgb([c.red(), c.green(), c.blue()]));
+        }
+    }
+}
+
+/// Draw an axis-aligned rectangular outline `[x0, y0, x1, y1]` (canvas
+/// pixels, edges on pixel boundaries after rounding) of `thickness` pixels
+/// inside the rectangle, in [`FRAME_COLOUR`]. The rectangle is grown about
+/// its centre to at least `min_size` pixels so tiny regions stay visible.
+fn draw_frame(canvas: &mut RgbImage, rect: [f64; 4], thickness: u32, min_size: f64) {
+    let [mut x0, mut y0, mut x1, mut y1] = rect;
+    if !rect.iter().all(|v| v.is_finite()) {
+        return;
+    }
+    for (a, b) in [(&mut x0, &mut x1), (&mut y0, &mut y1)] {
+        let grow = (min_size - (*b - *a)).max(0.0) * 0.5;
+        *a -= grow;
+        *b += grow;
+    }
+    let (cw, ch) = (f64::from(canvas.width()), f64::from(canvas.height()));
+    let (x0, x1) = (x0.round(), x1.round());
+    let (y0, y1) = (y0.round(), y1.round());
+    let t = f64::from(thickness);
+    let mut fill = |ax: f64, ay: f64, bx: f64, by: f64| {
+        let (ax, bx) = (ax.max(0.0).min(cw) as u32, bx.max(0.0).min(cw) as u32);
+        let (ay, by) = (ay.max(0.0).min(ch) as u32, by.max(0.0).min(ch) as u32);
+        for j in ay..by {
+            for i in ax..bx {
+                canvas.put_pixel(i, j, Rgb(FRAME_COLOUR));
+            }
+        }
+    };
+    fill(x0, y0, x1, (y0 + t).min(y1)); // top
+    fill(x0, (y1 - t).max(y0), x1, y1); // bottom
+    fill(x0, y0, (x0 + t).min(x1), y1); // left
+    fill((x1 - t).max(x0), y0, x1, y1); // right
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `n × n` unit-square grid on `[0, n]²`.
+    fn grid(n: u32) -> (Vec<DVec2>, Vec<[u32; 4]>) {
+        let mut pts = Vec::new();
+        for j in 0..=n {
+            for i in 0..=n {
+                pts.push(DVec2::new(f64::from(i), f64::from(j)));
+            }
+        }
+        let id = |i: u32, j: u32| j * (n + 1) + i;
+        let mut quads = Vec::new();
+        for j in 0..n {
+            for i in 0..n {
+                quads.push([id(i, j), id(i + 1, j), id(i + 1, j + 1), id(i, j + 1)]);
+            }
+        }
+        (pts, quads)
+    }
+
+    fn lum(p: &Rgb<u8>) -> u32 {
+        (u32::from(p[0]) + u32::from(p[1]) + u32::from(p[2])) / 3
+    }
+
+    #[test]
+    fn grid_preview_has_edges_paper_and_inset_frame() {
+        let (pts, quads) = grid(10);
+        let opts = PreviewOptions {
+            width: 400,
+            ..PreviewOptions::default()
+        };
+        let focus = DVec2::new(2.0, 2.0);
+        let img = render_preview(None, [0.0; 4], &pts, &quads, None, focus, &opts);
+        assert_eq!(img.width(), 400);
+        assert!(img.pixels().any(|p| lum(p) < 100), "no dark edge pixels");
+        assert!(img.pixels().any(|p| lum(p) > 240), "no light pixels");
+
+        let layout = Layout::new(400, [0.0, 0.0, 10.0, 10.0], focus, &opts).unwrap();
+        assert_eq!(img.height(), layout.height);
+        let v = layout.inset;
+        assert_eq!(v.w, 140);
+        for k in 0..v.w {
+            for (i, j) in [
+                (v.left + k, v.top),
+                (v.left + k, v.top + v.h - 1),
+                (v.left, v.top + k),
+                (v.left + v.w - 1, v.top + k),
+            ] {
+                assert_eq!(
+                    img.get_pixel(i, j).0,
+                    FRAME_COLOUR,
+                    "frame pixel ({i}, {j})"
+                );
+            }
+        }
+        // Marker in the main view around the focus.
+        let [mx, my] = layout.main.to_canvas(focus - DVec2::splat(0.6));
+        let found = (0..4).any(|d| img.get_pixel(mx as u32 + d, my as u32 - d).0 == FRAME_COLOUR);
+        assert!(found, "no marker near ({mx}, {my})");
+        // Grid lines are visible in the inset: 10 m * 0.06 = 0.6 m half-width,
+        // 140 px / 1.2 m, so the edge x = 2 crosses the inset centre column.
+        let centre = (v.left + v.w / 2, v.top + v.h / 4);
+        assert!(lum(img.get_pixel(centre.0, centre.1)) < 200);
+    }
+
+    #[test]
+    fn empty_and_degenerate_meshes_give_blank_images() {
+        let opts = PreviewOptions::default();
+        let img = render_preview(None, [0.0; 4], &[], &[], None, DVec2::ZERO, &opts);
+        assert_eq!(img.width(), 1600);
+        assert!(img.pixels().all(|p| p.0 == PAPER));
+
+        let pts = vec![DVec2::new(1.0, 1.0); 4];
+        let img = render_preview(
+            None,
+            [0.0; 4],
+            &pts,
+            &[[0, 1, 2, 3]],
+            None,
+            DVec2::ZERO,
+            &opts,
+        );
+        assert!(img.pixels().all(|p| p.0 == PAPER));
+
+        // Out-of-range indices only: nothing valid to draw.
+        let img = render_preview(
+            None,
+            [0.0; 4],
+            &pts,
+            &[[0, 1, 2, 9]],
+            None,
+            DVec2::ZERO,
+            &opts,
+        );
+        assert!(img.pixels().all(|p| p.0 == PAPER));
+    }
+
+    #[test]
+    fn background_tint_and_odd_inputs_do_not_panic() {
+        let (pts, mut quads) = grid(20);
+        quads.push([0, 1, 2, 1_000_000]); // invalid cell, skipped
+        let colour: Vec<f32> = (0..quads.len())
+            .map(|i| i as f32 / quads.len() as f32)
+            .collect();
+        let bg = GrayImage::from_fn(64, 64, |i, j| {
+            image::Luma([if i + j < 64 { 0 } else { 255 }])
+        });
+        let opts = PreviewOptions {
+            width: 300,
+            inset_fraction: 0.4,
+            inset_half_width: Some(1.5),
+        };
+        let img = render_preview(
+            Some(&bg),
+            [0.0, 0.0, 20.0, 20.0],
+            &pts,
+            &quads,
+            Some(&colour),
+            DVec2::new(19.5, 0.5),
+            &opts,
+        );
+        assert_eq!(img.width(), 300);
+        // A tinted, non-grey pixel exists.
+        assert!(img.pixels().any(|p| p[0].abs_diff(p[2]) > 30));
+        // Focus far outside, NaN focus, wrong-length colours, tall mesh.
+        let tall: Vec<DVec2> = pts
+            .iter()
+            .map(|p| DVec2::new(p.x * 0.01, p.y * 5.0))
+            .collect();
+        for focus in [DVec2::new(1e9, -1e9), DVec2::NAN] {
+            let img = render_preview(
+                None,
+                [0.0; 4],
+                &tall,
+                &quads,
+                Some(&colour[1..]),
+                focus,
+                &opts,
+            );
+            assert_eq!(img.width(), 300);
+            assert!(img.height() <= 600 + 20);
+        }
+    }
+
+    #[test]
+    fn clip_segment_and_polygon() {
+        let c = ClipRect {
+            lo: DVec2::ZERO,
+            hi: DVec2::splat(10.0),
+        };
+        let (a, b) = c
+            .clip_segment(DVec2::new(-5.0, 5.0), DVec2::new(15.0, 5.0))
+            .unwrap();
+        assert_eq!((a, b), (DVec2::new(0.0, 5.0), DVec2::new(10.0, 5.0)));
+        assert!(c
+            .clip_segment(DVec2::new(-5.0, -1.0), DVec2::new(15.0, -1.0))
+            .is_none());
+        let mut out = Vec::new();
+        let sq = [
+            DVec2::new(-5.0, -5.0),
+            DVec2::new(5.0, -5.0),
+            DVec2::new(5.0, 5.0),
+            DVec2::new(-5.0, 5.0),
+        ];
+        c.clip_polygon(&sq, &mut out);
+        assert_eq!(out.len(), 4);
+        assert!(out
+            .iter()
+            .all(|p| p.x >= 0.0 && p.y >= 0.0 && p.x <= 5.0 && p.y <= 5.0));
+    }
+}
+
+#[cfg(test)]
+mod visual {
+    use super::*;
+
+    /// Graded `nx × ny` grid over `[x0, x1] × [0, y1]`, finer towards y = 0.
+    fn graded(
+        nx: u32,
+        ny: u32,
+        x0: f64,
+        x1: f64,
+        y1: f64,
+    ) -> (Vec<DVec2>, Vec<[u32; 4]>, Vec<f32>) {
+        let mut pts = Vec::new();
+        for j in 0..=ny {
+            let t = f64::from(j) / f64::from(ny);
+            let y = y1 * t.powi(3);
+            for i in 0..=nx {
+                let x = x0 + (x1 - x0) * f64::from(i) / f64::from(nx);
+                pts.push(DVec2::new(x, y));
+            }
+        }
+        let id = |i: u32, j: u32| j * (nx + 1) + i;
+        let mut quads = Vec::new();
+        let mut col = Vec::new();
+        for j in 0..ny {
+            for i in 0..nx {
+                quads.push([id(i, j), id(i + 1, j), id(i + 1, j + 1), id(i, j + 1)]);
+                col.push(j as f32 / ny as f32);
+            }
+        }
+        (pts, quads, col)
+    }
+
+    /// Renders `/tmp/preview_test.png` for a visual check:
+    /// `cargo test --release --lib preview::visual -- --ignored --nocapture`.
+    #[test]
+    #[ignore]
+    fn write_preview_png() {
+        let bg = image::open("cases/reichstag/drawing.png")
+            .unwrap()
+            .to_luma8();
+        let (pts, quads, col) = graded(300, 120, -20.0, 177.0, 80.0);
+        let t = std::time::Instant::now();
+        let img = render_preview(
+            Some(&bg),
+            [0.0, 0.0, 157.0, 60.0],
+            &pts,
+            &quads,
+            Some(&col),
+            DVec2::new(30.0, 28.0),
+            &PreviewOptions::default(),
+        );
+        println!("{} quads: {:?}", quads.len(), t.elapsed());
+        img.save("/tmp/preview_test.png").unwrap();
+
+        let (pts, quads, col) = graded(2000, 1000, 0.0, 157.0, 60.0);
+        let t = std::time::Instant::now();
+        let img = render_preview(
+            Some(&bg),
+            [0.0, 0.0, 157.0, 60.0],
+            &pts,
+            &quads,
+            Some(&col),
+            DVec2::new(30.0, 28.0),
+            &PreviewOptions::default(),
+        );
+        println!("{} quads: {:?}", quads.len(), t.elapsed());
+        img.save("/tmp/preview_test_2m.png").unwrap();
+    }
+}

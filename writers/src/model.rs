@@ -29,7 +29,7 @@ pub struct CellZone {
 }
 
 /// One boundary edge. `nodes` run counter-clockwise around the one quad
-/// that owns the edge (the domain lies to the left of nodes[0] → nodes[1]).
+/// that owns the edge (the domain lies to the left of `nodes[0] → nodes[1]`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct BoundaryEdge {
     pub nodes: [u32; 2],

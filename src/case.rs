@@ -1,0 +1,104 @@
+//! The case file (`case.toml`): what to mesh and how. Every table rejects
+//! unknown keys; errors name the key and the line. Values left out take the
+//! stage defaults. Paths are relative to the case file's folder.
+
+use crate::patches::PatchSpec;
+use crate::ArchmeshError;
+use std::path::{Path, PathBuf};
+
+#[derive(Debug, Clone, Default, PartialEq, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CaseFile {
+    /// The drawing (PNG, JPEG, BMP, TIFF, PGM), relative to the case file.
+    pub image: Option<PathBuf>,
+    /// Metres per pixel.
+    pub pixel_size: Option<f64>,
+    /// A title for reports.
+    pub title: Option<String>,
+    #[serde(default)]
+    pub field: FieldTable,
+    #[serde(default)]
+    pub mesh: MeshTable,
+    #[serde(default)]
+    pub patches: PatchTable,
+    #[serde(default)]
+    pub output: OutputTable,
+}
+
+#[derive(Debug, Clone, Default, PartialEq, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FieldTable {
+    /// Isovalue α, 0–255 scale.
+    pub isovalue: Option<f64>,
+    /// Gaussian pre-smoothing σ, pixels.
+    pub smoothing_sigma: Option<f64>,
+    /// RGB of the fluid in a coloured drawing.
+    pub fluid_color: Option<[u8; 3]>,
+    /// RGB of the solids in a coloured drawing.
+    pub solid_color: Option<[u8; 3]>,
+    /// RGB distance counted as the same colour. Default 40.
+    pub color_tolerance: Option<f64>,
+}
+
+#[derive(Debug, Clone, Default, PartialEq, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MeshTable {
+    pub level: Option<u32>,
+    /// Starting cell size, metres.
+    pub cell_size: Option<f64>,
+    pub min_feature_px: Option<f64>,
+    pub max_cell_px: Option<f64>,
+    pub refine_levels: Option<u32>,
+    /// Wall element size, metres.
+    pub wall_cell_size: Option<f64>,
+    pub smoothing_iterations: Option<u32>,
+    /// Degrees.
+    pub feature_angle: Option<f64>,
+    pub cleanup_layer: Option<bool>,
+}
+
+#[derive(Debug, Clone, Default, PartialEq, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PatchTable {
+    pub left: Option<PatchSpec>,
+    pub right: Option<PatchSpec>,
+    pub bottom: Option<PatchSpec>,
+    pub top: Option<PatchSpec>,
+    pub wall: Option<PatchSpec>,
+    pub walls_per_object: Option<bool>,
+}
+
+#[derive(Debug, Clone, Default, PartialEq, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OutputTable {
+    /// Any of "msh", "foam", "vtu".
+    pub formats: Option<Vec<String>>,
+    /// Also write a binary Fluent file.
+    pub fluent_binary: Option<bool>,
+    /// OpenFOAM extrusion thickness, metres.
+    pub extrusion: Option<f64>,
+}
+
+/// Reads and parses a case file; errors name the file, key and line.
+pub fn read_case(path: &Path) -> Result<CaseFile, ArchmeshError> {
+    let bad = |why: String| ArchmeshError::Case {
+        path: path.to_path_buf(),
+        why,
+    };
+    let text = std::fs::read_to_string(path).map_err(|e| bad(format!("cannot read it ({e})")))?;
+    parse_case(&text).map_err(bad)
+}
+
+/// Parses case-file text; the error is one line with the line number.
+pub fn parse_case(text: &str) -> Result<CaseFile, String> {
+    toml::from_str(text).map_err(|e: toml::de::Error| {
+        let line = e
+            .span()
+            .map(|s| text[..s.start.min(text.len())].lines().count().max(1));
+        let msg = e.message().replace('\n', " ");
+        match line {
+            Some(l) => format!("line {l}: {msg}"),
+            None => msg,
+        }
+    })
+}

@@ -1,0 +1,349 @@
+//! Stage 3 — dual contouring on the uniform starting grid (Ju et al. 2002;
+//! Zhang & Bajaj 2006).
+//!
+//! Grid points sit at (i·h, j·h); cells lie between them. Every cell with a
+//! fluid grid point among its corners gets one vertex: the QEF minimiser of
+//! Eq. (1) where the contour crosses the cell, its centre elsewhere. Every
+//! fluid grid point strictly inside the image yields the quad of its four
+//! cells' vertices, counter-clockwise. Cells touching the image frame keep
+//! their vertex on the frame line (the QEF is solved along that line), so
+//! the mesh boundary lies exactly on the frame where the fluid reaches it.
+
+use crate::field::Field;
+use crate::level::{label_components, point, GridSigns};
+use crate::mesh::{PointTag, QuadMesh, Side};
+use glam::{DMat2, DVec2};
+use rayon::prelude::*;
+
+/// Options of stage 3.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct ContourOptions {
+    /// Eigenvalues of AᵀA below this (normals are unit vectors) are
+    /// truncated in the QEF pseudo-inverse, so that nearly parallel normals
+    /// act as one line. Default 0.1.
+    pub svd_threshold: f64,
+}
+
+impl Default for ContourOptions {
+    fn default() -> Self {
+        ContourOptions { svd_threshold: 0.1 }
+    }
+}
+
+#[derive(Debug, Clone, Default, serde::Serialize)]
+pub struct ContourResult {
+    /// Grid cells in x and y.
+    pub cells: [usize; 2],
+    /// Grid points whose sign was flipped to resolve saddle (pinch) cells.
+    pub saddles_resolved: usize,
+    /// Fluid grid points dropped because they formed a region detached from the main one.
+    pub detached_points: usize,
+    pub warnings: Vec<String>,
+}
+
+/// Builds the uniform dual-contouring mesh with cell size `h` pixels.
+pub fn dual_contour(field: &Field, h: f64, opts: &ContourOptions) -> (QuadMesh, ContourResult) {
+    let mut g = GridSigns::new(field, h);
+    let mut res = ContourResult {
+        cells: [g.nx, g.ny],
+        ..Default::default()
+    };
+    res.saddles_resolved = resolve_saddles(field, &mut g);
+    res.detached_points = keep_main_region(&mut g);
+    if res.saddles_resolved > 0 {
+        res.warnings.push(format!(
+            "{} grid points flipped to solid to open pinches (saddle cells) at the {h} px level",
+            res.saddles_resolved
+        ));
+    }
+    if res.detached_points > 0 {
+        res.warnings.push(format!(
+            "{} fluid grid points detached from the main flow region were dropped",
+            res.detached_points
+        ));
+    }
+    let builder = Builder {
+        field,
+        g: &g,
+        h,
+        opts,
+    };
+    (builder.build(), res)
+}
+
+/// Whether grid point (i, j) yields a quad: fluid and strictly inside the image.
+fn produces(g: &GridSigns, field: &Field, i: usize, j: usize) -> bool {
+    i >= 1
+        && j >= 1
+        && i < g.nx
+        && j < g.ny
+        && (i as f64 * g.h) < field.width as f64
+        && (j as f64 * g.h) < field.height as f64
+        && g.at(i, j)
+}
+
+/// A saddle cell (fluid on one diagonal, solid on the other) would make the
+/// mesh touch itself at one vertex. The weaker fluid corner becomes solid,
+/// which closes the pinch on the solid side; repeated until none is left.
+fn resolve_saddles(field: &Field, g: &mut GridSigns) -> usize {
+    let mut flipped = 0;
+    for _pass in 0..64 {
+        let mut changed = false;
+        for j in 0..g.ny {
+            for i in 0..g.nx {
+                let c = [(i, j), (i + 1, j), (i + 1, j + 1), (i, j + 1)];
+                let s: Vec<bool> = c.iter().map(|&(a, b)| g.at(a, b)).collect();
+                if !(s[0] == s[2] && s[1] == s[3] && s[0] != s[1]) {
+                    continue;
+                }
+                let fluid = if s[0] { [c[0], c[2]] } else { [c[1], c[3]] };
+                let value = |p: (usize, usize)| field.sample(point(p.0, p.1, g.h));
+                let weaker = if value(fluid[0]) <= value(fluid[1]) {
+                    fluid[0]
+                } else {
+                    fluid[1]
+                };
+                g.fluid[weaker.1 * (g.nx + 1) + weaker.0] = false;
+                flipped += 1;
+                changed = true;
+            }
+        }
+        if !changed {
+            break;
+        }
+    }
+    flipped
+}
+
+/// Keeps the largest 4-connected set of quad-producing fluid points.
+fn keep_main_region(g: &mut GridSigns) -> usize {
+    let (w, hh) = (g.nx + 1, g.ny + 1);
+    let inner: Vec<bool> = (0..w * hh)
+        .map(|k| g.fluid[k] && k % w >= 1 && k / w >= 1 && k % w < g.nx && k / w < g.ny)
+        .collect();
+    let (label, count) = label_components(&inner, w, hh, true);
+    if count <= 1 {
+        return 0;
+    }
+    let mut area = vec![0usize; count];
+    for &l in &label {
+        if l != u32::MAX {
+            area[l as usize] += 1;
+        }
+    }
+    let main = (0..count)
+        .max_by_key(|&c| (area[c], std::cmp::Reverse(c)))
+        .unwrap_or(0) as u32;
+    let mut dropped = 0;
+    for (k, &l) in label.iter().enumerate() {
+        if l != u32::MAX && l != main {
+            g.fluid[k] = false;
+            dropped += 1;
+        }
+    }
+    dropped
+}
+
+struct Builder<'a> {
+    field: &'a Field,
+    g: &'a GridSigns,
+    h: f64,
+    opts: &'a ContourOptions,
+}
+
+impl Builder<'_> {
+    fn build(&self) -> QuadMesh {
+        let (nx, ny) = (self.g.nx, self.g.ny);
+        // Active cells: some corner produces a quad.
+        let active: Vec<bool> = (0..nx * ny)
+            .into_par_iter()
+            .map(|k| {
+                let (i, j) = (k % nx, k / nx);
+                [(i, j), (i + 1, j), (i, j + 1), (i + 1, j + 1)]
+                    .iter()
+                    .any(|&(a, b)| produces(self.g, self.field, a, b))
+            })
+            .collect();
+        let mut index = vec![u32::MAX; nx * ny];
+        let mut active_cells = Vec::new();
+        for (k, &a) in active.iter().enumerate() {
+            if a {
+                index[k] = active_cells.len() as u32;
+                active_cells.push(k);
+            }
+        }
+        let placed: Vec<(DVec2, PointTag)> = active_cells
+            .par_iter()
+            .map(|&k| self.vertex(k % nx, k / nx))
+            .collect();
+        let (points, tags) = placed.into_iter().unzip();
+        let quads = self.quads(&index);
+        QuadMesh {
+            points,
+            tags,
+            quads,
+        }
+    }
+
+    fn quads(&self, index: &[u32]) -> Vec<[u32; 4]> {
+        let nx = self.g.nx;
+        (1..self.g.ny)
+            .into_par_iter()
+            .flat_map_iter(|j| {
+                (1..nx)
+                    .filter(move |&i| produces(self.g, self.field, i, j))
+                    .map(move |i| {
+                        let c = |a: usize, b: usize| index[b * nx + a];
+                        [c(i - 1, j - 1), c(i, j - 1), c(i, j), c(i - 1, j)]
+                    })
+            })
+            .collect()
+    }
+
+    /// Crossing points and unit normals on the cell's four edges.
+    fn crossings(&self, i: usize, j: usize) -> Vec<(DVec2, DVec2, usize)> {
+        let corners = [(i, j), (i + 1, j), (i + 1, j + 1), (i, j + 1)];
+        let mut out = Vec::with_capacity(2);
+        for e in 0..4 {
+            let (a, b) = (corners[e], corners[(e + 1) % 4]);
+            if self.g.at(a.0, a.1) == self.g.at(b.0, b.1) {
+                continue;
+            }
+            let p = self.field.crossing(
+                self.clamp(point(a.0, a.1, self.h)),
+                self.clamp(point(b.0, b.1, self.h)),
+            );
+            let n = self.field.normal(p).unwrap_or_else(|| edge_normal(e));
+            out.push((p, n, e));
+        }
+        out
+    }
+
+    fn clamp(&self, p: DVec2) -> DVec2 {
+        p.clamp(DVec2::ZERO, self.field.size())
+    }
+
+    /// Vertex of cell (i, j) and its tag.
+    fn vertex(&self, i: usize, j: usize) -> (DVec2, PointTag) {
+        let size = self.field.size();
+        let lo = point(i, j, self.h).min(size);
+        let hi = point(i + 1, j + 1, self.h).min(size);
+        let mut tag = PointTag::INTERIOR;
+        let mut fixed_x = None;
+        let mut fixed_y = None;
+        if i == 0 {
+            tag = tag.with_side(Side::Left);
+            fixed_x = Some(0.0);
+        }
+        if i + 1 == self.g.nx {
+            tag = tag.with_side(Side::Right);
+            fixed_x = Some(size.x);
+        }
+        if j == 0 {
+            tag = tag.with_side(Side::Bottom);
+            fixed_y = Some(0.0);
+        }
+        if j + 1 == self.g.ny {
+            tag = tag.with_side(Side::Top);
+            fixed_y = Some(size.y);
+        }
+        let xs = self.crossings(i, j);
+        let centre = 0.5 * (lo + hi);
+        // Frame-side edges in the local numbering: 0 bottom, 1 right, 2 top, 3 left.
+        let on_frame_edge = |e: usize| match e {
+            0 => j == 0,
+            1 => i + 1 == self.g.nx,
+            2 => j + 1 == self.g.ny,
+            _ => i == 0,
+        };
+        let p = match (fixed_x, fixed_y) {
+            (Some(x), Some(y)) => DVec2::new(x, y),
+            (Some(x), None) => DVec2::new(
+                x,
+                qef_on_line(&xs, x, true)
+                    .unwrap_or(centre.y)
+                    .clamp(lo.y, hi.y),
+            ),
+            (None, Some(y)) => DVec2::new(
+                qef_on_line(&xs, y, false)
+                    .unwrap_or(centre.x)
+                    .clamp(lo.x, hi.x),
+                y,
+            ),
+            (None, None) if !xs.is_empty() => qef(&xs, self.opts.svd_threshold).clamp(lo, hi),
+            (None, None) => centre,
+        };
+        if tag.frame == 0 {
+            tag.wall = !xs.is_empty();
+        } else {
+            tag.wall = xs.iter().any(|x| on_frame_edge(x.2));
+        }
+        (p, tag)
+    }
+}
+
+fn edge_normal(e: usize) -> DVec2 {
+    [DVec2::Y, DVec2::NEG_X, DVec2::NEG_Y, DVec2::X][e]
+}
+
+/// Minimiser of Σ(nᵢ·(x − pᵢ))² by a truncated pseudo-inverse about the
+/// mass point: exact at corners (rank 2), the mass point's foot on a
+/// straight wall (rank 1).
+pub fn qef(xs: &[(DVec2, DVec2, usize)], threshold: f64) -> DVec2 {
+    let m = xs.iter().map(|x| x.0).sum::<DVec2>() / xs.len() as f64;
+    let mut ata = DMat2::ZERO;
+    let mut atb = DVec2::ZERO;
+    for &(p, n, _) in xs {
+        ata += DMat2::from_cols(n * n.x, n * n.y);
+        atb += n * n.dot(p - m);
+    }
+    m + pseudo_inverse_sym(ata, threshold) * atb
+}
+
+/// Pseudo-inverse of a symmetric 2×2 matrix, eigenvalues below `threshold` dropped.
+fn pseudo_inverse_sym(a: DMat2, threshold: f64) -> DMat2 {
+    let (p, q, r) = (a.x_axis.x, a.x_axis.y, a.y_axis.y);
+    let mean = 0.5 * (p + r);
+    let d = (0.25 * (p - r) * (p - r) + q * q).sqrt();
+    let (l1, l2) = (mean + d, mean - d);
+    let v1 = if q.abs() > 1e-14 {
+        DVec2::new(l1 - r, q).normalize()
+    } else if p >= r {
+        DVec2::X
+    } else {
+        DVec2::Y
+    };
+    let v2 = v1.perp();
+    let mut inv = DMat2::ZERO;
+    for (l, v) in [(l1, v1), (l2, v2)] {
+        if l > threshold {
+            inv += DMat2::from_cols(v * (v.x / l), v * (v.y / l));
+        }
+    }
+    inv
+}
+
+/// The QEF restricted to the line x = c (`vertical`) or y = c: returns the
+/// free coordinate, or `None` when the normals do not constrain it.
+fn qef_on_line(xs: &[(DVec2, DVec2, usize)], c: f64, vertical: bool) -> Option<f64> {
+    let (mut num, mut den) = (0.0, 0.0);
+    for &(p, n, _) in xs {
+        // Free coordinate t: n_t·t = n_t·p_t − n_c·(c − p_c).
+        let (nt, nc, pt, pc) = if vertical {
+            (n.y, n.x, p.y, p.x)
+        } else {
+            (n.x, n.y, p.x, p.y)
+        };
+        num += nt * (nt * pt - nc * (c - pc));
+        den += nt * nt;
+    }
+    if den > 0.05 {
+        return Some(num / den);
+    }
+    (!xs.is_empty()).then(|| {
+        xs.iter()
+            .map(|x| if vertical { x.0.y } else { x.0.x })
+            .sum::<f64>()
+            / xs.len() as f64
+    })
+}

@@ -1,0 +1,347 @@
+//! Stage 1 — the input field. The drawing is read as a scalar field F on the
+//! pixel lattice; the fluid (simulation) domain is where F ≥ α (paper §1).
+//!
+//! Coordinates inside the mesher are *pixel units with y up*: pixel (col,
+//! row) of the image covers [col, col+1] × [H−row−1, H−row], so image row 0
+//! is the top. Values are stored bottom row first. F is sampled by bilinear
+//! interpolation between pixel centres; its gradient (for contour normals)
+//! is the bilinear interpolation of central differences.
+
+use crate::error::ArchmeshError;
+use glam::DVec2;
+use std::path::Path;
+
+/// How F is derived from the pixels.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub enum Selection {
+    /// F = luminance on a 0–255 scale (16-bit images are scaled by 1/257).
+    /// Light is fluid, dark is solid with the default α = 128.
+    Luminance,
+    /// Pixels within `tolerance` (Euclidean RGB distance, 0–255 scale) of
+    /// `rgb` are fluid. F = 128 + 127·(tol − d)/tol, clamped to [0, 255],
+    /// so F = α = 128 exactly at distance `tolerance`.
+    FluidColor { rgb: [u8; 3], tolerance: f64 },
+    /// Pixels within `tolerance` of `rgb` are solid (F reversed).
+    SolidColor { rgb: [u8; 3], tolerance: f64 },
+}
+
+/// Options of stage 1.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct FieldOptions {
+    /// Metres per pixel. Required; must be finite and > 0.
+    pub pixel_size: f64,
+    /// Isovalue α on the 0–255 scale. Default 128.
+    pub isovalue: f64,
+    /// How F is computed from the pixels. Default `Luminance`.
+    pub selection: Selection,
+    /// Gaussian pre-smoothing, σ in pixels; 0 disables. Default 0.
+    /// Useful for scanned drawings with noisy edges.
+    pub smoothing_sigma: f64,
+}
+
+impl Default for FieldOptions {
+    fn default() -> Self {
+        FieldOptions {
+            pixel_size: 1.0,
+            isovalue: 128.0,
+            selection: Selection::Luminance,
+            smoothing_sigma: 0.0,
+        }
+    }
+}
+
+/// The scalar field F, α already subtracted: `values` hold F − α so that the
+/// fluid is where the value is ≥ 0.
+#[derive(Debug, Clone)]
+pub struct Field {
+    pub width: usize,
+    pub height: usize,
+    /// F − α per pixel, bottom row first.
+    pub values: Vec<f32>,
+    /// Metres per pixel.
+    pub pixel_size: f64,
+}
+
+impl Field {
+    /// Builds a field from values given bottom row first (used by tests and
+    /// by callers that already hold F − α).
+    pub fn from_values(width: usize, height: usize, values: Vec<f32>, pixel_size: f64) -> Self {
+        debug_assert_eq!(values.len(), width * height);
+        Field {
+            width,
+            height,
+            values,
+            pixel_size,
+        }
+    }
+
+    #[inline]
+    pub fn at(&self, col: usize, row_from_bottom: usize) -> f32 {
+        self.values[row_from_bottom * self.width + col]
+    }
+
+    #[inline]
+    pub fn is_fluid_pixel(&self, col: usize, row: usize) -> bool {
+        self.at(col, row) >= 0.0
+    }
+
+    /// Bilinear F − α at a point in pixel units (clamped to the image).
+    pub fn sample(&self, p: DVec2) -> f64 {
+        let (i0, j0, tx, ty) = self.cell_of(p);
+        let i1 = (i0 + 1).min(self.width - 1);
+        let j1 = (j0 + 1).min(self.height - 1);
+        let a = self.at(i0, j0) as f64;
+        let b = self.at(i1, j0) as f64;
+        let c = self.at(i0, j1) as f64;
+        let d = self.at(i1, j1) as f64;
+        let bottom = a + (b - a) * tx;
+        let top = c + (d - c) * tx;
+        bottom + (top - bottom) * ty
+    }
+
+    /// Gradient of F (per pixel), bilinear blend of central differences.
+    pub fn gradient(&self, p: DVec2) -> DVec2 {
+        let (i0, j0, tx, ty) = self.cell_of(p);
+        let i1 = (i0 + 1).min(self.width - 1);
+        let j1 = (j0 + 1).min(self.height - 1);
+        let g = |i: usize, j: usize| self.central_difference(i, j);
+        let bottom = g(i0, j0).lerp(g(i1, j0), tx);
+        let top = g(i0, j1).lerp(g(i1, j1), tx);
+        bottom.lerp(top, ty)
+    }
+
+    /// Unit normal of the isocontour pointing into the fluid (towards larger F),
+    /// or `None` where the field is flat.
+    pub fn normal(&self, p: DVec2) -> Option<DVec2> {
+        let g = self.gradient(p);
+        let len = g.length();
+        (len > 1e-9).then(|| g / len)
+    }
+
+    fn central_difference(&self, i: usize, j: usize) -> DVec2 {
+        let il = i.saturating_sub(1);
+        let ir = (i + 1).min(self.width - 1);
+        let jd = j.saturating_sub(1);
+        let ju = (j + 1).min(self.height - 1);
+        let dx = (self.at(ir, j) - self.at(il, j)) as f64 / (ir - il).max(1) as f64;
+        let dy = (self.at(i, ju) - self.at(i, jd)) as f64 / (ju - jd).max(1) as f64;
+        DVec2::new(dx, dy)
+    }
+
+    /// Lower-left pixel-centre index and fractions for bilinear lookup.
+    fn cell_of(&self, p: DVec2) -> (usize, usize, f64, f64) {
+        let fx = (p.x - 0.5).clamp(0.0, (self.width - 1) as f64);
+        let fy = (p.y - 0.5).clamp(0.0, (self.height - 1) as f64);
+        let i0 = (fx.floor() as usize).min(self.width.saturating_sub(2));
+        let j0 = (fy.floor() as usize).min(self.height.saturating_sub(2));
+        let tx = if self.width > 1 { fx - i0 as f64 } else { 0.0 };
+        let ty = if self.height > 1 { fy - j0 as f64 } else { 0.0 };
+        (i0, j0, tx.clamp(0.0, 1.0), ty.clamp(0.0, 1.0))
+    }
+
+    /// Where F = α on the segment a→b, given opposite signs at the ends, by
+    /// bisection (the bilinear field is monotone enough on one cell edge;
+    /// several crossings resolve to one of them).
+    pub fn crossing(&self, a: DVec2, b: DVec2) -> DVec2 {
+        let (mut lo, mut hi) = (a, b);
+        let lo_fluid = self.sample(a) >= 0.0;
+        for _ in 0..24 {
+            let mid = 0.5 * (lo + hi);
+            if (self.sample(mid) >= 0.0) == lo_fluid {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        0.5 * (lo + hi)
+    }
+
+    /// Extent in pixel units.
+    pub fn size(&self) -> DVec2 {
+        DVec2::new(self.width as f64, self.height as f64)
+    }
+
+    pub fn fluid_pixel_count(&self) -> usize {
+        self.values.iter().filter(|v| **v >= 0.0).count()
+    }
+}
+
+/// Loads an image file and turns it into F − α.
+pub fn load_field(
+    path: &Path,
+    opts: &FieldOptions,
+) -> Result<(Field, image::DynamicImage), ArchmeshError> {
+    let img = decode_image(path)?;
+    let field = field_from_image(&img, opts, path)?;
+    Ok((field, img))
+}
+
+/// Decodes with the `image` crate, guarded against decompression bombs.
+pub fn decode_image(path: &Path) -> Result<image::DynamicImage, ArchmeshError> {
+    let bad = |why: String| ArchmeshError::Image {
+        path: path.to_path_buf(),
+        why,
+    };
+    let meta = std::fs::metadata(path).map_err(|e| bad(format!("cannot read it ({e})")))?;
+    if meta.len() == 0 {
+        return Err(bad("the file is empty".into()));
+    }
+    let mut reader = image::ImageReader::open(path)
+        .map_err(|e| bad(format!("cannot open it ({e})")))?
+        .with_guessed_format()
+        .map_err(|e| bad(format!("cannot read it ({e})")))?;
+    let mut limits = image::Limits::default();
+    limits.max_image_width = Some(65_536);
+    limits.max_image_height = Some(65_536);
+    limits.max_alloc = Some(4 << 30);
+    reader.limits(limits);
+    reader.decode().map_err(|e| {
+        bad(format!(
+            "cannot decode it as an image ({e}); give a PNG, JPEG, BMP, TIFF or PGM file"
+        ))
+    })
+}
+
+/// Converts decoded pixels into F − α, checks α against the data range.
+pub fn field_from_image(
+    img: &image::DynamicImage,
+    opts: &FieldOptions,
+    path: &Path,
+) -> Result<Field, ArchmeshError> {
+    check_options(opts)?;
+    let (w, h) = (img.width() as usize, img.height() as usize);
+    if w < 2 || h < 2 {
+        return Err(ArchmeshError::Image {
+            path: path.to_path_buf(),
+            why: format!("it is {w}×{h} pixels; at least 2×2 are needed"),
+        });
+    }
+    let mut f = raw_values(img, &opts.selection);
+    if opts.smoothing_sigma > 0.0 {
+        f = gaussian(f, w, h, opts.smoothing_sigma as f32);
+    }
+    let (lo, hi) = f
+        .iter()
+        .fold((f32::MAX, f32::MIN), |(lo, hi), v| (lo.min(*v), hi.max(*v)));
+    let alpha = opts.isovalue;
+    if !(0.0..=255.0).contains(&alpha) || alpha > hi as f64 {
+        return Err(ArchmeshError::Option {
+            key: "isovalue".into(),
+            why: format!("{alpha} is outside the image's value range [{lo}, {hi}] (0–255 scale); choose an α inside it"),
+        });
+    }
+    let values: Vec<f32> = flip_rows(&f, w, h)
+        .into_iter()
+        .map(|v| (v as f64 - alpha) as f32)
+        .collect();
+    let field = Field {
+        width: w,
+        height: h,
+        values,
+        pixel_size: opts.pixel_size,
+    };
+    if field.fluid_pixel_count() == 0 {
+        return Err(ArchmeshError::Image { path: path.to_path_buf(), why: format!("no pixel has F ≥ α = {alpha}, so there is no fluid to mesh; lower the isovalue or invert the drawing") });
+    }
+    Ok(field)
+}
+
+fn check_options(opts: &FieldOptions) -> Result<(), ArchmeshError> {
+    let bad = |key: &str, why: String| {
+        Err(ArchmeshError::Option {
+            key: key.into(),
+            why,
+        })
+    };
+    if !(opts.pixel_size.is_finite() && opts.pixel_size > 0.0) {
+        return bad(
+            "pixel_size",
+            format!(
+                "{} must be a finite length > 0 in metres per pixel",
+                opts.pixel_size
+            ),
+        );
+    }
+    if !opts.isovalue.is_finite() {
+        return bad(
+            "isovalue",
+            format!(
+                "{} must be a finite number on the 0–255 scale",
+                opts.isovalue
+            ),
+        );
+    }
+    if !(opts.smoothing_sigma.is_finite()
+        && opts.smoothing_sigma >= 0.0
+        && opts.smoothing_sigma <= 64.0)
+    {
+        return bad(
+            "smoothing_sigma",
+            format!("{} must be between 0 and 64 pixels", opts.smoothing_sigma),
+        );
+    }
+    if let Selection::FluidColor { tolerance, .. } | Selection::SolidColor { tolerance, .. } =
+        opts.selection
+    {
+        if !(tolerance.is_finite() && tolerance > 0.0) {
+            return bad(
+                "color_tolerance",
+                format!("{tolerance} must be a finite distance > 0 on the 0–255 scale"),
+            );
+        }
+    }
+    Ok(())
+}
+
+/// F per pixel, top row first, on the 0–255 scale.
+fn raw_values(img: &image::DynamicImage, sel: &Selection) -> Vec<f32> {
+    match sel {
+        Selection::Luminance => {
+            if img.color().bytes_per_pixel() / img.color().channel_count().max(1) > 1 {
+                img.to_luma16()
+                    .into_raw()
+                    .into_iter()
+                    .map(|v| v as f32 / 257.0)
+                    .collect()
+            } else {
+                img.to_luma8()
+                    .into_raw()
+                    .into_iter()
+                    .map(|v| v as f32)
+                    .collect()
+            }
+        }
+        Selection::FluidColor { rgb, tolerance } => colour_values(img, *rgb, *tolerance, false),
+        Selection::SolidColor { rgb, tolerance } => colour_values(img, *rgb, *tolerance, true),
+    }
+}
+
+fn colour_values(img: &image::DynamicImage, rgb: [u8; 3], tol: f64, solid: bool) -> Vec<f32> {
+    img.to_rgb8()
+        .pixels()
+        .map(|p| {
+            let d = (0..3)
+                .map(|k| (p.0[k] as f64 - rgb[k] as f64).powi(2))
+                .sum::<f64>()
+                .sqrt();
+            let f = (128.0 + 127.0 * (tol - d) / tol).clamp(0.0, 255.0);
+            (if solid { 256.0 - f } else { f }) as f32
+        })
+        .collect()
+}
+
+fn flip_rows(f: &[f32], w: usize, h: usize) -> Vec<f32> {
+    let mut out = Vec::with_capacity(f.len());
+    for row in (0..h).rev() {
+        out.extend_from_slice(&f[row * w..(row + 1) * w]);
+    }
+    out
+}
+
+fn gaussian(f: Vec<f32>, w: usize, h: usize, sigma: f32) -> Vec<f32> {
+    match image::ImageBuffer::<image::Luma<f32>, Vec<f32>>::from_raw(w as u32, h as u32, f.clone())
+    {
+        Some(buf) => image::imageops::blur(&buf, sigma).into_raw(),
+        None => f,
+    }
+}

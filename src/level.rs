@@ -1,0 +1,398 @@
+//! Stage 2 — clean-up and the starting quadtree level.
+//!
+//! Specks are removed first so that they do not force the finest level: the
+//! fluid keeps only its main connected region (the largest one touching the
+//! image frame, else the largest) and enclosed fluid pockets are filled as
+//! solid; solid components whose bounding box is smaller than
+//! `min_feature_px` are turned into fluid. Each removal is a warning that
+//! says where. Then the coarsest cell size h = 2^L pixels is chosen whose
+//! grid keeps the topology of the pixel image: the same number of fluid
+//! (4-connected) and solid (8-connected) components, no saddle cell and no
+//! cell edge crossed by the contour more than once.
+
+use crate::field::Field;
+use crate::ArchmeshError;
+
+/// Options of stage 2.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct LevelOptions {
+    /// Solid specks whose bounding box is smaller than this (pixels) in both
+    /// directions are removed. Default 3 px.
+    pub min_feature_px: f64,
+    /// Force the starting level: cell size h = 2^level pixels. Default: auto.
+    pub level: Option<u32>,
+    /// Force the starting cell size in metres (overrides `level`). Default: auto.
+    pub cell_size: Option<f64>,
+    /// The coarsest cell allowed, in pixels, when choosing automatically.
+    /// Default 64 px.
+    pub max_cell_px: f64,
+}
+
+impl Default for LevelOptions {
+    fn default() -> Self {
+        LevelOptions {
+            min_feature_px: 3.0,
+            level: None,
+            cell_size: None,
+            max_cell_px: 64.0,
+        }
+    }
+}
+
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct LevelResult {
+    /// Starting cell size in pixels.
+    pub cell_px: f64,
+    /// Quadtree level (h = 2^level px) when h is a power of two.
+    pub level: Option<u32>,
+    /// Whether the chosen grid keeps the pixel image's topology.
+    pub topology_preserved: bool,
+    pub fluid_components: usize,
+    pub solid_components: usize,
+    /// Pixels changed by the clean-up.
+    pub pixels_changed: usize,
+    pub warnings: Vec<String>,
+}
+
+/// Runs the clean-up (modifying `field`) and picks the cell size.
+pub fn choose_level(field: &mut Field, opts: &LevelOptions) -> Result<LevelResult, ArchmeshError> {
+    check(opts, field)?;
+    let mut warnings = Vec::new();
+    let pixels_changed = remove_specks(field, opts.min_feature_px, &mut warnings);
+    let fluid: Vec<bool> = field.values.iter().map(|v| *v >= 0.0).collect();
+    let (w, h) = (field.width, field.height);
+    let fluid_components = count_components(&fluid, w, h, true);
+    let solid_components = count_components(&fluid, w, h, false);
+    let forced = forced_cell(opts, field);
+    let (cell_px, topology_preserved) = match forced {
+        Some(c) => (
+            c,
+            grid_keeps_topology(field, c, fluid_components, solid_components),
+        ),
+        None => auto_cell(field, opts.max_cell_px, fluid_components, solid_components),
+    };
+    if !topology_preserved {
+        warnings.push(format!(
+            "the {cell_px} px starting grid does not keep the drawing's topology ({fluid_components} fluid / {solid_components} solid regions); thin features or pinches will be simplified"
+        ));
+    }
+    let level = (cell_px.fract() == 0.0 && (cell_px as u64).is_power_of_two())
+        .then(|| cell_px.log2().round() as u32);
+    Ok(LevelResult {
+        cell_px,
+        level,
+        topology_preserved,
+        fluid_components,
+        solid_components,
+        pixels_changed,
+        warnings,
+    })
+}
+
+fn check(opts: &LevelOptions, field: &Field) -> Result<(), ArchmeshError> {
+    let bad = |key: &str, why: String| {
+        Err(ArchmeshError::Option {
+            key: key.into(),
+            why,
+        })
+    };
+    if !(opts.min_feature_px.is_finite() && opts.min_feature_px >= 0.0) {
+        return bad(
+            "min_feature_px",
+            format!(
+                "{} must be a finite number of pixels ≥ 0",
+                opts.min_feature_px
+            ),
+        );
+    }
+    if !(opts.max_cell_px.is_finite() && opts.max_cell_px >= 1.0) {
+        return bad(
+            "max_cell_px",
+            format!("{} must be a number of pixels ≥ 1", opts.max_cell_px),
+        );
+    }
+    if let Some(l) = opts.level {
+        if l > 12 {
+            return bad(
+                "level",
+                format!("{l} gives cells of 2^{l} pixels; use a level from 0 to 12"),
+            );
+        }
+    }
+    if let Some(c) = opts.cell_size {
+        let px = c / field.pixel_size;
+        let limit = field.width.min(field.height) as f64 / 2.0;
+        if !(c.is_finite() && px >= 0.25 && px <= limit) {
+            return bad("cell_size", format!("{c} m is {px} pixels; give a size between 0.25 px and {limit} px (half the image's smaller side)"));
+        }
+    }
+    Ok(())
+}
+
+fn forced_cell(opts: &LevelOptions, field: &Field) -> Option<f64> {
+    let limit = (field.width.min(field.height) as f64 / 2.0).max(1.0);
+    if let Some(c) = opts.cell_size {
+        return Some(c / field.pixel_size);
+    }
+    opts.level.map(|l| ((1u64 << l) as f64).min(limit))
+}
+
+fn auto_cell(field: &Field, max_cell: f64, fluid: usize, solid: usize) -> (f64, bool) {
+    // At least 24 cells across the smaller image side, so that the walls are
+    // resolved geometrically, not only topologically.
+    let limit = (field.width.min(field.height) as f64 / 24.0)
+        .min(max_cell)
+        .max(1.0);
+    let mut level = limit.log2().floor() as i32;
+    while level > 0 {
+        let c = (1u64 << level) as f64;
+        if grid_keeps_topology(field, c, fluid, solid) {
+            return (c, true);
+        }
+        level -= 1;
+    }
+    (1.0, grid_keeps_topology(field, 1.0, fluid, solid))
+}
+
+/// The sign of F − α at the grid points (i·h, j·h), i ∈ 0..=nx, j ∈ 0..=ny.
+pub struct GridSigns {
+    pub nx: usize,
+    pub ny: usize,
+    pub h: f64,
+    pub fluid: Vec<bool>,
+}
+
+impl GridSigns {
+    pub fn new(field: &Field, h: f64) -> Self {
+        let nx = ((field.width as f64 / h).ceil() as usize).max(2);
+        let ny = ((field.height as f64 / h).ceil() as usize).max(2);
+        let mut fluid = Vec::with_capacity((nx + 1) * (ny + 1));
+        for j in 0..=ny {
+            for i in 0..=nx {
+                fluid.push(field.sample(point(i, j, h)) >= 0.0);
+            }
+        }
+        GridSigns { nx, ny, h, fluid }
+    }
+    #[inline]
+    pub fn at(&self, i: usize, j: usize) -> bool {
+        self.fluid[j * (self.nx + 1) + i]
+    }
+}
+
+#[inline]
+pub fn point(i: usize, j: usize, h: f64) -> glam::DVec2 {
+    glam::DVec2::new(i as f64 * h, j as f64 * h)
+}
+
+fn grid_keeps_topology(field: &Field, h: f64, fluid: usize, solid: usize) -> bool {
+    let g = GridSigns::new(field, h);
+    let (gw, gh) = (g.nx + 1, g.ny + 1);
+    if has_saddle(&g) || edges_cross_twice(field, &g) {
+        return false;
+    }
+    count_components(&g.fluid, gw, gh, true) == fluid
+        && count_components(&g.fluid, gw, gh, false) == solid
+}
+
+fn has_saddle(g: &GridSigns) -> bool {
+    (0..g.ny).any(|j| {
+        (0..g.nx).any(|i| {
+            let (a, b, c, d) = (
+                g.at(i, j),
+                g.at(i + 1, j),
+                g.at(i + 1, j + 1),
+                g.at(i, j + 1),
+            );
+            a == c && b == d && a != b
+        })
+    })
+}
+
+/// True if some grid edge changes sign more than once when F is sampled at
+/// pixel spacing along it (a feature thinner than the cell crosses it).
+fn edges_cross_twice(field: &Field, g: &GridSigns) -> bool {
+    let steps = g.h.ceil().max(1.0) as usize;
+    let crosses_twice = |a: glam::DVec2, b: glam::DVec2| {
+        let mut changes = 0;
+        let mut prev = field.sample(a) >= 0.0;
+        for s in 1..=steps {
+            let cur = field.sample(a.lerp(b, s as f64 / steps as f64)) >= 0.0;
+            changes += (cur != prev) as usize;
+            prev = cur;
+        }
+        changes > 1
+    };
+    for j in 0..=g.ny {
+        for i in 0..=g.nx {
+            let p = point(i, j, g.h);
+            if i < g.nx && crosses_twice(p, point(i + 1, j, g.h)) {
+                return true;
+            }
+            if j < g.ny && crosses_twice(p, point(i, j + 1, g.h)) {
+                return true;
+            }
+        }
+    }
+    false
+}
+
+/// Connected components of `want`-valued cells: 4-connected for fluid,
+/// 8-connected for solid (the pairing that makes a binary image's topology
+/// well defined).
+pub fn label_components(cells: &[bool], w: usize, h: usize, want: bool) -> (Vec<u32>, usize) {
+    let mut label = vec![u32::MAX; cells.len()];
+    let mut count = 0usize;
+    let mut stack = Vec::new();
+    let eight = !want;
+    for start in 0..cells.len() {
+        if cells[start] != want || label[start] != u32::MAX {
+            continue;
+        }
+        label[start] = count as u32;
+        stack.push(start);
+        while let Some(k) = stack.pop() {
+            let (x, y) = ((k % w) as isize, (k / w) as isize);
+            for (dx, dy) in NEIGHBOURS.iter().take(if eight { 8 } else { 4 }) {
+                let (nx, ny) = (x + dx, y + dy);
+                if nx < 0 || ny < 0 || nx >= w as isize || ny >= h as isize {
+                    continue;
+                }
+                let n = ny as usize * w + nx as usize;
+                if cells[n] == want && label[n] == u32::MAX {
+                    label[n] = count as u32;
+                    stack.push(n);
+                }
+            }
+        }
+        count += 1;
+    }
+    (label, count)
+}
+
+const NEIGHBOURS: [(isize, isize); 8] = [
+    (1, 0),
+    (-1, 0),
+    (0, 1),
+    (0, -1),
+    (1, 1),
+    (1, -1),
+    (-1, 1),
+    (-1, -1),
+];
+
+fn count_components(cells: &[bool], w: usize, h: usize, want: bool) -> usize {
+    label_components(cells, w, h, want).1
+}
+
+#[derive(Clone, Copy)]
+struct ComponentInfo {
+    area: usize,
+    touches_frame: bool,
+    bbox: [usize; 4],
+}
+
+fn component_info(label: &[u32], count: usize, w: usize, h: usize) -> Vec<ComponentInfo> {
+    let mut info = vec![
+        ComponentInfo {
+            area: 0,
+            touches_frame: false,
+            bbox: [usize::MAX, usize::MAX, 0, 0]
+        };
+        count
+    ];
+    for (k, &l) in label.iter().enumerate() {
+        if l == u32::MAX {
+            continue;
+        }
+        let (x, y) = (k % w, k / w);
+        let c = &mut info[l as usize];
+        c.area += 1;
+        c.touches_frame |= x == 0 || y == 0 || x + 1 == w || y + 1 == h;
+        c.bbox = [
+            c.bbox[0].min(x),
+            c.bbox[1].min(y),
+            c.bbox[2].max(x),
+            c.bbox[3].max(y),
+        ];
+    }
+    info
+}
+
+/// Flips pixels of unwanted components; returns how many changed.
+fn remove_specks(field: &mut Field, min_feature: f64, warnings: &mut Vec<String>) -> usize {
+    let (w, h) = (field.width, field.height);
+    let fluid: Vec<bool> = field.values.iter().map(|v| *v >= 0.0).collect();
+    let mut changed = 0;
+    let (flabel, fcount) = label_components(&fluid, w, h, true);
+    let finfo = component_info(&flabel, fcount, w, h);
+    let main =
+        (0..fcount).max_by_key(|&c| (finfo[c].touches_frame, finfo[c].area, std::cmp::Reverse(c)));
+    let mut drop_fluid = vec![false; fcount];
+    for c in 0..fcount {
+        if Some(c) != main {
+            drop_fluid[c] = true;
+            note(
+                warnings,
+                "fluid pocket not connected to the main flow region filled as solid",
+                &finfo[c],
+                field.pixel_size,
+                h,
+            );
+        }
+    }
+    let (slabel, scount) = label_components(&fluid, w, h, false);
+    let sinfo = component_info(&slabel, scount, w, h);
+    let drop_solid: Vec<bool> = sinfo
+        .iter()
+        .map(|c| {
+            !c.touches_frame
+                && ((c.bbox[2] + 1 - c.bbox[0]) as f64) < min_feature
+                && ((c.bbox[3] + 1 - c.bbox[1]) as f64) < min_feature
+        })
+        .collect();
+    for (c, info) in sinfo.iter().enumerate() {
+        if drop_solid[c] {
+            note(
+                warnings,
+                "solid speck smaller than min_feature_px removed",
+                info,
+                field.pixel_size,
+                h,
+            );
+        }
+    }
+    for k in 0..field.values.len() {
+        let to_solid = flabel[k] != u32::MAX && drop_fluid[flabel[k] as usize];
+        let to_fluid = slabel[k] != u32::MAX && drop_solid[slabel[k] as usize];
+        if to_solid {
+            field.values[k] = -127.0;
+            changed += 1;
+        } else if to_fluid {
+            field.values[k] = 127.0;
+            changed += 1;
+        }
+    }
+    changed
+}
+
+fn note(warnings: &mut Vec<String>, what: &str, c: &ComponentInfo, px: f64, h: usize) {
+    const MAX_LISTED: usize = 20;
+    if warnings.len() == MAX_LISTED {
+        warnings.push("further clean-up warnings omitted".into());
+    }
+    if warnings.len() > MAX_LISTED {
+        return;
+    }
+    // Report in image pixels (row 0 at the top) and in metres (y up).
+    let (x0, x1) = (c.bbox[0], c.bbox[2]);
+    let (row0, row1) = (h - 1 - c.bbox[3], h - 1 - c.bbox[1]);
+    warnings.push(format!(
+        "{what}: {} px at columns {x0}–{x1}, rows {row0}–{row1} (x {:.3}–{:.3} m, y {:.3}–{:.3} m)",
+        c.area,
+        x0 as f64 * px,
+        (x1 + 1) as f64 * px,
+        c.bbox[1] as f64 * px,
+        (c.bbox[3] + 1) as f64 * px
+    ));
+}

@@ -1,0 +1,230 @@
+//! Writing a run's results: the neutral writer model built from the mesh,
+//! each format into a temporary name that is renamed only once every file
+//! has been written, so an error or an interrupt never leaves a truncated
+//! file under a final name.
+
+use crate::mesh::QuadMesh;
+use crate::patches::Assignment;
+use crate::quality::{Metric, QualityReport};
+use crate::ArchmeshError;
+use archmesh_writers::{fluent, foam, vtk, BoundaryEdge, CellField, CellZone, Mesh2d, Patch};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// Which files to write.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct OutputOptions {
+    /// Fluent `mesh.msh` (ASCII). Default true.
+    pub msh: bool,
+    /// Also `mesh_binary.msh` (sections 3010/2013). Default false.
+    pub fluent_binary: bool,
+    /// OpenFOAM case `openfoam/` with `constant/polyMesh` and `system/`. Default true.
+    pub foam: bool,
+    /// `mesh.vtu` and `boundary.vtu`. Default true.
+    pub vtu: bool,
+    /// Also a legacy `mesh.vtk`. Default false.
+    pub legacy_vtk: bool,
+    /// OpenFOAM extrusion thickness in metres; None = 1 % of the domain's
+    /// smaller extent. Default None.
+    pub extrusion: Option<f64>,
+}
+
+impl Default for OutputOptions {
+    fn default() -> Self {
+        OutputOptions {
+            msh: true,
+            fluent_binary: false,
+            foam: true,
+            vtu: true,
+            legacy_vtk: false,
+            extrusion: None,
+        }
+    }
+}
+
+/// Builds the writers' model: quads, patches, one fluid zone, the quality
+/// metrics and any extra per-cell fields as cell data.
+pub fn to_model(
+    mesh: &QuadMesh,
+    patches: &Assignment,
+    quality: &QualityReport,
+    extra: &[CellField],
+) -> Mesh2d {
+    let mut cell_fields: Vec<CellField> = Metric::ALL
+        .iter()
+        .map(|m| CellField {
+            name: m.array_name().into(),
+            values: quality.per_cell.iter().map(|q| m.of(q)).collect(),
+        })
+        .collect();
+    cell_fields.extend(extra.iter().cloned());
+    Mesh2d {
+        points: mesh.points.iter().map(|p| [p.x, p.y]).collect(),
+        cells: mesh.quads.clone(),
+        cell_zone: vec![0; mesh.quads.len()],
+        zones: vec![CellZone {
+            name: "fluid".into(),
+        }],
+        boundary: patches
+            .edges
+            .iter()
+            .zip(&patches.patch_of)
+            .map(|(e, &p)| BoundaryEdge {
+                nodes: *e,
+                patch: p,
+            })
+            .collect(),
+        patches: patches
+            .patches
+            .iter()
+            .map(|p| Patch {
+                name: p.name.clone(),
+                kind: p.kind,
+            })
+            .collect(),
+        cell_fields,
+    }
+}
+
+/// Files written to temporary names, renamed together by `commit`.
+pub struct Staged {
+    pending: Vec<(PathBuf, PathBuf)>,
+}
+
+impl Staged {
+    pub fn new() -> Self {
+        Staged {
+            pending: Vec::new(),
+        }
+    }
+
+    /// Writes `path` through `write` into `path.tmp`.
+    pub fn file(
+        &mut self,
+        path: &Path,
+        write: impl FnOnce(&mut dyn Write) -> std::io::Result<()>,
+    ) -> Result<(), ArchmeshError> {
+        let tmp = tmp_name(path);
+        let fail = |source| ArchmeshError::Write {
+            path: path.to_path_buf(),
+            source,
+        };
+        if let Some(dir) = path.parent() {
+            std::fs::create_dir_all(dir).map_err(fail)?;
+        }
+        self.pending.push((tmp.clone(), path.to_path_buf()));
+        let file = std::fs::File::create(&tmp).map_err(fail)?;
+        let mut buf = std::io::BufWriter::with_capacity(1 << 20, file);
+        write(&mut buf).map_err(fail)?;
+        let file = buf.into_inner().map_err(|e| fail(e.into_error()))?;
+        file.sync_all().ok();
+        Ok(())
+    }
+
+    /// Renames every staged file to its final name.
+    pub fn commit(mut self) -> Result<Vec<PathBuf>, ArchmeshError> {
+        let mut done = Vec::new();
+        for (tmp, fin) in std::mem::take(&mut self.pending) {
+            std::fs::rename(&tmp, &fin).map_err(|source| ArchmeshError::Write {
+                path: fin.clone(),
+                source,
+            })?;
+            done.push(fin);
+        }
+        Ok(done)
+    }
+}
+
+impl Default for Staged {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl Drop for Staged {
+    /// Anything not committed is removed.
+    fn drop(&mut self) {
+        for (tmp, _) in &self.pending {
+            let _ = std::fs::remove_file(tmp);
+        }
+    }
+}
+
+fn tmp_name(path: &Path) -> PathBuf {
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    path.with_file_name(format!(".{name}.{}.tmp", std::process::id()))
+}
+
+/// Stages every mesh file the options ask for.
+pub fn stage_mesh_files(
+    staged: &mut Staged,
+    dir: &Path,
+    model: &Mesh2d,
+    opts: &OutputOptions,
+    title: &str,
+) -> Result<(), ArchmeshError> {
+    let faces = model.validate().map_err(|e| {
+        ArchmeshError::Model(format!("the mesh could not be handed to the writers: {e}"))
+    })?;
+    if opts.msh {
+        let o = fluent::FluentOptions {
+            encoding: fluent::FluentEncoding::Ascii,
+            comment: title.into(),
+        };
+        staged.file(&dir.join("mesh.msh"), |w| {
+            fluent::write_fluent(&faces, &o, w)
+        })?;
+    }
+    if opts.fluent_binary {
+        let o = fluent::FluentOptions {
+            encoding: fluent::FluentEncoding::Binary,
+            comment: title.into(),
+        };
+        staged.file(&dir.join("mesh_binary.msh"), |w| {
+            fluent::write_fluent(&faces, &o, w)
+        })?;
+    }
+    if opts.vtu {
+        staged.file(&dir.join("mesh.vtu"), |w| vtk::write_vtu(&faces, w))?;
+        staged.file(&dir.join("boundary.vtu"), |w| {
+            vtk::write_boundary_vtu(&faces, w)
+        })?;
+    }
+    if opts.legacy_vtk {
+        staged.file(&dir.join("mesh.vtk"), |w| vtk::write_legacy_vtk(&faces, w))?;
+    }
+    if opts.foam {
+        let dz = opts.extrusion.unwrap_or_else(|| default_extrusion(model));
+        let case = dir.join("openfoam");
+        for name in foam::POLYMESH_FILES {
+            staged.file(&case.join("constant/polyMesh").join(name), |w| {
+                foam::write_polymesh_file(&faces, name, dz, w)
+            })?;
+        }
+        for (name, text) in foam::system_files() {
+            staged.file(&case.join(name), |w| w.write_all(text.as_bytes()))?;
+        }
+        staged.file(&case.join("case.foam"), |_| Ok(()))?;
+    }
+    Ok(())
+}
+
+/// 1 % of the smaller side of the mesh's bounding box.
+pub fn default_extrusion(model: &Mesh2d) -> f64 {
+    let (mut lo, mut hi) = ([f64::MAX; 2], [f64::MIN; 2]);
+    for p in &model.points {
+        for k in 0..2 {
+            lo[k] = lo[k].min(p[k]);
+            hi[k] = hi[k].max(p[k]);
+        }
+    }
+    let size = (hi[0] - lo[0]).min(hi[1] - lo[1]);
+    if size.is_finite() && size > 0.0 {
+        0.01 * size
+    } else {
+        1.0
+    }
+}

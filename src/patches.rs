@@ -1,0 +1,204 @@
+//! Boundary patches: every boundary edge gets exactly one named patch with
+//! a type. Frame sides become inlet / outlet / ground / top by default;
+//! wall edges (the solids' contours) become one `wall` patch, or one patch
+//! per connected run of wall edges (per object) when asked.
+
+use crate::mesh::{QuadMesh, Side};
+use crate::pillow::is_wall_edge;
+use archmesh_writers::PatchKind;
+
+/// A patch's name and type.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PatchSpec {
+    pub name: String,
+    #[serde(rename = "type")]
+    pub kind: PatchKind,
+}
+
+impl PatchSpec {
+    fn new(name: &str, kind: PatchKind) -> Self {
+        PatchSpec {
+            name: name.into(),
+            kind,
+        }
+    }
+}
+
+/// Options of the patch assignment.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct PatchOptions {
+    /// Left frame side. Default `inlet`, velocity-inlet.
+    pub left: PatchSpec,
+    /// Right frame side. Default `outlet`, pressure-outlet.
+    pub right: PatchSpec,
+    /// Bottom frame side. Default `ground`, wall.
+    pub bottom: PatchSpec,
+    /// Top frame side. Default `top`, symmetry.
+    pub top: PatchSpec,
+    /// The solids' contours. Default `wall`, wall.
+    pub wall: PatchSpec,
+    /// One patch per connected run of wall edges, named `<wall>_1`, `<wall>_2`, …
+    /// ordered by the leftmost point of each run. Default false.
+    pub walls_per_object: bool,
+}
+
+impl Default for PatchOptions {
+    fn default() -> Self {
+        PatchOptions {
+            left: PatchSpec::new("inlet", PatchKind::VelocityInlet),
+            right: PatchSpec::new("outlet", PatchKind::PressureOutlet),
+            bottom: PatchSpec::new("ground", PatchKind::Wall),
+            top: PatchSpec::new("top", PatchKind::Symmetry),
+            wall: PatchSpec::new("wall", PatchKind::Wall),
+            walls_per_object: false,
+        }
+    }
+}
+
+/// The patch of each boundary edge.
+pub struct Assignment {
+    pub patches: Vec<PatchSpec>,
+    /// Boundary edges (nodes counter-clockwise around the owning quad).
+    pub edges: Vec<[u32; 2]>,
+    /// Patch index per edge.
+    pub patch_of: Vec<u32>,
+}
+
+/// Which frame side an edge lies on, if any.
+pub fn frame_side(mesh: &QuadMesh, a: u32, b: u32) -> Option<Side> {
+    let shared = mesh.tags[a as usize].frame & mesh.tags[b as usize].frame;
+    Side::ALL
+        .into_iter()
+        .find(|s| shared & PointTagBits::bit(*s) != 0)
+}
+
+struct PointTagBits;
+impl PointTagBits {
+    fn bit(s: Side) -> u8 {
+        crate::mesh::PointTag::INTERIOR.with_side(s).frame
+    }
+}
+
+/// Assigns patches; frame patches with no edge are left out.
+pub fn assign(mesh: &QuadMesh, opts: &PatchOptions) -> Assignment {
+    let boundary = mesh.boundary_edges();
+    let edges: Vec<[u32; 2]> = boundary.iter().map(|e| e.nodes).collect();
+    let wall_run = if opts.walls_per_object {
+        wall_runs(mesh, &edges)
+    } else {
+        vec![0; edges.len()]
+    };
+    let mut patches: Vec<PatchSpec> = Vec::new();
+    let index_of = |spec: PatchSpec, patches: &mut Vec<PatchSpec>| -> u32 {
+        match patches.iter().position(|p| p.name == spec.name) {
+            Some(i) => i as u32,
+            None => {
+                patches.push(spec);
+                (patches.len() - 1) as u32
+            }
+        }
+    };
+    // Fixed order so that ids do not depend on which edge comes first.
+    let order = [
+        Some(Side::Left),
+        Some(Side::Right),
+        Some(Side::Bottom),
+        Some(Side::Top),
+        None,
+    ];
+    let mut patch_of = vec![u32::MAX; edges.len()];
+    for want in order {
+        for (k, e) in edges.iter().enumerate() {
+            let side = if is_wall_edge(&mesh.tags, e[0], e[1]) {
+                None
+            } else {
+                frame_side(mesh, e[0], e[1])
+            };
+            if side != want || patch_of[k] != u32::MAX {
+                continue;
+            }
+            let spec = match side {
+                Some(Side::Left) => opts.left.clone(),
+                Some(Side::Right) => opts.right.clone(),
+                Some(Side::Bottom) => opts.bottom.clone(),
+                Some(Side::Top) => opts.top.clone(),
+                None if opts.walls_per_object => PatchSpec {
+                    name: format!("{}_{}", opts.wall.name, wall_run[k] + 1),
+                    kind: opts.wall.kind,
+                },
+                None => opts.wall.clone(),
+            };
+            patch_of[k] = index_of(spec, &mut patches);
+        }
+    }
+    Assignment {
+        patches,
+        edges,
+        patch_of,
+    }
+}
+
+/// Numbers the connected runs of wall edges 0, 1, … by their leftmost point.
+fn wall_runs(mesh: &QuadMesh, edges: &[[u32; 2]]) -> Vec<u32> {
+    let n = mesh.points.len();
+    let mut edge_from = vec![u32::MAX; n];
+    let mut edge_to = vec![u32::MAX; n];
+    for (k, e) in edges.iter().enumerate() {
+        edge_from[e[0] as usize] = k as u32;
+        edge_to[e[1] as usize] = k as u32;
+    }
+    let is_wall = |k: usize| is_wall_edge(&mesh.tags, edges[k][0], edges[k][1]);
+    let mut run = vec![u32::MAX; edges.len()];
+    let mut runs: Vec<(f64, f64, Vec<usize>)> = Vec::new();
+    for start in 0..edges.len() {
+        if !is_wall(start) || run[start] != u32::MAX {
+            continue;
+        }
+        // Walk back to the start of the run (or once round a closed loop).
+        let mut first = start;
+        for _ in 0..edges.len() {
+            let p = edge_to[edges[first][0] as usize];
+            if p == u32::MAX || !is_wall(p as usize) || p as usize == start {
+                break;
+            }
+            first = p as usize;
+        }
+        let mut members = Vec::new();
+        let mut k = first;
+        loop {
+            members.push(k);
+            run[k] = runs.len() as u32;
+            let next = edge_from[edges[k][1] as usize];
+            if next == u32::MAX || !is_wall(next as usize) || run[next as usize] != u32::MAX {
+                break;
+            }
+            k = next as usize;
+        }
+        let leftmost = members
+            .iter()
+            .map(|&k| mesh.points[edges[k][0] as usize])
+            .fold((f64::MAX, f64::MAX), |m, p| {
+                if (p.x, p.y) < m {
+                    (p.x, p.y)
+                } else {
+                    m
+                }
+            });
+        runs.push((leftmost.0, leftmost.1, members));
+    }
+    let mut order: Vec<usize> = (0..runs.len()).collect();
+    order.sort_by(|&a, &b| {
+        runs[a]
+            .0
+            .total_cmp(&runs[b].0)
+            .then(runs[a].1.total_cmp(&runs[b].1))
+    });
+    let mut rank = vec![0u32; runs.len()];
+    for (r, &i) in order.iter().enumerate() {
+        rank[i] = r as u32;
+    }
+    run.iter()
+        .map(|&r| if r == u32::MAX { 0 } else { rank[r as usize] })
+        .collect()
+}

@@ -1,0 +1,155 @@
+//! Runs the stages in order, times them, checks the invariants and gathers
+//! each stage's diagnostics. The library entry points take typed options
+//! only; the CLI builds them.
+
+use crate::contour::{dual_contour, ContourOptions, ContourResult};
+use crate::field::{Field, FieldOptions};
+use crate::level::{choose_level, LevelOptions, LevelResult};
+use crate::mesh::QuadMesh;
+use crate::refine::{levels_for, refine, RefineOptions, RefineResult};
+use crate::smooth::{smooth, untangle, SmoothOptions, SmoothResult};
+use crate::ArchmeshError;
+use std::time::Instant;
+
+/// All options of the core mesher (stages 2–5; stage 1 is loaded separately).
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
+pub struct CoreOptions {
+    pub level: LevelOptions,
+    pub contour: ContourOptions,
+    pub refine: RefineOptions,
+    pub smooth: SmoothOptions,
+    /// Run `sanity_check` after every stage (tests do); the final mesh is
+    /// always checked. Default false.
+    pub check_every_stage: bool,
+}
+
+/// Wall-clock time of one stage.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct StageTime {
+    pub stage: &'static str,
+    pub seconds: f64,
+}
+
+/// What the core stages report.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct CoreReport {
+    pub level: LevelResult,
+    pub contour: ContourResult,
+    pub refine: RefineResult,
+    pub untangle: SmoothResult,
+    pub smooth: SmoothResult,
+    pub timings: Vec<StageTime>,
+    pub warnings: Vec<String>,
+}
+
+/// Receives the name of each stage as it starts (for progress display).
+pub trait Progress {
+    fn stage(&mut self, _name: &'static str) {}
+}
+impl Progress for () {}
+
+/// Stages 2–5 on a loaded field. The mesh comes back in metres.
+pub fn mesh_field(
+    mut field: Field,
+    opts: &CoreOptions,
+    progress: &mut dyn Progress,
+) -> Result<(QuadMesh, Field, CoreReport), ArchmeshError> {
+    let mut timings = Vec::new();
+    let mut timed = |stage: &'static str, t: Instant| {
+        timings.push(StageTime {
+            stage,
+            seconds: t.elapsed().as_secs_f64(),
+        })
+    };
+
+    progress.stage("level");
+    let t = Instant::now();
+    let level = choose_level(&mut field, &opts.level)?;
+    timed("level", t);
+
+    progress.stage("contour");
+    let t = Instant::now();
+    let (mesh, contour) = dual_contour(&field, level.cell_px, &opts.contour);
+    timed("contour", t);
+    check(opts, "contour", &mesh)?;
+
+    progress.stage("untangle");
+    let t = Instant::now();
+    let (mesh, untangle_res) = untangle(mesh, &field, &opts.smooth);
+    timed("untangle", t);
+    if mesh.quads.is_empty() {
+        return Err(ArchmeshError::Geometry(format!(
+            "the fluid region is thinner than one {} px starting cell everywhere, so no quad can be made; set a smaller cell_size or level",
+            level.cell_px
+        )));
+    }
+    check(opts, "untangle", &mesh)?;
+
+    progress.stage("refine");
+    let t = Instant::now();
+    let levels = levels_for(&opts.refine, level.cell_px * field.pixel_size);
+    let (mesh, refine_res) = refine(mesh, levels);
+    timed("refine", t);
+    check(opts, "refine", &mesh)?;
+
+    progress.stage("smooth");
+    let t = Instant::now();
+    let (mut mesh, smooth_res) = smooth(mesh, &field, &opts.smooth);
+    to_metres(&mut mesh, field.pixel_size);
+    timed("smooth", t);
+    mesh.sanity_check()
+        .map_err(|defect| ArchmeshError::Defect {
+            stage: "smooth",
+            defect,
+        })?;
+
+    let mut warnings = level.warnings.clone();
+    warnings.extend(contour.warnings.iter().cloned());
+    let report = CoreReport {
+        level,
+        contour,
+        refine: refine_res,
+        untangle: untangle_res,
+        smooth: smooth_res,
+        timings,
+        warnings,
+    };
+    Ok((mesh, field, report))
+}
+
+fn check(opts: &CoreOptions, stage: &'static str, mesh: &QuadMesh) -> Result<(), ArchmeshError> {
+    if opts.check_every_stage {
+        mesh.sanity_check_topology()
+            .map_err(|defect| ArchmeshError::Defect { stage, defect })?;
+    }
+    Ok(())
+}
+
+/// Pixel units (y up) → metres.
+pub fn to_metres(mesh: &mut QuadMesh, pixel_size: f64) {
+    for p in &mut mesh.points {
+        *p *= pixel_size;
+    }
+}
+
+/// Stage 1 plus the core, from an image file.
+pub fn mesh_image(
+    path: &std::path::Path,
+    field_opts: &FieldOptions,
+    opts: &CoreOptions,
+    progress: &mut dyn Progress,
+) -> Result<(QuadMesh, Field, image::DynamicImage, CoreReport), ArchmeshError> {
+    progress.stage("field");
+    let t = Instant::now();
+    let (field, img) = crate::field::load_field(path, field_opts)?;
+    let field_time = t.elapsed().as_secs_f64();
+    let (mesh, field, mut report) = mesh_field(field, opts, progress)?;
+    report.timings.insert(
+        0,
+        StageTime {
+            stage: "field",
+            seconds: field_time,
+        },
+    );
+    Ok((mesh, field, img, report))
+}

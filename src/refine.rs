@@ -1,0 +1,317 @@
+//! Stage 4 — adaptive refinement with templates, no hanging nodes (paper
+//! Fig. 1; the 3-refinement templates of Zhang's LBIE mesher).
+//!
+//! Wall vertices are marked; a closure step marks all four vertices of any
+//! quad with three marks or two diagonal ones, so only the patterns 0, 1,
+//! 2-adjacent and 4 remain. Each edge is split at one third of its length
+//! from each marked endpoint, and the points are shared by both quads of
+//! the edge, so neighbouring templates always agree:
+//! 1 mark → 3 quads, 2 adjacent → 7 quads, 4 → a 3×3 grid of 9.
+//! Repeating the step grades the size h, h/3, h/9, … towards the wall.
+
+use crate::mesh::{PointTag, QuadMesh};
+use glam::DVec2;
+use std::collections::HashMap;
+
+/// Options of stage 4.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct RefineOptions {
+    /// Refinement levels at the wall; each divides the wall cell size by 3.
+    /// Default 2.
+    pub levels: u32,
+    /// Wall element size in metres; when set it decides the number of
+    /// levels (the fewest that reach it). Default: unset.
+    pub wall_cell_size: Option<f64>,
+}
+
+impl Default for RefineOptions {
+    fn default() -> Self {
+        RefineOptions {
+            levels: 2,
+            wall_cell_size: None,
+        }
+    }
+}
+
+/// The most levels allowed (each multiplies the wall cell count by about 3).
+pub const MAX_LEVELS: u32 = 6;
+
+#[derive(Debug, Clone, Default, serde::Serialize)]
+pub struct RefineResult {
+    pub levels: u32,
+    /// Quads refined at each level.
+    pub refined_per_level: Vec<usize>,
+    /// Closure passes needed at each level.
+    pub closure_passes: Vec<usize>,
+}
+
+/// Number of levels that `opts` asks for, given the starting cell size in metres.
+pub fn levels_for(opts: &RefineOptions, start_cell_m: f64) -> u32 {
+    match opts.wall_cell_size {
+        Some(w) if w > 0.0 && w < start_cell_m => ((start_cell_m / w).ln() / 3f64.ln())
+            .ceil()
+            .min(MAX_LEVELS as f64) as u32,
+        Some(_) => 0,
+        None => opts.levels.min(MAX_LEVELS),
+    }
+}
+
+/// Refines at the wall `levels` times.
+pub fn refine(mut mesh: QuadMesh, levels: u32) -> (QuadMesh, RefineResult) {
+    let mut res = RefineResult {
+        levels,
+        ..Default::default()
+    };
+    for _ in 0..levels {
+        let mut marks: Vec<bool> = mesh.tags.iter().map(|t| t.wall).collect();
+        res.closure_passes
+            .push(close_marks(&mesh.quads, &mut marks));
+        let (next, refined) = refine_once(&mesh, &marks);
+        res.refined_per_level.push(refined);
+        mesh = next;
+    }
+    (mesh, res)
+}
+
+/// The rotation r and kind of a quad's mark pattern after closure.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Pattern {
+    None,
+    One(usize),
+    Adjacent(usize),
+    All,
+    /// Three marks or two diagonal: needs closure.
+    Open,
+}
+
+fn pattern(c: &[u32; 4], marks: &[bool]) -> Pattern {
+    let m = [
+        marks[c[0] as usize],
+        marks[c[1] as usize],
+        marks[c[2] as usize],
+        marks[c[3] as usize],
+    ];
+    match m.iter().filter(|x| **x).count() {
+        0 => Pattern::None,
+        1 => Pattern::One(m.iter().position(|x| *x).unwrap_or(0)),
+        2 => (0..4)
+            .find(|&r| m[r] && m[(r + 1) % 4])
+            .map_or(Pattern::Open, Pattern::Adjacent),
+        4 => Pattern::All,
+        _ => Pattern::Open,
+    }
+}
+
+/// Marks all four vertices of quads with 3 or 2-diagonal marks until none is
+/// left; returns the passes. Terminates: marks only ever get added.
+fn close_marks(quads: &[[u32; 4]], marks: &mut [bool]) -> usize {
+    let mut passes = 0;
+    loop {
+        passes += 1;
+        let mut changed = false;
+        for c in quads {
+            if pattern(c, marks) == Pattern::Open {
+                for &v in c {
+                    marks[v as usize] = true;
+                }
+                changed = true;
+            }
+        }
+        if !changed {
+            return passes;
+        }
+    }
+}
+
+/// Edge points near each endpoint, shared by the two quads of the edge.
+#[derive(Clone, Copy)]
+struct EdgeSplit {
+    uses: u8,
+    /// Point one third from the smaller / larger endpoint id, if created.
+    near: [u32; 2],
+}
+
+struct Refiner<'a> {
+    mesh: &'a QuadMesh,
+    edges: HashMap<(u32, u32), EdgeSplit>,
+    points: Vec<DVec2>,
+    tags: Vec<PointTag>,
+    quads: Vec<[u32; 4]>,
+}
+
+fn refine_once(mesh: &QuadMesh, marks: &[bool]) -> (QuadMesh, usize) {
+    let mut r = Refiner {
+        mesh,
+        edges: HashMap::new(),
+        points: mesh.points.clone(),
+        tags: mesh.tags.clone(),
+        quads: Vec::with_capacity(mesh.quads.len() * 2),
+    };
+    // Count how many refined quads use each split edge: 1 means a boundary edge.
+    for c in &mesh.quads {
+        if pattern(c, marks) != Pattern::None {
+            for k in 0..4 {
+                let (a, b) = (c[k], c[(k + 1) % 4]);
+                if marks[a as usize] || marks[b as usize] {
+                    r.edges
+                        .entry(key(a, b))
+                        .or_insert(EdgeSplit {
+                            uses: 0,
+                            near: [u32::MAX; 2],
+                        })
+                        .uses += 1;
+                }
+            }
+        }
+    }
+    let mut refined = 0;
+    for c in &mesh.quads {
+        match pattern(c, marks) {
+            Pattern::None | Pattern::Open => r.quads.push(*c),
+            Pattern::One(rot) => {
+                r.one(rotate(c, rot));
+                refined += 1;
+            }
+            Pattern::Adjacent(rot) => {
+                r.adjacent(rotate(c, rot));
+                refined += 1;
+            }
+            Pattern::All => {
+                r.all(*c);
+                refined += 1;
+            }
+        }
+    }
+    (
+        QuadMesh {
+            points: r.points,
+            tags: r.tags,
+            quads: r.quads,
+        },
+        refined,
+    )
+}
+
+fn key(a: u32, b: u32) -> (u32, u32) {
+    (a.min(b), a.max(b))
+}
+
+fn rotate(c: &[u32; 4], r: usize) -> [u32; 4] {
+    [c[r], c[(r + 1) % 4], c[(r + 2) % 4], c[(r + 3) % 4]]
+}
+
+impl Refiner<'_> {
+    /// The split point on edge a→b one third from `a`.
+    fn edge_point(&mut self, a: u32, b: u32) -> u32 {
+        let k = key(a, b);
+        let slot = usize::from(a != k.0);
+        let split = self.edges.get(&k).copied().unwrap_or(EdgeSplit {
+            uses: 2,
+            near: [u32::MAX; 2],
+        });
+        if split.near[slot] != u32::MAX {
+            return split.near[slot];
+        }
+        let p = (2.0 * self.mesh.points[a as usize] + self.mesh.points[b as usize]) / 3.0;
+        let tag = if split.uses == 1 {
+            boundary_tag(self.mesh.tags[a as usize], self.mesh.tags[b as usize])
+        } else {
+            PointTag::INTERIOR
+        };
+        let id = self.push(p, tag);
+        if let Some(e) = self.edges.get_mut(&k) {
+            e.near[slot] = id;
+        }
+        id
+    }
+
+    fn push(&mut self, p: DVec2, tag: PointTag) -> u32 {
+        self.points.push(p);
+        self.tags.push(tag);
+        (self.points.len() - 1) as u32
+    }
+
+    fn interior(&mut self, c: [u32; 4], u: f64, v: f64) -> u32 {
+        let p = |k: usize| self.mesh.points[c[k] as usize];
+        let q = (1.0 - u) * (1.0 - v) * p(0)
+            + u * (1.0 - v) * p(1)
+            + u * v * p(2)
+            + (1.0 - u) * v * p(3);
+        self.push(q, PointTag::INTERIOR)
+    }
+
+    /// v0 marked: corner square plus two quads.
+    fn one(&mut self, c: [u32; 4]) {
+        let e01 = self.edge_point(c[0], c[1]);
+        let e03 = self.edge_point(c[0], c[3]);
+        let m = self.interior(c, 1.0 / 3.0, 1.0 / 3.0);
+        self.quads.extend([
+            [c[0], e01, m, e03],
+            [e01, c[1], c[2], m],
+            [e03, m, c[2], c[3]],
+        ]);
+    }
+
+    /// v0, v1 marked: three small quads along v0v1, four above; v2v3 unsplit.
+    fn adjacent(&mut self, c: [u32; 4]) {
+        let a1 = self.edge_point(c[0], c[1]);
+        let a2 = self.edge_point(c[1], c[0]);
+        let r1 = self.edge_point(c[1], c[2]);
+        let l1 = self.edge_point(c[0], c[3]);
+        let t = 1.0 / 3.0;
+        let m11 = self.interior(c, t, t);
+        let m21 = self.interior(c, 2.0 * t, t);
+        let m12 = self.interior(c, t, 2.0 * t);
+        let m22 = self.interior(c, 2.0 * t, 2.0 * t);
+        self.quads.extend([
+            [c[0], a1, m11, l1],
+            [a1, a2, m21, m11],
+            [a2, c[1], r1, m21],
+            [l1, m11, m12, c[3]],
+            [m11, m21, m22, m12],
+            [m21, r1, c[2], m22],
+            [m12, m22, c[2], c[3]],
+        ]);
+    }
+
+    /// All marked: a 3×3 grid.
+    fn all(&mut self, c: [u32; 4]) {
+        let mut g = [[0u32; 4]; 4];
+        g[0][0] = c[0];
+        g[3][0] = c[1];
+        g[3][3] = c[2];
+        g[0][3] = c[3];
+        g[1][0] = self.edge_point(c[0], c[1]);
+        g[2][0] = self.edge_point(c[1], c[0]);
+        g[3][1] = self.edge_point(c[1], c[2]);
+        g[3][2] = self.edge_point(c[2], c[1]);
+        g[2][3] = self.edge_point(c[2], c[3]);
+        g[1][3] = self.edge_point(c[3], c[2]);
+        g[0][2] = self.edge_point(c[3], c[0]);
+        g[0][1] = self.edge_point(c[0], c[3]);
+        for (u, col) in g.iter_mut().enumerate().take(3).skip(1) {
+            for (v, cell) in col.iter_mut().enumerate().take(3).skip(1) {
+                *cell = self.interior(c, u as f64 / 3.0, v as f64 / 3.0);
+            }
+        }
+        for v in 0..3 {
+            for u in 0..3 {
+                self.quads
+                    .push([g[u][v], g[u + 1][v], g[u + 1][v + 1], g[u][v + 1]]);
+            }
+        }
+    }
+}
+
+/// Tag of a point inserted on a boundary edge between points tagged a and b.
+fn boundary_tag(a: PointTag, b: PointTag) -> PointTag {
+    let frame = a.frame & b.frame;
+    if frame != 0 {
+        PointTag { frame, wall: false }
+    } else {
+        PointTag {
+            frame: 0,
+            wall: true,
+        }
+    }
+}

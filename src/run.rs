@@ -1,0 +1,199 @@
+//! One `archmesh mesh` run from typed settings to files on disk.
+
+use crate::mesh::QuadMesh;
+use crate::output::{stage_mesh_files, to_model, Staged};
+use crate::pipeline::{mesh_image, CoreReport, Progress, StageTime};
+use crate::quality::{mesh_quality_with, QualityOptions, QualityReport};
+use crate::settings::RunSettings;
+use crate::ArchmeshError;
+use std::path::PathBuf;
+use std::time::Instant;
+
+/// What `report.json` holds.
+#[derive(Debug, serde::Serialize)]
+pub struct RunReport {
+    pub archmesh_version: &'static str,
+    pub title: String,
+    pub image: String,
+    pub pixel_size: f64,
+    pub cells: usize,
+    pub points: usize,
+    pub boundary_edges: usize,
+    pub area: f64,
+    pub bounds: [f64; 4],
+    pub patches: Vec<PatchCount>,
+    #[serde(flatten)]
+    pub quality: QualityReport,
+    pub stages: CoreReport,
+    pub timings: Vec<StageTime>,
+    pub warnings: Vec<String>,
+}
+
+#[derive(Debug, serde::Serialize)]
+pub struct PatchCount {
+    pub name: String,
+    #[serde(rename = "type")]
+    pub kind: archmesh_writers::PatchKind,
+    pub faces: usize,
+}
+
+/// The result of a run: where the files went and the report.
+pub struct RunOutcome {
+    pub files: Vec<PathBuf>,
+    pub report: RunReport,
+}
+
+pub fn run_mesh(s: &RunSettings, progress: &mut dyn Progress) -> Result<RunOutcome, ArchmeshError> {
+    let (mesh, _field, img, core) = mesh_image(&s.image, &s.field, &s.core, progress)?;
+    let mut timings = core.timings.clone();
+    progress.stage("quality");
+    let t = Instant::now();
+    let quality = mesh_quality_with(&mesh.points, &mesh.quads, &QualityOptions::default());
+    timings.push(StageTime {
+        stage: "quality",
+        seconds: t.elapsed().as_secs_f64(),
+    });
+    let patches = crate::patches::assign(&mesh, &s.patches);
+    let model = to_model(&mesh, &patches, &quality, &[]);
+    if std::env::var_os("ARCHMESH_DEBUG_WORST").is_some() {
+        for (q, sj, c) in worst_quads(&mesh, &quality, 12) {
+            eprintln!(
+                "worst quad {q}: sj {sj:.3} at ({:.2}, {:.2}) {:?}",
+                c.x,
+                c.y,
+                mesh.quads[q].map(|v| mesh.tags[v as usize])
+            );
+        }
+    }
+    let report = build_report(s, &mesh, &patches, quality, core, timings);
+
+    progress.stage("write");
+    let mut staged = Staged::new();
+    stage_mesh_files(&mut staged, &s.out_dir, &model, &s.output, &s.title)?;
+    let json = serde_json::to_vec_pretty(&report)
+        .map_err(|e| ArchmeshError::Model(format!("report.json: {e}")))?;
+    staged.file(&s.out_dir.join("report.json"), |w| w.write_all(&json))?;
+    progress.stage("preview");
+    let png = preview_png(&mesh, &img, s.field.pixel_size)?;
+    staged.file(&s.out_dir.join("preview.png"), |w| w.write_all(&png))?;
+    let files = staged.commit()?;
+    Ok(RunOutcome { files, report })
+}
+
+fn build_report(
+    s: &RunSettings,
+    mesh: &QuadMesh,
+    patches: &crate::patches::Assignment,
+    quality: QualityReport,
+    core: CoreReport,
+    timings: Vec<StageTime>,
+) -> RunReport {
+    let (mut lo, mut hi) = ([f64::MAX; 2], [f64::MIN; 2]);
+    for p in &mesh.points {
+        lo = [lo[0].min(p.x), lo[1].min(p.y)];
+        hi = [hi[0].max(p.x), hi[1].max(p.y)];
+    }
+    let counts = patches
+        .patches
+        .iter()
+        .enumerate()
+        .map(|(i, p)| PatchCount {
+            name: p.name.clone(),
+            kind: p.kind,
+            faces: patches
+                .patch_of
+                .iter()
+                .filter(|&&q| q as usize == i)
+                .count(),
+        })
+        .collect();
+    RunReport {
+        archmesh_version: env!("CARGO_PKG_VERSION"),
+        title: s.title.clone(),
+        image: s.image.display().to_string(),
+        pixel_size: s.field.pixel_size,
+        cells: mesh.quads.len(),
+        points: mesh.points.len(),
+        boundary_edges: patches.edges.len(),
+        area: mesh.area(),
+        bounds: [lo[0], lo[1], hi[0], hi[1]],
+        patches: counts,
+        quality,
+        warnings: core.warnings.clone(),
+        stages: core,
+        timings,
+    }
+}
+
+/// The preview, zoomed on the wall point with the sharpest turn.
+fn preview_png(
+    mesh: &QuadMesh,
+    img: &image::DynamicImage,
+    pixel_size: f64,
+) -> Result<Vec<u8>, ArchmeshError> {
+    let grey = img.to_luma8();
+    let extent = [
+        0.0,
+        0.0,
+        grey.width() as f64 * pixel_size,
+        grey.height() as f64 * pixel_size,
+    ];
+    let focus =
+        sharpest_wall_point(mesh).unwrap_or(glam::DVec2::new(0.5 * extent[2], 0.5 * extent[3]));
+    let pic = crate::preview::render_preview(
+        Some(&grey),
+        extent,
+        &mesh.points,
+        &mesh.quads,
+        None,
+        focus,
+        &Default::default(),
+    );
+    let mut png = Vec::new();
+    pic.write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
+        .map_err(|e| ArchmeshError::Model(format!("preview.png: {e}")))?;
+    Ok(png)
+}
+
+fn sharpest_wall_point(mesh: &QuadMesh) -> Option<glam::DVec2> {
+    let ring = crate::topology::BoundaryRing::new(mesh);
+    let mut best: Option<(f64, u32)> = None;
+    for v in 0..mesh.points.len() as u32 {
+        if !ring.is_boundary(v) || !mesh.tags[v as usize].wall || mesh.tags[v as usize].frame != 0 {
+            continue;
+        }
+        let p = mesh.points[ring.prev[v as usize] as usize];
+        let q = mesh.points[v as usize];
+        let w = mesh.points[ring.next[v as usize] as usize];
+        let turn = (q - p).normalize_or_zero().dot((w - q).normalize_or_zero());
+        if best.is_none_or(|(t, _)| turn < t) {
+            best = Some((turn, v));
+        }
+    }
+    best.map(|(_, v)| mesh.points[v as usize])
+}
+
+/// The `n` worst quads by the paper's scaled Jacobian: (quad, value, centre).
+pub fn worst_quads(
+    mesh: &QuadMesh,
+    quality: &QualityReport,
+    n: usize,
+) -> Vec<(usize, f64, glam::DVec2)> {
+    let mut idx: Vec<usize> = (0..mesh.quads.len()).collect();
+    idx.sort_by(|&a, &b| {
+        quality.per_cell[a]
+            .scaled_jacobian
+            .total_cmp(&quality.per_cell[b].scaled_jacobian)
+    });
+    idx.into_iter()
+        .take(n)
+        .map(|q| {
+            let c = mesh.corners(q);
+            (
+                q,
+                quality.per_cell[q].scaled_jacobian,
+                0.25 * (c[0] + c[1] + c[2] + c[3]),
+            )
+        })
+        .collect()
+}

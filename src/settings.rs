@@ -1,0 +1,201 @@
+//! Typed settings of one `archmesh mesh` run: the case file's values, then
+//! the command-line overrides, turned into each stage's options. The
+//! library below this point never sees raw flags or TOML.
+
+use crate::case::CaseFile;
+use crate::field::{FieldOptions, Selection};
+use crate::output::OutputOptions;
+use crate::patches::PatchOptions;
+use crate::pipeline::CoreOptions;
+use crate::ArchmeshError;
+use std::path::PathBuf;
+
+/// Everything a run needs.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct RunSettings {
+    pub image: PathBuf,
+    pub title: String,
+    pub field: FieldOptions,
+    pub core: CoreOptions,
+    pub patches: PatchOptions,
+    pub output: OutputOptions,
+    pub out_dir: PathBuf,
+}
+
+/// Overrides given on the command line (None = keep the case value).
+#[derive(Debug, Clone, Default)]
+pub struct Overrides {
+    pub pixel_size: Option<f64>,
+    pub isovalue: Option<f64>,
+    pub level: Option<u32>,
+    pub cell_size: Option<f64>,
+    pub refine_levels: Option<u32>,
+    pub wall_cell_size: Option<f64>,
+    pub smoothing_iterations: Option<u32>,
+    pub formats: Option<Vec<String>>,
+    pub fluent_binary: bool,
+    pub out_dir: Option<PathBuf>,
+}
+
+/// Merges a case (or a bare image) with the overrides.
+pub fn resolve(
+    case: CaseFile,
+    case_dir: Option<PathBuf>,
+    image: PathBuf,
+    stem: &str,
+    o: Overrides,
+) -> Result<RunSettings, ArchmeshError> {
+    let image = match case_dir {
+        Some(dir) => dir.join(image),
+        None => image,
+    };
+    let pixel_size = o
+        .pixel_size
+        .or(case.pixel_size)
+        .ok_or_else(|| ArchmeshError::Option {
+            key: "pixel_size".into(),
+            why: "is required: give --pixel-size METRES_PER_PIXEL or `pixel_size` in the case file"
+                .into(),
+        })?;
+    let f = &case.field;
+    let tolerance = f.color_tolerance.unwrap_or(40.0);
+    let selection = match (f.fluid_color, f.solid_color) {
+        (Some(_), Some(_)) => {
+            return Err(ArchmeshError::Option {
+                key: "field.fluid_color".into(),
+                why: "and field.solid_color are both set; give only one".into(),
+            })
+        }
+        (Some(rgb), None) => Selection::FluidColor { rgb, tolerance },
+        (None, Some(rgb)) => Selection::SolidColor { rgb, tolerance },
+        (None, None) => Selection::Luminance,
+    };
+    let field = FieldOptions {
+        pixel_size,
+        isovalue: o.isovalue.or(f.isovalue).unwrap_or(128.0),
+        selection,
+        smoothing_sigma: f.smoothing_sigma.unwrap_or(0.0),
+    };
+    let m = &case.mesh;
+    let mut core = CoreOptions::default();
+    core.level.level = o.level.or(m.level);
+    core.level.cell_size = o.cell_size.or(m.cell_size);
+    core.level.min_feature_px = m.min_feature_px.unwrap_or(core.level.min_feature_px);
+    core.level.max_cell_px = m.max_cell_px.unwrap_or(core.level.max_cell_px);
+    core.refine.levels = o
+        .refine_levels
+        .or(m.refine_levels)
+        .unwrap_or(core.refine.levels);
+    core.refine.wall_cell_size = o.wall_cell_size.or(m.wall_cell_size);
+    core.smooth.iterations = o
+        .smoothing_iterations
+        .or(m.smoothing_iterations)
+        .unwrap_or(core.smooth.iterations);
+    core.smooth.feature_angle_deg = m.feature_angle.unwrap_or(core.smooth.feature_angle_deg);
+    core.smooth.cleanup_layer = m.cleanup_layer.unwrap_or(core.smooth.cleanup_layer);
+    check_core(&core)?;
+    let p = case.patches;
+    let d = PatchOptions::default();
+    let patches = PatchOptions {
+        left: p.left.unwrap_or(d.left),
+        right: p.right.unwrap_or(d.right),
+        bottom: p.bottom.unwrap_or(d.bottom),
+        top: p.top.unwrap_or(d.top),
+        wall: p.wall.unwrap_or(d.wall),
+        walls_per_object: p.walls_per_object.unwrap_or(d.walls_per_object),
+    };
+    let output = output_options(&case.output, &o)?;
+    Ok(RunSettings {
+        image,
+        title: case.title.unwrap_or_else(|| stem.to_string()),
+        field,
+        core,
+        patches,
+        output,
+        out_dir: o.out_dir.unwrap_or_else(|| PathBuf::from("out").join(stem)),
+    })
+}
+
+fn check_core(core: &CoreOptions) -> Result<(), ArchmeshError> {
+    let bad = |key: &str, why: String| {
+        Err(ArchmeshError::Option {
+            key: key.into(),
+            why,
+        })
+    };
+    if core.refine.levels > crate::refine::MAX_LEVELS {
+        return bad(
+            "refine_levels",
+            format!(
+                "{} is more than the {} allowed (each level triples the wall resolution)",
+                core.refine.levels,
+                crate::refine::MAX_LEVELS
+            ),
+        );
+    }
+    if let Some(w) = core.refine.wall_cell_size {
+        if !(w.is_finite() && w > 0.0) {
+            return bad(
+                "wall_cell_size",
+                format!("{w} must be a finite length > 0 in metres"),
+            );
+        }
+    }
+    if core.smooth.iterations > 1000 {
+        return bad(
+            "smoothing_iterations",
+            format!("{} is too many; use at most 1000", core.smooth.iterations),
+        );
+    }
+    if !(core.smooth.feature_angle_deg.is_finite()
+        && (0.0..=180.0).contains(&core.smooth.feature_angle_deg))
+    {
+        return bad(
+            "feature_angle",
+            format!(
+                "{} must be an angle in degrees between 0 and 180",
+                core.smooth.feature_angle_deg
+            ),
+        );
+    }
+    Ok(())
+}
+
+fn output_options(
+    t: &crate::case::OutputTable,
+    o: &Overrides,
+) -> Result<OutputOptions, ArchmeshError> {
+    let mut out = OutputOptions {
+        fluent_binary: o.fluent_binary || t.fluent_binary.unwrap_or(false),
+        extrusion: t.extrusion,
+        ..Default::default()
+    };
+    if let Some(formats) = o.formats.clone().or_else(|| t.formats.clone()) {
+        out.msh = false;
+        out.foam = false;
+        out.vtu = false;
+        for f in formats {
+            match f.trim() {
+                "msh" => out.msh = true,
+                "foam" => out.foam = true,
+                "vtu" => out.vtu = true,
+                "vtk" => out.legacy_vtk = true,
+                other => {
+                    return Err(ArchmeshError::Option {
+                        key: "formats".into(),
+                        why: format!("`{other}` is not a format; use msh, foam, vtu or vtk"),
+                    })
+                }
+            }
+        }
+    }
+    if let Some(dz) = out.extrusion {
+        if !(dz.is_finite() && dz > 0.0) {
+            return Err(ArchmeshError::Option {
+                key: "output.extrusion".into(),
+                why: format!("{dz} must be a finite thickness > 0 in metres"),
+            });
+        }
+    }
+    Ok(out)
+}

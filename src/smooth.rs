@@ -1,0 +1,375 @@
+//! Stage 5 — projection onto the isocontour, one clean-up pillow layer, and
+//! smoothing that never inverts an element.
+//!
+//! Projection (paper §Projection) moves each wall point onto F = α along
+//! the average of the normals of its two wall edges (for a point inserted
+//! on a straight edge that is the edge's own normal). Sharp corners, where
+//! the wall turns by more than `feature_angle_deg`, stay where the QEF put
+//! them. Boundary smoothing moves a wall point towards the midpoint of its
+//! two neighbours along the tangent and projects it back; frame points
+//! slide along the frame. Interior points move towards the area-weighted
+//! mean of the centroids of their quads (the paper's smoothing). Every move
+//! is checked: it is shortened, then rejected, if it would lower the worst
+//! scaled Jacobian of the quads around the point below both its old value
+//! and `accept_quality`.
+
+use crate::field::Field;
+use crate::mesh::{corner_areas, QuadMesh};
+use crate::pillow::{is_wall_edge, left_normal, pillow, wall_offsets};
+use crate::topology::{BoundaryRing, PointQuads};
+use glam::DVec2;
+
+/// Options of stage 5.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct SmoothOptions {
+    /// Project wall points onto the isocontour. Default true.
+    pub project: bool,
+    /// Insert one pillow layer at the walls so that no quad keeps two edges
+    /// on a wall. Default true.
+    pub cleanup_layer: bool,
+    /// Height of that layer as a fraction of the local wall edge length. Default 0.4.
+    pub cleanup_fraction: f64,
+    /// Smoothing sweeps. Default 10.
+    pub iterations: u32,
+    /// Wall points turning by more than this (degrees) are sharp corners and
+    /// never move. Default 30°.
+    pub feature_angle_deg: f64,
+    /// A move may lower the local worst scaled Jacobian only while it stays
+    /// above this. Default 0.7.
+    pub accept_quality: f64,
+}
+
+impl Default for SmoothOptions {
+    fn default() -> Self {
+        SmoothOptions {
+            project: true,
+            cleanup_layer: true,
+            cleanup_fraction: 0.4,
+            iterations: 10,
+            feature_angle_deg: 30.0,
+            accept_quality: 0.7,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Default, serde::Serialize)]
+pub struct SmoothResult {
+    pub projected: usize,
+    pub sharp_corners: usize,
+    pub moves_accepted: usize,
+    pub moves_rejected: usize,
+}
+
+/// Right after dual contouring: the clean-up layer and a first smoothing,
+/// so that every quad is convex before the templates split it.
+pub fn untangle(mesh: QuadMesh, field: &Field, opts: &SmoothOptions) -> (QuadMesh, SmoothResult) {
+    let mut mesh = if opts.cleanup_layer {
+        cleanup_layer(&mesh, opts.cleanup_fraction)
+    } else {
+        mesh
+    };
+    let frozen = vec![false; mesh.points.len()];
+    let s = relax(&mut mesh, Some(field), &frozen, opts);
+    (mesh, s.into())
+}
+
+/// After refinement: projection onto the contour, then smoothing (mesh in pixel units).
+pub fn smooth(mesh: QuadMesh, field: &Field, opts: &SmoothOptions) -> (QuadMesh, SmoothResult) {
+    let mut mesh = mesh;
+    let projected = if opts.project {
+        project_walls(&mut mesh, field, opts.feature_angle_deg)
+    } else {
+        0
+    };
+    let frozen = vec![false; mesh.points.len()];
+    let s = relax(&mut mesh, Some(field), &frozen, opts);
+    (
+        mesh,
+        SmoothResult {
+            projected,
+            ..s.into()
+        },
+    )
+}
+
+impl From<RelaxStats> for SmoothResult {
+    fn from(s: RelaxStats) -> Self {
+        SmoothResult {
+            projected: 0,
+            sharp_corners: s.sharp_corners,
+            moves_accepted: s.moves_accepted,
+            moves_rejected: s.moves_rejected,
+        }
+    }
+}
+
+/// Turning angle (degrees) of the boundary at v.
+fn turn_deg(mesh: &QuadMesh, ring: &BoundaryRing, v: u32) -> f64 {
+    let p = mesh.points[ring.prev[v as usize] as usize];
+    let q = mesh.points[v as usize];
+    let w = mesh.points[ring.next[v as usize] as usize];
+    let (a, b) = ((q - p).normalize_or_zero(), (w - q).normalize_or_zero());
+    a.perp_dot(b).atan2(a.dot(b)).to_degrees().abs()
+}
+
+/// Wall points that must not move: sharp corners and wall feet.
+fn pinned(mesh: &QuadMesh, ring: &BoundaryRing, feature_deg: f64) -> Vec<bool> {
+    (0..mesh.points.len() as u32)
+        .map(|v| {
+            let t = mesh.tags[v as usize];
+            if t.is_fixed_corner() {
+                return true;
+            }
+            ring.is_boundary(v) && t.wall && turn_deg(mesh, ring, v) > feature_deg
+        })
+        .collect()
+}
+
+fn project_walls(mesh: &mut QuadMesh, field: &Field, feature_deg: f64) -> usize {
+    let ring = BoundaryRing::new(mesh);
+    let pin = pinned(mesh, &ring, feature_deg);
+    let around = PointQuads::new(mesh);
+    let mut moved = 0;
+    for v in 0..mesh.points.len() as u32 {
+        let (p, w) = (ring.prev[v as usize], ring.next[v as usize]);
+        if pin[v as usize] || !ring.is_boundary(v) || !mesh.tags[v as usize].wall {
+            continue;
+        }
+        if !is_wall_edge(&mesh.tags, p, v) || !is_wall_edge(&mesh.tags, v, w) {
+            continue;
+        }
+        let pos = |i: u32| mesh.points[i as usize];
+        let n = (left_normal(pos(p), pos(v)) + left_normal(pos(v), pos(w))).normalize_or_zero();
+        let reach = 0.5 * (pos(v).distance(pos(p)) + pos(v).distance(pos(w)));
+        if let Some(target) = contour_along(field, pos(v), n, reach) {
+            if try_move(mesh, &around, v, target, 0.0) {
+                moved += 1;
+            }
+        }
+    }
+    moved
+}
+
+/// The point where F = α on the line p + s·n, |s| ≤ reach, nearest to p.
+pub fn contour_along(field: &Field, p: DVec2, n: DVec2, reach: f64) -> Option<DVec2> {
+    let f0 = field.sample(p);
+    if f0.abs() < 1e-4 || n == DVec2::ZERO {
+        return None;
+    }
+    // F grows into the fluid (along +n); go uphill from solid, downhill from fluid.
+    let dir = if f0 < 0.0 { n } else { -n };
+    let steps = 16;
+    let mut prev = p;
+    for s in 1..=steps {
+        let q = p + dir * (reach * s as f64 / steps as f64);
+        if (field.sample(q) >= 0.0) != (f0 >= 0.0) {
+            return Some(field.crossing(prev, q));
+        }
+        prev = q;
+    }
+    None
+}
+
+fn cleanup_layer(mesh: &QuadMesh, fraction: f64) -> QuadMesh {
+    let ring = BoundaryRing::new(mesh);
+    let offsets = wall_offsets(mesh, &ring);
+    let mut scale: Vec<f64> = (0..mesh.points.len())
+        .map(|v| {
+            let (p, w) = (ring.prev[v], ring.next[v]);
+            if p == u32::MAX {
+                return 0.0;
+            }
+            let q = mesh.points[v];
+            0.5 * (q.distance(mesh.points[p as usize]) + q.distance(mesh.points[w as usize]))
+        })
+        .collect();
+    // Halve the layer where it would invert an old quad.
+    for _ in 0..6 {
+        let out = pillow(mesh, &[fraction], &scale, &offsets);
+        let bad = inverted_quads(&out.mesh);
+        if bad.is_empty() {
+            return out.mesh;
+        }
+        for q in bad {
+            for &v in &mesh.quads.get(q).copied().unwrap_or([u32::MAX; 4]) {
+                if let Some(s) = scale.get_mut(v as usize) {
+                    *s *= 0.5;
+                }
+            }
+        }
+    }
+    pillow(mesh, &[fraction], &scale, &offsets).mesh
+}
+
+fn inverted_quads(mesh: &QuadMesh) -> Vec<usize> {
+    (0..mesh.quads.len())
+        .filter(|&q| corner_areas(mesh.corners(q)).iter().any(|a| *a <= 0.0))
+        .collect()
+}
+
+/// Worst corner sine over the quads around v.
+pub fn local_quality(mesh: &QuadMesh, around: &PointQuads, v: u32) -> f64 {
+    around
+        .of(v)
+        .iter()
+        .map(|&q| min_corner_sine(mesh.corners(q as usize)))
+        .fold(f64::INFINITY, f64::min)
+}
+
+pub fn min_corner_sine(p: [DVec2; 4]) -> f64 {
+    let a = corner_areas(p);
+    (0..4)
+        .map(|k| {
+            let l_prev = (p[k] - p[(k + 3) % 4]).length();
+            let l_next = (p[(k + 1) % 4] - p[k]).length();
+            let d = l_prev * l_next;
+            if d > 0.0 {
+                a[k] / d
+            } else {
+                -1.0
+            }
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// Moves v towards `target` if the quads around it stay acceptable;
+/// tries the full step, then a half and a quarter.
+fn try_move(mesh: &mut QuadMesh, around: &PointQuads, v: u32, target: DVec2, accept: f64) -> bool {
+    let old = mesh.points[v as usize];
+    let before = local_quality(mesh, around, v);
+    for f in [1.0, 0.5, 0.25] {
+        mesh.points[v as usize] = old.lerp(target, f);
+        let after = local_quality(mesh, around, v);
+        if after > 0.0 && (after >= before || after >= accept) {
+            return true;
+        }
+    }
+    mesh.points[v as usize] = old;
+    false
+}
+
+/// Statistics of `relax`.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct RelaxStats {
+    pub sharp_corners: usize,
+    pub moves_accepted: usize,
+    pub moves_rejected: usize,
+}
+
+/// Smoothing sweeps over the points near the walls (the uniform interior is
+/// already made of squares). `frozen` points never move. With a field, wall
+/// points are re-projected after each tangential move.
+pub fn relax(
+    mesh: &mut QuadMesh,
+    field: Option<&Field>,
+    frozen: &[bool],
+    opts: &SmoothOptions,
+) -> RelaxStats {
+    let ring = BoundaryRing::new(mesh);
+    let around = PointQuads::new(mesh);
+    let pin = pinned(mesh, &ring, opts.feature_angle_deg);
+    let mut stats = RelaxStats {
+        sharp_corners: pin.iter().filter(|p| **p).count(),
+        ..Default::default()
+    };
+    let active = active_points(mesh, &around);
+    for _ in 0..opts.iterations {
+        for &v in &active {
+            if frozen[v as usize] || pin[v as usize] {
+                continue;
+            }
+            let Some(target) = smoothing_target(mesh, &ring, &around, field, v) else {
+                continue;
+            };
+            if target.distance_squared(mesh.points[v as usize]) < 1e-18 {
+                continue;
+            }
+            if try_move(mesh, &around, v, target, opts.accept_quality) {
+                stats.moves_accepted += 1;
+            } else {
+                stats.moves_rejected += 1;
+            }
+        }
+    }
+    stats
+}
+
+/// Points of non-square quads and two rings around them, ascending.
+fn active_points(mesh: &QuadMesh, around: &PointQuads) -> Vec<u32> {
+    let mut on = vec![false; mesh.points.len()];
+    for q in 0..mesh.quads.len() {
+        if min_corner_sine(mesh.corners(q)) < 0.999 || aspect(mesh.corners(q)) > 1.01 {
+            for &v in &mesh.quads[q] {
+                on[v as usize] = true;
+            }
+        }
+    }
+    for _ in 0..2 {
+        let seeds: Vec<u32> = (0..on.len() as u32).filter(|&v| on[v as usize]).collect();
+        for v in seeds {
+            for &q in around.of(v) {
+                for &w in &mesh.quads[q as usize] {
+                    on[w as usize] = true;
+                }
+            }
+        }
+    }
+    (0..on.len() as u32).filter(|&v| on[v as usize]).collect()
+}
+
+fn aspect(p: [DVec2; 4]) -> f64 {
+    let x1 = (p[1] + p[2] - p[0] - p[3]).length();
+    let x2 = (p[2] + p[3] - p[0] - p[1]).length();
+    x1.max(x2) / x1.min(x2).max(1e-300)
+}
+
+fn smoothing_target(
+    mesh: &QuadMesh,
+    ring: &BoundaryRing,
+    around: &PointQuads,
+    field: Option<&Field>,
+    v: u32,
+) -> Option<DVec2> {
+    let tag = mesh.tags[v as usize];
+    let pos = |i: u32| mesh.points[i as usize];
+    if !ring.is_boundary(v) {
+        return Some(area_weighted_centroid(mesh, around, v));
+    }
+    let (p, w) = (ring.prev[v as usize], ring.next[v as usize]);
+    let mid = 0.5 * (pos(p) + pos(w));
+    if tag.frame != 0 {
+        // Slide along the frame line only when both neighbours are on it.
+        let shared = tag.frame & mesh.tags[p as usize].frame & mesh.tags[w as usize].frame;
+        let q = pos(v);
+        return match shared {
+            1 | 2 => Some(DVec2::new(q.x, mid.y)),
+            4 | 8 => Some(DVec2::new(mid.x, q.y)),
+            _ => None,
+        };
+    }
+    let t = (pos(w) - pos(p)).normalize_or_zero();
+    let q = pos(v);
+    let slid = q + t * (mid - q).dot(t);
+    let Some(field) = field else {
+        return Some(slid);
+    };
+    let n = t.perp();
+    let reach = 0.5 * pos(p).distance(pos(w));
+    Some(contour_along(field, slid, n, reach).unwrap_or(slid))
+}
+
+fn area_weighted_centroid(mesh: &QuadMesh, around: &PointQuads, v: u32) -> DVec2 {
+    let (mut sum, mut weight) = (DVec2::ZERO, 0.0);
+    for &q in around.of(v) {
+        let p = mesh.corners(q as usize);
+        let area = 0.5 * (p[2] - p[0]).perp_dot(p[3] - p[1]);
+        let centroid = 0.25 * (p[0] + p[1] + p[2] + p[3]);
+        sum += centroid * area.abs();
+        weight += area.abs();
+    }
+    if weight > 0.0 {
+        sum / weight
+    } else {
+        mesh.points[v as usize]
+    }
+}

@@ -1,0 +1,62 @@
+//! Adjacency helpers shared by the stages: point → quads (CSR) and the
+//! boundary loops with each boundary point's predecessor and successor.
+
+use crate::mesh::QuadMesh;
+
+/// Point → incident quads, compressed rows.
+pub struct PointQuads {
+    offsets: Vec<u32>,
+    quads: Vec<u32>,
+}
+
+impl PointQuads {
+    pub fn new(mesh: &QuadMesh) -> Self {
+        let n = mesh.points.len();
+        let mut offsets = vec![0u32; n + 1];
+        for c in &mesh.quads {
+            for &v in c {
+                offsets[v as usize + 1] += 1;
+            }
+        }
+        for i in 0..n {
+            offsets[i + 1] += offsets[i];
+        }
+        let mut fill = offsets.clone();
+        let mut quads = vec![0u32; offsets[n] as usize];
+        for (q, c) in mesh.quads.iter().enumerate() {
+            for &v in c {
+                quads[fill[v as usize] as usize] = q as u32;
+                fill[v as usize] += 1;
+            }
+        }
+        PointQuads { offsets, quads }
+    }
+
+    pub fn of(&self, v: u32) -> &[u32] {
+        &self.quads[self.offsets[v as usize] as usize..self.offsets[v as usize + 1] as usize]
+    }
+}
+
+/// For each boundary point, the previous and next point along its loop
+/// (the fluid lies to the left). `u32::MAX` for interior points.
+pub struct BoundaryRing {
+    pub prev: Vec<u32>,
+    pub next: Vec<u32>,
+}
+
+impl BoundaryRing {
+    pub fn new(mesh: &QuadMesh) -> Self {
+        let n = mesh.points.len();
+        let mut prev = vec![u32::MAX; n];
+        let mut next = vec![u32::MAX; n];
+        for e in mesh.boundary_edges() {
+            next[e.nodes[0] as usize] = e.nodes[1];
+            prev[e.nodes[1] as usize] = e.nodes[0];
+        }
+        BoundaryRing { prev, next }
+    }
+
+    pub fn is_boundary(&self, v: u32) -> bool {
+        self.next[v as usize] != u32::MAX
+    }
+}

@@ -1,0 +1,53 @@
+//! The VTK files parse back (with vtkio) to the right cells and arrays.
+mod common;
+
+use archmesh_writers::vtk;
+use vtkio::model::{Attribute, CellType, DataSet, Piece, VertexNumbers, Vtk};
+
+fn piece(v: Vtk) -> vtkio::model::UnstructuredGridPiece {
+    match v.data {
+        DataSet::UnstructuredGrid { pieces, .. } => match pieces.into_iter().next() {
+            Some(Piece::Inline(p)) => *p,
+            _ => panic!("expected one inline piece"),
+        },
+        _ => panic!("expected an unstructured grid"),
+    }
+}
+
+fn names(p: &vtkio::model::UnstructuredGridPiece) -> Vec<String> {
+    p.data
+        .cell
+        .iter()
+        .map(|a| match a {
+            Attribute::DataArray(d) => d.name.clone(),
+            Attribute::Field { name, .. } => name.clone(),
+        })
+        .collect()
+}
+
+#[test]
+fn vtu_and_legacy_parse_back() {
+    let m = common::jittered_grid();
+    let fm = m.validate().expect("valid");
+    let mut xml = Vec::new();
+    vtk::write_vtu(&fm, &mut xml).expect("vtu");
+    let p = piece(Vtk::parse_xml(xml.as_slice()).expect("parse vtu"));
+    assert_eq!(p.cells.types.len(), m.cells.len());
+    assert!(p.cells.types.iter().all(|t| *t == CellType::Quad));
+    assert_eq!(names(&p), vec!["cell_id_half", "zone"]);
+    if let VertexNumbers::XML { connectivity, .. } = &p.cells.cell_verts {
+        assert_eq!(connectivity[..4], fm.cell(0).map(u64::from));
+    }
+
+    let mut legacy = Vec::new();
+    vtk::write_legacy_vtk(&fm, &mut legacy).expect("vtk");
+    let p = piece(Vtk::parse_legacy_be(legacy.as_slice()).expect("parse legacy"));
+    assert_eq!(p.cells.types.len(), m.cells.len());
+
+    let mut bnd = Vec::new();
+    vtk::write_boundary_vtu(&fm, &mut bnd).expect("boundary");
+    let p = piece(Vtk::parse_xml(bnd.as_slice()).expect("parse boundary"));
+    assert_eq!(p.cells.types.len(), m.boundary.len());
+    assert!(p.cells.types.iter().all(|t| *t == CellType::Line));
+    assert_eq!(names(&p), vec!["patch"]);
+}
