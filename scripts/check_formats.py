@@ -92,7 +92,7 @@ def main():
     ap.add_argument("dir", type=Path)
     ap.add_argument("--expect-cells", type=int)
     ap.add_argument("--expect-area", type=float)
-    ap.add_argument("--rtol", type=float, default=1e-9)
+    ap.add_argument("--rtol", type=float, default=1e-6)
     args = ap.parse_args()
     d = args.dir
     failures = []

@@ -43,6 +43,14 @@ fn print_summary(o: &archmesh::run::RunOutcome, verbose: bool) {
     for w in r.warnings.iter().take(if verbose { usize::MAX } else { 5 }) {
         println!("warning: {w}");
     }
+    if verbose {
+        for w in &r.worst_cells {
+            println!(
+                "worst cell {}: scaled Jacobian {:.3} at ({:.3}, {:.3}) m",
+                w.cell, w.scaled_jacobian, w.x, w.y
+            );
+        }
+    }
     for f in &o.files {
         if verbose
             || !f

@@ -11,9 +11,12 @@
 //!
 //! Each view draws, bottom to top: the optional grey drawing (faded), an
 //! optional per-cell tint (viridis colour map over a 0..1 scalar), and every
-//! mesh edge once as a thin anti-aliased dark line. Edges are binned by their
-//! on-screen length: short edges are drawn fainter, so regions with cells
-//! smaller than a pixel read as a tint rather than a black blot.
+//! mesh edge once as a thin anti-aliased dark line. An edge's opacity is
+//! proportional to the on-screen thickness of the thinnest cell it bounds
+//! (full opacity from about 4 px), so regions of cells smaller than a pixel,
+//! including thin boundary-layer cells, read as an even grey tint rather than
+//! a black blot. Cells and edges smaller than a pixel are splatted into
+//! per-pixel accumulators instead of being rasterised one by one.
 //!
 //! Mesh coordinates are metres with y up; picture row 0 is the top.
 //! Everything is clipped to each view before it is handed to `tiny-skia`,
@@ -129,8 +132,8 @@ pub fn render_preview(
     let main = scene.render_view(&layout.main);
     blit(&mut canvas, &main, layout.main.left, layout.main.top);
     // Marker of the inset region in the main view.
-    let [x0, y0] = layout.main.to_canvas(layout.inset.world_min());
-    let [x1, y1] = layout.main.to_canvas(layout.inset.world_max());
+    let [x0, y0] = layout.main.canvas_of(layout.inset.world_min());
+    let [x1, y1] = layout.main.canvas_of(layout.inset.world_max());
     draw_frame(
         &mut canvas,
         [x0.min(x1), y0.min(y1), x0.max(x1), y0.max(y1)],
@@ -259,12 +262,12 @@ struct View {
 
 impl View {
     /// World → view-local pixel coordinates (x right, y down).
-    fn to_px(&self, p: DVec2) -> DVec2 {
+    fn px_of(&self, p: DVec2) -> DVec2 {
         DVec2::new((p.x - self.wx0) * self.scale, (self.wy1 - p.y) * self.scale)
     }
     /// World → canvas pixel coordinates.
-    fn to_canvas(&self, p: DVec2) -> [f64; 2] {
-        let q = self.to_px(p);
+    fn canvas_of(&self, p: DVec2) -> [f64; 2] {
+        let q = self.px_of(p);
         [q.x + f64::from(self.left), q.y + f64::from(self.top)]
     }
     /// World coordinates of the view's bottom-left corner.
@@ -451,7 +454,7 @@ impl Scene<'_> {
             let Some(corners) = quad_points(self.points, q) else {
                 continue;
             };
-            let px = corners.map(|p| view.to_px(p));
+            let px = corners.map(|p| view.px_of(p));
             let (lo, hi) = bounds(&px);
             if hi.x < clip.lo.x || hi.y < clip.lo.y || lo.x > clip.hi.x || lo.y > clip.hi.y {
                 continue;
@@ -525,7 +528,7 @@ impl Scene<'_> {
         let log_ratio = (EDGE_ALPHA_MAX / EDGE_ALPHA_MIN).ln();
         for e in self.edges {
             let (pa, pb) = (self.points[e.a as usize], self.points[e.b as usize]);
-            let (p, q) = (view.to_px(pa), view.to_px(pb));
+            let (p, q) = (view.px_of(pa), view.px_of(pb));
             let alpha = (EDGE_INK * f64::from(e.thickness) * view.scale)
                 .clamp(EDGE_ALPHA_MIN, EDGE_ALPHA_MAX);
             let len = p.distance(q);
@@ -858,7 +861,7 @@ mod tests {
             }
         }
         // Marker in the main view around the focus.
-        let [mx, my] = layout.main.to_canvas(focus - DVec2::splat(0.6));
+        let [mx, my] = layout.main.canvas_of(focus - DVec2::splat(0.6));
         let found = (0..4).any(|d| img.get_pixel(mx as u32 + d, my as u32 - d).0 == FRAME_COLOUR);
         assert!(found, "no marker near ({mx}, {my})");
         // Grid lines are visible in the inset: 10 m * 0.06 = 0.6 m half-width,
@@ -971,76 +974,5 @@ mod tests {
         assert!(out
             .iter()
             .all(|p| p.x >= 0.0 && p.y >= 0.0 && p.x <= 5.0 && p.y <= 5.0));
-    }
-}
-
-#[cfg(test)]
-mod visual {
-    use super::*;
-
-    /// Graded `nx × ny` grid over `[x0, x1] × [0, y1]`, finer towards y = 0.
-    fn graded(
-        nx: u32,
-        ny: u32,
-        x0: f64,
-        x1: f64,
-        y1: f64,
-    ) -> (Vec<DVec2>, Vec<[u32; 4]>, Vec<f32>) {
-        let mut pts = Vec::new();
-        for j in 0..=ny {
-            let t = f64::from(j) / f64::from(ny);
-            let y = y1 * t.powi(3);
-            for i in 0..=nx {
-                let x = x0 + (x1 - x0) * f64::from(i) / f64::from(nx);
-                pts.push(DVec2::new(x, y));
-            }
-        }
-        let id = |i: u32, j: u32| j * (nx + 1) + i;
-        let mut quads = Vec::new();
-        let mut col = Vec::new();
-        for j in 0..ny {
-            for i in 0..nx {
-                quads.push([id(i, j), id(i + 1, j), id(i + 1, j + 1), id(i, j + 1)]);
-                col.push(j as f32 / ny as f32);
-            }
-        }
-        (pts, quads, col)
-    }
-
-    /// Renders `/tmp/preview_test.png` for a visual check:
-    /// `cargo test --release --lib preview::visual -- --ignored --nocapture`.
-    #[test]
-    #[ignore]
-    fn write_preview_png() {
-        let bg = image::open("cases/reichstag/drawing.png")
-            .unwrap()
-            .to_luma8();
-        let (pts, quads, col) = graded(300, 120, -20.0, 177.0, 80.0);
-        let t = std::time::Instant::now();
-        let img = render_preview(
-            Some(&bg),
-            [0.0, 0.0, 157.0, 60.0],
-            &pts,
-            &quads,
-            Some(&col),
-            DVec2::new(30.0, 28.0),
-            &PreviewOptions::default(),
-        );
-        println!("{} quads: {:?}", quads.len(), t.elapsed());
-        img.save("/tmp/preview_test.png").unwrap();
-
-        let (pts, quads, col) = graded(2000, 1000, 0.0, 157.0, 60.0);
-        let t = std::time::Instant::now();
-        let img = render_preview(
-            Some(&bg),
-            [0.0, 0.0, 157.0, 60.0],
-            &pts,
-            &quads,
-            Some(&col),
-            DVec2::new(30.0, 28.0),
-            &PreviewOptions::default(),
-        );
-        println!("{} quads: {:?}", quads.len(), t.elapsed());
-        img.save("/tmp/preview_test_2m.png").unwrap();
     }
 }

@@ -63,7 +63,18 @@ pub fn refine(mut mesh: QuadMesh, levels: u32) -> (QuadMesh, RefineResult) {
         ..Default::default()
     };
     for _ in 0..levels {
-        let mut marks: Vec<bool> = mesh.tags.iter().map(|t| t.wall).collect();
+        let marks_wall: Vec<bool> = mesh.tags.iter().map(|t| t.wall).collect();
+        // Mark every vertex of the quads that touch the wall (as LBIE marks
+        // the cells the contour crosses): the refined band is then a whole
+        // cell thick and the transition templates sit away from the wall.
+        let mut marks = marks_wall.clone();
+        for c in &mesh.quads {
+            if c.iter().any(|&v| marks_wall[v as usize]) {
+                for &v in c {
+                    marks[v as usize] = true;
+                }
+            }
+        }
         res.closure_passes
             .push(close_marks(&mesh.quads, &mut marks));
         let (next, refined) = refine_once(&mesh, &marks);

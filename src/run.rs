@@ -27,6 +27,17 @@ pub struct RunReport {
     pub stages: CoreReport,
     pub timings: Vec<StageTime>,
     pub warnings: Vec<String>,
+    /// The ten worst cells by the paper's scaled Jacobian, to find them in ParaView.
+    pub worst_cells: Vec<WorstCell>,
+}
+
+#[derive(Debug, serde::Serialize)]
+pub struct WorstCell {
+    pub cell: usize,
+    pub scaled_jacobian: f64,
+    /// Centre, metres.
+    pub x: f64,
+    pub y: f64,
 }
 
 #[derive(Debug, serde::Serialize)]
@@ -55,16 +66,6 @@ pub fn run_mesh(s: &RunSettings, progress: &mut dyn Progress) -> Result<RunOutco
     });
     let patches = crate::patches::assign(&mesh, &s.patches);
     let model = to_model(&mesh, &patches, &quality, &[]);
-    if std::env::var_os("ARCHMESH_DEBUG_WORST").is_some() {
-        for (q, sj, c) in worst_quads(&mesh, &quality, 12) {
-            eprintln!(
-                "worst quad {q}: sj {sj:.3} at ({:.2}, {:.2}) {:?}",
-                c.x,
-                c.y,
-                mesh.quads[q].map(|v| mesh.tags[v as usize])
-            );
-        }
-    }
     let report = build_report(s, &mesh, &patches, quality, core, timings);
 
     progress.stage("write");
@@ -107,7 +108,17 @@ fn build_report(
                 .count(),
         })
         .collect();
+    let worst_cells = worst_quads(mesh, &quality, 10)
+        .into_iter()
+        .map(|(cell, sj, c)| WorstCell {
+            cell,
+            scaled_jacobian: sj,
+            x: c.x,
+            y: c.y,
+        })
+        .collect();
     RunReport {
+        worst_cells,
         archmesh_version: env!("CARGO_PKG_VERSION"),
         title: s.title.clone(),
         image: s.image.display().to_string(),

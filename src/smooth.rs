@@ -37,6 +37,9 @@ pub struct SmoothOptions {
     /// A move may lower the local worst scaled Jacobian only while it stays
     /// above this. Default 0.7.
     pub accept_quality: f64,
+    /// Quads whose scaled Jacobian stays below this after smoothing get
+    /// their interior points optimised directly. Default 0.6.
+    pub optimise_below: f64,
 }
 
 impl Default for SmoothOptions {
@@ -48,6 +51,7 @@ impl Default for SmoothOptions {
             iterations: 10,
             feature_angle_deg: 30.0,
             accept_quality: 0.7,
+            optimise_below: 0.6,
         }
     }
 }
@@ -62,7 +66,16 @@ pub struct SmoothResult {
 
 /// Right after dual contouring: the clean-up layer and a first smoothing,
 /// so that every quad is convex before the templates split it.
-pub fn untangle(mesh: QuadMesh, field: &Field, opts: &SmoothOptions) -> (QuadMesh, SmoothResult) {
+pub fn untangle(
+    mut mesh: QuadMesh,
+    field: &Field,
+    opts: &SmoothOptions,
+) -> (QuadMesh, SmoothResult) {
+    let projected = if opts.project {
+        project_walls(&mut mesh, field, opts.feature_angle_deg)
+    } else {
+        0
+    };
     let mut mesh = if opts.cleanup_layer {
         cleanup_layer(&mesh, opts.cleanup_fraction)
     } else {
@@ -70,7 +83,13 @@ pub fn untangle(mesh: QuadMesh, field: &Field, opts: &SmoothOptions) -> (QuadMes
     };
     let frozen = vec![false; mesh.points.len()];
     let s = relax(&mut mesh, Some(field), &frozen, opts);
-    (mesh, s.into())
+    (
+        mesh,
+        SmoothResult {
+            projected,
+            ..s.into()
+        },
+    )
 }
 
 /// After refinement: projection onto the contour, then smoothing (mesh in pixel units).
@@ -125,6 +144,10 @@ fn pinned(mesh: &QuadMesh, ring: &BoundaryRing, feature_deg: f64) -> Vec<bool> {
         .collect()
 }
 
+/// A projection may lower the local worst scaled Jacobian only while it
+/// stays above this.
+const PROJECTION_QUALITY: f64 = 0.35;
+
 fn project_walls(mesh: &mut QuadMesh, field: &Field, feature_deg: f64) -> usize {
     let ring = BoundaryRing::new(mesh);
     let pin = pinned(mesh, &ring, feature_deg);
@@ -142,7 +165,7 @@ fn project_walls(mesh: &mut QuadMesh, field: &Field, feature_deg: f64) -> usize 
         let n = (left_normal(pos(p), pos(v)) + left_normal(pos(v), pos(w))).normalize_or_zero();
         let reach = 0.5 * (pos(v).distance(pos(p)) + pos(v).distance(pos(w)));
         if let Some(target) = contour_along(field, pos(v), n, reach) {
-            if try_move(mesh, &around, v, target, 0.0) {
+            if try_move(mesh, &around, v, target, PROJECTION_QUALITY) {
                 moved += 1;
             }
         }
@@ -291,7 +314,71 @@ pub fn relax(
             }
         }
     }
+    optimise_worst(mesh, &around, &ring, frozen, &pin, opts.optimise_below);
     stats
+}
+
+/// Hill-climbing on the worst quads: each free interior point of a quad
+/// whose scaled Jacobian is below `threshold` tries eight directions at a
+/// shrinking step and keeps the position that raises the worst scaled
+/// Jacobian around it the most. Laplacian-type smoothing cannot undo the
+/// kinks that templates leave next to sharp corners; this can.
+fn optimise_worst(
+    mesh: &mut QuadMesh,
+    around: &PointQuads,
+    ring: &BoundaryRing,
+    frozen: &[bool],
+    pin: &[bool],
+    threshold: f64,
+) {
+    for _sweep in 0..4 {
+        let mut bad: Vec<u32> = (0..mesh.quads.len())
+            .filter(|&q| min_corner_sine(mesh.corners(q)) < threshold)
+            .flat_map(|q| mesh.quads[q])
+            .filter(|&v| !frozen[v as usize] && !pin[v as usize] && !ring.is_boundary(v))
+            .collect();
+        bad.sort_unstable();
+        bad.dedup();
+        if bad.is_empty() {
+            return;
+        }
+        for v in bad {
+            hill_climb(mesh, around, v);
+        }
+    }
+}
+
+fn hill_climb(mesh: &mut QuadMesh, around: &PointQuads, v: u32) {
+    let p = mesh.points[v as usize];
+    let mut step = around
+        .of(v)
+        .iter()
+        .flat_map(|&q| {
+            let c = mesh.corners(q as usize);
+            (0..4).map(move |k| c[k].distance(c[(k + 1) % 4]))
+        })
+        .fold(f64::INFINITY, f64::min)
+        * 0.25;
+    let mut best = local_quality(mesh, around, v);
+    let mut at = p;
+    for _ in 0..12 {
+        let mut improved = false;
+        for k in 0..8 {
+            let a = k as f64 * std::f64::consts::FRAC_PI_4;
+            let cand = at + DVec2::new(a.cos(), a.sin()) * step;
+            mesh.points[v as usize] = cand;
+            let q = local_quality(mesh, around, v);
+            if q > best + 1e-9 {
+                best = q;
+                at = cand;
+                improved = true;
+            }
+        }
+        mesh.points[v as usize] = at;
+        if !improved {
+            step *= 0.5;
+        }
+    }
 }
 
 /// Points of non-square quads and two rings around them, ascending.

@@ -279,7 +279,7 @@ pub enum YplusError {
     /// The Reynolds number is outside the correlation's range.
     #[error(
         "Reynolds number {reynolds:.6e} is outside the range of the {correlation} correlation \
-         ({min:.4e} < Re, Re below {max:.1e}); choose another correlation or check U, L, rho, mu"
+         (accepted: {min:.4e} < Re, up to {max:.1e}); choose another correlation or check U, L, rho, mu"
     )]
     ReynoldsOutOfRange {
         /// The correlation.

@@ -226,8 +226,7 @@ proptest! {
         let b = quad_quality(p.map(map));
         for m in Metric::ALL {
             let (x, y) = (m.of(&a), m.of(&b));
-            let tol = if m == Metric::SkewAngle { 1e-7 } else { 1e-7 };
-            prop_assert!(close(x, y, tol), "{:?}: {} vs {}", m, x, y);
+            prop_assert!(close(x, y, 1e-8), "{:?}: {} vs {}", m, x, y);
         }
     }
 }

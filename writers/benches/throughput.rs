@@ -1,7 +1,7 @@
-//! Timing of validate and each writer on a large grid. Ignored by default;
-//! run with `cargo test --release -p archmesh-writers --test throughput --
-//! --ignored --nocapture` (ARCHMESH_BENCH_N sets the grid side, default 1414,
-//! about 2 million quads).
+//! Benchmark: time of validate and of each writer on a large grid.
+//! `cargo bench -p archmesh-writers --bench throughput` (ARCHMESH_BENCH_N
+//! sets the grid side, default 1414, about 2 million quads).
+#[path = "../tests/common/mod.rs"]
 mod common;
 
 use archmesh_writers::fluent::{write_fluent, FluentEncoding, FluentOptions};
@@ -35,9 +35,7 @@ fn timed(label: &str, f: impl FnOnce(&mut Sink) -> io::Result<()>) {
     );
 }
 
-#[test]
-#[ignore]
-fn throughput() {
+fn main() {
     let n: usize = std::env::var("ARCHMESH_BENCH_N")
         .ok()
         .and_then(|v| v.parse().ok())
