@@ -28,9 +28,86 @@ pub struct Cli {
 pub enum Command {
     /// Mesh a case file (.toml) or an image.
     Mesh(MeshArgs),
+    /// First-cell height for a target y+ (flat-plate skin-friction chain).
+    Yplus(YplusArgs),
 }
 
 #[derive(Debug, Args)]
+#[command(allow_negative_numbers = true)]
+pub struct YplusArgs {
+    /// Reference velocity U, m/s.
+    #[arg(long)]
+    pub velocity: f64,
+    /// Reference length L for Re (e.g. the building length), m.
+    #[arg(long)]
+    pub length: f64,
+    /// Target y+ at the first cell centre.
+    #[arg(long)]
+    pub yplus: f64,
+    /// Density ρ, kg/m³ (with --viscosity).
+    #[arg(long, requires = "viscosity", conflicts_with = "fluid")]
+    pub density: Option<f64>,
+    /// Dynamic viscosity μ, Pa·s (with --density).
+    #[arg(long, requires = "density")]
+    pub viscosity: Option<f64>,
+    /// A fluid preset instead of --density/--viscosity: `air`.
+    #[arg(long, requires = "temperature")]
+    pub fluid: Option<String>,
+    /// Temperature of the preset fluid, K.
+    #[arg(long)]
+    pub temperature: Option<f64>,
+    /// Skin-friction correlation: schlichting (default), white, power-law, blasius.
+    #[arg(long, default_value = "schlichting")]
+    pub correlation: String,
+    /// Print JSON instead of the table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+impl YplusArgs {
+    /// The typed sizing input.
+    pub fn into_input(self) -> Result<crate::yplus::YplusInput, ArchmeshError> {
+        use crate::yplus::{Correlation, Fluid, YplusInput};
+        let correlation: Correlation =
+            self.correlation
+                .parse()
+                .map_err(|e| ArchmeshError::Option {
+                    key: "correlation".into(),
+                    why: format!("{e}"),
+                })?;
+        let fluid = match (
+            self.density,
+            self.viscosity,
+            self.fluid.as_deref(),
+            self.temperature,
+        ) {
+            (Some(density), Some(viscosity), None, _) => Fluid::Given { density, viscosity },
+            (None, None, Some("air"), Some(t)) => Fluid::air(t),
+            (None, None, Some(other), _) => return Err(ArchmeshError::Option {
+                key: "fluid".into(),
+                why: format!(
+                    "`{other}` is not a known fluid; use `air` or give --density and --viscosity"
+                ),
+            }),
+            _ => {
+                return Err(ArchmeshError::Option {
+                    key: "fluid".into(),
+                    why: "give --density and --viscosity, or --fluid air --temperature K".into(),
+                })
+            }
+        };
+        Ok(YplusInput {
+            velocity: self.velocity,
+            length: self.length,
+            yplus: self.yplus,
+            fluid,
+            correlation,
+        })
+    }
+}
+
+#[derive(Debug, Args)]
+#[command(allow_negative_numbers = true)]
 pub struct MeshArgs {
     /// A case file (case.toml) or an image (PNG, JPEG, BMP, TIFF, PGM).
     pub input: PathBuf,

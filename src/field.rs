@@ -224,7 +224,7 @@ pub fn field_from_image(
         .iter()
         .fold((f32::MAX, f32::MIN), |(lo, hi), v| (lo.min(*v), hi.max(*v)));
     let alpha = opts.isovalue;
-    if !(0.0..=255.0).contains(&alpha) || alpha > hi as f64 {
+    if !(0.0..=255.0).contains(&alpha) {
         return Err(ArchmeshError::Option {
             key: "isovalue".into(),
             why: format!("{alpha} is outside the image's value range [{lo}, {hi}] (0–255 scale); choose an α inside it"),

@@ -30,6 +30,26 @@ fn run(cli: Cli) -> Result<(), archmesh::ArchmeshError> {
             }
             Ok(())
         }
+        Command::Yplus(args) => {
+            let json = args.json;
+            let input = args.into_input()?;
+            let r = archmesh::yplus::size_first_cell(&input).map_err(|e| {
+                archmesh::ArchmeshError::Option {
+                    key: "yplus".into(),
+                    why: e.to_string(),
+                }
+            })?;
+            if json {
+                println!(
+                    "{}",
+                    serde_json::to_string_pretty(&r)
+                        .map_err(|e| archmesh::ArchmeshError::Model(e.to_string()))?
+                );
+            } else {
+                print!("{}", archmesh::yplus::describe(&r));
+            }
+            Ok(())
+        }
     }
 }
 

@@ -226,7 +226,10 @@ impl QuadMesh {
             let p = self.corners(q);
             if strict {
                 let areas = corner_areas(p);
-                if let Some((corner, &area)) = areas.iter().enumerate().find(|(_, a)| !(**a > 0.0))
+                if let Some((corner, &area)) = areas
+                    .iter()
+                    .enumerate()
+                    .find(|(_, a)| a.partial_cmp(&&0.0) != Some(std::cmp::Ordering::Greater))
                 {
                     return Err(MeshDefect::Inverted {
                         quad: q as u32,
@@ -236,7 +239,7 @@ impl QuadMesh {
                 }
             } else {
                 let area = 0.5 * (p[2] - p[0]).perp_dot(p[3] - p[1]);
-                if !(area > 0.0) {
+                if area.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
                     return Err(MeshDefect::Inverted {
                         quad: q as u32,
                         corner: 0,

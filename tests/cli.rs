@@ -1,0 +1,277 @@
+//! The binary's contract on bad input: a one-line error naming the file,
+//! key or value, a non-zero exit, and nothing written.
+use std::path::Path;
+use std::process::Command;
+
+fn archmesh(args: &[&str]) -> (i32, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_archmesh"))
+        .args(args)
+        .output()
+        .expect("runs");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+fn scratch(name: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("archmesh-cli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).expect("scratch dir");
+    d
+}
+
+fn assert_refused(args: &[&str], out: &Path, needle: &str) {
+    let (code, err) = archmesh(args);
+    assert_ne!(code, 0, "{args:?} must fail");
+    assert_eq!(err.trim().lines().count(), 1, "one line: {err}");
+    assert!(err.contains(needle), "`{needle}` missing in: {err}");
+    assert!(
+        !out.exists()
+            || std::fs::read_dir(out)
+                .map(|mut d| d.next().is_none())
+                .unwrap_or(true),
+        "nothing written to {}",
+        out.display()
+    );
+}
+
+#[test]
+fn missing_image_is_named() {
+    let d = scratch("missing");
+    let out = d.join("out");
+    assert_refused(
+        &[
+            "mesh",
+            d.join("nope.png").to_str().unwrap(),
+            "--pixel-size",
+            "0.1",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        &out,
+        "nope.png",
+    );
+}
+
+#[test]
+fn empty_and_corrupt_images_are_refused() {
+    let d = scratch("corrupt");
+    std::fs::write(d.join("empty.png"), b"").unwrap();
+    std::fs::write(d.join("junk.png"), b"not an image at all").unwrap();
+    let out = d.join("out");
+    assert_refused(
+        &[
+            "mesh",
+            d.join("empty.png").to_str().unwrap(),
+            "--pixel-size",
+            "0.1",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        &out,
+        "empty",
+    );
+    assert_refused(
+        &[
+            "mesh",
+            d.join("junk.png").to_str().unwrap(),
+            "--pixel-size",
+            "0.1",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        &out,
+        "junk.png",
+    );
+}
+
+fn write_png(path: &Path, f: impl Fn(u32, u32) -> u8) {
+    let img = image::GrayImage::from_fn(80, 60, |x, y| image::Luma([f(x, y)]));
+    img.save(path).unwrap();
+}
+
+#[test]
+fn bad_values_are_named() {
+    let d = scratch("values");
+    let png = d.join("box.png");
+    write_png(&png, |x, y| {
+        if (30..50).contains(&x) && y > 30 {
+            0
+        } else {
+            255
+        }
+    });
+    let out = d.join("out");
+    let p = png.to_str().unwrap();
+    let o = out.to_str().unwrap();
+    assert_refused(
+        &["mesh", p, "--pixel-size", "0", "--out", o],
+        &out,
+        "pixel_size",
+    );
+    assert_refused(
+        &["mesh", p, "--pixel-size", "-1", "--out", o],
+        &out,
+        "pixel_size",
+    );
+    assert_refused(&["mesh", p, "--out", o], &out, "pixel_size");
+    assert_refused(
+        &[
+            "mesh",
+            p,
+            "--pixel-size",
+            "0.1",
+            "--isovalue",
+            "300",
+            "--out",
+            o,
+        ],
+        &out,
+        "isovalue",
+    );
+    let black = d.join("black.png");
+    write_png(&black, |_, _| 0);
+    assert_refused(
+        &[
+            "mesh",
+            black.to_str().unwrap(),
+            "--pixel-size",
+            "0.1",
+            "--out",
+            o,
+        ],
+        &out,
+        "no pixel",
+    );
+}
+
+#[test]
+fn case_file_errors_name_the_key() {
+    let d = scratch("case");
+    let png = d.join("box.png");
+    write_png(&png, |x, y| {
+        if (30..50).contains(&x) && y > 30 {
+            0
+        } else {
+            255
+        }
+    });
+    let out = d.join("out");
+    let case = d.join("case.toml");
+    std::fs::write(
+        &case,
+        "image = \"box.png\"\npixel_size = 0.1\n[mesh]\nrefine_levles = 2\n",
+    )
+    .unwrap();
+    assert_refused(
+        &[
+            "mesh",
+            case.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        &out,
+        "refine_levles",
+    );
+    std::fs::write(&case, "image = \"box.png\"\npixel_size = \"big\"\n").unwrap();
+    assert_refused(
+        &[
+            "mesh",
+            case.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        &out,
+        "line 2",
+    );
+}
+
+#[test]
+fn all_fluid_image_meshes_and_writes_everything() {
+    let d = scratch("white");
+    let png = d.join("white.png");
+    write_png(&png, |_, _| 255);
+    let out = d.join("out");
+    let (code, err) = archmesh(&[
+        "mesh",
+        png.to_str().unwrap(),
+        "--pixel-size",
+        "0.05",
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    for f in [
+        "mesh.msh",
+        "mesh.vtu",
+        "boundary.vtu",
+        "report.json",
+        "preview.png",
+        "openfoam/constant/polyMesh/faces",
+    ] {
+        assert!(out.join(f).is_file(), "{f} written");
+    }
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    assert!(report["cells"].as_u64().unwrap() > 0);
+    assert!(
+        report["quality_verdict"]["scaled_jacobian"]["min"]
+            .as_f64()
+            .unwrap()
+            > 0.99,
+        "a uniform grid is all squares"
+    );
+}
+
+#[test]
+fn unwritable_output_is_refused() {
+    let d = scratch("unwritable");
+    let png = d.join("box.png");
+    write_png(&png, |_, _| 255);
+    let blocker = d.join("file");
+    std::fs::write(&blocker, b"x").unwrap();
+    let out = blocker.join("sub");
+    let (code, err) = archmesh(&[
+        "mesh",
+        png.to_str().unwrap(),
+        "--pixel-size",
+        "0.1",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_ne!(code, 0);
+    assert!(err.contains("cannot write"), "{err}");
+}
+
+#[test]
+fn yplus_reproduces_the_worked_example() {
+    let out = Command::new(env!("CARGO_BIN_EXE_archmesh"))
+        .args([
+            "yplus",
+            "--velocity",
+            "10",
+            "--density",
+            "1.205",
+            "--viscosity",
+            "1.805e-5",
+            "--length",
+            "1",
+            "--yplus",
+            "1",
+            "--json",
+        ])
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    // Hand computation (NOTES worked example): Re = 1.205·10·1/1.805e-5.
+    assert!((v["reynolds"].as_f64().unwrap() - 667_590.0).abs() < 1.0);
+    assert!((v["wall_distance"].as_f64().unwrap() - 3.34e-5).abs() < 0.01e-5);
+    assert!(
+        (v["first_cell_height"].as_f64().unwrap() - 2.0 * v["wall_distance"].as_f64().unwrap())
+            .abs()
+            < 1e-15
+    );
+}
