@@ -83,12 +83,14 @@ impl YplusArgs {
         ) {
             (Some(density), Some(viscosity), None, _) => Fluid::Given { density, viscosity },
             (None, None, Some("air"), Some(t)) => Fluid::air(t),
-            (None, None, Some(other), _) => return Err(ArchmeshError::Option {
-                key: "fluid".into(),
-                why: format!(
+            (None, None, Some(other), _) => {
+                return Err(ArchmeshError::Option {
+                    key: "fluid".into(),
+                    why: format!(
                     "`{other}` is not a known fluid; use `air` or give --density and --viscosity"
                 ),
-            }),
+                })
+            }
             _ => {
                 return Err(ArchmeshError::Option {
                     key: "fluid".into(),
