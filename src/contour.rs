@@ -92,7 +92,7 @@ fn resolve_saddles(field: &Field, g: &mut GridSigns) -> usize {
         for j in 0..g.ny {
             for i in 0..g.nx {
                 let c = [(i, j), (i + 1, j), (i + 1, j + 1), (i, j + 1)];
-                let s: Vec<bool> = c.iter().map(|&(a, b)| g.at(a, b)).collect();
+                let s = c.map(|(a, b)| g.at(a, b));
                 if !(s[0] == s[2] && s[1] == s[3] && s[0] != s[1]) {
                     continue;
                 }
@@ -203,7 +203,8 @@ impl Builder<'_> {
     /// Crossing points and unit normals on the cell's four edges.
     fn crossings(&self, i: usize, j: usize) -> Vec<(DVec2, DVec2, usize)> {
         let corners = [(i, j), (i + 1, j), (i + 1, j + 1), (i, j + 1)];
-        let mut out = Vec::with_capacity(2);
+        // Empty (no allocation) for the many cells the contour does not cross.
+        let mut out = Vec::new();
         for e in 0..4 {
             let (a, b) = (corners[e], corners[(e + 1) % 4]);
             if self.g.at(a.0, a.1) == self.g.at(b.0, b.1) {

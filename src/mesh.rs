@@ -16,7 +16,7 @@ pub enum Side {
 
 impl Side {
     pub const ALL: [Side; 4] = [Side::Left, Side::Right, Side::Bottom, Side::Top];
-    fn bit(self) -> u8 {
+    pub(crate) fn bit(self) -> u8 {
         match self {
             Side::Left => 1,
             Side::Right => 2,
@@ -149,8 +149,12 @@ impl QuadMesh {
     /// Boundary edges in a deterministic order (by quad, then local edge).
     /// An edge a→b is on the boundary when no quad around `a` has b→a.
     pub fn boundary_edges(&self) -> Vec<BoundaryEdge> {
+        self.boundary_edges_with(&crate::topology::PointQuads::new(self))
+    }
+
+    /// `boundary_edges` with the point → quads map already at hand.
+    pub fn boundary_edges_with(&self, around: &crate::topology::PointQuads) -> Vec<BoundaryEdge> {
         use rayon::prelude::*;
-        let around = crate::topology::PointQuads::new(self);
         let has_reverse = |a: u32, b: u32| {
             around.of(a).iter().any(|&q| {
                 let c = &self.quads[q as usize];

@@ -68,16 +68,7 @@ pub struct Assignment {
 /// Which frame side an edge lies on, if any.
 pub fn frame_side(mesh: &QuadMesh, a: u32, b: u32) -> Option<Side> {
     let shared = mesh.tags[a as usize].frame & mesh.tags[b as usize].frame;
-    Side::ALL
-        .into_iter()
-        .find(|s| shared & PointTagBits::bit(*s) != 0)
-}
-
-struct PointTagBits;
-impl PointTagBits {
-    fn bit(s: Side) -> u8 {
-        crate::mesh::PointTag::INTERIOR.with_side(s).frame
-    }
+    Side::ALL.into_iter().find(|s| shared & s.bit() != 0)
 }
 
 /// Assigns patches; frame patches with no edge are left out.
@@ -107,29 +98,45 @@ pub fn assign(mesh: &QuadMesh, opts: &PatchOptions) -> Assignment {
         Some(Side::Top),
         None,
     ];
-    let mut patch_of = vec![u32::MAX; edges.len()];
-    for want in order {
-        for (k, e) in edges.iter().enumerate() {
-            let side = if is_wall_edge(&mesh.tags, e[0], e[1]) {
+    let sides: Vec<Option<Side>> = edges
+        .iter()
+        .map(|e| {
+            if is_wall_edge(&mesh.tags, e[0], e[1]) {
                 None
             } else {
                 frame_side(mesh, e[0], e[1])
-            };
-            if side != want || patch_of[k] != u32::MAX {
-                continue;
             }
-            let spec = match side {
-                Some(Side::Left) => opts.left.clone(),
-                Some(Side::Right) => opts.right.clone(),
-                Some(Side::Bottom) => opts.bottom.clone(),
-                Some(Side::Top) => opts.top.clone(),
-                None if opts.walls_per_object => PatchSpec {
-                    name: format!("{}_{}", opts.wall.name, wall_run[k] + 1),
-                    kind: opts.wall.kind,
-                },
-                None => opts.wall.clone(),
+        })
+        .collect();
+    let fixed_spec = |side: Option<Side>| match side {
+        Some(Side::Left) => opts.left.clone(),
+        Some(Side::Right) => opts.right.clone(),
+        Some(Side::Bottom) => opts.bottom.clone(),
+        Some(Side::Top) => opts.top.clone(),
+        None => opts.wall.clone(),
+    };
+    let mut patch_of = vec![u32::MAX; edges.len()];
+    for want in order {
+        // Patch ids are made on first use, in edge order, once per patch.
+        let mut fixed: Option<u32> = None;
+        let mut per_run: Vec<u32> = Vec::new();
+        for k in (0..edges.len()).filter(|&k| sides[k] == want) {
+            patch_of[k] = if want.is_none() && opts.walls_per_object {
+                let run = wall_run[k] as usize;
+                if per_run.len() <= run {
+                    per_run.resize(run + 1, u32::MAX);
+                }
+                if per_run[run] == u32::MAX {
+                    let spec = PatchSpec {
+                        name: format!("{}_{}", opts.wall.name, run + 1),
+                        kind: opts.wall.kind,
+                    };
+                    per_run[run] = index_of(spec, &mut patches);
+                }
+                per_run[run]
+            } else {
+                *fixed.get_or_insert_with(|| index_of(fixed_spec(want), &mut patches))
             };
-            patch_of[k] = index_of(spec, &mut patches);
         }
     }
     Assignment {

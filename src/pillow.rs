@@ -93,6 +93,7 @@ pub struct Pillowed {
 /// from the wall, multiplied per point by `scale[v]`.
 pub fn pillow(
     mesh: &QuadMesh,
+    ring: &BoundaryRing,
     distances: &[f64],
     scale: &[f64],
     offsets: &[Option<Offset>],
@@ -132,7 +133,6 @@ pub fn pillow(
     let mut quads: Vec<[u32; 4]> = mesh.quads.iter().map(|c| c.map(outer)).collect();
     let mut layer = vec![0u32; quads.len()];
     let mut wall_edge = Vec::new();
-    let ring_edges = mesh.boundary_edges();
     let at = |v: u32, k: usize| {
         if k == 0 {
             v
@@ -140,8 +140,7 @@ pub fn pillow(
             dup[v as usize] + k as u32 - 1
         }
     };
-    for e in ring_edges {
-        let [a, b] = e.nodes;
+    for [a, b] in ring.edges() {
         if !is_wall_edge(&mesh.tags, a, b) {
             continue;
         }

@@ -16,7 +16,7 @@
 use crate::field::Field;
 use crate::mesh::{corner_areas, QuadMesh};
 use crate::pillow::{is_wall_edge, left_normal, pillow, wall_offsets};
-use crate::topology::{BoundaryRing, PointQuads};
+use crate::topology::{BoundaryRing, PointQuads, Topology};
 use glam::DVec2;
 
 /// Options of stage 5.
@@ -64,44 +64,37 @@ pub struct SmoothResult {
     pub moves_rejected: usize,
 }
 
-/// Right after dual contouring: the clean-up layer and a first smoothing,
-/// so that every quad is convex before the templates split it.
-pub fn untangle(
-    mut mesh: QuadMesh,
-    field: &Field,
-    opts: &SmoothOptions,
-) -> (QuadMesh, SmoothResult) {
-    let projected = if opts.project {
-        project_walls(&mut mesh, field, opts.feature_angle_deg)
-    } else {
-        0
-    };
-    let mut mesh = if opts.cleanup_layer {
-        cleanup_layer(&mesh, opts.cleanup_fraction)
-    } else {
-        mesh
-    };
-    let frozen = vec![false; mesh.points.len()];
-    let s = relax(&mut mesh, Some(field), &frozen, opts);
-    (
-        mesh,
-        SmoothResult {
-            projected,
-            ..s.into()
-        },
-    )
+/// Right after dual contouring: projection, the clean-up layer and a first
+/// smoothing, so that every quad is convex before the templates split it.
+pub fn untangle(mesh: QuadMesh, field: &Field, opts: &SmoothOptions) -> (QuadMesh, SmoothResult) {
+    project_and_relax(mesh, field, opts, opts.cleanup_layer)
 }
 
 /// After refinement: projection onto the contour, then smoothing (mesh in pixel units).
 pub fn smooth(mesh: QuadMesh, field: &Field, opts: &SmoothOptions) -> (QuadMesh, SmoothResult) {
-    let mut mesh = mesh;
+    project_and_relax(mesh, field, opts, false)
+}
+
+/// Projection, an optional clean-up layer, then smoothing. The adjacency is
+/// built once per connectivity: projection moves points only.
+fn project_and_relax(
+    mut mesh: QuadMesh,
+    field: &Field,
+    opts: &SmoothOptions,
+    cleanup: bool,
+) -> (QuadMesh, SmoothResult) {
+    let mut topo = Topology::new(&mesh);
     let projected = if opts.project {
-        project_walls(&mut mesh, field, opts.feature_angle_deg)
+        project_walls(&mut mesh, &topo, field, opts.feature_angle_deg)
     } else {
         0
     };
+    if cleanup {
+        mesh = cleanup_layer(&mesh, &topo.ring, opts.cleanup_fraction);
+        topo = Topology::new(&mesh);
+    }
     let frozen = vec![false; mesh.points.len()];
-    let s = relax(&mut mesh, Some(field), &frozen, opts);
+    let s = relax(&mut mesh, &topo, Some(field), &frozen, opts);
     (
         mesh,
         SmoothResult {
@@ -148,10 +141,9 @@ fn pinned(mesh: &QuadMesh, ring: &BoundaryRing, feature_deg: f64) -> Vec<bool> {
 /// stays above this.
 const PROJECTION_QUALITY: f64 = 0.35;
 
-fn project_walls(mesh: &mut QuadMesh, field: &Field, feature_deg: f64) -> usize {
-    let ring = BoundaryRing::new(mesh);
-    let pin = pinned(mesh, &ring, feature_deg);
-    let around = PointQuads::new(mesh);
+fn project_walls(mesh: &mut QuadMesh, topo: &Topology, field: &Field, feature_deg: f64) -> usize {
+    let (ring, around) = (&topo.ring, &topo.around);
+    let pin = pinned(mesh, ring, feature_deg);
     let mut moved = 0;
     for v in 0..mesh.points.len() as u32 {
         let (p, w) = (ring.prev[v as usize], ring.next[v as usize]);
@@ -165,7 +157,7 @@ fn project_walls(mesh: &mut QuadMesh, field: &Field, feature_deg: f64) -> usize 
         let n = (left_normal(pos(p), pos(v)) + left_normal(pos(v), pos(w))).normalize_or_zero();
         let reach = 0.5 * (pos(v).distance(pos(p)) + pos(v).distance(pos(w)));
         if let Some(target) = contour_along(field, pos(v), n, reach) {
-            if try_move(mesh, &around, v, target, PROJECTION_QUALITY) {
+            if try_move(mesh, around, v, target, PROJECTION_QUALITY) {
                 moved += 1;
             }
         }
@@ -193,9 +185,8 @@ pub fn contour_along(field: &Field, p: DVec2, n: DVec2, reach: f64) -> Option<DV
     None
 }
 
-fn cleanup_layer(mesh: &QuadMesh, fraction: f64) -> QuadMesh {
-    let ring = BoundaryRing::new(mesh);
-    let offsets = wall_offsets(mesh, &ring);
+fn cleanup_layer(mesh: &QuadMesh, ring: &BoundaryRing, fraction: f64) -> QuadMesh {
+    let offsets = wall_offsets(mesh, ring);
     let mut scale: Vec<f64> = (0..mesh.points.len())
         .map(|v| {
             let (p, w) = (ring.prev[v], ring.next[v]);
@@ -206,22 +197,24 @@ fn cleanup_layer(mesh: &QuadMesh, fraction: f64) -> QuadMesh {
             0.5 * (q.distance(mesh.points[p as usize]) + q.distance(mesh.points[w as usize]))
         })
         .collect();
-    // Halve the layer where it would invert an old quad.
-    for _ in 0..6 {
-        let out = pillow(mesh, &[fraction], &scale, &offsets);
+    // Halve the layer where it would invert an old quad; after the last try
+    // the smoothing that follows untangles what is left.
+    const TRIES: usize = 7;
+    let mut out = pillow(mesh, ring, &[fraction], &scale, &offsets);
+    for _ in 1..TRIES {
         let bad = inverted_quads(&out.mesh);
         if bad.is_empty() {
-            return out.mesh;
+            break;
         }
-        for q in bad {
-            for &v in &mesh.quads.get(q).copied().unwrap_or([u32::MAX; 4]) {
-                if let Some(s) = scale.get_mut(v as usize) {
-                    *s *= 0.5;
-                }
+        // Old quads keep their index in the pillowed mesh.
+        for q in bad.into_iter().filter(|&q| q < mesh.quads.len()) {
+            for &v in &mesh.quads[q] {
+                scale[v as usize] *= 0.5;
             }
         }
+        out = pillow(mesh, ring, &[fraction], &scale, &offsets);
     }
-    pillow(mesh, &[fraction], &scale, &offsets).mesh
+    out.mesh
 }
 
 fn inverted_quads(mesh: &QuadMesh) -> Vec<usize> {
@@ -284,37 +277,37 @@ pub struct RelaxStats {
 /// points are re-projected after each tangential move.
 pub fn relax(
     mesh: &mut QuadMesh,
+    topo: &Topology,
     field: Option<&Field>,
     frozen: &[bool],
     opts: &SmoothOptions,
 ) -> RelaxStats {
-    let ring = BoundaryRing::new(mesh);
-    let around = PointQuads::new(mesh);
-    let pin = pinned(mesh, &ring, opts.feature_angle_deg);
+    let (ring, around) = (&topo.ring, &topo.around);
+    let pin = pinned(mesh, ring, opts.feature_angle_deg);
     let mut stats = RelaxStats {
         sharp_corners: pin.iter().filter(|p| **p).count(),
         ..Default::default()
     };
-    let active = active_points(mesh, &around);
+    let active = active_points(mesh, around);
     for _ in 0..opts.iterations {
         for &v in &active {
             if frozen[v as usize] || pin[v as usize] {
                 continue;
             }
-            let Some(target) = smoothing_target(mesh, &ring, &around, field, v) else {
+            let Some(target) = smoothing_target(mesh, ring, around, field, v) else {
                 continue;
             };
             if target.distance_squared(mesh.points[v as usize]) < 1e-18 {
                 continue;
             }
-            if try_move(mesh, &around, v, target, opts.accept_quality) {
+            if try_move(mesh, around, v, target, opts.accept_quality) {
                 stats.moves_accepted += 1;
             } else {
                 stats.moves_rejected += 1;
             }
         }
     }
-    optimise_worst(mesh, &around, &ring, frozen, &pin, opts.optimise_below);
+    optimise_worst(mesh, around, ring, frozen, &pin, opts.optimise_below);
     stats
 }
 

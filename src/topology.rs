@@ -42,21 +42,52 @@ impl PointQuads {
 pub struct BoundaryRing {
     pub prev: Vec<u32>,
     pub next: Vec<u32>,
+    /// The boundary edges a→b in quad order (see `QuadMesh::boundary_edges`).
+    edges: Vec<[u32; 2]>,
 }
 
 impl BoundaryRing {
     pub fn new(mesh: &QuadMesh) -> Self {
+        Self::with(mesh, &PointQuads::new(mesh))
+    }
+
+    /// The ring, reusing a point → quads map of the same mesh.
+    pub fn with(mesh: &QuadMesh, around: &PointQuads) -> Self {
         let n = mesh.points.len();
         let mut prev = vec![u32::MAX; n];
         let mut next = vec![u32::MAX; n];
-        for e in mesh.boundary_edges() {
-            next[e.nodes[0] as usize] = e.nodes[1];
-            prev[e.nodes[1] as usize] = e.nodes[0];
+        let edges: Vec<[u32; 2]> = mesh
+            .boundary_edges_with(around)
+            .into_iter()
+            .map(|e| e.nodes)
+            .collect();
+        for &[a, b] in &edges {
+            next[a as usize] = b;
+            prev[b as usize] = a;
         }
-        BoundaryRing { prev, next }
+        BoundaryRing { prev, next, edges }
     }
 
     pub fn is_boundary(&self, v: u32) -> bool {
         self.next[v as usize] != u32::MAX
+    }
+
+    /// Boundary edges a→b (fluid on the left), in quad order.
+    pub fn edges(&self) -> impl Iterator<Item = [u32; 2]> + '_ {
+        self.edges.iter().copied()
+    }
+}
+
+/// Both maps of a mesh whose connectivity a stage does not change.
+pub struct Topology {
+    pub around: PointQuads,
+    pub ring: BoundaryRing,
+}
+
+impl Topology {
+    pub fn new(mesh: &QuadMesh) -> Self {
+        let around = PointQuads::new(mesh);
+        let ring = BoundaryRing::with(mesh, &around);
+        Topology { around, ring }
     }
 }

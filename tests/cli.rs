@@ -91,10 +91,9 @@ fn write_png(path: &Path, f: impl Fn(u32, u32) -> u8) {
     img.save(path).unwrap();
 }
 
-#[test]
-fn bad_values_are_named() {
-    let d = scratch("values");
-    let png = d.join("box.png");
+/// A block standing on the bottom edge of an 80×60 drawing, in `dir`.
+fn box_png(dir: &Path) -> std::path::PathBuf {
+    let png = dir.join("box.png");
     write_png(&png, |x, y| {
         if (30..50).contains(&x) && y > 30 {
             0
@@ -102,6 +101,13 @@ fn bad_values_are_named() {
             255
         }
     });
+    png
+}
+
+#[test]
+fn bad_values_are_named() {
+    let d = scratch("values");
+    let png = box_png(&d);
     let out = d.join("out");
     let p = png.to_str().unwrap();
     let o = out.to_str().unwrap();
@@ -149,14 +155,7 @@ fn bad_values_are_named() {
 #[test]
 fn case_file_errors_name_the_key() {
     let d = scratch("case");
-    let png = d.join("box.png");
-    write_png(&png, |x, y| {
-        if (30..50).contains(&x) && y > 30 {
-            0
-        } else {
-            255
-        }
-    });
+    box_png(&d);
     let out = d.join("out");
     let case = d.join("case.toml");
     std::fs::write(
