@@ -343,18 +343,20 @@ fn optimise_worst(
 
 fn hill_climb(mesh: &mut QuadMesh, around: &PointQuads, v: u32) {
     let p = mesh.points[v as usize];
-    let mut step = around
-        .of(v)
-        .iter()
-        .flat_map(|&q| {
-            let c = mesh.corners(q as usize);
-            (0..4).map(move |k| c[k].distance(c[(k + 1) % 4]))
-        })
-        .fold(f64::INFINITY, f64::min)
-        * 0.25;
+    // Start from a quarter of the mean edge length around v: slivers have a
+    // tiny shortest edge, and a step scaled by it could not travel far
+    // enough to open them.
+    let (sum, count) = around.of(v).iter().fold((0.0, 0usize), |(s, n), &q| {
+        let c = mesh.corners(q as usize);
+        (
+            s + (0..4).map(|k| c[k].distance(c[(k + 1) % 4])).sum::<f64>(),
+            n + 4,
+        )
+    });
+    let mut step = 0.25 * sum / count.max(1) as f64;
     let mut best = local_quality(mesh, around, v);
     let mut at = p;
-    for _ in 0..12 {
+    for _ in 0..24 {
         let mut improved = false;
         for k in 0..8 {
             let a = k as f64 * std::f64::consts::FRAC_PI_4;

@@ -30,7 +30,8 @@ fn inside(b: &Blob, px: f64, py: f64) -> bool {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 40, ..ProptestConfig::default() })]
+    // 40 cases per run; PROPTEST_CASES explores more (e.g. 1000 before a release).
+    #![proptest_config(ProptestConfig { cases: std::env::var("PROPTEST_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(40), ..ProptestConfig::default() })]
     #[test]
     fn random_blobs_mesh_validly(blobs in prop::collection::vec(blob(), 1..5), levels in 0u32..3) {
         let field = common::field_from_shape(160, 120, |x, y| blobs.iter().any(|b| inside(b, x, y)));
