@@ -2,11 +2,11 @@
 //! Fig. 1; the 3-refinement templates of Zhang's LBIE mesher).
 //!
 //! Wall vertices are marked; a closure step marks all four vertices of any
-//! quad with three marks or two diagonal ones, so only the patterns 0, 1,
-//! 2-adjacent and 4 remain. Each edge is split at one third of its length
+//! quad with two diagonal marks, so only the patterns 0, 1, 2-adjacent, 3
+//! and 4 remain. Each edge is split at one third of its length
 //! from each marked endpoint, and the points are shared by both quads of
 //! the edge, so neighbouring templates always agree:
-//! 1 mark → 3 quads, 2 adjacent → 7 quads, 4 → a 3×3 grid of 9.
+//! 1 mark → 3 quads, 2 adjacent → 7 quads, 3 → 8 quads, 4 → a 3×3 grid of 9.
 //! Repeating the step grades the size h, h/3, h/9, … towards the wall.
 
 use crate::mesh::{PointTag, QuadMesh};
@@ -41,8 +41,8 @@ pub struct RefineResult {
     pub levels: u32,
     /// Quads refined at each level.
     pub refined_per_level: Vec<usize>,
-    /// Closure passes needed at each level.
-    pub closure_passes: Vec<usize>,
+    /// Vertices the closure step marked at each level.
+    pub closure_added: Vec<usize>,
 }
 
 /// Number of levels that `opts` asks for, given the starting cell size in metres.
@@ -75,8 +75,7 @@ pub fn refine(mut mesh: QuadMesh, levels: u32) -> (QuadMesh, RefineResult) {
                 }
             }
         }
-        res.closure_passes
-            .push(close_marks(&mesh.quads, &mut marks));
+        res.closure_added.push(close_marks(&mesh, &mut marks));
         let (next, refined) = refine_once(&mesh, &marks);
         res.refined_per_level.push(refined);
         mesh = next;
@@ -90,8 +89,10 @@ enum Pattern {
     None,
     One(usize),
     Adjacent(usize),
+    /// Marks at r, r+1, r+2.
+    Three(usize),
     All,
-    /// Three marks or two diagonal: needs closure.
+    /// Two diagonal marks: needs closure.
     Open,
 }
 
@@ -108,30 +109,43 @@ fn pattern(c: &[u32; 4], marks: &[bool]) -> Pattern {
         2 => (0..4)
             .find(|&r| m[r] && m[(r + 1) % 4])
             .map_or(Pattern::Open, Pattern::Adjacent),
+        3 => Pattern::Three((0..4).find(|&r| !m[(r + 3) % 4]).unwrap_or(0)),
         4 => Pattern::All,
         _ => Pattern::Open,
     }
 }
 
 /// Marks all four vertices of quads with 3 or 2-diagonal marks until none is
-/// left; returns the passes. Terminates: marks only ever get added.
-fn close_marks(quads: &[[u32; 4]], marks: &mut [bool]) -> usize {
-    let mut passes = 0;
-    loop {
-        passes += 1;
-        let mut changed = false;
-        for c in quads {
-            if pattern(c, marks) == Pattern::Open {
-                for &v in c {
-                    marks[v as usize] = true;
-                }
-                changed = true;
+/// left; returns how many vertices it marked. A worklist of the quads around
+/// newly marked vertices replaces whole-mesh passes: a closure front that
+/// crawls along a staircase wall would otherwise need one pass per step.
+/// The result is the least fixpoint, whatever the order: marks are only added.
+fn close_marks(mesh: &QuadMesh, marks: &mut [bool]) -> usize {
+    let around = crate::topology::PointQuads::new(mesh);
+    let mut added = 0;
+    let mut work: Vec<u32> = (0..mesh.quads.len() as u32)
+        .filter(|&q| pattern(&mesh.quads[q as usize], marks) == Pattern::Open)
+        .collect();
+    while let Some(q) = work.pop() {
+        let c = mesh.quads[q as usize];
+        if pattern(&c, marks) != Pattern::Open {
+            continue;
+        }
+        for v in c {
+            if !marks[v as usize] {
+                marks[v as usize] = true;
+                added += 1;
+                work.extend(
+                    around
+                        .of(v)
+                        .iter()
+                        .copied()
+                        .filter(|&n| pattern(&mesh.quads[n as usize], marks) == Pattern::Open),
+                );
             }
         }
-        if !changed {
-            return passes;
-        }
     }
+    added
 }
 
 /// Edge points near each endpoint, shared by the two quads of the edge.
@@ -185,6 +199,10 @@ fn refine_once(mesh: &QuadMesh, marks: &[bool]) -> (QuadMesh, usize) {
             }
             Pattern::Adjacent(rot) => {
                 r.adjacent(rotate(c, rot));
+                refined += 1;
+            }
+            Pattern::Three(rot) => {
+                r.three(rotate(c, rot));
                 refined += 1;
             }
             Pattern::All => {
@@ -312,6 +330,34 @@ impl Refiner<'_> {
             }
         }
     }
+
+    /// v0, v1, v2 marked, v3 not: the 3×3 grid where it exists (six quads)
+    /// and two quads closing the corner at v3. Edge v2v3 is split once near
+    /// v2 and v3v0 once near v0, as the neighbours expect; no closure, so a
+    /// staircase wall does not spread refinement across the domain.
+    fn three(&mut self, c: [u32; 4]) {
+        let t = 1.0 / 3.0;
+        let b1 = self.edge_point(c[0], c[1]);
+        let b2 = self.edge_point(c[1], c[0]);
+        let r1 = self.edge_point(c[1], c[2]);
+        let r2 = self.edge_point(c[2], c[1]);
+        let top = self.edge_point(c[2], c[3]);
+        let left = self.edge_point(c[0], c[3]);
+        let m11 = self.interior(c, t, t);
+        let m21 = self.interior(c, 2.0 * t, t);
+        let m12 = self.interior(c, t, 2.0 * t);
+        let m22 = self.interior(c, 2.0 * t, 2.0 * t);
+        self.quads.extend([
+            [c[0], b1, m11, left],
+            [b1, b2, m21, m11],
+            [b2, c[1], r1, m21],
+            [m11, m21, m22, m12],
+            [m21, r1, r2, m22],
+            [m22, r2, c[2], top],
+            [left, m11, m12, c[3]],
+            [m12, m22, top, c[3]],
+        ]);
+    }
 }
 
 /// Tag of a point inserted on a boundary edge between points tagged a and b.
@@ -324,5 +370,69 @@ fn boundary_tag(a: PointTag, b: PointTag) -> PointTag {
             frame: 0,
             wall: true,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mesh::PointTag;
+
+    /// An n×n grid of unit squares, walls (marks) where `wall(i, j)` says.
+    fn grid(n: usize, wall: impl Fn(usize, usize) -> bool) -> QuadMesh {
+        let id = |i: usize, j: usize| (j * (n + 1) + i) as u32;
+        let mut m = QuadMesh::default();
+        for j in 0..=n {
+            for i in 0..=n {
+                m.points.push(glam::DVec2::new(i as f64, j as f64));
+                let frame = i == 0 || j == 0 || i == n || j == n;
+                m.tags.push(PointTag {
+                    frame: if frame { 1 } else { 0 },
+                    wall: wall(i, j),
+                });
+            }
+        }
+        for j in 0..n {
+            for i in 0..n {
+                m.quads
+                    .push([id(i, j), id(i + 1, j), id(i + 1, j + 1), id(i, j + 1)]);
+            }
+        }
+        m
+    }
+
+    #[test]
+    fn every_pattern_conforms_and_keeps_the_area() {
+        // Marks on an L-shaped staircase give 1-, 2-adjacent-, 3- and 4-mark quads.
+        let m = grid(4, |i, j| (i <= 2 && j <= 1) || (i <= 1 && j <= 2));
+        let mut marks: Vec<bool> = m.tags.iter().map(|t| t.wall).collect();
+        let added = close_marks(&m, &mut marks);
+        assert_eq!(added, 0, "no diagonal pattern, so closure adds nothing");
+        let (r, refined) = refine_once(&m, &marks);
+        assert!(refined > 0);
+        r.sanity_check().expect("conforming, convex");
+        approx::assert_relative_eq!(r.area(), 16.0, max_relative = 1e-12);
+    }
+
+    #[test]
+    fn three_marks_give_eight_quads() {
+        let mut m = grid(1, |_, _| false);
+        // The quad is [0, 1, 3, 2]: points 0, 1, 3 are its v0, v1, v2.
+        let marks = vec![true, true, false, true];
+        assert_eq!(pattern(&m.quads[0], &marks), Pattern::Three(0));
+        m.tags.iter_mut().for_each(|t| t.frame = 1);
+        let (r, _) = refine_once(&m, &marks);
+        assert_eq!(r.quads.len(), 8);
+        r.sanity_check().expect("valid");
+        approx::assert_relative_eq!(r.area(), 1.0, max_relative = 1e-12);
+    }
+
+    #[test]
+    fn diagonal_marks_are_closed() {
+        let m = grid(1, |_, _| false);
+        let mut marks = vec![true, false, false, true]; // v0 and v2 of the quad (points 0 and 3)
+        assert_eq!(pattern(&m.quads[0], &marks), Pattern::Open);
+        assert_eq!(close_marks(&m, &mut marks), 2);
+        assert_eq!(pattern(&m.quads[0], &marks), Pattern::All);
     }
 }
