@@ -3,7 +3,7 @@
 //! `sanity_check` verifies the invariants every stage must keep.
 
 use glam::DVec2;
-use std::collections::HashMap;
+use rayon::prelude::*;
 
 /// A side of the image frame (or of the extended far-field box).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize)]
@@ -154,7 +154,6 @@ impl QuadMesh {
 
     /// `boundary_edges` with the point → quads map already at hand.
     pub fn boundary_edges_with(&self, around: &crate::topology::PointQuads) -> Vec<BoundaryEdge> {
-        use rayon::prelude::*;
         let has_reverse = |a: u32, b: u32| {
             around.of(a).iter().any(|&q| {
                 let c = &self.quads[q as usize];
@@ -194,6 +193,45 @@ impl QuadMesh {
         self.check(false)
     }
 
+    /// Index range, repeated corners and orientation of one quad.
+    fn quad_defect(&self, q: usize, strict: bool) -> Option<MeshDefect> {
+        let c = self.quads[q];
+        let n = self.points.len();
+        for (k, &v) in c.iter().enumerate() {
+            if v as usize >= n {
+                return Some(MeshDefect::PointOutOfRange {
+                    quad: q as u32,
+                    point: v,
+                    points: n,
+                });
+            }
+            if c[..k].contains(&v) {
+                return Some(MeshDefect::RepeatedPoint {
+                    quad: q as u32,
+                    point: v,
+                });
+            }
+        }
+        let p = self.corners(q);
+        let positive = |x: f64| x.partial_cmp(&0.0) == Some(std::cmp::Ordering::Greater);
+        if strict {
+            let areas = corner_areas(p);
+            let (corner, &area) = areas.iter().enumerate().find(|(_, a)| !positive(**a))?;
+            Some(MeshDefect::Inverted {
+                quad: q as u32,
+                corner,
+                area,
+            })
+        } else {
+            let area = 0.5 * (p[2] - p[0]).perp_dot(p[3] - p[1]);
+            (!positive(area)).then_some(MeshDefect::Inverted {
+                quad: q as u32,
+                corner: 0,
+                area,
+            })
+        }
+    }
+
     fn check(&self, strict: bool) -> Result<SanityReport, MeshDefect> {
         let n = self.points.len();
         if self.tags.len() != n {
@@ -207,55 +245,16 @@ impl QuadMesh {
                 return Err(MeshDefect::NonFinite { point: i as u32 });
             }
         }
+        if let Some(defect) = (0..self.quads.len())
+            .into_par_iter()
+            .find_map_first(|q| self.quad_defect(q, strict))
+        {
+            return Err(defect);
+        }
         let mut used = vec![false; n];
-        let mut directed: HashMap<(u32, u32), Vec<u32>> =
-            HashMap::with_capacity(self.quads.len() * 4);
-        for (q, c) in self.quads.iter().enumerate() {
-            for (k, &v) in c.iter().enumerate() {
-                if v as usize >= n {
-                    return Err(MeshDefect::PointOutOfRange {
-                        quad: q as u32,
-                        point: v,
-                        points: n,
-                    });
-                }
-                if c[..k].contains(&v) {
-                    return Err(MeshDefect::RepeatedPoint {
-                        quad: q as u32,
-                        point: v,
-                    });
-                }
+        for c in &self.quads {
+            for &v in c {
                 used[v as usize] = true;
-            }
-            let p = self.corners(q);
-            if strict {
-                let areas = corner_areas(p);
-                if let Some((corner, &area)) = areas
-                    .iter()
-                    .enumerate()
-                    .find(|(_, a)| a.partial_cmp(&&0.0) != Some(std::cmp::Ordering::Greater))
-                {
-                    return Err(MeshDefect::Inverted {
-                        quad: q as u32,
-                        corner,
-                        area,
-                    });
-                }
-            } else {
-                let area = 0.5 * (p[2] - p[0]).perp_dot(p[3] - p[1]);
-                if area.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
-                    return Err(MeshDefect::Inverted {
-                        quad: q as u32,
-                        corner: 0,
-                        area,
-                    });
-                }
-            }
-            for k in 0..4 {
-                directed
-                    .entry((c[k], c[(k + 1) % 4]))
-                    .or_default()
-                    .push(q as u32);
             }
         }
         if let Some(point) = used.iter().position(|u| !u) {
@@ -263,32 +262,47 @@ impl QuadMesh {
                 point: point as u32,
             });
         }
-        let mut keys: Vec<_> = directed.keys().copied().collect();
-        keys.sort_unstable();
+        // Edges through the point → quads map: no hash map, parallel, and
+        // the first defect in quad order is the one reported.
+        let around = crate::topology::PointQuads::new(self);
+        let using = |a: u32, b: u32| {
+            around.of(a).iter().copied().filter(move |&q| {
+                let c = &self.quads[q as usize];
+                (0..4).any(|k| c[k] == a && c[(k + 1) % 4] == b)
+            })
+        };
+        let edge_defect = (0..self.quads.len()).into_par_iter().find_map_first(|q| {
+            let c = self.quads[q];
+            (0..4).find_map(|k| {
+                let (a, b) = (c[k], c[(k + 1) % 4]);
+                // Allocates only for the defect itself.
+                (using(a, b).count() > 1).then(|| {
+                    let quads: Vec<u32> = using(a, b).collect();
+                    MeshDefect::EdgeSameDirection {
+                        a,
+                        b,
+                        count: quads.len(),
+                        quads,
+                    }
+                })
+            })
+        });
+        if let Some(defect) = edge_defect {
+            return Err(defect);
+        }
+        let boundary_edges = self.boundary_edges_with(&around);
+        let boundary = boundary_edges.len();
+        let interior = 4 * self.quads.len() - boundary;
         let mut out_deg = vec![0usize; n];
         let mut in_deg = vec![0usize; n];
         let mut next = vec![u32::MAX; n];
-        let (mut interior, mut boundary) = (0, 0);
-        for (a, b) in keys {
-            let quads = &directed[&(a, b)];
-            if quads.len() > 1 {
-                return Err(MeshDefect::EdgeSameDirection {
-                    a,
-                    b,
-                    count: quads.len(),
-                    quads: quads.clone(),
-                });
-            }
-            if directed.contains_key(&(b, a)) {
-                interior += 1;
-            } else {
-                boundary += 1;
-                out_deg[a as usize] += 1;
-                in_deg[b as usize] += 1;
-                next[a as usize] = b;
-                if !self.tags[a as usize].is_boundary() {
-                    return Err(MeshDefect::UntaggedBoundary { point: a });
-                }
+        for e in &boundary_edges {
+            let [a, b] = e.nodes;
+            out_deg[a as usize] += 1;
+            in_deg[b as usize] += 1;
+            next[a as usize] = b;
+            if !self.tags[a as usize].is_boundary() {
+                return Err(MeshDefect::UntaggedBoundary { point: a });
             }
         }
         for i in 0..n {
@@ -320,5 +334,84 @@ impl QuadMesh {
             boundary_edges: boundary,
             boundary_loops: loops,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Two unit squares side by side, all points on the boundary.
+    fn two_quads() -> QuadMesh {
+        let points = [(0., 0.), (1., 0.), (2., 0.), (0., 1.), (1., 1.), (2., 1.)]
+            .map(|(x, y)| DVec2::new(x, y))
+            .to_vec();
+        QuadMesh {
+            tags: vec![
+                PointTag {
+                    frame: 1,
+                    wall: false
+                };
+                6
+            ],
+            points,
+            quads: vec![[0, 1, 4, 3], [1, 2, 5, 4]],
+        }
+    }
+
+    #[test]
+    fn a_valid_mesh_passes_with_its_counts() {
+        let r = two_quads().sanity_check().expect("valid");
+        assert_eq!(
+            (
+                r.quads,
+                r.points,
+                r.interior_edges,
+                r.boundary_edges,
+                r.boundary_loops
+            ),
+            (2, 6, 1, 6, 1)
+        );
+    }
+
+    #[test]
+    fn defects_are_named() {
+        let mut m = two_quads();
+        m.quads[1] = [1, 4, 5, 2];
+        assert!(matches!(
+            m.sanity_check(),
+            Err(MeshDefect::Inverted { quad: 1, .. })
+        ));
+        let mut m = two_quads();
+        m.quads.push([0, 1, 4, 3]);
+        assert!(matches!(
+            m.sanity_check(),
+            Err(MeshDefect::EdgeSameDirection { count: 2, .. })
+        ));
+        let mut m = two_quads();
+        m.points.push(DVec2::new(5.0, 5.0));
+        m.tags.push(PointTag::INTERIOR);
+        assert!(matches!(
+            m.sanity_check(),
+            Err(MeshDefect::UnusedPoint { point: 6 })
+        ));
+        let mut m = two_quads();
+        m.tags[4] = PointTag::INTERIOR;
+        assert!(matches!(
+            m.sanity_check(),
+            Err(MeshDefect::UntaggedBoundary { point: 4 })
+        ));
+        let mut m = two_quads();
+        m.quads[0] = [0, 1, 1, 3];
+        assert!(matches!(
+            m.sanity_check(),
+            Err(MeshDefect::RepeatedPoint { quad: 0, point: 1 })
+        ));
+        let mut m = two_quads();
+        m.points[5].x = f64::NAN;
+        assert!(matches!(
+            m.sanity_check(),
+            Err(MeshDefect::NonFinite { point: 5 })
+        ));
     }
 }
