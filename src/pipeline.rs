@@ -33,6 +33,11 @@ pub struct StageTime {
 /// What the core stages report.
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct CoreReport {
+    /// The starting cell size actually used, pixels (finer than
+    /// `level.cell_px` after retries).
+    pub start_cell_px: f64,
+    /// Why the mesh was rebuilt from a finer grid, one line per retry.
+    pub retries: Vec<String>,
     pub level: LevelResult,
     pub contour: ContourResult,
     pub refine: RefineResult,
@@ -67,45 +72,40 @@ pub fn mesh_field(
     let level = choose_level(&mut field, &opts.level)?;
     timed("level", t);
 
-    progress.stage("contour");
-    let t = Instant::now();
-    let (mesh, contour) = dual_contour(&field, level.cell_px, &opts.contour);
-    timed("contour", t);
-    check(opts, "contour", &mesh)?;
-
-    progress.stage("untangle");
-    let t = Instant::now();
-    let (mesh, untangle_res) = untangle(mesh, &field, &opts.smooth);
-    timed("untangle", t);
-    if mesh.quads.is_empty() {
-        return Err(ArchmeshError::Geometry(format!(
-            "the fluid region is thinner than one {} px starting cell everywhere, so no quad can be made; set a smaller cell_size or level",
-            level.cell_px
-        )));
-    }
-    check(opts, "untangle", &mesh)?;
-
-    progress.stage("refine");
-    let t = Instant::now();
-    let levels = levels_for(&opts.refine, level.cell_px * field.pixel_size);
-    let (mesh, refine_res) = refine(mesh, levels);
-    timed("refine", t);
-    check(opts, "refine", &mesh)?;
-
-    progress.stage("smooth");
-    let t = Instant::now();
-    let (mut mesh, smooth_res) = smooth(mesh, &field, &opts.smooth);
-    to_metres(&mut mesh, field.pixel_size);
-    timed("smooth", t);
-    mesh.sanity_check()
-        .map_err(|defect| ArchmeshError::Defect {
-            stage: "smooth",
-            defect,
-        })?;
+    // A starting grid can keep the topology and still be too coarse for a
+    // valid mesh (a fluid wedge narrower than a cell, spikes at a near
+    // pinch). The mesh is then rebuilt from a grid twice as fine, a bounded
+    // number of times, and the retry is reported.
+    let mut cell_px = level.cell_px;
+    let mut retries = Vec::new();
+    let built = loop {
+        match build(&field, cell_px, opts, progress, &mut timed) {
+            Err(ArchmeshError::Defect { stage, defect })
+                if retries.len() < MAX_RETRIES && cell_px > MIN_RETRY_CELL_PX =>
+            {
+                retries.push(format!(
+                    "the {cell_px} px starting grid gave an invalid mesh after `{stage}` ({defect}); rebuilt from a {} px grid",
+                    cell_px / 2.0
+                ));
+                cell_px /= 2.0;
+            }
+            other => break other?,
+        }
+    };
+    let Built {
+        mesh,
+        contour,
+        untangle: untangle_res,
+        refine: refine_res,
+        smooth: smooth_res,
+    } = built;
 
     let mut warnings = level.warnings.clone();
+    warnings.extend(retries.iter().cloned());
     warnings.extend(contour.warnings.iter().cloned());
     let report = CoreReport {
+        start_cell_px: cell_px,
+        retries,
         level,
         contour,
         refine: refine_res,
@@ -115,6 +115,71 @@ pub fn mesh_field(
         warnings,
     };
     Ok((mesh, field, report))
+}
+
+/// Rebuilds from a grid half as fine at most this many times.
+const MAX_RETRIES: usize = 3;
+/// No retry below this starting cell size (pixels).
+const MIN_RETRY_CELL_PX: f64 = 0.5;
+
+/// The mesh of stages 3–5 and their diagnostics.
+struct Built {
+    mesh: QuadMesh,
+    contour: ContourResult,
+    untangle: SmoothResult,
+    refine: RefineResult,
+    smooth: SmoothResult,
+}
+
+/// Stages 3–5 from a starting cell size; the mesh comes back in metres.
+fn build(
+    field: &Field,
+    cell_px: f64,
+    opts: &CoreOptions,
+    progress: &mut dyn Progress,
+    timed: &mut dyn FnMut(&'static str, Instant),
+) -> Result<Built, ArchmeshError> {
+    progress.stage("contour");
+    let t = Instant::now();
+    let (mesh, contour) = dual_contour(field, cell_px, &opts.contour);
+    timed("contour", t);
+    check(opts, "contour", &mesh)?;
+
+    progress.stage("untangle");
+    let t = Instant::now();
+    let (mesh, untangle_res) = untangle(mesh, field, &opts.smooth);
+    timed("untangle", t);
+    if mesh.quads.is_empty() {
+        return Err(ArchmeshError::Geometry(format!(
+            "the fluid region is thinner than one {cell_px} px starting cell everywhere, so no quad can be made; set a smaller cell_size or level"
+        )));
+    }
+    check(opts, "untangle", &mesh)?;
+
+    progress.stage("refine");
+    let t = Instant::now();
+    let levels = levels_for(&opts.refine, cell_px * field.pixel_size);
+    let (mesh, refine_res) = refine(mesh, levels);
+    timed("refine", t);
+    check(opts, "refine", &mesh)?;
+
+    progress.stage("smooth");
+    let t = Instant::now();
+    let (mut mesh, smooth_res) = smooth(mesh, field, &opts.smooth);
+    to_metres(&mut mesh, field.pixel_size);
+    timed("smooth", t);
+    mesh.sanity_check()
+        .map_err(|defect| ArchmeshError::Defect {
+            stage: "smooth",
+            defect,
+        })?;
+    Ok(Built {
+        mesh,
+        contour,
+        untangle: untangle_res,
+        refine: refine_res,
+        smooth: smooth_res,
+    })
 }
 
 fn check(opts: &CoreOptions, stage: &'static str, mesh: &QuadMesh) -> Result<(), ArchmeshError> {

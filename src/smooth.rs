@@ -206,9 +206,17 @@ fn cleanup_layer(mesh: &QuadMesh, ring: &BoundaryRing, fraction: f64) -> QuadMes
         if bad.is_empty() {
             break;
         }
-        // Old quads keep their index in the pillowed mesh.
-        for q in bad.into_iter().filter(|&q| q < mesh.quads.len()) {
-            for &v in &mesh.quads[q] {
+        // Old quads keep their index in the pillowed mesh; the layer quads
+        // follow, one per wall edge, and invert in narrow fluid wedges where
+        // the offsets of both sides cross.
+        let old = mesh.quads.len();
+        for q in bad {
+            let points: &[u32] = if q < old {
+                &mesh.quads[q]
+            } else {
+                &out.wall_edge[q - old]
+            };
+            for &v in points {
                 scale[v as usize] *= 0.5;
             }
         }

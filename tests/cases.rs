@@ -22,7 +22,7 @@ fn mesh_case(name: &str, pixel_size: f64) -> (archmesh::mesh::QuadMesh, f64) {
         ..Default::default()
     };
     let (mesh, _, report) = mesh_field(field, &opts, &mut ()).expect("meshes");
-    let wall_cell = report.level.cell_px * pixel_size / 3f64.powi(report.refine.levels as i32);
+    let wall_cell = report.start_cell_px * pixel_size / 3f64.powi(report.refine.levels as i32);
     (mesh, wall_cell)
 }
 
