@@ -23,6 +23,36 @@ pub struct CaseFile {
     pub patches: PatchTable,
     #[serde(default)]
     pub output: OutputTable,
+    #[serde(default)]
+    pub boundary_layer: Option<LayerTable>,
+}
+
+/// Boundary layers: give `first_height`, or a y+ target with the flow
+/// (`yplus`, `velocity`, `length`, and `density` + `viscosity` or
+/// `fluid = "air"` + `temperature`).
+#[derive(Debug, Clone, Default, PartialEq, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LayerTable {
+    /// First-layer height, metres.
+    pub first_height: Option<f64>,
+    pub layers: Option<u32>,
+    pub growth: Option<f64>,
+    /// Target y+ at the first cell centre.
+    pub yplus: Option<f64>,
+    /// Reference velocity, m/s.
+    pub velocity: Option<f64>,
+    /// Reference length for Re, m.
+    pub length: Option<f64>,
+    /// kg/m³.
+    pub density: Option<f64>,
+    /// Pa·s.
+    pub viscosity: Option<f64>,
+    /// "air" (with `temperature`).
+    pub fluid: Option<String>,
+    /// Kelvin.
+    pub temperature: Option<f64>,
+    /// schlichting (default), white, power-law, blasius.
+    pub correlation: Option<String>,
 }
 
 #[derive(Debug, Clone, Default, PartialEq, serde::Deserialize)]

@@ -143,6 +143,15 @@ pub struct MeshArgs {
     /// Also write mesh_binary.msh (Fluent binary sections 3010/2013).
     #[arg(long)]
     pub fluent_binary: bool,
+    /// Boundary layers: first-layer height in metres (overrides the case's y+ sizing).
+    #[arg(long)]
+    pub first_height: Option<f64>,
+    /// Boundary layers: number of layers. Default 10.
+    #[arg(long)]
+    pub layers: Option<u32>,
+    /// Boundary layers: growth ratio. Default 1.2.
+    #[arg(long)]
+    pub growth: Option<f64>,
 }
 
 impl MeshArgs {
@@ -163,6 +172,9 @@ impl MeshArgs {
             formats: self.formats,
             fluent_binary: self.fluent_binary,
             out_dir: self.out,
+            first_height: self.first_height,
+            layers: self.layers,
+            growth: self.growth,
         };
         if is_case {
             let case = read_case(&self.input)?;

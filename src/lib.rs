@@ -7,6 +7,7 @@ pub mod cli;
 pub mod contour;
 pub mod error;
 pub mod field;
+pub mod layers;
 pub mod level;
 pub mod mesh;
 pub mod output;

@@ -22,6 +22,10 @@ pub struct RefineOptions {
     /// Wall element size in metres; when set it decides the number of
     /// levels (the fewest that reach it). Default: unset.
     pub wall_cell_size: Option<f64>,
+    /// The wall cells are kept at least this large (metres) by using fewer
+    /// levels: set from the boundary-layer thickness, so that the layers fit
+    /// and hand over to core cells of a similar size. Default: unset.
+    pub min_wall_cell: Option<f64>,
 }
 
 impl Default for RefineOptions {
@@ -29,6 +33,7 @@ impl Default for RefineOptions {
         RefineOptions {
             levels: 2,
             wall_cell_size: None,
+            min_wall_cell: None,
         }
     }
 }
@@ -47,12 +52,24 @@ pub struct RefineResult {
 
 /// Number of levels that `opts` asks for, given the starting cell size in metres.
 pub fn levels_for(opts: &RefineOptions, start_cell_m: f64) -> u32 {
-    match opts.wall_cell_size {
+    let asked = match opts.wall_cell_size {
         Some(w) if w > 0.0 && w < start_cell_m => ((start_cell_m / w).ln() / 3f64.ln())
             .ceil()
             .min(MAX_LEVELS as f64) as u32,
         Some(_) => 0,
         None => opts.levels.min(MAX_LEVELS),
+    };
+    match opts.min_wall_cell {
+        // The most levels that keep the wall cell at least this large.
+        Some(m) if m > 0.0 => {
+            let room = if start_cell_m > m {
+                ((start_cell_m / m).ln() / 3f64.ln()).floor() as u32
+            } else {
+                0
+            };
+            asked.min(room)
+        }
+        _ => asked,
     }
 }
 

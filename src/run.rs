@@ -6,6 +6,7 @@ use crate::pipeline::{mesh_image, CoreReport, Progress, StageTime};
 use crate::quality::{mesh_quality_with, QualityOptions, QualityReport};
 use crate::settings::RunSettings;
 use crate::ArchmeshError;
+use archmesh_writers::CellField;
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -29,6 +30,10 @@ pub struct RunReport {
     pub warnings: Vec<String>,
     /// The ten worst cells by the paper's scaled Jacobian, to find them in ParaView.
     pub worst_cells: Vec<WorstCell>,
+    /// Paper Table 2 for the layer cells, first-layer heights and y+.
+    pub boundary_layer: Option<crate::layers::LayerReport>,
+    /// The y+ sizing behind the first-layer height, if any.
+    pub yplus_sizing: Option<crate::yplus::YplusResult>,
 }
 
 #[derive(Debug, serde::Serialize)]
@@ -55,8 +60,22 @@ pub struct RunOutcome {
 }
 
 pub fn run_mesh(s: &RunSettings, progress: &mut dyn Progress) -> Result<RunOutcome, ArchmeshError> {
-    let (mesh, _field, img, core) = mesh_image(&s.image, &s.field, &s.core, progress)?;
+    let (core_mesh, _field, img, core) = mesh_image(&s.image, &s.field, &s.core, progress)?;
     let mut timings = core.timings.clone();
+    let layered = match s.layers.first_height {
+        Some(first) => {
+            progress.stage("layers");
+            let t = Instant::now();
+            let l = crate::layers::add_layers(&core_mesh, first, &s.layers)?;
+            timings.push(StageTime {
+                stage: "layers",
+                seconds: t.elapsed().as_secs_f64(),
+            });
+            Some(l)
+        }
+        None => None,
+    };
+    let mesh = layered.as_ref().map_or(&core_mesh, |l| &l.mesh);
     progress.stage("quality");
     let t = Instant::now();
     let quality = mesh_quality_with(&mesh.points, &mesh.quads, &QualityOptions::default());
@@ -64,9 +83,32 @@ pub fn run_mesh(s: &RunSettings, progress: &mut dyn Progress) -> Result<RunOutco
         stage: "quality",
         seconds: t.elapsed().as_secs_f64(),
     });
-    let patches = crate::patches::assign(&mesh, &s.patches);
-    let model = to_model(&mesh, &patches, &quality, &[]);
-    let report = build_report(s, &mesh, &patches, quality, core, timings);
+    let patches = crate::patches::assign(mesh, &s.patches);
+    let mut extra = Vec::new();
+    let mut layer_report = None;
+    if let Some(l) = &layered {
+        let estimate = s
+            .yplus
+            .as_ref()
+            .map(|r| move |y: f64| crate::yplus::yplus_of(r, y).unwrap_or(f64::NAN));
+        let estimate_dyn = estimate.as_ref().map(|f| f as &dyn Fn(f64) -> f64);
+        let (report, yplus_cells) = crate::layers::layer_report(l, &quality.per_cell, estimate_dyn);
+        extra.push(CellField {
+            name: "layer".into(),
+            values: l.layer.iter().map(|&k| k as f64).collect(),
+        });
+        if s.yplus.is_some() {
+            extra.push(CellField {
+                name: "yplus".into(),
+                values: yplus_cells,
+            });
+        }
+        layer_report = Some(report);
+    }
+    let model = to_model(mesh, &patches, &quality, &extra);
+    let mut report = build_report(s, mesh, &patches, quality, core, timings);
+    report.boundary_layer = layer_report;
+    report.yplus_sizing = s.yplus;
 
     progress.stage("write");
     let mut staged = Staged::new();
@@ -75,7 +117,7 @@ pub fn run_mesh(s: &RunSettings, progress: &mut dyn Progress) -> Result<RunOutco
         .map_err(|e| ArchmeshError::Model(format!("report.json: {e}")))?;
     staged.file(&s.out_dir.join("report.json"), |w| w.write_all(&json))?;
     progress.stage("preview");
-    let png = preview_png(&mesh, &img, s.field.pixel_size)?;
+    let png = preview_png(mesh, &img, s.field.pixel_size)?;
     staged.file(&s.out_dir.join("preview.png"), |w| w.write_all(&png))?;
     let files = staged.commit()?;
     Ok(RunOutcome { files, report })
@@ -118,6 +160,8 @@ fn build_report(
         })
         .collect();
     RunReport {
+        boundary_layer: None,
+        yplus_sizing: None,
         worst_cells,
         archmesh_version: env!("CARGO_PKG_VERSION"),
         title: s.title.clone(),

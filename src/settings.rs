@@ -4,9 +4,11 @@
 
 use crate::case::CaseFile;
 use crate::field::{FieldOptions, Selection};
+use crate::layers::LayerOptions;
 use crate::output::OutputOptions;
 use crate::patches::PatchOptions;
 use crate::pipeline::CoreOptions;
+use crate::yplus::{size_first_cell, Correlation, Fluid, YplusInput, YplusResult};
 use crate::ArchmeshError;
 use std::path::PathBuf;
 
@@ -20,6 +22,10 @@ pub struct RunSettings {
     pub patches: PatchOptions,
     pub output: OutputOptions,
     pub out_dir: PathBuf,
+    /// Boundary layers; `first_height` None means none.
+    pub layers: LayerOptions,
+    /// The y+ sizing the first height came from, if any.
+    pub yplus: Option<YplusResult>,
 }
 
 /// Overrides given on the command line (None = keep the case value).
@@ -35,6 +41,9 @@ pub struct Overrides {
     pub formats: Option<Vec<String>>,
     pub fluent_binary: bool,
     pub out_dir: Option<PathBuf>,
+    pub first_height: Option<f64>,
+    pub layers: Option<u32>,
+    pub growth: Option<f64>,
 }
 
 /// Merges a case (or a bare image) with the overrides.
@@ -105,7 +114,17 @@ pub fn resolve(
         walls_per_object: p.walls_per_object.unwrap_or(d.walls_per_object),
     };
     let output = output_options(&case.output, &o)?;
+    let (layers, yplus) = layer_options(case.boundary_layer.as_ref(), &o)?;
+    if let Some(first) = layers.first_height {
+        let heights = crate::layers::layer_heights(first, layers.growth, layers.layers);
+        // The first core cell is the clean-up layer, `cleanup_fraction` of
+        // the wall cell high, and must stay twice the stack.
+        let room = 2.0 / core.smooth.cleanup_fraction.max(0.05);
+        core.refine.min_wall_cell = heights.last().map(|t| room * t);
+    }
     Ok(RunSettings {
+        layers,
+        yplus,
         image,
         title: case.title.unwrap_or_else(|| stem.to_string()),
         field,
@@ -198,4 +217,79 @@ fn output_options(
         }
     }
     Ok(out)
+}
+
+/// The layer options and, when the first height comes from a y+ target,
+/// the sizing behind it.
+fn layer_options(
+    t: Option<&crate::case::LayerTable>,
+    o: &Overrides,
+) -> Result<(LayerOptions, Option<YplusResult>), ArchmeshError> {
+    let d = LayerOptions::default();
+    let empty = crate::case::LayerTable::default();
+    let t = t.unwrap_or(&empty);
+    let mut opts = LayerOptions {
+        layers: o.layers.or(t.layers).unwrap_or(d.layers),
+        growth: o.growth.or(t.growth).unwrap_or(d.growth),
+        ..d
+    };
+    let mut sizing = None;
+    opts.first_height = match (o.first_height.or(t.first_height), t.yplus) {
+        (Some(h), _) => Some(h),
+        (None, Some(yplus)) => {
+            let r =
+                size_first_cell(&yplus_input(t, yplus)?).map_err(|e| ArchmeshError::Option {
+                    key: "boundary_layer".into(),
+                    why: e.to_string(),
+                })?;
+            let h = r.first_cell_height;
+            sizing = Some(r);
+            Some(h)
+        }
+        (None, None) => None,
+    };
+    if opts.first_height.is_some() || o.layers.is_some() {
+        crate::layers::check(&opts)?;
+    }
+    if o.layers.is_some() && opts.first_height.is_none() {
+        return Err(ArchmeshError::Option {
+            key: "layers".into(),
+            why: "needs a first-layer height: give --first-height or a [boundary_layer] table"
+                .into(),
+        });
+    }
+    Ok((opts, sizing))
+}
+
+fn yplus_input(t: &crate::case::LayerTable, yplus: f64) -> Result<YplusInput, ArchmeshError> {
+    let need = |key: &str, v: Option<f64>| {
+        v.ok_or_else(|| ArchmeshError::Option {
+            key: format!("boundary_layer.{key}"),
+            why: "is required with boundary_layer.yplus".into(),
+        })
+    };
+    let fluid = match (t.density, t.viscosity, t.fluid.as_deref()) {
+        (Some(density), Some(viscosity), None) => Fluid::Given { density, viscosity },
+        (None, None, Some("air")) => Fluid::air(need("temperature", t.temperature)?),
+        _ => {
+            return Err(ArchmeshError::Option {
+                key: "boundary_layer.fluid".into(),
+                why: "give density and viscosity, or fluid = \"air\" with temperature".into(),
+            })
+        }
+    };
+    let correlation: Correlation = match &t.correlation {
+        Some(c) => c.parse().map_err(|e| ArchmeshError::Option {
+            key: "boundary_layer.correlation".into(),
+            why: format!("{e}"),
+        })?,
+        None => Correlation::default(),
+    };
+    Ok(YplusInput {
+        velocity: need("velocity", t.velocity)?,
+        length: need("length", t.length)?,
+        yplus,
+        fluid,
+        correlation,
+    })
 }

@@ -1,0 +1,316 @@
+//! Boundary layers sized for y+ (paper §Pillowing), direct mode: the wall
+//! points are pillowed N times at once, layer k at height
+//! h₁·(rᵏ − 1)/(r − 1) along the bisector of the adjacent wall normals (with
+//! the mitre length at corners), so the first-layer height is exact on
+//! straight walls. The core mesh behind the layers is then smoothed with the
+//! layer points frozen, which moves the first core cells out of the way.
+//!
+//! Layers grow from the solids' contours only; walls on the image frame
+//! (the ground) keep their first core cell.
+
+use crate::mesh::QuadMesh;
+use crate::pillow::{pillow, wall_offsets};
+use crate::quality::{paper_stats, skew_within, PaperStats, QuadQuality};
+use crate::smooth::{relax, SmoothOptions};
+use crate::topology::Topology;
+use crate::ArchmeshError;
+use glam::DVec2;
+
+/// Options of the boundary-layer stage.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct LayerOptions {
+    /// Height of the first layer (wall to the top of the first cell), metres.
+    /// For a cell-centred solver this is 2y of the y+ sizing. None: no layers.
+    pub first_height: Option<f64>,
+    /// Number of layers N. Default 10.
+    pub layers: u32,
+    /// Growth ratio r between consecutive layer heights. Default 1.2.
+    pub growth: f64,
+    /// Smoothing sweeps of the core mesh behind the layers. Default 10.
+    pub smoothing_iterations: u32,
+}
+
+impl Default for LayerOptions {
+    fn default() -> Self {
+        LayerOptions {
+            first_height: None,
+            layers: 10,
+            growth: 1.2,
+            smoothing_iterations: 10,
+        }
+    }
+}
+
+/// The most layers allowed.
+pub const MAX_LAYERS: u32 = 100;
+
+/// What the stage did.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct LayerResult {
+    pub layers: u32,
+    pub first_height: f64,
+    pub growth: f64,
+    /// Total thickness on a straight wall, metres.
+    pub total_thickness: f64,
+    /// Layer quads (wall faces × layers).
+    pub cells: usize,
+    /// Wall points where the stack was compressed to fit a small core cell.
+    pub compressed_points: usize,
+}
+
+/// Checks the options (errors name the key).
+pub fn check(opts: &LayerOptions) -> Result<(), ArchmeshError> {
+    let bad = |key: &str, why: String| {
+        Err(ArchmeshError::Option {
+            key: key.into(),
+            why,
+        })
+    };
+    if let Some(h) = opts.first_height {
+        if !(h.is_finite() && h > 0.0) {
+            return bad(
+                "boundary_layer.first_height",
+                format!("{h} must be a finite height > 0 in metres"),
+            );
+        }
+    }
+    if opts.layers == 0 || opts.layers > MAX_LAYERS {
+        return bad(
+            "boundary_layer.layers",
+            format!("{} must be between 1 and {MAX_LAYERS}", opts.layers),
+        );
+    }
+    if !(opts.growth.is_finite() && (1.0..=3.0).contains(&opts.growth)) {
+        return bad(
+            "boundary_layer.growth",
+            format!("{} must be a ratio between 1 and 3", opts.growth),
+        );
+    }
+    Ok(())
+}
+
+/// Cumulative heights of the layer tops, metres.
+pub fn layer_heights(first: f64, growth: f64, layers: u32) -> Vec<f64> {
+    let mut out = Vec::with_capacity(layers as usize);
+    let (mut t, mut sum) = (first, 0.0);
+    for _ in 0..layers {
+        sum += t;
+        out.push(sum);
+        t *= growth;
+    }
+    out
+}
+
+/// The mesh with layers, each quad's layer (0 = core, 1 = at the wall) and
+/// the wall edge under each first-layer quad.
+pub struct Layered {
+    pub mesh: QuadMesh,
+    pub layer: Vec<u32>,
+    /// (quad, wall edge) of every first-layer quad.
+    pub first_layer: Vec<(u32, [u32; 2])>,
+    pub result: LayerResult,
+}
+
+/// Inserts the layers into a core mesh (metres).
+pub fn add_layers(
+    mesh: &QuadMesh,
+    first: f64,
+    opts: &LayerOptions,
+) -> Result<Layered, ArchmeshError> {
+    let topo = Topology::new(mesh);
+    let offsets = wall_offsets(mesh, &topo.ring);
+    let heights = layer_heights(first, opts.growth, opts.layers);
+    let total = heights.last().copied().unwrap_or(0.0);
+    let (scale, squeezed) = fit_scale(mesh, &topo, &offsets, total)?;
+    let out = pillow(mesh, &topo.ring, &heights, &scale, &offsets);
+    let mut layered = out.mesh;
+    let old_points = mesh.points.len();
+    // Wall points and their duplicates keep the heights they were given.
+    let frozen: Vec<bool> = (0..layered.points.len())
+        .map(|v| v >= old_points || offsets[v].is_some())
+        .collect();
+    let topo = Topology::new(&layered);
+    let smooth = SmoothOptions {
+        iterations: opts.smoothing_iterations,
+        ..Default::default()
+    };
+    relax(&mut layered, &topo, None, &frozen, &smooth);
+    if let Err(defect) = layered.sanity_check() {
+        return Err(ArchmeshError::Geometry(format!(
+            "the boundary layer ({} layers, {total:.3e} m thick) leaves an invalid cell ({defect}); use fewer layers, a smaller growth or a thinner first layer, or fewer refine_levels so the wall cells are larger",
+            opts.layers
+        )));
+    }
+    let first_layer = (0..out.layer.len())
+        .filter(|&q| out.layer[q] == 1)
+        .map(|q| (q as u32, out.wall_edge[q - mesh.quads.len()]))
+        .collect();
+    let cells = out.layer.iter().filter(|&&l| l > 0).count();
+    let result = LayerResult {
+        layers: opts.layers,
+        first_height: first,
+        growth: opts.growth,
+        total_thickness: total,
+        cells,
+        compressed_points: squeezed,
+    };
+    Ok(Layered {
+        mesh: layered,
+        layer: out.layer,
+        first_layer,
+        result,
+    })
+}
+
+/// Per wall point, the factor that makes the stack fit: the first core
+/// cell next to a wall point must stay at least half its height, so where it
+/// is lower the whole stack is compressed there (and reported). A stack
+/// compressed at more than half of the wall points is refused: the y+
+/// target does not fit this mesh.
+fn fit_scale(
+    mesh: &QuadMesh,
+    topo: &Topology,
+    offsets: &[Option<crate::pillow::Offset>],
+    total: f64,
+) -> Result<(Vec<f64>, usize), ArchmeshError> {
+    let mut scale = vec![1.0; mesh.points.len()];
+    let (mut walls, mut squeezed) = (0usize, 0usize);
+    let mut worst: Option<(f64, usize, f64)> = None;
+    for (v, off) in offsets.iter().enumerate() {
+        let Some(off) = off else { continue };
+        walls += 1;
+        if off.foot.is_some() {
+            continue;
+        }
+        let reach = total * off.mitre;
+        let room = room_along(mesh, topo, v as u32, off.dir);
+        if reach > 0.5 * room {
+            scale[v] = 0.5 * room / reach;
+            squeezed += 1;
+            if worst.is_none_or(|w| scale[v] < w.0) {
+                worst = Some((scale[v], v, room));
+            }
+        }
+    }
+    if let Some((_, v, room)) = worst {
+        if 2 * squeezed > walls {
+            let p = mesh.points[v];
+            return Err(ArchmeshError::Option {
+                key: "boundary_layer".into(),
+                why: format!(
+                    "the layers ({total:.3e} m thick) do not fit next to {squeezed} of {walls} wall points (e.g. at ({:.3}, {:.3}) m the cell is {room:.3e} m high); use fewer layers, a thinner first layer or fewer refine_levels",
+                    p.x, p.y
+                ),
+            });
+        }
+    }
+    Ok((scale, squeezed))
+}
+
+/// Distance from wall point v along `dir` to the far side of its quads:
+/// the smallest height of its quads measured from v.
+fn room_along(mesh: &QuadMesh, topo: &Topology, v: u32, dir: DVec2) -> f64 {
+    let p = mesh.points[v as usize];
+    topo.around
+        .of(v)
+        .iter()
+        .map(|&q| {
+            mesh.quads[q as usize]
+                .iter()
+                .map(|&w| (mesh.points[w as usize] - p).dot(dir))
+                .fold(0.0, f64::max)
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// Paper Table 2 for the layer cells, and the first-layer heights.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct LayerReport {
+    pub layers: u32,
+    pub cells: usize,
+    pub total_thickness: f64,
+    pub skew_angle: crate::quality::Stats,
+    /// Share of layer cells with skew angle within 90 ± 5°.
+    pub skew_within_5deg: f64,
+    /// Share within 90 ± 10°.
+    pub skew_within_10deg: f64,
+    pub quality: PaperStats,
+    pub first_height: FirstHeight,
+    /// y+ estimated on the first-layer cells from the sizing, when given.
+    pub yplus: Option<crate::quality::Stats>,
+}
+
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct FirstHeight {
+    pub target: f64,
+    pub min: f64,
+    pub max: f64,
+    pub mean: f64,
+    /// Share of wall faces whose first layer is within ±5 % of the target.
+    pub within_5pct: f64,
+}
+
+/// Height of a first-layer quad [a, b, b′, a′] above its wall edge a→b.
+pub fn first_height_of(mesh: &QuadMesh, quad: u32, wall: [u32; 2]) -> f64 {
+    let c = mesh.quads[quad as usize];
+    let (a, b) = (mesh.points[wall[0] as usize], mesh.points[wall[1] as usize]);
+    let top = 0.5 * (mesh.points[c[2] as usize] + mesh.points[c[3] as usize]);
+    (b - a).normalize_or_zero().perp_dot(top - a).abs()
+}
+
+/// Builds the boundary-layer part of the report; `yplus` maps a wall
+/// distance (first cell centre, m) to y+.
+pub fn layer_report(
+    l: &Layered,
+    per_cell: &[QuadQuality],
+    yplus: Option<&dyn Fn(f64) -> f64>,
+) -> (LayerReport, Vec<f64>) {
+    let cells: Vec<u32> = (0..l.layer.len() as u32)
+        .filter(|&q| l.layer[q as usize] > 0)
+        .collect();
+    let heights: Vec<f64> = l
+        .first_layer
+        .iter()
+        .map(|&(q, e)| first_height_of(&l.mesh, q, e))
+        .collect();
+    let target = l.result.first_height;
+    let within = heights
+        .iter()
+        .filter(|h| ((**h - target) / target).abs() <= 0.05)
+        .count() as f64
+        / heights.len().max(1) as f64;
+    let stats = crate::quality::stats_of(&heights);
+    let mut yplus_cells = vec![f64::NAN; l.layer.len()];
+    let yplus_stats = yplus.map(|f| {
+        let ys: Vec<f64> = l
+            .first_layer
+            .iter()
+            .zip(&heights)
+            .map(|(&(q, _), &h)| {
+                let y = f(0.5 * h);
+                yplus_cells[q as usize] = y;
+                y
+            })
+            .collect();
+        crate::quality::stats_of(&ys)
+    });
+    let quality = paper_stats(per_cell, Some(&cells));
+    let report = LayerReport {
+        layers: l.result.layers,
+        cells: cells.len(),
+        total_thickness: l.result.total_thickness,
+        skew_angle: quality.skew_angle,
+        skew_within_5deg: skew_within(per_cell, Some(&cells), 5.0),
+        skew_within_10deg: skew_within(per_cell, Some(&cells), 10.0),
+        quality,
+        first_height: FirstHeight {
+            target,
+            min: stats.min,
+            max: stats.max,
+            mean: stats.avg,
+            within_5pct: within,
+        },
+        yplus: yplus_stats,
+    };
+    (report, yplus_cells)
+}

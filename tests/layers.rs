@@ -1,0 +1,129 @@
+//! Boundary layers: heights by hand, a layered block checked against its
+//! target, refusals, and random shapes staying valid.
+mod common;
+
+use archmesh::layers::{add_layers, first_height_of, layer_heights, LayerOptions};
+use archmesh::pipeline::{mesh_field, CoreOptions};
+use proptest::prelude::*;
+
+#[test]
+fn layer_heights_are_a_geometric_series() {
+    // h1 = 1 mm, r = 1.2: tops at 1, 2.2, 3.64, 5.368 mm (sum of 1, 1.2, 1.44, 1.728).
+    let h = layer_heights(1e-3, 1.2, 4);
+    for (got, want) in h.iter().zip([1e-3, 2.2e-3, 3.64e-3, 5.368e-3]) {
+        approx::assert_relative_eq!(*got, want, max_relative = 1e-12);
+    }
+}
+
+#[test]
+fn a_block_gets_its_first_height_on_the_straight_walls() {
+    let field = common::block_with_dome(400, 200);
+    let (core, _, _) = mesh_field(field, &CoreOptions::default(), &mut ()).expect("core");
+    let opts = LayerOptions {
+        first_height: Some(0.004),
+        layers: 4,
+        growth: 1.2,
+        ..Default::default()
+    };
+    let l = add_layers(&core, 0.004, &opts).expect("layers fit");
+    l.mesh.sanity_check().expect("valid");
+    let heights: Vec<f64> = l
+        .first_layer
+        .iter()
+        .map(|&(q, e)| first_height_of(&l.mesh, q, e))
+        .collect();
+    let within = heights
+        .iter()
+        .filter(|h| ((**h - 0.004) / 0.004).abs() <= 0.05)
+        .count();
+    assert!(
+        within as f64 >= 0.95 * heights.len() as f64,
+        "{within} of {}",
+        heights.len()
+    );
+    assert_eq!(l.result.cells, 4 * l.first_layer.len());
+    assert_eq!(
+        l.layer.iter().filter(|&&k| k == 4).count(),
+        l.first_layer.len()
+    );
+}
+
+#[test]
+fn a_stack_too_thick_for_the_mesh_is_refused() {
+    let field = common::block_with_dome(400, 200);
+    let (core, _, _) = mesh_field(field, &CoreOptions::default(), &mut ()).expect("core");
+    let opts = LayerOptions {
+        first_height: Some(1.0),
+        layers: 10,
+        growth: 1.2,
+        ..Default::default()
+    };
+    let err = add_layers(&core, 1.0, &opts).err().expect("refused");
+    assert!(err.to_string().contains("do not fit"), "{err}");
+}
+
+#[test]
+fn bad_layer_options_name_the_key() {
+    for (o, key) in [
+        (
+            LayerOptions {
+                first_height: Some(-1.0),
+                ..Default::default()
+            },
+            "first_height",
+        ),
+        (
+            LayerOptions {
+                first_height: Some(f64::NAN),
+                ..Default::default()
+            },
+            "first_height",
+        ),
+        (
+            LayerOptions {
+                first_height: Some(0.01),
+                layers: 0,
+                ..Default::default()
+            },
+            "layers",
+        ),
+        (
+            LayerOptions {
+                first_height: Some(0.01),
+                layers: 100_000,
+                ..Default::default()
+            },
+            "layers",
+        ),
+        (
+            LayerOptions {
+                first_height: Some(0.01),
+                growth: 0.5,
+                ..Default::default()
+            },
+            "growth",
+        ),
+    ] {
+        let err = archmesh::layers::check(&o).err().expect("refused");
+        assert!(err.to_string().contains(key), "{err}");
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 24, ..ProptestConfig::default() })]
+    #[test]
+    fn layers_keep_random_shapes_valid(x in 20.0..140.0f64, y in 20.0..100.0f64, r in 8.0..25.0f64, layers in 1u32..6) {
+        let field = common::field_from_shape(160, 120, |px, py| (px - x).powi(2) + (py - y).powi(2) <= r * r || py < 10.0);
+        let (core, _, _) = mesh_field(field, &CoreOptions::default(), &mut ()).expect("core");
+        let first = 0.002;
+        let opts = LayerOptions { first_height: Some(first), layers, ..Default::default() };
+        match add_layers(&core, first, &opts) {
+            Ok(l) => {
+                l.mesh.sanity_check().map_err(|e| TestCaseError::fail(e.to_string()))?;
+                prop_assert!(l.result.cells > 0);
+            }
+            Err(archmesh::ArchmeshError::Option { .. }) => {}
+            Err(e) => prop_assert!(false, "unexpected: {e}"),
+        }
+    }
+}
