@@ -104,7 +104,7 @@ fn bad_layer_options_name_the_key() {
             "growth",
         ),
     ] {
-        let err = archmesh::layers::check(&o).err().expect("refused");
+        let err = archmesh::layers::check(&o).expect_err("refused");
         assert!(err.to_string().contains(key), "{err}");
     }
 }
