@@ -11,7 +11,7 @@
 use crate::mesh::QuadMesh;
 use crate::pillow::{pillow, wall_offsets};
 use crate::quality::{paper_stats, skew_within, PaperStats, QuadQuality};
-use crate::smooth::{relax, SmoothOptions};
+use crate::smooth::{min_corner_sine, relax, SmoothOptions};
 use crate::topology::Topology;
 use crate::ArchmeshError;
 use glam::DVec2;
@@ -121,20 +121,58 @@ pub fn add_layers(
     let offsets = wall_offsets(mesh, &topo.ring);
     let heights = layer_heights(first, opts.growth, opts.layers);
     let total = heights.last().copied().unwrap_or(0.0);
-    let (scale, squeezed) = fit_scale(mesh, &topo, &offsets, total)?;
-    let out = pillow(mesh, &topo.ring, &heights, &scale, &offsets);
-    let mut layered = out.mesh;
+    let (mut scale, _) = fit_scale(mesh, &topo, &offsets, total)?;
+    // Owner wall point of every duplicate (pillow numbers them per wall
+    // point, `layers` consecutive ones).
     let old_points = mesh.points.len();
-    // Wall points and their duplicates keep the heights they were given.
-    let frozen: Vec<bool> = (0..layered.points.len())
-        .map(|v| v >= old_points || offsets[v].is_some())
-        .collect();
-    let topo = Topology::new(&layered);
+    let mut owner = Vec::new();
+    for (v, off) in offsets.iter().enumerate() {
+        if off.is_some() {
+            owner.extend(std::iter::repeat_n(v as u32, heights.len()));
+        }
+    }
     let smooth = SmoothOptions {
         iterations: opts.smoothing_iterations,
         ..Default::default()
     };
-    relax(&mut layered, &topo, None, &frozen, &smooth);
+    // Insert at full height, let the core relax behind the frozen layers,
+    // and compress the stack only at the wall points of cells that still
+    // end up inverted; a bounded number of times.
+    let mut attempt = 0;
+    let (out, layered) = loop {
+        attempt += 1;
+        let out = pillow(mesh, &topo.ring, &heights, &scale, &offsets);
+        let mut layered = out.mesh.clone();
+        let frozen: Vec<bool> = (0..layered.points.len())
+            .map(|v| v >= old_points || offsets[v].is_some())
+            .collect();
+        let topo_l = Topology::new(&layered);
+        relax(&mut layered, &topo_l, None, &frozen, &smooth);
+        let bad: Vec<usize> = (0..layered.quads.len())
+            .filter(|&q| min_corner_sine(layered.corners(q)) < POOR_CELL)
+            .collect();
+        if bad.is_empty() || attempt == MAX_ATTEMPTS {
+            break (out, layered);
+        }
+        for q in bad {
+            for &w in &layered.quads[q] {
+                if let Some(&v) = (w as usize)
+                    .checked_sub(old_points)
+                    .and_then(|k| owner.get(k))
+                {
+                    scale[v as usize] *= 0.6;
+                }
+            }
+            if let Some(e) = q
+                .checked_sub(mesh.quads.len())
+                .and_then(|k| out.wall_edge.get(k))
+            {
+                scale[e[0] as usize] *= 0.6;
+                scale[e[1] as usize] *= 0.6;
+            }
+        }
+    };
+    let squeezed = scale.iter().filter(|&&s| s < 1.0).count();
     if let Err(defect) = layered.sanity_check() {
         return Err(ArchmeshError::Geometry(format!(
             "the boundary layer ({} layers, {total:.3e} m thick) leaves an invalid cell ({defect}); use fewer layers, a smaller growth or a thinner first layer, or fewer refine_levels so the wall cells are larger",
@@ -162,6 +200,15 @@ pub fn add_layers(
     })
 }
 
+/// The stack may take this share of the first core cell's height before it
+/// is compressed up front; smoothing makes room for the rest.
+const FIT: f64 = 0.8;
+/// A core cell whose worst corner sine stays below this behind the layers
+/// has the stack compressed at its wall points.
+const POOR_CELL: f64 = 0.3;
+/// Insertions tried before giving up on a valid mesh.
+const MAX_ATTEMPTS: usize = 6;
+
 /// Per wall point, the factor that makes the stack fit: the first core
 /// cell next to a wall point must stay at least half its height, so where it
 /// is lower the whole stack is compressed there (and reported). A stack
@@ -184,8 +231,8 @@ fn fit_scale(
         }
         let reach = total * off.mitre;
         let room = room_along(mesh, topo, v as u32, off.dir);
-        if reach > 0.5 * room {
-            scale[v] = 0.5 * room / reach;
+        if reach > FIT * room {
+            scale[v] = FIT * room / reach;
             squeezed += 1;
             if worst.is_none_or(|w| scale[v] < w.0) {
                 worst = Some((scale[v], v, room));

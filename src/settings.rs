@@ -118,8 +118,8 @@ pub fn resolve(
     if let Some(first) = layers.first_height {
         let heights = crate::layers::layer_heights(first, layers.growth, layers.layers);
         // The first core cell is the clean-up layer, `cleanup_fraction` of
-        // the wall cell high, and must stay twice the stack.
-        let room = 2.0 / core.smooth.cleanup_fraction.max(0.05);
+        // the wall cell high; the stack may take `LAYER_SHARE` of it.
+        let room = 1.0 / (LAYER_SHARE * core.smooth.cleanup_fraction.max(0.05));
         core.refine.min_wall_cell = heights.last().map(|t| room * t);
     }
     Ok(RunSettings {
@@ -218,6 +218,9 @@ fn output_options(
     }
     Ok(out)
 }
+
+/// Share of the first core cell the boundary-layer stack is planned to take.
+const LAYER_SHARE: f64 = 0.8;
 
 /// The layer options and, when the first height comes from a y+ target,
 /// the sizing behind it.
