@@ -274,3 +274,102 @@ fn yplus_reproduces_the_worked_example() {
             < 1e-15
     );
 }
+
+#[test]
+fn layer_options_are_checked() {
+    let d = scratch("layers");
+    let png = box_png(&d);
+    let out = d.join("out");
+    let (p, o) = (png.to_str().unwrap(), out.to_str().unwrap());
+    assert_refused(
+        &[
+            "mesh",
+            p,
+            "--pixel-size",
+            "0.1",
+            "--first-height",
+            "0.01",
+            "--layers",
+            "0",
+            "--out",
+            o,
+        ],
+        &out,
+        "layers",
+    );
+    assert_refused(
+        &[
+            "mesh",
+            p,
+            "--pixel-size",
+            "0.1",
+            "--layers",
+            "5",
+            "--out",
+            o,
+        ],
+        &out,
+        "first-height",
+    );
+    assert_refused(
+        &[
+            "mesh",
+            p,
+            "--pixel-size",
+            "0.1",
+            "--first-height",
+            "-0.01",
+            "--out",
+            o,
+        ],
+        &out,
+        "first_height",
+    );
+    // A first layer far thicker than the cells it would displace.
+    assert_refused(
+        &[
+            "mesh",
+            p,
+            "--pixel-size",
+            "0.1",
+            "--first-height",
+            "5",
+            "--layers",
+            "3",
+            "--out",
+            o,
+        ],
+        &out,
+        "do not fit",
+    );
+}
+
+#[test]
+fn a_case_with_layers_reports_them() {
+    let d = scratch("with-layers");
+    box_png(&d);
+    let case = d.join("case.toml");
+    std::fs::write(&case, "image = \"box.png\"\npixel_size = 0.1\n[boundary_layer]\nfirst_height = 0.01\nlayers = 3\ngrowth = 1.2\n").unwrap();
+    let out = d.join("out");
+    let (code, err) = archmesh(&[
+        "mesh",
+        case.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+        "--formats",
+        "vtu",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let r: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    let bl = &r["boundary_layer"];
+    assert_eq!(bl["layers"], 3);
+    assert!((bl["first_height"]["target"].as_f64().unwrap() - 0.01).abs() < 1e-15);
+    assert!(
+        bl["first_height"]["within_5pct"].as_f64().unwrap() > 0.9,
+        "{bl}"
+    );
+    // Layer tops at 0.01, 0.022, 0.0364 m.
+    assert!((bl["total_thickness"].as_f64().unwrap() - 0.0364).abs() < 1e-12);
+}
