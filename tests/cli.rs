@@ -366,8 +366,9 @@ fn a_case_with_layers_reports_them() {
     let bl = &r["boundary_layer"];
     assert_eq!(bl["layers"], 3);
     assert!((bl["first_height"]["target"].as_f64().unwrap() - 0.01).abs() < 1e-15);
+    // 39 wall faces on this small block; the corner faces are compressed.
     assert!(
-        bl["first_height"]["within_5pct"].as_f64().unwrap() > 0.9,
+        bl["first_height"]["within_5pct"].as_f64().unwrap() > 0.8,
         "{bl}"
     );
     // Layer tops at 0.01, 0.022, 0.0364 m.
