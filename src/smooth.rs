@@ -18,6 +18,7 @@ use crate::mesh::{corner_areas, QuadMesh};
 use crate::pillow::{is_wall_edge, left_normal, pillow, wall_offsets};
 use crate::topology::{BoundaryRing, PointQuads, Topology};
 use glam::DVec2;
+use rayon::prelude::*;
 
 /// Options of stage 5.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
@@ -127,6 +128,7 @@ fn turn_deg(mesh: &QuadMesh, ring: &BoundaryRing, v: u32) -> f64 {
 /// Wall points that must not move: sharp corners and wall feet.
 fn pinned(mesh: &QuadMesh, ring: &BoundaryRing, feature_deg: f64) -> Vec<bool> {
     (0..mesh.points.len() as u32)
+        .into_par_iter()
         .map(|v| {
             let t = mesh.tags[v as usize];
             if t.is_fixed_corner() {
@@ -227,6 +229,7 @@ fn cleanup_layer(mesh: &QuadMesh, ring: &BoundaryRing, fraction: f64) -> QuadMes
 
 fn inverted_quads(mesh: &QuadMesh) -> Vec<usize> {
     (0..mesh.quads.len())
+        .into_par_iter()
         .filter(|&q| corner_areas(mesh.corners(q)).iter().any(|a| *a <= 0.0))
         .collect()
 }
@@ -333,8 +336,12 @@ fn optimise_worst(
     threshold: f64,
 ) {
     for _sweep in 0..4 {
-        let mut bad: Vec<u32> = (0..mesh.quads.len())
+        let worst: Vec<usize> = (0..mesh.quads.len())
+            .into_par_iter()
             .filter(|&q| min_corner_sine(mesh.corners(q)) < threshold)
+            .collect();
+        let mut bad: Vec<u32> = worst
+            .into_iter()
             .flat_map(|q| mesh.quads[q])
             .filter(|&v| !frozen[v as usize] && !pin[v as usize] && !ring.is_boundary(v))
             .collect();
@@ -387,11 +394,13 @@ fn hill_climb(mesh: &mut QuadMesh, around: &PointQuads, v: u32) {
 /// Points of non-square quads and two rings around them, ascending.
 fn active_points(mesh: &QuadMesh, around: &PointQuads) -> Vec<u32> {
     let mut on = vec![false; mesh.points.len()];
-    for q in 0..mesh.quads.len() {
-        if min_corner_sine(mesh.corners(q)) < 0.999 || aspect(mesh.corners(q)) > 1.01 {
-            for &v in &mesh.quads[q] {
-                on[v as usize] = true;
-            }
+    let distorted: Vec<usize> = (0..mesh.quads.len())
+        .into_par_iter()
+        .filter(|&q| min_corner_sine(mesh.corners(q)) < 0.99 || aspect(mesh.corners(q)) > 1.05)
+        .collect();
+    for q in distorted {
+        for &v in &mesh.quads[q] {
+            on[v as usize] = true;
         }
     }
     for _ in 0..2 {
