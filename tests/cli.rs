@@ -374,3 +374,60 @@ fn a_case_with_layers_reports_them() {
     // Layer tops at 0.01, 0.022, 0.0364 m.
     assert!((bl["total_thickness"].as_f64().unwrap() - 0.0364).abs() < 1e-12);
 }
+
+#[test]
+fn output_is_byte_identical_at_one_and_two_threads() {
+    let d = scratch("threads");
+    let png = d.join("blob.png");
+    write_png(&png, |x, y| {
+        if (x as i32 - 40).pow(2) + (y as i32 - 35).pow(2) < 300 || y > 52 {
+            0
+        } else {
+            255
+        }
+    });
+    let mut outputs = Vec::new();
+    for (threads, name) in [("1", "a"), ("2", "b"), ("2", "c")] {
+        let out = d.join(name);
+        let status = Command::new(env!("CARGO_BIN_EXE_archmesh"))
+            .args([
+                "mesh",
+                png.to_str().unwrap(),
+                "--pixel-size",
+                "0.05",
+                "--first-height",
+                "0.005",
+                "--layers",
+                "3",
+                "--out",
+                out.to_str().unwrap(),
+                "--quiet",
+                "--fluent-binary",
+            ])
+            .env("RAYON_NUM_THREADS", threads)
+            .status()
+            .unwrap();
+        assert!(status.success());
+        outputs.push(out);
+    }
+    for f in [
+        "mesh.msh",
+        "mesh_binary.msh",
+        "mesh.vtu",
+        "boundary.vtu",
+        "openfoam/constant/polyMesh/points",
+        "openfoam/constant/polyMesh/faces",
+        "openfoam/constant/polyMesh/owner",
+        "openfoam/constant/polyMesh/neighbour",
+        "openfoam/constant/polyMesh/boundary",
+        "preview.png",
+    ] {
+        let a = std::fs::read(outputs[0].join(f)).unwrap();
+        for o in &outputs[1..] {
+            assert!(
+                a == std::fs::read(o.join(f)).unwrap(),
+                "{f} differs between runs or thread counts"
+            );
+        }
+    }
+}
