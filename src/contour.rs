@@ -214,7 +214,12 @@ impl Builder<'_> {
                 self.clamp(point(a.0, a.1, self.h)),
                 self.clamp(point(b.0, b.1, self.h)),
             );
-            let n = self.field.normal(p).unwrap_or_else(|| edge_normal(e));
+            let half = (0.25 * self.h).clamp(0.5, 3.0);
+            let n = self
+                .field
+                .contour_normal(p, half)
+                .or_else(|| self.field.normal(p))
+                .unwrap_or_else(|| edge_normal(e));
             out.push((p, n, e));
         }
         out

@@ -118,6 +118,52 @@ impl Field {
         (len > 1e-9).then(|| g / len)
     }
 
+    /// Unit normal of the isocontour at a point on it, from a line fitted
+    /// to contour points up to `half` pixels to either side. The image
+    /// gradient of an anti-aliased slanted edge is a few degrees off its
+    /// normal, which moves a QEF corner by a pixel per few cells; the
+    /// contour itself is accurate to a small fraction of a pixel.
+    pub fn contour_normal(&self, p: DVec2, half: f64) -> Option<DVec2> {
+        let n0 = self.normal(p)?;
+        let t = n0.perp();
+        let on_contour = |q: DVec2| {
+            let f = self.sample(q);
+            // Search both ways along n0 for the sign change.
+            let dir = if f < 0.0 { n0 } else { -n0 };
+            let mut prev = q;
+            for s in 1..=12 {
+                let r = q + dir * (half * s as f64 / 6.0);
+                if (self.sample(r) >= 0.0) != (f >= 0.0) {
+                    return Some(self.crossing(prev, r));
+                }
+                prev = r;
+            }
+            None
+        };
+        // Least-squares line through contour points across ±half: the
+        // direction of largest spread of the points.
+        let pts: Vec<DVec2> = (-4..=4)
+            .filter_map(|k| on_contour(p + t * (half * k as f64 / 4.0)))
+            .collect();
+        if pts.len() < 5 {
+            return None;
+        }
+        let mean = pts.iter().copied().sum::<DVec2>() / pts.len() as f64;
+        let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
+        for q in &pts {
+            let d = *q - mean;
+            sxx += d.x * d.x;
+            sxy += d.x * d.y;
+            syy += d.y * d.y;
+        }
+        let angle = 0.5 * (2.0 * sxy).atan2(sxx - syy);
+        let n = DVec2::new(angle.cos(), angle.sin()).perp();
+        // Keep the orientation (into the fluid); reject chords that bend
+        // round a corner.
+        let n = if n.dot(n0) < 0.0 { -n } else { n };
+        (n.dot(n0) > 0.94).then_some(n)
+    }
+
     fn central_difference(&self, i: usize, j: usize) -> DVec2 {
         let il = i.saturating_sub(1);
         let ir = (i + 1).min(self.width - 1);

@@ -44,3 +44,23 @@ fn all_fluid_image_meshes() {
     let area = mesh.area();
     approx::assert_relative_eq!(area, 6.4 * 4.8, max_relative = 1e-9);
 }
+
+#[test]
+fn contour_normals_follow_a_slanted_edge() {
+    // Solid below the line y = 40 + x/4 (slope 1:4), anti-aliased by coverage.
+    let field = common::field_from_shape(120, 100, |x, y| y < 40.0 + x / 4.0);
+    let exact = glam::DVec2::new(-1.0, 4.0).normalize();
+    let on_edge = field.crossing(glam::DVec2::new(60.0, 50.0), glam::DVec2::new(60.0, 60.0));
+    let chord = field.contour_normal(on_edge, 3.0).expect("normal");
+    let angle = |n: glam::DVec2| n.dot(exact).clamp(-1.0, 1.0).acos().to_degrees();
+    // With 4×4 supersampling the contour itself is good to about 1/16 px.
+    assert!(angle(chord) < 1.0, "fitted normal off by {}°", angle(chord));
+    // The reason it exists: the image gradient is worse on such an edge.
+    let gradient = field.normal(on_edge).expect("gradient");
+    assert!(
+        angle(chord) <= angle(gradient),
+        "chord {}° vs gradient {}°",
+        angle(chord),
+        angle(gradient)
+    );
+}
