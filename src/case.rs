@@ -25,6 +25,63 @@ pub struct CaseFile {
     pub output: OutputTable,
     #[serde(default)]
     pub boundary_layer: Option<LayerTable>,
+    #[serde(default)]
+    pub openfoam: Option<OpenfoamTable>,
+    #[serde(default)]
+    pub extension: Option<ExtensionTable>,
+}
+
+/// Extension to the ambient domain. Each extent is metres (a number) or
+/// building heights (a string such as "5H"), measured from the solids'
+/// bounding box; 0 leaves the side as drawn.
+#[derive(Debug, Clone, Default, PartialEq, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ExtensionTable {
+    /// Left side. Default "5H".
+    pub upstream: Option<ExtentValue>,
+    /// Right side. Default "15H".
+    pub downstream: Option<ExtentValue>,
+    /// Top side, above the tallest solid. Default "5H".
+    pub above: Option<ExtentValue>,
+    /// Bottom side. Default 0 (the ground).
+    pub below: Option<ExtentValue>,
+    /// Largest ratio of consecutive layer thicknesses. Default 1.2.
+    pub max_ratio: Option<f64>,
+}
+
+/// Metres, or a multiple of H written "5H".
+#[derive(Debug, Clone, PartialEq, serde::Deserialize)]
+#[serde(untagged)]
+pub enum ExtentValue {
+    Metres(f64),
+    Text(String),
+}
+
+/// The runnable OpenFOAM case (`--openfoam-case` or
+/// `output.openfoam_case = true`). Values left out come from
+/// `[boundary_layer]` (velocity, fluid) or the defaults noted.
+#[derive(Debug, Clone, Default, PartialEq, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OpenfoamTable {
+    /// "simpleFoam" (wind, k–ε; default) or "buoyantBoussinesqSimpleFoam"
+    /// (natural convection, k–ω).
+    pub solver: Option<String>,
+    /// SIMPLE iterations. Default 500.
+    pub iterations: Option<u32>,
+    /// Inlet velocity, m/s. Default `boundary_layer.velocity`.
+    pub inlet_velocity: Option<f64>,
+    /// Inlet turbulence intensity, 0–1. Default 0.2.
+    pub turbulence_intensity: Option<f64>,
+    /// Turbulent length scale, m. Default 1.
+    pub length_scale: Option<f64>,
+    /// m²/s. Default `boundary_layer.viscosity / density`.
+    pub kinematic_viscosity: Option<f64>,
+    /// Wall patch name → K (buoyant); other walls are adiabatic.
+    pub wall_temperatures: Option<std::collections::BTreeMap<String, f64>>,
+    /// K. Default the mean of `wall_temperatures`.
+    pub reference_temperature: Option<f64>,
+    /// 1/K. Default 1/`reference_temperature` (ideal gas).
+    pub beta: Option<f64>,
 }
 
 /// Boundary layers: give `first_height`, or a y+ target with the flow
@@ -107,6 +164,8 @@ pub struct OutputTable {
     pub fluent_binary: Option<bool>,
     /// OpenFOAM extrusion thickness, metres.
     pub extrusion: Option<f64>,
+    /// Write the runnable OpenFOAM case (see `[openfoam]`).
+    pub openfoam_case: Option<bool>,
 }
 
 /// Reads and parses a case file; errors name the file, key and line.

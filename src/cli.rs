@@ -152,6 +152,15 @@ pub struct MeshArgs {
     /// Boundary layers: growth ratio. Default 1.2.
     #[arg(long)]
     pub growth: Option<f64>,
+    /// Write a runnable OpenFOAM case (fields, properties, solver settings from the case's [openfoam] table).
+    #[arg(long)]
+    pub openfoam_case: bool,
+    /// Extend to the ambient domain: the case's [extension], or 5H upstream, 15H downstream, 5H above.
+    #[arg(long, conflicts_with = "no_extend")]
+    pub extend: bool,
+    /// Keep the drawing's frame even if the case has an [extension] table.
+    #[arg(long)]
+    pub no_extend: bool,
 }
 
 impl MeshArgs {
@@ -175,6 +184,9 @@ impl MeshArgs {
             first_height: self.first_height,
             layers: self.layers,
             growth: self.growth,
+            openfoam_case: self.openfoam_case,
+            extend: self.extend,
+            no_extend: self.no_extend,
         };
         if is_case {
             let case = read_case(&self.input)?;

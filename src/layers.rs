@@ -9,9 +9,10 @@
 //! (the ground) keep their first core cell.
 
 use crate::mesh::QuadMesh;
-use crate::pillow::{pillow, wall_offsets};
+use crate::pillow::{is_wall_edge, pillow, wall_offsets};
 use crate::quality::{paper_stats, skew_within, PaperStats, QuadQuality};
-use crate::smooth::{min_corner_sine, relax, SmoothOptions};
+use crate::room::{make_room, WallSegment};
+use crate::smooth::{min_corner_sine, move_quality, relax, SmoothOptions};
 use crate::topology::Topology;
 use crate::ArchmeshError;
 use glam::DVec2;
@@ -143,33 +144,24 @@ pub fn add_layers(
         attempt += 1;
         let out = pillow(mesh, &topo.ring, &heights, &scale, &offsets);
         let mut layered = out.mesh.clone();
+        make_room_for_stack(&mut layered, mesh, &topo, &offsets, heights.len());
         let frozen: Vec<bool> = (0..layered.points.len())
             .map(|v| v >= old_points || offsets[v].is_some())
             .collect();
         let topo_l = Topology::new(&layered);
         relax(&mut layered, &topo_l, None, &frozen, &smooth);
-        let bad: Vec<usize> = (0..layered.quads.len())
-            .filter(|&q| min_corner_sine(layered.corners(q)) < POOR_CELL)
-            .collect();
-        if bad.is_empty() || attempt == MAX_ATTEMPTS {
+        let squeeze = wall_points_to_compress(
+            &layered,
+            mesh.quads.len(),
+            &out.wall_edge,
+            &owner,
+            old_points,
+        );
+        if squeeze.is_empty() || attempt == MAX_ATTEMPTS {
             break (out, layered);
         }
-        for q in bad {
-            for &w in &layered.quads[q] {
-                if let Some(&v) = (w as usize)
-                    .checked_sub(old_points)
-                    .and_then(|k| owner.get(k))
-                {
-                    scale[v as usize] *= 0.6;
-                }
-            }
-            if let Some(e) = q
-                .checked_sub(mesh.quads.len())
-                .and_then(|k| out.wall_edge.get(k))
-            {
-                scale[e[0] as usize] *= 0.6;
-                scale[e[1] as usize] *= 0.6;
-            }
+        for v in squeeze {
+            scale[v as usize] *= 0.6;
         }
     };
     let squeezed = scale.iter().filter(|&&s| s < 1.0).count();
@@ -200,6 +192,40 @@ pub fn add_layers(
     })
 }
 
+/// The wall points whose stacks are compressed after an insertion: those
+/// of core quads that stay poor behind the layers (judged with edge ratios
+/// too, so a core quad squeezed flat counts) and those of layer quads with
+/// a poor corner (layer quads are thin by design, so only their angles
+/// count). Each point once, ascending, so the compression per attempt is
+/// one factor whatever the number of quads around it.
+fn wall_points_to_compress(
+    layered: &QuadMesh,
+    core_quads: usize,
+    wall_edge: &[[u32; 2]],
+    owner: &[u32],
+    old_points: usize,
+) -> Vec<u32> {
+    let mut out: Vec<u32> = Vec::new();
+    for q in 0..layered.quads.len() {
+        let p = layered.corners(q);
+        if q < core_quads {
+            if move_quality(p) >= POOR_CELL {
+                continue;
+            }
+            let owners = layered.quads[q]
+                .iter()
+                .filter_map(|&w| (w as usize).checked_sub(old_points))
+                .filter_map(|k| owner.get(k).copied());
+            out.extend(owners);
+        } else if min_corner_sine(p) < POOR_CELL {
+            out.extend(wall_edge[q - core_quads]);
+        }
+    }
+    out.sort_unstable();
+    out.dedup();
+    out
+}
+
 /// The stack may take this share of the first core cell's height before it
 /// is compressed up front; smoothing makes room for the rest.
 const FIT: f64 = 0.8;
@@ -221,6 +247,7 @@ fn fit_scale(
     total: f64,
 ) -> Result<(Vec<f64>, usize), ArchmeshError> {
     let mut scale = vec![1.0; mesh.points.len()];
+    let room = wall_room(mesh, topo, offsets);
     let (mut walls, mut squeezed) = (0usize, 0usize);
     let mut worst: Option<(f64, usize, f64)> = None;
     for (v, off) in offsets.iter().enumerate() {
@@ -230,7 +257,7 @@ fn fit_scale(
             continue;
         }
         let reach = total * off.mitre;
-        let room = room_along(mesh, topo, v as u32, off.dir);
+        let room = room[v];
         if reach > FIT * room {
             scale[v] = FIT * room / reach;
             squeezed += 1;
@@ -252,6 +279,95 @@ fn fit_scale(
         }
     }
     Ok((scale, squeezed))
+}
+
+/// Moves the core points near the walls out of the stack's way (see
+/// `room`): every wall edge carries its two stack vectors; free core points
+/// move, frame points slide along their side, frame corners stay.
+fn make_room_for_stack(
+    layered: &mut QuadMesh,
+    core: &QuadMesh,
+    topo: &Topology,
+    offsets: &[Option<crate::pillow::Offset>],
+    layers: usize,
+) {
+    let old = core.points.len();
+    // Pillow numbers the duplicates per wall point in point order.
+    let mut outer = vec![u32::MAX; old];
+    let mut next = old;
+    for (v, off) in offsets.iter().enumerate() {
+        if off.is_some() {
+            outer[v] = (next + layers - 1) as u32;
+            next += layers;
+        }
+    }
+    let stack = |v: u32| layered.points[outer[v as usize] as usize] - core.points[v as usize];
+    let walls: Vec<WallSegment> = topo
+        .ring
+        .edges()
+        .filter(|&[a, b]| is_wall_edge(&core.tags, a, b))
+        .filter(|&[a, b]| outer[a as usize] != u32::MAX && outer[b as usize] != u32::MAX)
+        .map(|[a, b]| WallSegment {
+            a: core.points[a as usize],
+            b: core.points[b as usize],
+            stack_a: stack(a),
+            stack_b: stack(b),
+        })
+        .collect();
+    let movable: Vec<bool> = (0..layered.points.len())
+        .map(|v| {
+            v < old
+                && offsets[v].is_none()
+                && !core.tags[v].wall
+                && core.tags[v].frame.count_ones() <= 1
+        })
+        .collect();
+    let slide: Vec<Option<DVec2>> = (0..layered.points.len())
+        .map(|v| match layered.tags[v].frame {
+            0 => None,
+            1 | 2 => Some(DVec2::Y),
+            _ => Some(DVec2::X),
+        })
+        .collect();
+    make_room(layered, &movable, &slide, &walls);
+}
+
+/// Per wall point, the height its stack may take before compression: the
+/// height of its own quads, except at convex corners. There the quads at
+/// the corner point are the smallest template pieces of the refined
+/// corner cell, while the stack fans out into open fluid; the corner takes
+/// the lesser room of its two wall neighbours instead, so the layer keeps
+/// its height around the corner rather than pinching to a wedge (the
+/// Reichstag's portico corner: 2e-3 m of room against 1.2e-2 m beside it).
+fn wall_room(
+    mesh: &QuadMesh,
+    topo: &Topology,
+    offsets: &[Option<crate::pillow::Offset>],
+) -> Vec<f64> {
+    let mut room = vec![f64::INFINITY; mesh.points.len()];
+    for (v, off) in offsets.iter().enumerate() {
+        if let Some(off) = off {
+            room[v] = room_along(mesh, topo, v as u32, off.dir);
+        }
+    }
+    let mut out = room.clone();
+    for (v, off) in offsets.iter().enumerate() {
+        if off.is_none_or(|o| o.foot.is_some()) {
+            continue;
+        }
+        let (p, w) = (topo.ring.prev[v], topo.ring.next[v]);
+        let pos = |i: u32| mesh.points[i as usize];
+        let turn = (pos(v as u32) - pos(p)).perp_dot(pos(w) - pos(v as u32));
+        // Fluid on the left of the boundary: a right turn wraps the fluid
+        // round a solid corner.
+        if turn < 0.0 {
+            let beside = room[p as usize].min(room[w as usize]);
+            if beside.is_finite() {
+                out[v] = room[v].max(beside);
+            }
+        }
+    }
+    out
 }
 
 /// Distance from wall point v along `dir` to the far side of its quads:

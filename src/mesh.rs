@@ -85,6 +85,8 @@ pub enum MeshDefect {
     RepeatedPoint { quad: u32, point: u32 },
     #[error("quad {quad} is inverted or degenerate (corner {corner} area {area:e})")]
     Inverted { quad: u32, corner: usize, area: f64 },
+    #[error("quad {quad} is collapsed: its shortest edge is {ratio:e} of its longest")]
+    Collapsed { quad: u32, ratio: f64 },
     #[error("edge ({a}, {b}) is used {count} times in the same direction (quads {quads:?})")]
     EdgeSameDirection {
         a: u32,
@@ -123,6 +125,22 @@ pub fn corner_areas(p: [DVec2; 4]) -> [f64; 4] {
         *ak = prev.perp_dot(next);
     }
     a
+}
+
+/// A quad whose shortest edge is below this share of its longest is
+/// collapsed, even with four positive corners: no solver takes an edge a
+/// millionth of its neighbour, and corner sines cannot see it (the
+/// vanishing edge keeps its direction). Legitimate boundary-layer cells
+/// stay far above it (y+ = 1 on a 1 m wall cell is about 1e-5).
+pub const COLLAPSED_EDGE_RATIO: f64 = 1e-6;
+
+/// The edge ratio of a collapsed quad, None for a sound one.
+fn collapsed_edge_ratio(p: [DVec2; 4]) -> Option<f64> {
+    let edges = [0, 1, 2, 3].map(|k| p[k].distance(p[(k + 1) % 4]));
+    let longest = edges.iter().copied().fold(0.0, f64::max);
+    let shortest = edges.iter().copied().fold(f64::INFINITY, f64::min);
+    let ratio = shortest / longest;
+    (ratio < COLLAPSED_EDGE_RATIO || !ratio.is_finite()).then_some(ratio)
 }
 
 impl QuadMesh {
@@ -215,6 +233,12 @@ impl QuadMesh {
         let p = self.corners(q);
         let positive = |x: f64| x.partial_cmp(&0.0) == Some(std::cmp::Ordering::Greater);
         if strict {
+            if let Some(ratio) = collapsed_edge_ratio(p) {
+                return Some(MeshDefect::Collapsed {
+                    quad: q as u32,
+                    ratio,
+                });
+            }
             let areas = corner_areas(p);
             let (corner, &area) = areas.iter().enumerate().find(|(_, a)| !positive(**a))?;
             Some(MeshDefect::Inverted {
@@ -406,6 +430,12 @@ mod tests {
         assert!(matches!(
             m.sanity_check(),
             Err(MeshDefect::RepeatedPoint { quad: 0, point: 1 })
+        ));
+        let mut m = two_quads();
+        m.points[5] = m.points[2] + DVec2::new(0.0, 1e-9);
+        assert!(matches!(
+            m.sanity_check(),
+            Err(MeshDefect::Collapsed { quad: 1, .. })
         ));
         let mut m = two_quads();
         m.points[5].x = f64::NAN;

@@ -7,7 +7,9 @@ use crate::mesh::QuadMesh;
 use crate::patches::Assignment;
 use crate::quality::{Metric, QualityReport};
 use crate::ArchmeshError;
-use archmesh_writers::{fluent, foam, vtk, BoundaryEdge, CellField, CellZone, Mesh2d, Patch};
+use archmesh_writers::{
+    fluent, foam, foam_case, vtk, BoundaryEdge, CellField, CellZone, Mesh2d, Patch,
+};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
@@ -27,6 +29,9 @@ pub struct OutputOptions {
     /// OpenFOAM extrusion thickness in metres; None = 1 % of the domain's
     /// smaller extent. Default None.
     pub extrusion: Option<f64>,
+    /// A runnable case (`0/`, `constant/`, solver `system/`) around the
+    /// polyMesh. Default None: only what checkMesh needs.
+    pub foam_case: Option<foam_case::CaseSetup>,
 }
 
 impl Default for OutputOptions {
@@ -38,6 +43,7 @@ impl Default for OutputOptions {
             vtu: true,
             legacy_vtk: false,
             extrusion: None,
+            foam_case: None,
         }
     }
 }
@@ -89,12 +95,15 @@ pub fn to_model(
 /// Files written to temporary names, renamed together by `commit`.
 pub struct Staged {
     pending: Vec<(PathBuf, PathBuf)>,
+    /// Directories this run created, removed again (when empty) on abort.
+    created: Vec<PathBuf>,
 }
 
 impl Staged {
     pub fn new() -> Self {
         Staged {
             pending: Vec::new(),
+            created: Vec::new(),
         }
     }
 
@@ -110,7 +119,14 @@ impl Staged {
             source,
         };
         if let Some(dir) = path.parent() {
+            let mut missing: Vec<PathBuf> = dir
+                .ancestors()
+                .take_while(|a| !a.as_os_str().is_empty() && !a.exists())
+                .map(Path::to_path_buf)
+                .collect();
             std::fs::create_dir_all(dir).map_err(fail)?;
+            // Deepest first, so an abort can remove them in order.
+            self.created.append(&mut missing);
         }
         self.pending.push((tmp.clone(), path.to_path_buf()));
         let file = std::fs::File::create(&tmp).map_err(fail)?;
@@ -147,6 +163,13 @@ impl Drop for Staged {
         for (tmp, _) in &self.pending {
             let _ = std::fs::remove_file(tmp);
         }
+        if !self.pending.is_empty() {
+            // remove_dir only removes empty directories: anything that was
+            // there before, or holds other files, stays.
+            for dir in &self.created {
+                let _ = std::fs::remove_dir(dir);
+            }
+        }
     }
 }
 
@@ -169,6 +192,20 @@ pub fn stage_mesh_files(
     let faces = model.validate().map_err(|e| {
         ArchmeshError::Model(format!("the mesh could not be handed to the writers: {e}"))
     })?;
+    // The case files are checked against the patches before anything is
+    // written, so a bad [openfoam] value leaves no file behind.
+    let foam_files: Vec<(String, String)> = match &opts.foam_case {
+        Some(setup) => {
+            foam_case::case_files(&model.patches, setup).map_err(|e| ArchmeshError::Option {
+                key: "openfoam".into(),
+                why: e.to_string(),
+            })?
+        }
+        None => foam::system_files()
+            .into_iter()
+            .map(|(n, t)| (n.to_string(), t))
+            .collect(),
+    };
     if opts.msh {
         let o = fluent::FluentOptions {
             encoding: fluent::FluentEncoding::Ascii,
@@ -204,7 +241,7 @@ pub fn stage_mesh_files(
                 foam::write_polymesh_file(&faces, name, dz, w)
             })?;
         }
-        for (name, text) in foam::system_files() {
+        for (name, text) in foam_files {
             staged.file(&case.join(name), |w| w.write_all(text.as_bytes()))?;
         }
         staged.file(&case.join("case.foam"), |_| Ok(()))?;

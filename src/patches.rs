@@ -56,6 +56,22 @@ impl Default for PatchOptions {
     }
 }
 
+impl PatchOptions {
+    /// Frame sides whose patch is a wall (the ground): never extended.
+    pub fn wall_sides(&self) -> Vec<Side> {
+        [
+            (Side::Left, &self.left),
+            (Side::Right, &self.right),
+            (Side::Bottom, &self.bottom),
+            (Side::Top, &self.top),
+        ]
+        .into_iter()
+        .filter(|(_, p)| p.kind == PatchKind::Wall)
+        .map(|(s, _)| s)
+        .collect()
+    }
+}
+
 /// The patch of each boundary edge.
 pub struct Assignment {
     pub patches: Vec<PatchSpec>,

@@ -34,6 +34,8 @@ pub struct RunReport {
     pub boundary_layer: Option<crate::layers::LayerReport>,
     /// The y+ sizing behind the first-layer height, if any.
     pub yplus_sizing: Option<crate::yplus::YplusResult>,
+    /// The extension to the ambient domain, if any.
+    pub extension: Option<crate::extend::ExtendReport>,
 }
 
 #[derive(Debug, serde::Serialize)]
@@ -75,7 +77,25 @@ pub fn run_mesh(s: &RunSettings, progress: &mut dyn Progress) -> Result<RunOutco
         }
         None => None,
     };
-    let mesh = layered.as_ref().map_or(&core_mesh, |l| &l.mesh);
+    let drawn = layered.as_ref().map_or(&core_mesh, |l| &l.mesh);
+    let extended = match &s.extension {
+        Some(opts) => {
+            progress.stage("extend");
+            let t = Instant::now();
+            let (m, r) = crate::extend::extend(drawn, opts, &s.patches.wall_sides())?;
+            m.sanity_check().map_err(|defect| ArchmeshError::Defect {
+                stage: "extend",
+                defect,
+            })?;
+            timings.push(StageTime {
+                stage: "extend",
+                seconds: t.elapsed().as_secs_f64(),
+            });
+            Some((m, r))
+        }
+        None => None,
+    };
+    let mesh = extended.as_ref().map_or(drawn, |(m, _)| m);
     progress.stage("quality");
     let t = Instant::now();
     let quality = mesh_quality_with(&mesh.points, &mesh.quads, &QualityOptions::default());
@@ -93,14 +113,20 @@ pub fn run_mesh(s: &RunSettings, progress: &mut dyn Progress) -> Result<RunOutco
             .map(|r| move |y: f64| crate::yplus::yplus_of(r, y).unwrap_or(f64::NAN));
         let estimate_dyn = estimate.as_ref().map(|f| f as &dyn Fn(f64) -> f64);
         let (report, yplus_cells) = crate::layers::layer_report(l, &quality.per_cell, estimate_dyn);
+        // Cells added by the extension follow the drawn ones: layer 0, no y+.
+        let n = mesh.quads.len();
+        let mut layer: Vec<f64> = l.layer.iter().map(|&k| k as f64).collect();
+        layer.resize(n, 0.0);
         extra.push(CellField {
             name: "layer".into(),
-            values: l.layer.iter().map(|&k| k as f64).collect(),
+            values: layer,
         });
         if s.yplus.is_some() {
+            let mut values = yplus_cells;
+            values.resize(n, f64::NAN);
             extra.push(CellField {
                 name: "yplus".into(),
-                values: yplus_cells,
+                values,
             });
         }
         layer_report = Some(report);
@@ -109,6 +135,7 @@ pub fn run_mesh(s: &RunSettings, progress: &mut dyn Progress) -> Result<RunOutco
     let mut report = build_report(s, mesh, &patches, quality, core, timings);
     report.boundary_layer = layer_report;
     report.yplus_sizing = s.yplus;
+    report.extension = extended.map(|(_, r)| r);
 
     progress.stage("write");
     let mut staged = Staged::new();
@@ -117,7 +144,8 @@ pub fn run_mesh(s: &RunSettings, progress: &mut dyn Progress) -> Result<RunOutco
         .map_err(|e| ArchmeshError::Model(format!("report.json: {e}")))?;
     staged.file(&s.out_dir.join("report.json"), |w| w.write_all(&json))?;
     progress.stage("preview");
-    let png = preview_png(mesh, &img, s.field.pixel_size)?;
+    // The preview shows the drawing with its mesh; the far field is plain rectangles.
+    let png = preview_png(drawn, &img, s.field.pixel_size)?;
     staged.file(&s.out_dir.join("preview.png"), |w| w.write_all(&png))?;
     let files = staged.commit()?;
     Ok(RunOutcome { files, report })
@@ -162,6 +190,7 @@ fn build_report(
     RunReport {
         boundary_layer: None,
         yplus_sizing: None,
+        extension: None,
         worst_cells,
         archmesh_version: env!("CARGO_PKG_VERSION"),
         title: s.title.clone(),

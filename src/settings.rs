@@ -2,7 +2,8 @@
 //! the command-line overrides, turned into each stage's options. The
 //! library below this point never sees raw flags or TOML.
 
-use crate::case::CaseFile;
+use crate::case::{CaseFile, ExtensionTable, ExtentValue};
+use crate::extend::{ExtendOptions, Extent};
 use crate::field::{FieldOptions, Selection};
 use crate::layers::LayerOptions;
 use crate::output::OutputOptions;
@@ -26,6 +27,8 @@ pub struct RunSettings {
     pub layers: LayerOptions,
     /// The y+ sizing the first height came from, if any.
     pub yplus: Option<YplusResult>,
+    /// Extension to the ambient domain; None keeps the drawing's frame.
+    pub extension: Option<ExtendOptions>,
 }
 
 /// Overrides given on the command line (None = keep the case value).
@@ -44,6 +47,12 @@ pub struct Overrides {
     pub first_height: Option<f64>,
     pub layers: Option<u32>,
     pub growth: Option<f64>,
+    /// Write the runnable OpenFOAM case.
+    pub openfoam_case: bool,
+    /// Extend to the ambient domain (the case's [extension] or the defaults).
+    pub extend: bool,
+    /// Keep the drawing's frame even if the case has [extension].
+    pub no_extend: bool,
 }
 
 /// Merges a case (or a bare image) with the overrides.
@@ -113,7 +122,19 @@ pub fn resolve(
         wall: p.wall.unwrap_or(d.wall),
         walls_per_object: p.walls_per_object.unwrap_or(d.walls_per_object),
     };
-    let output = output_options(&case.output, &o)?;
+    let mut output = output_options(&case.output, &o)?;
+    if o.openfoam_case || case.output.openfoam_case.unwrap_or(false) {
+        if !output.foam {
+            return Err(ArchmeshError::Option {
+                key: "openfoam-case".into(),
+                why: "needs the foam format; add foam to --formats".into(),
+            });
+        }
+        output.foam_case = Some(crate::foam_setup::case_setup(
+            case.openfoam.as_ref(),
+            case.boundary_layer.as_ref(),
+        )?);
+    }
     let (layers, yplus) = layer_options(case.boundary_layer.as_ref(), &o)?;
     if let Some(first) = layers.first_height {
         let heights = crate::layers::layer_heights(first, layers.growth, layers.layers);
@@ -122,7 +143,13 @@ pub fn resolve(
         let room = 1.0 / (LAYER_SHARE * core.smooth.cleanup_fraction.max(0.05));
         core.refine.min_wall_cell = heights.last().map(|t| room * t);
     }
+    let extension = if o.no_extend || !(o.extend || case.extension.is_some()) {
+        None
+    } else {
+        Some(extension_options(case.extension.as_ref())?)
+    };
     Ok(RunSettings {
+        extension,
         layers,
         yplus,
         image,
@@ -295,4 +322,41 @@ fn yplus_input(t: &crate::case::LayerTable, yplus: f64) -> Result<YplusInput, Ar
         fluid,
         correlation,
     })
+}
+
+/// `[extension]` over the defaults (5H, 15H, 5H above, ground not extended).
+fn extension_options(t: Option<&ExtensionTable>) -> Result<ExtendOptions, ArchmeshError> {
+    let d = ExtendOptions::default();
+    let Some(t) = t else { return Ok(d) };
+    let extent = |key: &str, v: &Option<ExtentValue>, default: Extent| match v {
+        None => Ok(default),
+        Some(v) => parse_extent(key, v),
+    };
+    Ok(ExtendOptions {
+        upstream: extent("upstream", &t.upstream, d.upstream)?,
+        downstream: extent("downstream", &t.downstream, d.downstream)?,
+        above: extent("above", &t.above, d.above)?,
+        below: extent("below", &t.below, d.below)?,
+        max_ratio: t.max_ratio.unwrap_or(d.max_ratio),
+    })
+}
+
+/// 12.5 → 12.5 m; "5H" → 5 building heights; 0 → not extended.
+fn parse_extent(key: &str, v: &ExtentValue) -> Result<Extent, ArchmeshError> {
+    let bad = || ArchmeshError::Option {
+        key: format!("extension.{key}"),
+        why: "give metres (e.g. 200.0) or building heights (e.g. \"5H\"), ≥ 0".into(),
+    };
+    let e = match v {
+        ExtentValue::Metres(m) => Extent::Metres(*m),
+        ExtentValue::Text(s) => {
+            let k = s.trim().strip_suffix(['H', 'h']).ok_or_else(bad)?;
+            Extent::Heights(k.trim().parse::<f64>().map_err(|_| bad())?)
+        }
+    };
+    match e {
+        Extent::Metres(v) | Extent::Heights(v) if !(v.is_finite() && v >= 0.0) => Err(bad()),
+        Extent::Metres(v) | Extent::Heights(v) if v == 0.0 => Ok(Extent::None),
+        e => Ok(e),
+    }
 }

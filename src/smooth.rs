@@ -195,8 +195,11 @@ fn cleanup_layer(mesh: &QuadMesh, ring: &BoundaryRing, fraction: f64) -> QuadMes
             if p == u32::MAX {
                 return 0.0;
             }
+            // The longer edge: a QEF corner often has one very short wall
+            // edge, and the mean would pinch the layer to a sliver there.
             let q = mesh.points[v];
-            0.5 * (q.distance(mesh.points[p as usize]) + q.distance(mesh.points[w as usize]))
+            q.distance(mesh.points[p as usize])
+                .max(q.distance(mesh.points[w as usize]))
         })
         .collect();
     // Halve the layer where it would invert an old quad; after the last try
@@ -234,13 +237,31 @@ fn inverted_quads(mesh: &QuadMesh) -> Vec<usize> {
         .collect()
 }
 
-/// Worst corner sine over the quads around v.
+/// Worst quad quality around v, as the smoother sees it.
 pub fn local_quality(mesh: &QuadMesh, around: &PointQuads, v: u32) -> f64 {
     around
         .of(v)
         .iter()
-        .map(|&q| min_corner_sine(mesh.corners(q as usize)))
+        .map(|&q| move_quality(mesh.corners(q as usize)))
         .fold(f64::INFINITY, f64::min)
+}
+
+/// The worst corner sine, capped by 100 times the shortest-to-longest edge
+/// ratio. Corner sines alone are blind to a point sliding onto its
+/// neighbour: the vanishing edge keeps its direction, so the sines stay
+/// fine while the quad collapses to a line (seen at the Reichstag's
+/// portico corner, area 5e-9 m²). The cap only bites below a ratio of 0.01,
+/// so thin but square-cornered cells next to a boundary layer stay good.
+pub fn move_quality(p: [DVec2; 4]) -> f64 {
+    let edges = [0, 1, 2, 3].map(|k| p[k].distance(p[(k + 1) % 4]));
+    let longest = edges.iter().copied().fold(0.0, f64::max);
+    let shortest = edges.iter().copied().fold(f64::INFINITY, f64::min);
+    let ratio = if longest > 0.0 {
+        shortest / longest
+    } else {
+        0.0
+    };
+    min_corner_sine(p).min(100.0 * ratio)
 }
 
 pub fn min_corner_sine(p: [DVec2; 4]) -> f64 {
@@ -338,7 +359,7 @@ fn optimise_worst(
     for _sweep in 0..4 {
         let worst: Vec<usize> = (0..mesh.quads.len())
             .into_par_iter()
-            .filter(|&q| min_corner_sine(mesh.corners(q)) < threshold)
+            .filter(|&q| move_quality(mesh.corners(q)) < threshold)
             .collect();
         let mut bad: Vec<u32> = worst
             .into_iter()

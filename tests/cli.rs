@@ -431,3 +431,91 @@ fn output_is_byte_identical_at_one_and_two_threads() {
         }
     }
 }
+
+#[test]
+fn openfoam_case_and_extension_settings_are_checked() {
+    let d = scratch("foam-case");
+    box_png(&d);
+    let out = d.join("out");
+    let case = |name: &str, body: &str| {
+        let p = d.join(name);
+        std::fs::write(&p, format!("image = \"box.png\"\npixel_size = 0.1\n{body}")).unwrap();
+        p
+    };
+    let run = |p: &Path, extra: &[&str], needle: &str| {
+        let mut args = vec!["mesh", p.to_str().unwrap(), "--out", out.to_str().unwrap()];
+        args.extend_from_slice(extra);
+        assert_refused(&args, &out, needle);
+    };
+    let no_speed = case("a.toml", "[openfoam]\nkinematic_viscosity = 1e-5\n");
+    run(&no_speed, &["--openfoam-case"], "openfoam.inlet_velocity");
+    let solver = case(
+        "b.toml",
+        "[openfoam]\nsolver = \"icoFoam\"\ninlet_velocity = 1.0\nkinematic_viscosity = 1e-5\n",
+    );
+    run(&solver, &["--openfoam-case"], "openfoam.solver");
+    let formats = case(
+        "c.toml",
+        "[openfoam]\ninlet_velocity = 1.0\nkinematic_viscosity = 1e-5\n",
+    );
+    run(
+        &formats,
+        &["--openfoam-case", "--formats", "msh"],
+        "openfoam-case",
+    );
+    // A wall temperature on a patch that is not a wall: refused after
+    // meshing, and still nothing written.
+    let hot = case(
+        "d.toml",
+        "[openfoam]\nsolver = \"buoyantBoussinesqSimpleFoam\"\nkinematic_viscosity = 1e-5\nwall_temperatures = { inlet = 310.0 }\n",
+    );
+    run(&hot, &["--openfoam-case"], "not a wall patch");
+    let extent = case("e.toml", "[extension]\nupstream = \"5 metres\"\n");
+    run(&extent, &[], "extension.upstream");
+    let ground = case("f.toml", "[extension]\nbelow = 10.0\n");
+    run(&ground, &[], "extension.below");
+}
+
+#[test]
+fn the_runnable_case_has_fields_for_every_patch() {
+    let d = scratch("foam-fields");
+    box_png(&d);
+    let case = d.join("case.toml");
+    std::fs::write(&case, "image = \"box.png\"\npixel_size = 0.1\n[openfoam]\ninlet_velocity = 4.0\nkinematic_viscosity = 1.5e-5\niterations = 250\n[extension]\n").unwrap();
+    let out = d.join("out");
+    let (code, err) = archmesh(&[
+        "mesh",
+        case.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+        "--openfoam-case",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let foam = out.join("openfoam");
+    let control = std::fs::read_to_string(foam.join("system/controlDict")).unwrap();
+    assert!(control.contains("application     simpleFoam;"), "{control}");
+    assert!(control.contains("endTime         250;"), "{control}");
+    let boundary = std::fs::read_to_string(foam.join("constant/polyMesh/boundary")).unwrap();
+    for field in ["U", "p", "k", "epsilon", "nut"] {
+        let text = std::fs::read_to_string(foam.join("0").join(field)).unwrap();
+        for patch in ["inlet", "outlet", "ground", "top", "wall", "frontAndBack"] {
+            assert!(boundary.contains(patch), "{patch} in boundary");
+            assert!(
+                text.contains(&format!("    {patch}\n")),
+                "{field} lacks {patch}"
+            );
+        }
+    }
+    let k = std::fs::read_to_string(foam.join("0/k")).unwrap();
+    // k = 1.5 (4 · 0.2)² = 0.96 at the inlet; the wall has its function.
+    assert!(k.contains("type fixedValue; value uniform 0.96"), "{k}");
+    assert!(k.contains("kqRWallFunction"), "{k}");
+    let r: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    assert!(
+        r["extension"]["domain"][0].as_f64().unwrap() < 0.0,
+        "{}",
+        r["extension"]
+    );
+}

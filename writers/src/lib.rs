@@ -13,6 +13,7 @@ pub mod error;
 pub mod facemesh;
 pub mod fluent;
 pub mod foam;
+pub mod foam_case;
 pub mod model;
 pub mod names;
 mod numfmt;

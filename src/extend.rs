@@ -1,0 +1,499 @@
+//! Stage 7 — extension to the ambient domain (paper §Extension).
+//!
+//! The drawing's frame is usually far too tight for a wind simulation: the
+//! Reichstag's image ends 10 m behind the building, where its wake is
+//! strongest, and an outlet there takes in backflow. This stage grows the
+//! mesh outwards from the frame in structured blocks:
+//!
+//! - each extended side gets a block of rectangles: every frame point on
+//!   that side is carried outwards through the same layers, so the block
+//!   matches the frame's points one to one (conforming, no hanging node);
+//! - the layers start at the frame's own edge length on that side and grow
+//!   geometrically with a ratio of at most `max_ratio`, solved so that the
+//!   last layer ends exactly at the extent asked for;
+//! - where two extended sides meet, a corner block is the tensor product of
+//!   the two sides' layers.
+//!
+//! Every new cell is a rectangle (skew 90°, scaled Jacobian 1). Extents are
+//! measured from the solids' bounding box — upstream from its left face,
+//! downstream from its right face, above from its top — in metres or in
+//! building heights H (the tallest solid point above the frame's bottom),
+//! after the building-CFD guides (COST 732, AIJ): 5H upstream, 15H
+//! downstream, 5H above. The flow runs from left to right. A side whose
+//! patch is a wall (the ground) is never extended; the blocks beside it
+//! continue its line, so the ground runs the full length of the domain.
+
+use crate::mesh::{PointTag, QuadMesh, Side};
+use crate::topology::BoundaryRing;
+use crate::ArchmeshError;
+use glam::DVec2;
+
+/// How far a side goes out.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub enum Extent {
+    /// Not extended.
+    None,
+    /// Metres beyond the solids' bounding box.
+    Metres(f64),
+    /// Multiples of the building height H beyond the solids' bounding box.
+    Heights(f64),
+}
+
+/// Options of stage 7.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct ExtendOptions {
+    /// Left (inlet) side. Default 5H.
+    pub upstream: Extent,
+    /// Right (outlet) side. Default 15H.
+    pub downstream: Extent,
+    /// Top side, beyond the tallest solid. Default 5H.
+    pub above: Extent,
+    /// Bottom side. Default none (the ground).
+    pub below: Extent,
+    /// Largest ratio of consecutive layer thicknesses. Default 1.2.
+    pub max_ratio: f64,
+}
+
+impl Default for ExtendOptions {
+    fn default() -> Self {
+        ExtendOptions {
+            upstream: Extent::Heights(5.0),
+            downstream: Extent::Heights(15.0),
+            above: Extent::Heights(5.0),
+            below: Extent::None,
+            max_ratio: 1.2,
+        }
+    }
+}
+
+/// What one side got.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct SideExtension {
+    pub side: Side,
+    /// Distance added beyond the image frame, m.
+    pub distance: f64,
+    pub layers: usize,
+    /// First layer thickness, m (the frame's mean edge length on this side).
+    pub first: f64,
+    /// Ratio of consecutive layer thicknesses.
+    pub ratio: f64,
+}
+
+/// Diagnostics of stage 7.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct ExtendReport {
+    /// Building height H, m (None without solids).
+    pub building_height: Option<f64>,
+    /// The image frame [xmin, ymin, xmax, ymax], m.
+    pub frame: [f64; 4],
+    /// The extended domain [xmin, ymin, xmax, ymax], m.
+    pub domain: [f64; 4],
+    pub sides: Vec<SideExtension>,
+    pub cells_added: usize,
+}
+
+/// Frame and solids' boxes, and H.
+struct Boxes {
+    frame: [f64; 4],
+    solids: Option<[f64; 4]>,
+}
+
+fn boxes(mesh: &QuadMesh) -> Boxes {
+    let mut frame = [f64::MAX, f64::MAX, f64::MIN, f64::MIN];
+    let mut solids: Option<[f64; 4]> = None;
+    for (p, t) in mesh.points.iter().zip(&mesh.tags) {
+        grow(&mut frame, *p);
+        if t.wall {
+            grow(
+                solids.get_or_insert([f64::MAX, f64::MAX, f64::MIN, f64::MIN]),
+                *p,
+            );
+        }
+    }
+    Boxes { frame, solids }
+}
+
+fn grow(b: &mut [f64; 4], p: DVec2) {
+    *b = [b[0].min(p.x), b[1].min(p.y), b[2].max(p.x), b[3].max(p.y)];
+}
+
+/// Distance beyond the frame for one side (≤ 0: nothing to add).
+fn side_distance(
+    side: Side,
+    extent: Extent,
+    b: &Boxes,
+    height: Option<f64>,
+) -> Result<f64, ArchmeshError> {
+    let reach = match extent {
+        Extent::None => return Ok(0.0),
+        Extent::Metres(m) => m,
+        Extent::Heights(k) => {
+            k * height.ok_or_else(|| {
+                ArchmeshError::Option {
+            key: "extension".into(),
+            why: "extents in building heights (H) need a solid in the drawing; give them in metres"
+                .into(),
+        }
+            })?
+        }
+    };
+    let f = b.frame;
+    let s = b.solids.unwrap_or(f);
+    Ok(match side {
+        Side::Left => reach - (s[0] - f[0]),
+        Side::Bottom => reach - (s[1] - f[1]),
+        Side::Right => reach - (f[2] - s[2]),
+        Side::Top => reach - (f[3] - s[3]),
+    })
+}
+
+/// Cumulative layer offsets d₁ … dₙ = `distance`, starting near `first`
+/// and growing by a ratio r ≤ `max_ratio`; returns (offsets, first, r).
+pub fn grading(first: f64, distance: f64, max_ratio: f64) -> (Vec<f64>, f64, f64) {
+    if distance <= 0.0 {
+        return (Vec::new(), 0.0, 1.0);
+    }
+    let sum = |r: f64, n: usize| {
+        if (r - 1.0).abs() < 1e-12 {
+            first * n as f64
+        } else {
+            first * (r.powi(n as i32) - 1.0) / (r - 1.0)
+        }
+    };
+    // Fewest layers that reach the distance at the largest ratio.
+    let mut n = 1usize;
+    while sum(max_ratio, n) < distance && n < MAX_LAYERS {
+        n += 1;
+    }
+    let (first, r) = if sum(1.0, n) >= distance {
+        // Short extensions: n equal layers.
+        (distance / n as f64, 1.0)
+    } else {
+        let (mut lo, mut hi) = (1.0, max_ratio);
+        for _ in 0..100 {
+            let mid = 0.5 * (lo + hi);
+            if sum(mid, n) < distance {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        (first, 0.5 * (lo + hi))
+    };
+    let mut d = Vec::with_capacity(n);
+    let (mut at, mut h) = (0.0, first);
+    for _ in 0..n {
+        at += h;
+        d.push(at);
+        h *= r;
+    }
+    // The last offset is the extent itself, not a rounding of it.
+    if let Some(last) = d.last_mut() {
+        *last = distance;
+    }
+    (d, first, r)
+}
+
+/// More layers than this on a side is a typo in the extents.
+const MAX_LAYERS: usize = 10_000;
+
+/// The frame points on `side`, ordered along it (bottom→top, left→right),
+/// checked to be one unbroken chain of frame edges from corner to corner.
+fn side_chain(mesh: &QuadMesh, ring: &BoundaryRing, side: Side) -> Result<Vec<u32>, ArchmeshError> {
+    let vertical = matches!(side, Side::Left | Side::Right);
+    let mut chain: Vec<u32> = (0..mesh.points.len() as u32)
+        .filter(|&v| mesh.tags[v as usize].on_side(side))
+        .collect();
+    let along = |v: u32| {
+        let p = mesh.points[v as usize];
+        if vertical {
+            p.y
+        } else {
+            p.x
+        }
+    };
+    chain.sort_by(|&a, &b| along(a).total_cmp(&along(b)).then(a.cmp(&b)));
+    for w in chain.windows(2) {
+        let (a, b) = (w[0], w[1]);
+        let joined = ring.next[a as usize] == b || ring.next[b as usize] == a;
+        if !joined || mesh.tags[a as usize].wall || mesh.tags[b as usize].wall {
+            let p = mesh.points[a as usize];
+            return Err(ArchmeshError::Geometry(format!(
+                "a solid touches the {side:?} side of the image at ({:.3}, {:.3}) m; that side cannot be extended: leave a margin of fluid in the drawing, or set its extent to 0 in [extension]",
+                p.x, p.y
+            )));
+        }
+    }
+    Ok(chain)
+}
+
+/// Grows `mesh` (metres) out to the extents; the old quads and points keep
+/// their indices, new ones follow.
+pub fn extend(
+    mesh: &QuadMesh,
+    opts: &ExtendOptions,
+    wall_sides: &[Side],
+) -> Result<(QuadMesh, ExtendReport), ArchmeshError> {
+    check(opts)?;
+    let b = boxes(mesh);
+    let height = b.solids.map(|s| s[3] - b.frame[1]);
+    let ring = BoundaryRing::new(mesh);
+    let extents = [
+        (Side::Left, opts.upstream),
+        (Side::Right, opts.downstream),
+        (Side::Bottom, opts.below),
+        (Side::Top, opts.above),
+    ];
+    let mut out = mesh.clone();
+    let mut blocks: [Option<SideBlock>; 4] = [None, None, None, None];
+    let mut sides = Vec::new();
+    for (k, (side, extent)) in extents.into_iter().enumerate() {
+        let distance = side_distance(side, extent, &b, height)?;
+        if distance <= 0.0 {
+            continue;
+        }
+        if wall_sides.contains(&side) {
+            return Err(ArchmeshError::Option {
+                key: format!("extension.{}", extent_key(side)),
+                why: format!(
+                    "the {side:?} side is a wall (the ground) and is not extended; set it to 0"
+                ),
+            });
+        }
+        let chain = side_chain(mesh, &ring, side)?;
+        let first = mean_edge(mesh, &chain);
+        let (offsets, first, ratio) = grading(first, distance, opts.max_ratio);
+        sides.push(SideExtension {
+            side,
+            distance,
+            layers: offsets.len(),
+            first,
+            ratio,
+        });
+        blocks[k] = Some(SideBlock { chain, offsets });
+    }
+    let ext_bits = sides.iter().fold(0u8, |m, s| m | s.side.bit());
+    for t in &mut out.tags {
+        t.frame &= !ext_bits;
+    }
+    let old_quads = out.quads.len();
+    let columns = build_side_blocks(&mut out, &blocks, b.frame, ext_bits);
+    build_corner_blocks(&mut out, &blocks, &columns);
+    let report = ExtendReport {
+        building_height: height,
+        frame: b.frame,
+        domain: boxes(&out).frame,
+        cells_added: out.quads.len() - old_quads,
+        sides,
+    };
+    Ok((out, report))
+}
+
+fn extent_key(side: Side) -> &'static str {
+    match side {
+        Side::Left => "upstream",
+        Side::Right => "downstream",
+        Side::Bottom => "below",
+        Side::Top => "above",
+    }
+}
+
+fn check(opts: &ExtendOptions) -> Result<(), ArchmeshError> {
+    if !(opts.max_ratio.is_finite() && opts.max_ratio > 1.0 && opts.max_ratio <= 2.0) {
+        return Err(ArchmeshError::Option {
+            key: "extension.max_ratio".into(),
+            why: format!("{} must be in (1, 2]", opts.max_ratio),
+        });
+    }
+    for (side, e) in [
+        (Side::Left, opts.upstream),
+        (Side::Right, opts.downstream),
+        (Side::Bottom, opts.below),
+        (Side::Top, opts.above),
+    ] {
+        let v = match e {
+            Extent::None => continue,
+            Extent::Metres(v) | Extent::Heights(v) => v,
+        };
+        if !(v.is_finite() && v >= 0.0) {
+            return Err(ArchmeshError::Option {
+                key: format!("extension.{}", extent_key(side)),
+                why: format!("{v} must be a finite distance ≥ 0 (metres, or \"<k>H\")"),
+            });
+        }
+    }
+    Ok(())
+}
+
+fn mean_edge(mesh: &QuadMesh, chain: &[u32]) -> f64 {
+    let total: f64 = chain
+        .windows(2)
+        .map(|w| mesh.points[w[0] as usize].distance(mesh.points[w[1] as usize]))
+        .sum();
+    total / (chain.len().max(2) - 1) as f64
+}
+
+/// One extended side: its frame chain and layer offsets.
+struct SideBlock {
+    chain: Vec<u32>,
+    offsets: Vec<f64>,
+}
+
+/// Outward unit direction of a side.
+fn outward(side: Side) -> DVec2 {
+    match side {
+        Side::Left => DVec2::NEG_X,
+        Side::Right => DVec2::X,
+        Side::Bottom => DVec2::NEG_Y,
+        Side::Top => DVec2::Y,
+    }
+}
+
+const SIDES: [Side; 4] = [Side::Left, Side::Right, Side::Bottom, Side::Top];
+
+fn push_point(mesh: &mut QuadMesh, p: DVec2, frame: u8) -> u32 {
+    mesh.points.push(p);
+    mesh.tags.push(PointTag { frame, wall: false });
+    (mesh.points.len() - 1) as u32
+}
+
+/// Adds the quad (a, b, c, d) counter-clockwise, whatever the order given.
+fn push_quad(mesh: &mut QuadMesh, q: [u32; 4]) {
+    let p = q.map(|v| mesh.points[v as usize]);
+    let area = (p[2] - p[0]).perp_dot(p[3] - p[1]);
+    mesh.quads.push(if area > 0.0 {
+        q
+    } else {
+        [q[0], q[3], q[2], q[1]]
+    });
+}
+
+/// Per side, its block's two end columns (at the low and the high end of
+/// the chain): the frame corner, then the point of every layer.
+type EndColumns = [[Vec<u32>; 2]; 4];
+
+fn build_side_blocks(
+    mesh: &mut QuadMesh,
+    blocks: &[Option<SideBlock>; 4],
+    frame: [f64; 4],
+    ext: u8,
+) -> EndColumns {
+    let mut ends_out: EndColumns = Default::default();
+    for (k, block) in blocks.iter().enumerate() {
+        let Some(block) = block else { continue };
+        let side = SIDES[k];
+        let (low, high) = ends(side);
+        let n = block.offsets.len();
+        let last = block.chain.len() - 1;
+        // grid[j][i]: chain point j after i layers (i = 0: the frame).
+        let mut grid: Vec<Vec<u32>> = Vec::with_capacity(block.chain.len());
+        for (j, &v) in block.chain.iter().enumerate() {
+            let base = mesh.points[v as usize];
+            let mut col = vec![v];
+            for (i, &d) in block.offsets.iter().enumerate() {
+                let mut bits = 0u8;
+                if i + 1 == n {
+                    bits |= side.bit();
+                }
+                // The chain's end points lie on the neighbouring sides'
+                // lines; where those are not extended, the new points stay
+                // on them (the ground continues under the block).
+                if j == 0 && ext & low.bit() == 0 {
+                    bits |= low.bit();
+                }
+                if j == last && ext & high.bit() == 0 {
+                    bits |= high.bit();
+                }
+                col.push(push_point(mesh, offset_point(base, side, frame, d), bits));
+            }
+            grid.push(col);
+        }
+        for j in 0..last {
+            for i in 0..n {
+                push_quad(
+                    mesh,
+                    [
+                        grid[j][i],
+                        grid[j + 1][i],
+                        grid[j + 1][i + 1],
+                        grid[j][i + 1],
+                    ],
+                );
+            }
+        }
+        ends_out[k] = [grid[0].clone(), grid[last].clone()];
+    }
+    ends_out
+}
+
+/// `base` carried `d` outwards from `side`, on the exact offset line.
+fn offset_point(base: DVec2, side: Side, frame: [f64; 4], d: f64) -> DVec2 {
+    match side {
+        Side::Left => DVec2::new(frame[0] - d, base.y),
+        Side::Right => DVec2::new(frame[2] + d, base.y),
+        Side::Bottom => DVec2::new(base.x, frame[1] - d),
+        Side::Top => DVec2::new(base.x, frame[3] + d),
+    }
+}
+
+/// The sides at the low and the high end of a side's chain.
+fn ends(side: Side) -> (Side, Side) {
+    match side {
+        Side::Left | Side::Right => (Side::Bottom, Side::Top),
+        Side::Bottom | Side::Top => (Side::Left, Side::Right),
+    }
+}
+
+fn build_corner_blocks(mesh: &mut QuadMesh, blocks: &[Option<SideBlock>; 4], columns: &EndColumns) {
+    for (vert, horiz) in [
+        (Side::Left, Side::Bottom),
+        (Side::Left, Side::Top),
+        (Side::Right, Side::Bottom),
+        (Side::Right, Side::Top),
+    ] {
+        let (vi, hi) = (side_index(vert), side_index(horiz));
+        let (Some(vb), Some(hb)) = (blocks[vi].as_ref(), blocks[hi].as_ref()) else {
+            continue;
+        };
+        // The vertical block's column at its end next to `horiz`, and the
+        // horizontal block's column at its end next to `vert`.
+        let vcol = &columns[vi][usize::from(horiz == Side::Top)];
+        let hcol = &columns[hi][usize::from(vert == Side::Right)];
+        let (nv, nh) = (vb.offsets.len(), hb.offsets.len());
+        let corner = mesh.points[vcol[0] as usize];
+        // g[i][k]: i layers out along `vert`, k along `horiz`.
+        let mut g = vec![vec![0u32; nh + 1]; nv + 1];
+        for (i, row) in g.iter_mut().enumerate() {
+            row[0] = vcol[i];
+        }
+        g[0].copy_from_slice(hcol);
+        for (i, row) in g.iter_mut().enumerate().skip(1) {
+            let x = corner.x + outward(vert).x * vb.offsets[i - 1];
+            for (k, cell) in row.iter_mut().enumerate().skip(1) {
+                let y = corner.y + outward(horiz).y * hb.offsets[k - 1];
+                let mut bits = 0;
+                if i == nv {
+                    bits |= vert.bit();
+                }
+                if k == nh {
+                    bits |= horiz.bit();
+                }
+                *cell = push_point(mesh, DVec2::new(x, y), bits);
+            }
+        }
+        for i in 0..nv {
+            for k in 0..nh {
+                push_quad(mesh, [g[i][k], g[i + 1][k], g[i + 1][k + 1], g[i][k + 1]]);
+            }
+        }
+    }
+}
+
+fn side_index(s: Side) -> usize {
+    match s {
+        Side::Left => 0,
+        Side::Right => 1,
+        Side::Bottom => 2,
+        Side::Top => 3,
+    }
+}

@@ -1,0 +1,226 @@
+//! Making room for a boundary-layer stack: after pillowing, the core points
+//! near the walls move outwards with the stack, by an amount that falls
+//! linearly from the full stack height at the wall to nothing at `reach`
+//! stack heights away (snappyHexMesh shrinks its mesh the same way before
+//! adding layers).
+//!
+//! Without this, the stack's outer points land on top of the small template
+//! cells that refinement leaves next to the wall, and smoothing — which
+//! never accepts an inverted quad — cannot pull them back out; the layer
+//! then had to be compressed there, most of all at convex corners, where it
+//! pinched to a wedge. A displacement that falls off linearly over `reach`
+//! heights compresses the band by at most 1 − 1/`reach` and cannot invert a
+//! cell whose points keep their order along the wall normal.
+
+use crate::mesh::QuadMesh;
+use glam::DVec2;
+
+/// A core point this many stack heights from the nearest wall point no
+/// longer moves.
+pub const REACH: f64 = 3.0;
+
+/// A wall edge with the stack vectors of its two ends (from the wall point
+/// to its outermost layer point).
+#[derive(Debug, Clone, Copy)]
+pub struct WallSegment {
+    pub a: DVec2,
+    pub b: DVec2,
+    pub stack_a: DVec2,
+    pub stack_b: DVec2,
+}
+
+impl WallSegment {
+    /// Distance² from p to the segment, and the stack vector interpolated
+    /// at the nearest point (so a straight wall moves its band uniformly).
+    fn nearest(&self, p: DVec2) -> (f64, DVec2) {
+        let ab = self.b - self.a;
+        let t = if ab.length_squared() > 0.0 {
+            ((p - self.a).dot(ab) / ab.length_squared()).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        let q = self.a + ab * t;
+        (q.distance_squared(p), self.stack_a.lerp(self.stack_b, t))
+    }
+}
+
+/// Moves `points[v]` for every `movable[v]` by the stack of the nearest
+/// wall segment, falling off linearly. A point on one frame side slides
+/// along it only: `slide[v]` is the unit direction it may move along, or
+/// None for a free point.
+pub fn make_room(
+    mesh: &mut QuadMesh,
+    movable: &[bool],
+    slide: &[Option<DVec2>],
+    walls: &[WallSegment],
+) -> usize {
+    let longest = walls
+        .iter()
+        .map(|w| w.stack_a.length().max(w.stack_b.length()))
+        .fold(0.0, f64::max);
+    let edge = walls.iter().map(|w| w.a.distance(w.b)).fold(0.0, f64::max);
+    if longest <= 0.0 {
+        return 0;
+    }
+    // A bin as large as the reach plus half an edge: every segment that can
+    // move a point has its midpoint in the point's 3×3 bins.
+    let grid = Buckets::new(walls, REACH * longest + edge);
+    let mut moved = 0;
+    for v in 0..mesh.points.len() {
+        if !movable[v] {
+            continue;
+        }
+        let p = mesh.points[v];
+        let Some(d) = grid.displacement(p, walls) else {
+            continue;
+        };
+        let d = match slide[v] {
+            Some(t) => t * d.dot(t),
+            None => d,
+        };
+        if d != DVec2::ZERO {
+            mesh.points[v] = p + d;
+            moved += 1;
+        }
+    }
+    moved
+}
+
+/// Wall points binned on a square grid of `size`, so a point finds the
+/// walls within reach in its 3×3 neighbourhood of bins.
+struct Buckets {
+    size: f64,
+    origin: DVec2,
+    nx: usize,
+    ny: usize,
+    /// CSR: start[b]..start[b+1] index `items`.
+    start: Vec<u32>,
+    items: Vec<u32>,
+}
+
+fn midpoint(w: &WallSegment) -> DVec2 {
+    0.5 * (w.a + w.b)
+}
+
+impl Buckets {
+    fn new(walls: &[WallSegment], size: f64) -> Self {
+        let mut lo = DVec2::splat(f64::MAX);
+        let mut hi = DVec2::splat(f64::MIN);
+        for w in walls {
+            lo = lo.min(midpoint(w));
+            hi = hi.max(midpoint(w));
+        }
+        let nx = (((hi.x - lo.x) / size).floor() as usize).min(1 << 15) + 1;
+        let ny = (((hi.y - lo.y) / size).floor() as usize).min(1 << 15) + 1;
+        let mut b = Buckets {
+            size,
+            origin: lo,
+            nx,
+            ny,
+            start: vec![0; nx * ny + 1],
+            items: vec![0; walls.len()],
+        };
+        let bins: Vec<usize> = walls.iter().map(|w| b.bin(midpoint(w))).collect();
+        for &k in &bins {
+            b.start[k + 1] += 1;
+        }
+        for k in 0..nx * ny {
+            b.start[k + 1] += b.start[k];
+        }
+        let mut fill = b.start.clone();
+        for (i, &k) in bins.iter().enumerate() {
+            b.items[fill[k] as usize] = i as u32;
+            fill[k] += 1;
+        }
+        b
+    }
+
+    fn cell(&self, p: DVec2) -> (i64, i64) {
+        let q = (p - self.origin) / self.size;
+        (q.x.floor() as i64, q.y.floor() as i64)
+    }
+
+    fn bin(&self, p: DVec2) -> usize {
+        let (i, j) = self.cell(p);
+        let i = i.clamp(0, self.nx as i64 - 1) as usize;
+        let j = j.clamp(0, self.ny as i64 - 1) as usize;
+        j * self.nx + i
+    }
+
+    /// The nearest wall segment's stack vector, scaled by the linear
+    /// fall-off over `REACH` of its height; None beyond reach.
+    fn displacement(&self, p: DVec2, walls: &[WallSegment]) -> Option<DVec2> {
+        let (ci, cj) = self.cell(p);
+        let mut best: Option<(f64, u32, DVec2)> = None;
+        for j in cj - 1..=cj + 1 {
+            for i in ci - 1..=ci + 1 {
+                if i < 0 || j < 0 || i >= self.nx as i64 || j >= self.ny as i64 {
+                    continue;
+                }
+                let k = j as usize * self.nx + i as usize;
+                for &w in &self.items[self.start[k] as usize..self.start[k + 1] as usize] {
+                    let (d, s) = walls[w as usize].nearest(p);
+                    // Ties go to the lower index, so the result does not
+                    // depend on the bin order.
+                    if best.is_none_or(|(bd, bw, _)| d < bd || (d == bd && w < bw)) {
+                        best = Some((d, w, s));
+                    }
+                }
+            }
+        }
+        let (d2, _, s) = best?;
+        let fall = 1.0 - d2.sqrt() / (REACH * s.length());
+        (fall > 0.0).then(|| s * fall)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mesh::PointTag;
+
+    #[test]
+    fn points_move_with_the_nearest_stack_and_fall_off_linearly() {
+        // A wall along the x axis with a stack of 0.1 along +y; points
+        // at 0 and 0.15 above it move by 0.1 and 0.05; one at 0.35, beyond
+        // REACH · 0.1 = 0.3, stays.
+        let mut mesh = QuadMesh {
+            points: vec![
+                DVec2::new(0.0, 0.0),
+                DVec2::new(0.0, 0.15),
+                DVec2::new(0.0, 0.35),
+            ],
+            tags: vec![PointTag::INTERIOR; 3],
+            quads: Vec::new(),
+        };
+        let walls = [WallSegment {
+            a: DVec2::new(-1.0, 0.0),
+            b: DVec2::new(1.0, 0.0),
+            stack_a: DVec2::new(0.0, 0.1),
+            stack_b: DVec2::new(0.0, 0.1),
+        }];
+        let moved = make_room(&mut mesh, &[true; 3], &[None; 3], &walls);
+        assert_eq!(moved, 2);
+        approx::assert_relative_eq!(mesh.points[0].y, 0.1, epsilon = 1e-12);
+        approx::assert_relative_eq!(mesh.points[1].y, 0.2, epsilon = 1e-12);
+        assert_eq!(mesh.points[2].y, 0.35);
+    }
+
+    #[test]
+    fn a_frame_point_only_slides_along_its_side() {
+        let mut mesh = QuadMesh {
+            points: vec![DVec2::new(0.0, 0.05)],
+            tags: vec![PointTag::INTERIOR],
+            quads: Vec::new(),
+        };
+        let walls = [WallSegment {
+            a: DVec2::new(0.0, 0.0),
+            b: DVec2::new(1.0, 0.0),
+            stack_a: DVec2::new(0.1, 0.1),
+            stack_b: DVec2::new(0.1, 0.1),
+        }];
+        make_room(&mut mesh, &[true], &[Some(DVec2::Y)], &walls);
+        assert_eq!(mesh.points[0].x, 0.0);
+        assert!(mesh.points[0].y > 0.05);
+    }
+}

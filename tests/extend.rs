@@ -1,0 +1,157 @@
+//! Extension to the ambient domain: the grading by hand, a block extended
+//! to COST 732 extents with every new cell a rectangle, the ground kept
+//! whole, refusals, and random shapes staying valid.
+mod common;
+
+use archmesh::extend::{extend, grading, ExtendOptions, Extent};
+use archmesh::mesh::Side;
+use archmesh::patches::{assign, PatchOptions};
+use archmesh::pipeline::{mesh_field, CoreOptions};
+use proptest::prelude::*;
+
+#[test]
+fn grading_reaches_the_distance_with_a_ratio_under_the_cap() {
+    // first 1 m, 10 m, r ≤ 1.2: (1.2ⁿ − 1)/0.2 ≥ 10 first holds at n = 7
+    // (1.2⁶ = 2.986 < 3 ≤ 1.2⁷ = 3.583), so 7 layers with r < 1.2.
+    let (d, first, r) = grading(1.0, 10.0, 1.2);
+    assert_eq!(d.len(), 7);
+    assert_eq!(first, 1.0);
+    assert!(r > 1.0 && r < 1.2, "r = {r}");
+    assert_eq!(*d.last().unwrap(), 10.0);
+    approx::assert_relative_eq!(d[0], 1.0, max_relative = 1e-12);
+    // Consecutive thicknesses keep the ratio r.
+    let t: Vec<f64> = std::iter::once(d[0])
+        .chain(d.windows(2).map(|w| w[1] - w[0]))
+        .collect();
+    for w in t.windows(2) {
+        approx::assert_relative_eq!(w[1] / w[0], r, max_relative = 1e-6);
+    }
+    // Shorter than n first layers: n equal layers.
+    let (d, first, r) = grading(1.0, 1.5, 1.2);
+    assert_eq!((d.len(), r), (2, 1.0));
+    approx::assert_relative_eq!(first, 0.75);
+}
+
+fn block_core() -> archmesh::mesh::QuadMesh {
+    let field = common::block_with_dome(400, 200);
+    mesh_field(field, &CoreOptions::default(), &mut ())
+        .expect("core")
+        .0
+}
+
+#[test]
+fn a_block_reaches_the_cost732_extents_with_rectangles() {
+    let core = block_core();
+    let (mesh, report) =
+        extend(&core, &ExtendOptions::default(), &[Side::Bottom]).expect("extended");
+    mesh.sanity_check().expect("valid");
+    // The block (0.3–0.7 of 40 m wide, dome top at 0.6 of 20 m): H = 12 m.
+    let h = report.building_height.expect("H");
+    approx::assert_relative_eq!(h, 12.0, max_relative = 0.01);
+    let walls: Vec<_> = core
+        .points
+        .iter()
+        .zip(&core.tags)
+        .filter(|(_, t)| t.wall)
+        .map(|(p, _)| *p)
+        .collect();
+    let left = walls.iter().map(|p| p.x).fold(f64::MAX, f64::min);
+    let right = walls.iter().map(|p| p.x).fold(f64::MIN, f64::max);
+    let top = walls.iter().map(|p| p.y).fold(f64::MIN, f64::max);
+    let d = report.domain;
+    approx::assert_relative_eq!(d[0], left - 5.0 * h, max_relative = 1e-9);
+    approx::assert_relative_eq!(d[2], right + 15.0 * h, max_relative = 1e-9);
+    approx::assert_relative_eq!(d[3], top + 5.0 * h, max_relative = 1e-9);
+    assert_eq!(d[1], 0.0, "the ground is not extended");
+    for s in &report.sides {
+        assert!(s.ratio <= 1.2, "{s:?}");
+    }
+    // Every added cell is an axis-aligned rectangle.
+    for q in core.quads.len()..mesh.quads.len() {
+        let p = mesh.corners(q);
+        for k in 0..4 {
+            let e = p[(k + 1) % 4] - p[k];
+            assert!(e.x == 0.0 || e.y == 0.0, "quad {q} edge {k} {e:?}");
+        }
+    }
+    assert_eq!(report.cells_added, mesh.quads.len() - core.quads.len());
+}
+
+#[test]
+fn the_extended_frame_keeps_its_patches_and_the_ground_runs_through() {
+    let core = block_core();
+    let (mesh, report) =
+        extend(&core, &ExtendOptions::default(), &[Side::Bottom]).expect("extended");
+    let ground_length = |m: &archmesh::mesh::QuadMesh| {
+        let a = assign(m, &PatchOptions::default());
+        let ground = a
+            .patches
+            .iter()
+            .position(|p| p.name == "ground")
+            .expect("ground") as u32;
+        a.edges
+            .iter()
+            .zip(&a.patch_of)
+            .filter(|(_, &p)| p == ground)
+            .map(|(e, _)| m.points[e[0] as usize].distance(m.points[e[1] as usize]))
+            .sum::<f64>()
+    };
+    // The ground continues under both side blocks: it grows by exactly
+    // the upstream and downstream extensions.
+    let added = report.frame[0] - report.domain[0] + report.domain[2] - report.frame[2];
+    approx::assert_relative_eq!(
+        ground_length(&mesh),
+        ground_length(&core) + added,
+        max_relative = 1e-9
+    );
+    let a = assign(&mesh, &PatchOptions::default());
+    assert_eq!(a.edges.len(), a.patch_of.len());
+    let inlet = a.patches.iter().position(|p| p.name == "inlet").unwrap() as u32;
+    for (e, &p) in a.edges.iter().zip(&a.patch_of) {
+        if p == inlet {
+            assert_eq!(mesh.points[e[0] as usize].x, report.domain[0]);
+        }
+    }
+}
+
+#[test]
+fn refusals_name_what_to_change() {
+    let core = block_core();
+    let below = ExtendOptions {
+        below: Extent::Metres(10.0),
+        ..Default::default()
+    };
+    let err = extend(&core, &below, &[Side::Bottom]).expect_err("ground");
+    assert!(err.to_string().contains("extension.below"), "{err}");
+    let ratio = ExtendOptions {
+        max_ratio: 0.9,
+        ..Default::default()
+    };
+    let err = extend(&core, &ratio, &[]).expect_err("ratio");
+    assert!(err.to_string().contains("max_ratio"), "{err}");
+    // A solid touching the left side: that side cannot be extended.
+    let field = common::field_from_shape(200, 100, |x, y| x < 30.0 && y < 40.0);
+    let (touching, _, _) = mesh_field(field, &CoreOptions::default(), &mut ()).expect("core");
+    let err = extend(&touching, &ExtendOptions::default(), &[Side::Bottom]).expect_err("touch");
+    assert!(err.to_string().contains("Left side"), "{err}");
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 16, ..ProptestConfig::default() })]
+    #[test]
+    fn extension_keeps_random_shapes_valid(x in 40.0..120.0f64, y in 20.0..80.0f64, r in 8.0..20.0f64, up in 0.0..8.0f64, down in 0.0..20.0f64) {
+        let field = common::field_from_shape(160, 120, |px, py| (px - x).powi(2) + (py - y).powi(2) <= r * r);
+        let (core, _, _) = mesh_field(field, &CoreOptions::default(), &mut ()).expect("core");
+        let opts = ExtendOptions {
+            upstream: Extent::Heights(up),
+            downstream: Extent::Heights(down),
+            ..Default::default()
+        };
+        let (mesh, report) = extend(&core, &opts, &[Side::Bottom]).map_err(|e| TestCaseError::fail(e.to_string()))?;
+        mesh.sanity_check().map_err(|e| TestCaseError::fail(e.to_string()))?;
+        prop_assert!(report.domain[0] <= 0.0 && report.domain[2] >= 16.0);
+        for s in &report.sides {
+            prop_assert!(s.ratio <= 1.2 + 1e-12);
+        }
+    }
+}
