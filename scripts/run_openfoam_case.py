@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Run the OpenFOAM case archmesh wrote with --openfoam-case, and prove it ran.
 
-Usage: run_openfoam_case.py DIR [--min-iterations N] [--max-speed-ratio R]
+Usage: run_openfoam_case.py DIR [--min-iterations N] [--max-speed-ratio R] [--json FILE]
 
 Runs the solver named in DIR/openfoam/system/controlDict (`application`) in
 a scratch copy of the case, then checks:
@@ -12,12 +12,14 @@ a scratch copy of the case, then checks:
      below --max-speed-ratio (default 5) times the inlet speed in the case;
   4. the yPlus function object wrote the wall y+ for every wall patch.
 It prints the y+ distribution on each wall patch in the paper's bins
-(< 30, 30-300, > 300; Fig. 7) and the share below 3 (Fig. 10).
+(< 30, 30-300, > 300; Fig. 7) and the share below 3 (Fig. 10); --json writes
+them, with the wall face centres and their y+, for the validation report.
 
 OpenFOAM's environment must be loaded. Exits 1 on failure, 2 if the solver
 is missing.
 """
 import argparse
+import json
 import math
 import re
 import shutil
@@ -57,12 +59,12 @@ def last_residuals(log):
 
 
 def wall_yplus(case, time):
-    """{patch: y+ values} from the yPlus field at `time`."""
+    """({patch: y+ values}, {patch: face centres}, internal mesh) at `time`."""
     reader = pv.POpenFOAMReader(str(case / "case.foam"))
     reader.enable_all_patch_arrays()
     reader.set_active_time_value(time)
     data = reader.read()
-    out = {}
+    out, centres = {}, {}
     boundary = data["boundary"]
     for name in boundary.keys():
         block = boundary[name]
@@ -70,7 +72,8 @@ def wall_yplus(case, time):
             values = np.asarray(block.cell_data["yPlus"])
             if values.size and np.any(values > 0):
                 out[name] = values
-    return out, data["internalMesh"]
+                centres[name] = np.asarray(block.cell_centers().points)[:, :2]
+    return out, centres, data["internalMesh"]
 
 
 def main():
@@ -78,6 +81,7 @@ def main():
     ap.add_argument("dir")
     ap.add_argument("--min-iterations", type=int, default=200)
     ap.add_argument("--max-speed-ratio", type=float, default=5.0)
+    ap.add_argument("--json", help="write iterations, residuals and wall y+ here")
     args = ap.parse_args()
     src = Path(args.dir) / "openfoam"
     if not (src / "0").is_dir():
@@ -103,7 +107,7 @@ def main():
         print("last initial residuals: " + ", ".join(f"{k} {v:.2e}" for k, v in residuals.items()))
         if not residuals or any(not math.isfinite(v) or v >= 1.0 for v in residuals.values()):
             fail(f"diverged: {residuals}")
-        yplus, internal = wall_yplus(case, float(end))
+        yplus, centres, internal = wall_yplus(case, float(end))
         speed = float(np.max(np.linalg.norm(internal.cell_data["U"], axis=1)))
         inlet = inlet_speed(src)
         print(f"max |U| {speed:.3f} m/s (inlet {inlet:.3f} m/s)")
@@ -113,14 +117,23 @@ def main():
         missing = [w for w in walls if w not in yplus]
         if missing:
             fail(f"no yPlus on wall patches {missing}")
+        summary = {"solver": solver, "iterations": iterations, "residuals": residuals, "max_speed": speed, "inlet_speed": inlet, "walls": {}}
         for name, v in yplus.items():
             n = v.size
+            summary["walls"][name] = {
+                "faces": int(n), "min": float(v.min()), "mean": float(v.mean()), "max": float(v.max()),
+                "below_30": int((v < 30).sum()), "between_30_300": int(((v >= 30) & (v <= 300)).sum()),
+                "above_300": int((v > 300).sum()), "below_3": int((v < 3).sum()),
+                "x": centres[name][:, 0].tolist(), "y": centres[name][:, 1].tolist(), "yplus": v.tolist(),
+            }
             below30, mid, above = (v < 30).sum(), ((v >= 30) & (v <= 300)).sum(), (v > 300).sum()
             print(
                 f"y+ on {name}: {n} faces, min {v.min():.2f} mean {v.mean():.2f} max {v.max():.2f}; "
                 f"<30 {below30} ({100 * below30 / n:.1f}%), 30-300 {mid} ({100 * mid / n:.1f}%), "
                 f">300 {above} ({100 * above / n:.1f}%); <3 {(v < 3).sum()} ({100 * (v < 3).sum() / n:.1f}%)"
             )
+        if args.json:
+            Path(args.json).write_text(json.dumps(summary, indent=1))
     print("OK")
 
 

@@ -1,0 +1,122 @@
+#!/usr/bin/env python3
+"""Add the plots and the CFD section to the validation report.
+
+Usage: validation_extras.py OUT   (OUT = out/validation)
+
+For every run OUT/<case>/<run>/:
+  - <case>_<run>_mesh.png: the mesh over the drawing with its zoomed inset at
+    the sharpest wall corner, where the boundary layer shows (paper Fig. 6a/8a);
+  - <case>_<run>_histograms.png: the four quality histograms of report.json;
+  - with cfd.json (written by run_openfoam_case.py): <case>_<run>_yplus.png,
+    the wall y+ along the wall against x with the 30 and 300 lines (Fig. 7),
+    and a CFD section in report.md / report.json beside the paper's Fig. 7.
+The Reichstag's goal, a 30-300 share well above the paper's 43 %, is reported
+as met or missed.
+"""
+import json
+import shutil
+import sys
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+
+def histograms(run_report, png):
+    h = json.loads(run_report.read_text())["histograms"]
+    fig, axes = plt.subplots(2, 2, figsize=(9, 6))
+    for ax, (name, hist) in zip(axes.flat, h.items()):
+        edges, counts = hist["edges"], hist["counts"]
+        ax.bar(edges[:-1], counts, width=[b - a for a, b in zip(edges[:-1], edges[1:])], align="edge")
+        ax.set_title(name.replace("_", " "))
+        ax.set_yscale("log")
+    fig.tight_layout()
+    fig.savefig(png, dpi=110)
+    plt.close(fig)
+
+
+def yplus_plot(cfd, png):
+    fig, ax = plt.subplots(figsize=(9, 4))
+    for name, w in cfd["walls"].items():
+        ax.scatter(w["x"], w["yplus"], s=4, label=name)
+    for level in (3, 30, 300):
+        ax.axhline(level, color="grey", lw=0.8, ls="--")
+    ax.set_yscale("log")
+    ax.set_xlabel("x along the wall, m")
+    ax.set_ylabel("y+ (OpenFOAM yPlus)")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(png, dpi=110)
+    plt.close(fig)
+
+
+def cfd_markdown(case, run, cfd, fig7):
+    lines = [f"### Real CFD: `{case}` run `{run}`", ""]
+    lines.append(
+        f"{cfd['solver']}: {cfd['iterations']} iterations, last initial residuals "
+        + ", ".join(f"{k} {v:.1e}" for k, v in cfd["residuals"].items())
+        + f"; max |U| {cfd['max_speed']:.2f} m/s (inlet {cfd['inlet_speed']:.2f} m/s)."
+    )
+    lines += ["", "| wall | faces | y+ min | mean | max | < 30 | 30–300 | > 300 | < 3 |", "|---|---|---|---|---|---|---|---|---|"]
+    pct = lambda k, w: f"{w[k]} ({100 * w[k] / w['faces']:.1f} %)"  # noqa: E731
+    for name, w in cfd["walls"].items():
+        lines.append(
+            f"| {name} | {w['faces']} | {w['min']:.2f} | {w['mean']:.2f} | {w['max']:.2f} | {pct('below_30', w)} | "
+            f"{pct('between_30_300', w)} | {pct('above_300', w)} | {pct('below_3', w)} |"
+        )
+    if fig7:
+        n = fig7["faces"]
+        lines.append(
+            f"| paper Fig. 7 | {n} | | | | {fig7['below_30']} ({100 * fig7['below_30'] / n:.1f} %) | "
+            f"{fig7['between_30_300']} ({100 * fig7['between_30_300'] / n:.1f} %) | {fig7['above_300']} ({100 * fig7['above_300'] / n:.1f} %) | |"
+        )
+    lines.append("")
+    return lines
+
+
+def main():
+    out = Path(sys.argv[1])
+    report_json = json.loads((out / "report.json").read_text())
+    md = (out / "report.md").read_text().rstrip("\n").split("\n")
+    md += ["", "## Plots and real CFD", ""]
+    goals = []
+    for case in report_json["cases"]:
+        name = case["case"]
+        reference = json.loads(Path("cases", name, "reference.json").read_text())
+        fig7 = reference["paper"].get("fig7")
+        for run in case["runs"]:
+            d = out / name / run["name"]
+            stem = f"{name}_{run['name']}"
+            shutil.copy(d / "preview.png", out / f"{stem}_mesh.png")
+            histograms(d / "report.json", out / f"{stem}_histograms.png")
+            plots = [f"{stem}_mesh.png", f"{stem}_histograms.png"]
+            cfd_file = d / "cfd.json"
+            if cfd_file.exists():
+                cfd = json.loads(cfd_file.read_text())
+                yplus_plot(cfd, out / f"{stem}_yplus.png")
+                plots.append(f"{stem}_yplus.png")
+                md += cfd_markdown(name, run["name"], cfd, fig7)
+                run["cfd"] = {k: v for k, v in cfd.items() if k != "walls"}
+                run["cfd"]["walls"] = {w: {k: v for k, v in s.items() if k not in ("x", "y", "yplus")} for w, s in cfd["walls"].items()}
+                if fig7:
+                    walls = [w for w in cfd["walls"] if w != "ground"]
+                    for w in walls:
+                        s = cfd["walls"][w]
+                        share = s["between_30_300"] / s["faces"]
+                        paper = fig7["between_30_300"] / fig7["faces"]
+                        goals.append(f"{name} {run['name']} {w}: 30–300 share {100 * share:.1f} % against the paper's {100 * paper:.1f} % — goal (well above) {'met' if share > paper + 0.1 else 'missed'}")
+            run["plots"] = plots
+            md += [f"![{p}]({p})" for p in plots] + [""]
+    if goals:
+        md += ["### CFD goals", ""] + [f"- {g}" for g in goals] + [""]
+    report_json["cfd_goals"] = goals
+    (out / "report.md").write_text("\n".join(md) + "\n")
+    (out / "report.json").write_text(json.dumps(report_json, indent=2))
+    for g in goals:
+        print(g)
+
+
+if __name__ == "__main__":
+    main()
