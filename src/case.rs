@@ -142,6 +142,8 @@ pub struct MeshTable {
     /// Degrees.
     pub feature_angle: Option<f64>,
     pub cleanup_layer: Option<bool>,
+    /// Refuse runs estimated above this many cells. Default 20 million.
+    pub max_cells: Option<u64>,
 }
 
 #[derive(Debug, Clone, Default, PartialEq, serde::Deserialize)]

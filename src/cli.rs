@@ -161,6 +161,9 @@ pub struct MeshArgs {
     /// Keep the drawing's frame even if the case has an [extension] table.
     #[arg(long)]
     pub no_extend: bool,
+    /// Refuse runs estimated above this many cells. Default 20000000.
+    #[arg(long)]
+    pub max_cells: Option<u64>,
 }
 
 impl MeshArgs {
@@ -187,6 +190,7 @@ impl MeshArgs {
             openfoam_case: self.openfoam_case,
             extend: self.extend,
             no_extend: self.no_extend,
+            max_cells: self.max_cells,
         };
         if is_case {
             let case = read_case(&self.input)?;

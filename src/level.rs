@@ -185,7 +185,7 @@ pub fn point(i: usize, j: usize, h: f64) -> glam::DVec2 {
     glam::DVec2::new(i as f64 * h, j as f64 * h)
 }
 
-fn grid_keeps_topology(field: &Field, h: f64, fluid: usize, solid: usize) -> bool {
+pub fn grid_keeps_topology(field: &Field, h: f64, fluid: usize, solid: usize) -> bool {
     let g = GridSigns::new(field, h);
     let (gw, gh) = (g.nx + 1, g.ny + 1);
     if has_saddle(&g) || edges_cross_twice(field, &g) {

@@ -6,6 +6,7 @@ pub mod case;
 pub mod cli;
 pub mod contour;
 pub mod error;
+pub mod estimate;
 pub mod extend;
 pub mod field;
 pub mod foam_setup;

@@ -12,7 +12,7 @@ use crate::ArchmeshError;
 use std::time::Instant;
 
 /// All options of the core mesher (stages 2–5; stage 1 is loaded separately).
-#[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct CoreOptions {
     pub level: LevelOptions,
     pub contour: ContourOptions,
@@ -21,6 +21,22 @@ pub struct CoreOptions {
     /// Run `sanity_check` after every stage (tests do); the final mesh is
     /// always checked. Default false.
     pub check_every_stage: bool,
+    /// Runs whose estimated cell count exceeds this are refused before
+    /// meshing. Default 20 million.
+    pub max_cells: u64,
+}
+
+impl Default for CoreOptions {
+    fn default() -> Self {
+        CoreOptions {
+            level: LevelOptions::default(),
+            contour: ContourOptions::default(),
+            refine: RefineOptions::default(),
+            smooth: SmoothOptions::default(),
+            check_every_stage: false,
+            max_cells: crate::estimate::DEFAULT_MAX_CELLS,
+        }
+    }
 }
 
 /// Wall-clock time of one stage.
@@ -74,20 +90,22 @@ pub fn mesh_field(
 
     // A starting grid can keep the topology and still be too coarse for a
     // valid mesh (a fluid wedge narrower than a cell, spikes at a near
-    // pinch). The mesh is then rebuilt from a grid twice as fine, a bounded
-    // number of times, and the retry is reported.
-    let mut cell_px = level.cell_px;
+    // pinch): the mesh is then rebuilt from grids twice, four and eight
+    // times as fine. A wall corner that falls exactly on the grid's
+    // vertices can defeat every finer grid too (a 10 px block on a 2 px
+    // grid); then grids twice and four times as coarse are tried, as long
+    // as they keep the topology. Each retry is reported.
+    let attempts = grid_attempts(&field, &level);
     let mut retries = Vec::new();
+    let mut cell_px = attempts[0];
     let built = loop {
         match build(&field, cell_px, opts, progress, &mut timed) {
-            Err(ArchmeshError::Defect { stage, defect })
-                if retries.len() < MAX_RETRIES && cell_px > MIN_RETRY_CELL_PX =>
-            {
+            Err(ArchmeshError::Defect { stage, defect }) if retries.len() + 1 < attempts.len() => {
+                let next = attempts[retries.len() + 1];
                 retries.push(format!(
-                    "the {cell_px} px starting grid gave an invalid mesh after `{stage}` ({defect}); rebuilt from a {} px grid",
-                    cell_px / 2.0
+                    "the {cell_px} px starting grid gave an invalid mesh after `{stage}` ({defect}); rebuilt from a {next} px grid"
                 ));
-                cell_px /= 2.0;
+                cell_px = next;
             }
             other => break other?,
         }
@@ -121,6 +139,39 @@ pub fn mesh_field(
 const MAX_RETRIES: usize = 3;
 /// No retry below this starting cell size (pixels).
 const MIN_RETRY_CELL_PX: f64 = 0.5;
+/// Coarser retries at most this many times.
+const MAX_COARSER: usize = 2;
+/// A coarser retry keeps at least this many cells across the smaller side.
+const MIN_CELLS_ACROSS: f64 = 8.0;
+
+/// The starting cell sizes to try, in order: the chosen one, up to
+/// `MAX_RETRIES` halvings (not below `MIN_RETRY_CELL_PX`), then up to
+/// `MAX_COARSER` doublings that keep the topology and `MIN_CELLS_ACROSS`.
+fn grid_attempts(field: &Field, level: &crate::level::LevelResult) -> Vec<f64> {
+    let first = level.cell_px;
+    let mut cells = vec![first];
+    let mut c = first;
+    while cells.len() <= MAX_RETRIES && c > MIN_RETRY_CELL_PX {
+        c /= 2.0;
+        cells.push(c);
+    }
+    let across = field.width.min(field.height) as f64;
+    let mut c = first;
+    for _ in 0..MAX_COARSER {
+        c *= 2.0;
+        let keeps = crate::level::grid_keeps_topology(
+            field,
+            c,
+            level.fluid_components,
+            level.solid_components,
+        );
+        if !level.topology_preserved || !keeps || across / c < MIN_CELLS_ACROSS {
+            break;
+        }
+        cells.push(c);
+    }
+    cells
+}
 
 /// The mesh of stages 3–5 and their diagnostics.
 struct Built {
@@ -139,6 +190,7 @@ fn build(
     progress: &mut dyn Progress,
     timed: &mut dyn FnMut(&'static str, Instant),
 ) -> Result<Built, ArchmeshError> {
+    refuse_oversized(field, cell_px, opts)?;
     progress.stage("contour");
     let t = Instant::now();
     let (mesh, contour) = dual_contour(field, cell_px, &opts.contour);
@@ -179,6 +231,22 @@ fn build(
         untangle: untangle_res,
         refine: refine_res,
         smooth: smooth_res,
+    })
+}
+
+/// Refuses a run whose estimated cell count exceeds `max_cells`.
+fn refuse_oversized(field: &Field, cell_px: f64, opts: &CoreOptions) -> Result<(), ArchmeshError> {
+    let levels = levels_for(&opts.refine, cell_px * field.pixel_size);
+    let estimate = crate::estimate::estimate_cells(field, cell_px, levels);
+    if estimate <= opts.max_cells {
+        return Ok(());
+    }
+    Err(ArchmeshError::Option {
+        key: "max_cells".into(),
+        why: format!(
+            "the mesh would have about {estimate} cells ({cell_px} px starting cells, {levels} refinement levels), more than {}; coarsen it (a larger --cell-size, fewer --refine-levels, a larger --wall-cell-size) or raise --max-cells",
+            opts.max_cells
+        ),
     })
 }
 

@@ -49,6 +49,7 @@ pub struct Overrides {
     pub growth: Option<f64>,
     /// Write the runnable OpenFOAM case.
     pub openfoam_case: bool,
+    pub max_cells: Option<u64>,
     /// Extend to the ambient domain (the case's [extension] or the defaults).
     pub extend: bool,
     /// Keep the drawing's frame even if the case has [extension].
@@ -111,6 +112,7 @@ pub fn resolve(
         .unwrap_or(core.smooth.iterations);
     core.smooth.feature_angle_deg = m.feature_angle.unwrap_or(core.smooth.feature_angle_deg);
     core.smooth.cleanup_layer = m.cleanup_layer.unwrap_or(core.smooth.cleanup_layer);
+    core.max_cells = o.max_cells.or(m.max_cells).unwrap_or(core.max_cells);
     check_core(&core)?;
     let p = case.patches;
     let d = PatchOptions::default();

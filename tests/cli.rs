@@ -519,3 +519,178 @@ fn the_runnable_case_has_fields_for_every_patch() {
         r["extension"]
     );
 }
+
+#[test]
+fn a_run_estimated_too_large_is_refused_before_meshing() {
+    let d = scratch("max-cells");
+    let png = box_png(&d);
+    let out = d.join("out");
+    assert_refused(
+        &[
+            "mesh",
+            png.to_str().unwrap(),
+            "--pixel-size",
+            "0.1",
+            "--max-cells",
+            "100",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        &out,
+        "max_cells",
+    );
+    // The estimate is within 10 % of what is meshed.
+    let (code, err) = archmesh(&[
+        "mesh",
+        png.to_str().unwrap(),
+        "--pixel-size",
+        "0.1",
+        "--max-cells",
+        "1",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_ne!(code, 0);
+    let estimate: f64 = err
+        .split("about ")
+        .nth(1)
+        .and_then(|s| s.split(' ').next())
+        .and_then(|n| n.parse().ok())
+        .expect("an estimate in the message");
+    let (code, err) = archmesh(&[
+        "mesh",
+        png.to_str().unwrap(),
+        "--pixel-size",
+        "0.1",
+        "--quiet",
+        "--formats",
+        "vtu",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let r: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    let cells = r["cells"].as_f64().unwrap();
+    assert!(
+        (estimate - cells).abs() <= 0.1 * cells,
+        "estimate {estimate}, meshed {cells}"
+    );
+}
+
+/// Every file under `dir` with a final name (not a staging `.…tmp`), by
+/// path relative to `dir`, with its bytes.
+fn final_files(dir: &Path) -> std::collections::BTreeMap<String, Vec<u8>> {
+    let mut out = std::collections::BTreeMap::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        let Ok(entries) = std::fs::read_dir(&d) else {
+            continue;
+        };
+        for e in entries.flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                stack.push(p);
+            } else if !p.to_string_lossy().ends_with(".tmp") {
+                let rel = p.strip_prefix(dir).unwrap().to_string_lossy().into_owned();
+                out.insert(rel, std::fs::read(&p).unwrap());
+            }
+        }
+    }
+    out
+}
+
+fn has_staging_file(dir: &Path) -> bool {
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        let Ok(entries) = std::fs::read_dir(&d) else {
+            continue;
+        };
+        for e in entries.flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                stack.push(p);
+            } else if p.to_string_lossy().ends_with(".tmp") {
+                return true;
+            }
+        }
+    }
+    false
+}
+
+#[test]
+fn killing_a_run_leaves_previous_or_complete_files_only() {
+    let d = scratch("crash");
+    let png = box_png(&d);
+    let args = |out: &Path, levels: &str| -> Vec<String> {
+        [
+            "mesh",
+            png.to_str().unwrap(),
+            "--pixel-size",
+            "0.1",
+            "--cell-size",
+            "0.05",
+            "--refine-levels",
+            levels,
+            "--quiet",
+            "--out",
+            out.to_str().unwrap(),
+        ]
+        .map(String::from)
+        .to_vec()
+    };
+    // Version A in `live`, version B (another mesh) in `other`.
+    let live = d.join("live");
+    let other = d.join("other");
+    for (out, levels) in [(&live, "2"), (&other, "1")] {
+        let a: Vec<String> = args(out, levels);
+        let refs: Vec<&str> = a.iter().map(String::as_str).collect();
+        assert_eq!(archmesh(&refs).0, 0);
+    }
+    let old = final_files(&live);
+    let new = final_files(&other);
+    assert!(old.len() >= 8 && old.keys().eq(new.keys()));
+    // Kill once while files are being staged, once while they are renamed.
+    for phase in ["staging", "renaming"] {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_archmesh"))
+            .args(args(&live, "1"))
+            .spawn()
+            .expect("runs");
+        let started = std::time::Instant::now();
+        loop {
+            let hit = match phase {
+                "staging" => has_staging_file(&live),
+                _ => final_files(&live)
+                    .iter()
+                    .any(|(k, v)| old.get(k) != Some(v)),
+            };
+            if hit || child.try_wait().unwrap().is_some() || started.elapsed().as_secs() > 60 {
+                break;
+            }
+            std::thread::sleep(std::time::Duration::from_micros(200));
+        }
+        let running = child.try_wait().unwrap().is_none();
+        let _ = child.kill();
+        let _ = child.wait();
+        // Staging takes long enough to be caught every time; the renames
+        // are microseconds apart, so that kill is best effort.
+        assert!(
+            running || phase == "renaming",
+            "{phase}: the run ended before the kill"
+        );
+        for (name, bytes) in final_files(&live) {
+            // report.json holds timings, so a complete new one is any that
+            // parses; every other output is deterministic.
+            let complete_report = name == "report.json"
+                && serde_json::from_slice::<serde_json::Value>(&bytes).is_ok();
+            assert!(
+                old.get(&name) == Some(&bytes) || new.get(&name) == Some(&bytes) || complete_report,
+                "{phase}: {name} is neither the previous nor a complete new file"
+            );
+        }
+        // Back to version A for the next phase.
+        let a: Vec<String> = args(&live, "2");
+        let refs: Vec<&str> = a.iter().map(String::as_str).collect();
+        assert_eq!(archmesh(&refs).0, 0);
+    }
+}

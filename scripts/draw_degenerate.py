@@ -1,0 +1,81 @@
+#!/usr/bin/env python3
+"""Draw the degenerate-geometry regression images of tests/degenerate.rs.
+
+Usage: draw_degenerate.py OUT_DIR
+
+Each image is small (about 120 x 80 px, white fluid, black solid) and shows
+one way real drawings go wrong. Seeded, so the files are reproducible.
+"""
+import sys
+from pathlib import Path
+
+import numpy as np
+from PIL import Image, ImageFilter
+
+W, H = 120, 80
+
+
+def canvas():
+    return np.full((H, W), 255, np.uint8)
+
+
+def ground_block(a, x0=50, x1=70, top=40):
+    a[top:, x0:x1] = 0
+
+
+def save(a, out, name, fmt="PNG", **kw):
+    Image.fromarray(a).save(out / name, fmt, **kw)
+
+
+def main():
+    out = Path(sys.argv[1])
+    out.mkdir(parents=True, exist_ok=True)
+    rng = np.random.default_rng(7)
+
+    a = canvas()  # a 1-px mast on the ground, a 1-px floating bar
+    a[30:, 40] = 0
+    a[20, 70:100] = 0
+    save(a, out, "one_pixel_lines.png")
+
+    a = canvas()  # two blocks touching at one pixel corner
+    a[30:45, 40:55] = 0
+    a[45:60, 55:70] = 0
+    save(a, out, "pinch.png")
+
+    a = canvas()  # a solid with a fluid hole holding a solid island
+    a[20:65, 30:90] = 0
+    a[30:55, 45:75] = 255
+    a[38:47, 55:65] = 0
+    save(a, out, "hole_with_island.png")
+
+    a = canvas()  # a block and single-pixel specks of both colours
+    ground_block(a)
+    for _ in range(40):
+        y, x = rng.integers(2, H - 2), rng.integers(2, W - 2)
+        a[y, x] = 255 - a[y, x]
+    save(a, out, "specks.png")
+
+    a = canvas()  # a closed courtyard building on the ground
+    a[30:, 30:90] = 0
+    a[40:70, 45:75] = 255
+    save(a, out, "courtyard.png")
+
+    a = canvas()  # solids touching the left side and the top
+    a[:, :10] = 0
+    a[:15, 60:80] = 0
+    ground_block(a, 40, 50, 50)
+    save(a, out, "touching_frame.png")
+
+    a = canvas()  # a scanned block: blur, noise and JPEG artefacts
+    ground_block(a)
+    img = Image.fromarray(a).filter(ImageFilter.GaussianBlur(1.5))
+    noisy = np.clip(np.asarray(img, float) + rng.normal(0, 25, (H, W)), 0, 255).astype(np.uint8)
+    save(noisy, out, "noisy_scan.jpg", "JPEG", quality=40)
+
+    a = np.full((12, 400), 255, np.uint8)  # a long thin strip with a block
+    a[6:, 190:205] = 0
+    save(a, out, "extreme_aspect.png")
+
+
+if __name__ == "__main__":
+    main()

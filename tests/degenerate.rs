@@ -1,0 +1,137 @@
+//! Degenerate drawings, one named regression test each (images in
+//! tests/data/degenerate/, drawn by scripts/draw_degenerate.py): each must
+//! mesh validly — all quads, conforming, no inverted cell, and checkMesh
+//! OK where OpenFOAM is loaded — with the documented warnings.
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn image(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data/degenerate")
+        .join(name)
+}
+
+/// Meshes the image; returns report.json and the output folder.
+fn mesh(name: &str) -> (serde_json::Value, PathBuf) {
+    let out =
+        std::env::temp_dir().join(format!("archmesh-degenerate-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    let run = Command::new(env!("CARGO_BIN_EXE_archmesh"))
+        .args([
+            "mesh",
+            image(name).to_str().unwrap(),
+            "--pixel-size",
+            "0.1",
+            "--quiet",
+        ])
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .expect("runs");
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(run.status.success(), "{name}: {stderr}");
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    assert_eq!(report["inverted_cells"], 0, "{name}");
+    let sj = report["quality"]["scaled_jacobian"]["min"]
+        .as_f64()
+        .unwrap();
+    assert!(sj > 0.3, "{name}: min scaled Jacobian {sj}");
+    check_mesh(name, &out);
+    (report, out)
+}
+
+/// checkMesh on the OpenFOAM case when OpenFOAM's environment is loaded;
+/// reported as skipped otherwise, a failure with ARCHMESH_REQUIRE_TOOLS=1.
+fn check_mesh(name: &str, out: &Path) {
+    if std::env::var_os("WM_PROJECT_DIR").is_none() {
+        assert!(
+            std::env::var("ARCHMESH_REQUIRE_TOOLS").as_deref() != Ok("1"),
+            "OpenFOAM is required but not loaded"
+        );
+        eprintln!("SKIPPED: checkMesh for {name} (OpenFOAM not loaded)");
+        return;
+    }
+    let run = Command::new("checkMesh")
+        .arg("-case")
+        .arg(out.join("openfoam"))
+        .output()
+        .expect("checkMesh runs");
+    let log = String::from_utf8_lossy(&run.stdout);
+    assert!(
+        run.status.success() && log.contains("Mesh OK."),
+        "{name}: {log}"
+    );
+}
+
+fn warnings(report: &serde_json::Value) -> Vec<String> {
+    report["warnings"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|w| w.as_str().unwrap().to_string())
+        .collect()
+}
+
+#[test]
+fn one_pixel_lines_mesh() {
+    let (r, _) = mesh("one_pixel_lines.png");
+    assert!(r["cells"].as_u64().unwrap() > 100);
+}
+
+#[test]
+fn a_pinch_at_one_pixel_corner_meshes() {
+    mesh("pinch.png");
+}
+
+#[test]
+fn a_hole_in_a_solid_is_filled_with_a_warning() {
+    // Policy: fluid that does not reach the main flow region is filled as
+    // solid, and the warning says where.
+    let (r, _) = mesh("hole_with_island.png");
+    assert!(
+        warnings(&r).iter().any(|w| w.contains("fluid pocket")),
+        "{r}"
+    );
+}
+
+#[test]
+fn an_enclosed_courtyard_is_filled_with_a_warning() {
+    let (r, _) = mesh("courtyard.png");
+    assert!(
+        warnings(&r).iter().any(|w| w.contains("filled as solid")),
+        "{r}"
+    );
+}
+
+#[test]
+fn specks_are_removed_with_warnings() {
+    let (r, _) = mesh("specks.png");
+    assert!(warnings(&r).len() >= 5, "{r}");
+}
+
+#[test]
+fn solids_touching_the_frame_mesh() {
+    // The 10 px block on the ground puts its top corners on the 2 px
+    // grid's vertices; every finer grid fails there, the 4 px one works.
+    let (r, _) = mesh("touching_frame.png");
+    assert!(
+        warnings(&r)
+            .iter()
+            .any(|w| w.contains("rebuilt from a 4 px grid")),
+        "{r}"
+    );
+}
+
+#[test]
+fn a_noisy_jpeg_scan_meshes() {
+    mesh("noisy_scan.jpg");
+}
+
+#[test]
+fn an_extreme_aspect_ratio_meshes() {
+    let (r, _) = mesh("extreme_aspect.png");
+    let b = r["bounds"].as_array().unwrap();
+    let (w, h) = (b[2].as_f64().unwrap(), b[3].as_f64().unwrap());
+    approx::assert_relative_eq!(w / h, 400.0 / 12.0, max_relative = 1e-9);
+}
