@@ -57,6 +57,9 @@ pub struct LayerResult {
     pub cells: usize,
     /// Wall points where the stack was compressed to fit a small core cell.
     pub compressed_points: usize,
+    /// Wall points whose cells were still poor when the bounded insertion
+    /// attempts ran out (0 when the insertion converged).
+    pub unresolved_points: usize,
 }
 
 /// Checks the options (errors name the key).
@@ -140,7 +143,7 @@ pub fn add_layers(
     // and compress the stack only at the wall points of cells that still
     // end up inverted; a bounded number of times.
     let mut attempt = 0;
-    let (out, layered) = loop {
+    let (out, layered, unresolved) = loop {
         attempt += 1;
         let out = pillow(mesh, &topo.ring, &heights, &scale, &offsets);
         let mut layered = out.mesh.clone();
@@ -158,7 +161,7 @@ pub fn add_layers(
             old_points,
         );
         if squeeze.is_empty() || attempt == MAX_ATTEMPTS {
-            break (out, layered);
+            break (out, layered, squeeze.len());
         }
         for v in squeeze {
             scale[v as usize] *= 0.6;
@@ -183,6 +186,7 @@ pub fn add_layers(
         total_thickness: total,
         cells,
         compressed_points: squeezed,
+        unresolved_points: unresolved,
     };
     Ok(Layered {
         mesh: layered,

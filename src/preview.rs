@@ -129,7 +129,10 @@ pub fn render_preview(
     };
 
     let mut canvas = RgbImage::from_pixel(layout.width, layout.height, Rgb(PAPER));
-    let main = scene.render_view(&layout.main);
+    // A view tiny-skia cannot allocate gives the blank picture, not a panic.
+    let Some(main) = scene.render_view(&layout.main) else {
+        return blank(width);
+    };
     blit(&mut canvas, &main, layout.main.left, layout.main.top);
     // Marker of the inset region in the main view.
     let [x0, y0] = layout.main.canvas_of(layout.inset.world_min());
@@ -140,7 +143,9 @@ pub fn render_preview(
         MARKER_PX,
         6.0,
     );
-    let inset = scene.render_view(&layout.inset);
+    let Some(inset) = scene.render_view(&layout.inset) else {
+        return canvas;
+    };
     blit(&mut canvas, &inset, layout.inset.left, layout.inset.top);
     let (l, t) = (f64::from(layout.inset.left), f64::from(layout.inset.top));
     let (w, h) = (f64::from(layout.inset.w), f64::from(layout.inset.h));
@@ -410,9 +415,10 @@ struct Scene<'a> {
 }
 
 impl Scene<'_> {
-    fn render_view(&self, view: &View) -> Pixmap {
-        // Layout guarantees w, h >= 1.
-        let mut pm = Pixmap::new(view.w, view.h).expect("view size is positive");
+    fn render_view(&self, view: &View) -> Option<Pixmap> {
+        // Layout guarantees w, h >= 1; tiny-skia still refuses sizes past
+        // its limits.
+        let mut pm = Pixmap::new(view.w, view.h)?;
         pm.fill(Color::from_rgba8(PAPER[0], PAPER[1], PAPER[2], 255));
         if let Some(bg) = &self.background {
             self.draw_background(&mut pm, view, bg);
@@ -421,7 +427,7 @@ impl Scene<'_> {
             self.draw_tint(&mut pm, view, c);
         }
         self.draw_edges(&mut pm, view);
-        pm
+        Some(pm)
     }
 
     fn draw_background(&self, pm: &mut Pixmap, view: &View, bg: &Background) {

@@ -133,6 +133,20 @@ pub fn run_mesh(s: &RunSettings, progress: &mut dyn Progress) -> Result<RunOutco
     }
     let model = to_model(mesh, &patches, &quality, &extra);
     let mut report = build_report(s, mesh, &patches, quality, core, timings);
+    if let Some(l) = &layered {
+        if l.result.unresolved_points > 0 {
+            report.warnings.push(format!(
+                "the boundary layer's insertion did not converge at {} wall points (their cells stay below a corner sine of 0.3); see worst_cells",
+                l.result.unresolved_points
+            ));
+        }
+    }
+    let poor = report.stages.smooth.poor_quads_left;
+    if poor > 0 {
+        report.warnings.push(format!(
+            "smoothing did not bring {poor} quads above a scaled Jacobian of 0.6 within its sweeps; see worst_cells"
+        ));
+    }
     report.boundary_layer = layer_report;
     report.yplus_sizing = s.yplus;
     report.extension = extended.map(|(_, r)| r);

@@ -63,6 +63,9 @@ pub struct SmoothResult {
     pub sharp_corners: usize,
     pub moves_accepted: usize,
     pub moves_rejected: usize,
+    /// Quads still below `optimise_below` after the bounded optimisation:
+    /// the smoothing did not converge there (0 when it did).
+    pub poor_quads_left: usize,
 }
 
 /// Right after dual contouring: projection, the clean-up layer and a first
@@ -112,6 +115,7 @@ impl From<RelaxStats> for SmoothResult {
             sharp_corners: s.sharp_corners,
             moves_accepted: s.moves_accepted,
             moves_rejected: s.moves_rejected,
+            poor_quads_left: s.poor_quads_left,
         }
     }
 }
@@ -302,6 +306,9 @@ pub struct RelaxStats {
     pub sharp_corners: usize,
     pub moves_accepted: usize,
     pub moves_rejected: usize,
+    /// Quads still below `optimise_below` when the optimisation sweeps ran
+    /// out (it stops early when none are left).
+    pub poor_quads_left: usize,
 }
 
 /// Smoothing sweeps over the points near the walls (the uniform interior is
@@ -339,7 +346,7 @@ pub fn relax(
             }
         }
     }
-    optimise_worst(mesh, around, ring, frozen, &pin, opts.optimise_below);
+    stats.poor_quads_left = optimise_worst(mesh, around, ring, frozen, &pin, opts.optimise_below);
     stats
 }
 
@@ -355,12 +362,15 @@ fn optimise_worst(
     frozen: &[bool],
     pin: &[bool],
     threshold: f64,
-) {
-    for _sweep in 0..4 {
-        let worst: Vec<usize> = (0..mesh.quads.len())
+) -> usize {
+    let poor = |mesh: &QuadMesh| -> Vec<usize> {
+        (0..mesh.quads.len())
             .into_par_iter()
             .filter(|&q| move_quality(mesh.corners(q)) < threshold)
-            .collect();
+            .collect()
+    };
+    for _sweep in 0..OPTIMISE_SWEEPS {
+        let worst = poor(mesh);
         let mut bad: Vec<u32> = worst
             .into_iter()
             .flat_map(|q| mesh.quads[q])
@@ -369,13 +379,17 @@ fn optimise_worst(
         bad.sort_unstable();
         bad.dedup();
         if bad.is_empty() {
-            return;
+            break;
         }
         for v in bad {
             hill_climb(mesh, around, v);
         }
     }
+    poor(mesh).len()
 }
+
+/// Hill-climbing sweeps over the worst quads.
+const OPTIMISE_SWEEPS: usize = 4;
 
 fn hill_climb(mesh: &mut QuadMesh, around: &PointQuads, v: u32) {
     let p = mesh.points[v as usize];
