@@ -1,7 +1,8 @@
 //! archmesh: all-quadrilateral CFD meshes from 2D architectural drawings.
 //!
 //! The pipeline, one module per stage (see ARCHITECTURE.md):
-//! field → level → contour → refine → smooth → quality.
+//! field → level → contour → untangle → refine → smooth → layers →
+//! extend → quality, then patches and the writers.
 pub mod case;
 pub mod cli;
 pub mod contour;
