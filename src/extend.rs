@@ -213,6 +213,21 @@ fn side_chain(mesh: &QuadMesh, ring: &BoundaryRing, side: Side) -> Result<Vec<u3
         }
     };
     chain.sort_by(|&a, &b| along(a).total_cmp(&along(b)).then(a.cmp(&b)));
+    // The chain must run from corner to corner: a solid that reaches the
+    // side at its end leaves the chain short of the corner, and the foot
+    // need not be tagged as a wall there (found by fuzzing).
+    let (low, high) = ends(side);
+    let reaches =
+        |v: Option<&u32>, end: Side| v.is_some_and(|&v| mesh.tags[v as usize].on_side(end));
+    for (v, end) in [(chain.first(), low), (chain.last(), high)] {
+        if !reaches(v, end) {
+            let p = v.map_or(DVec2::ZERO, |&v| mesh.points[v as usize]);
+            return Err(ArchmeshError::Geometry(format!(
+                "a solid touches the {side:?} side of the image near ({:.3}, {:.3}) m, so the fluid does not reach its {end:?} corner; that side cannot be extended: leave a margin of fluid in the drawing, or set its extent to 0 in [extension]",
+                p.x, p.y
+            )));
+        }
+    }
     for w in chain.windows(2) {
         let (a, b) = (w[0], w[1]);
         let joined = ring.next[a as usize] == b || ring.next[b as usize] == a;

@@ -1,6 +1,8 @@
-//! Image bytes → decode → field → the core pipeline → sanity checks →
-//! quality, patches and every writer into memory. Any panic, or a mesh
-//! that the pipeline returns but that fails its invariants, is a finding.
+//! Image bytes → decode → field → the core pipeline → two boundary layers
+//! → the far-field extension → sanity checks after each → quality,
+//! patches and every writer into memory. Errors are expected (a stack that
+//! does not fit, a solid on a side to extend); any panic, or a mesh that a
+//! stage returns but that fails its invariants, is a finding.
 #![no_main]
 
 use archmesh::field::{field_from_image, FieldOptions};
@@ -33,11 +35,29 @@ fuzz_target!(|data: &[u8]| {
         max_cells: 60_000,
         ..Default::default()
     };
-    let Ok((mesh, _, _)) = mesh_field(field, &core, &mut ()) else {
+    let Ok((mut mesh, _, _)) = mesh_field(field, &core, &mut ()) else {
         return;
     };
     if let Err(defect) = mesh.sanity_check() {
         panic!("mesh_field returned an invalid mesh: {defect}");
+    }
+    let layers = archmesh::layers::LayerOptions {
+        first_height: Some(0.005),
+        layers: 2,
+        ..Default::default()
+    };
+    if let Ok(l) = archmesh::layers::add_layers(&mesh, 0.005, &layers) {
+        if let Err(defect) = l.mesh.sanity_check() {
+            panic!("add_layers returned an invalid mesh: {defect}");
+        }
+        mesh = l.mesh;
+    }
+    let ground = [archmesh::mesh::Side::Bottom];
+    if let Ok((m, _)) = archmesh::extend::extend(&mesh, &Default::default(), &ground) {
+        if let Err(defect) = m.sanity_check() {
+            panic!("extend returned an invalid mesh: {defect}");
+        }
+        mesh = m;
     }
     let quality = archmesh::quality::mesh_quality_with(
         &mesh.points,
