@@ -1,8 +1,8 @@
 //! Command-line parsing (clap). The structs here are turned into typed
 //! settings by `into_settings`; nothing below the CLI sees a raw flag.
 
-use crate::case::{read_case, CaseFile};
-use crate::settings::{resolve, Overrides, RunSettings};
+use crate::case::CaseFile;
+use crate::settings::{from_case_file, resolve, Overrides, RunSettings};
 use crate::ArchmeshError;
 use clap::{Args, Parser, Subcommand};
 use std::path::PathBuf;
@@ -193,18 +193,7 @@ impl MeshArgs {
             max_cells: self.max_cells,
         };
         if is_case {
-            let case = read_case(&self.input)?;
-            let dir = self.input.parent().map(PathBuf::from).unwrap_or_default();
-            let stem = dir
-                .file_name()
-                .map(|s| s.to_string_lossy().into_owned())
-                .unwrap_or_else(|| "case".into());
-            let image = case.image.clone().ok_or_else(|| ArchmeshError::Case {
-                path: self.input.clone(),
-                why: "key `image` is missing; give the drawing's path relative to the case file"
-                    .into(),
-            })?;
-            resolve(case, Some(dir), image, &stem, overrides)
+            from_case_file(&self.input, overrides)
         } else {
             let stem = self
                 .input

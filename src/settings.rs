@@ -56,6 +56,22 @@ pub struct Overrides {
     pub no_extend: bool,
 }
 
+/// Reads a case file and merges it with the overrides: the image is
+/// relative to the case file, the run is named after its folder.
+pub fn from_case_file(path: &std::path::Path, o: Overrides) -> Result<RunSettings, ArchmeshError> {
+    let case = crate::case::read_case(path)?;
+    let dir = path.parent().map(PathBuf::from).unwrap_or_default();
+    let stem = dir
+        .file_name()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "case".into());
+    let image = case.image.clone().ok_or_else(|| ArchmeshError::Case {
+        path: path.to_path_buf(),
+        why: "key `image` is missing; give the drawing's path relative to the case file".into(),
+    })?;
+    resolve(case, Some(dir), image, &stem, o)
+}
+
 /// Merges a case (or a bare image) with the overrides.
 pub fn resolve(
     case: CaseFile,

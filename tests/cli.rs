@@ -578,44 +578,44 @@ fn a_run_estimated_too_large_is_refused_before_meshing() {
     );
 }
 
-/// Every file under `dir` with a final name (not a staging `.…tmp`), by
-/// path relative to `dir`, with its bytes.
-fn final_files(dir: &Path) -> std::collections::BTreeMap<String, Vec<u8>> {
-    let mut out = std::collections::BTreeMap::new();
+/// Every file under `dir`, recursively.
+fn files_under(dir: &Path) -> Vec<std::path::PathBuf> {
+    let mut out = Vec::new();
     let mut stack = vec![dir.to_path_buf()];
     while let Some(d) = stack.pop() {
         let Ok(entries) = std::fs::read_dir(&d) else {
             continue;
         };
-        for e in entries.flatten() {
-            let p = e.path();
+        for p in entries.flatten().map(|e| e.path()) {
             if p.is_dir() {
                 stack.push(p);
-            } else if !p.to_string_lossy().ends_with(".tmp") {
-                let rel = p.strip_prefix(dir).unwrap().to_string_lossy().into_owned();
-                out.insert(rel, std::fs::read(&p).unwrap());
+            } else {
+                out.push(p);
             }
         }
     }
     out
 }
 
+fn is_staging(p: &Path) -> bool {
+    p.to_string_lossy().ends_with(".tmp")
+}
+
+/// Every file under `dir` with a final name (not a staging `.…tmp`), by
+/// path relative to `dir`, with its bytes.
+fn final_files(dir: &Path) -> std::collections::BTreeMap<String, Vec<u8>> {
+    files_under(dir)
+        .into_iter()
+        .filter(|p| !is_staging(p))
+        .map(|p| {
+            let rel = p.strip_prefix(dir).unwrap().to_string_lossy().into_owned();
+            (rel, std::fs::read(&p).unwrap())
+        })
+        .collect()
+}
+
 fn has_staging_file(dir: &Path) -> bool {
-    let mut stack = vec![dir.to_path_buf()];
-    while let Some(d) = stack.pop() {
-        let Ok(entries) = std::fs::read_dir(&d) else {
-            continue;
-        };
-        for e in entries.flatten() {
-            let p = e.path();
-            if p.is_dir() {
-                stack.push(p);
-            } else if p.to_string_lossy().ends_with(".tmp") {
-                return true;
-            }
-        }
-    }
-    false
+    files_under(dir).iter().any(|p| is_staging(p))
 }
 
 #[test]

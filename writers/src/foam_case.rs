@@ -353,13 +353,12 @@ fn wind_fields(w: &Wind) -> Vec<FieldSpec> {
                 _ => "type zeroGradient;".into(),
             }),
         },
-        turbulence_field("k", "[0 2 -2 0 0 0 0]", ku, "type kqRWallFunction; value"),
-        turbulence_field(
-            "epsilon",
-            "[0 2 -3 0 0 0 0]",
-            ke,
-            "type epsilonWallFunction; value",
-        ),
+        turbulence_field("k", "[0 2 -2 0 0 0 0]", ku, |v| {
+            format!("type kqRWallFunction; value {v};")
+        }),
+        turbulence_field("epsilon", "[0 2 -3 0 0 0 0]", ke, |v| {
+            format!("type epsilonWallFunction; value {v};")
+        }),
         FieldSpec {
             name: "nut",
             vector: false,
@@ -374,12 +373,12 @@ fn wind_fields(w: &Wind) -> Vec<FieldSpec> {
 }
 
 /// k, ε or ω: fixed at inlets, inletOutlet at outlets and far fields,
-/// `wall` (a condition whose value follows) on walls.
+/// `wall(value)` on walls.
 fn turbulence_field(
     name: &'static str,
     dimensions: &'static str,
     value: String,
-    wall: &'static str,
+    wall: fn(&str) -> String,
 ) -> FieldSpec {
     let v = value.clone();
     FieldSpec {
@@ -389,7 +388,7 @@ fn turbulence_field(
         internal: value,
         bc: Box::new(move |kind, _| match kind {
             PatchKind::VelocityInlet => format!("type fixedValue; value {v};"),
-            PatchKind::Wall => format!("{wall} {v};"),
+            PatchKind::Wall => wall(&v),
             _ => format!("type inletOutlet; inletValue {v}; value {v};"),
         }),
     }
@@ -473,24 +472,17 @@ fn buoyant_fields(b: &Buoyant) -> Vec<FieldSpec> {
     ];
     // Low-Re: k vanishes at the wall; ω's wall function blends to the
     // viscous-sublayer value 6ν/(β₁y²) at y+ < 3.
-    let mut k_field = turbulence_field(
+    out.push(turbulence_field(
         "k",
         "[0 2 -2 0 0 0 0]",
         uniform(k),
-        "type fixedValue; value",
-    );
-    let kv = uniform(k);
-    k_field.bc = Box::new(move |kind, _| match kind {
-        PatchKind::Wall => "type fixedValue; value uniform 1e-10;".into(),
-        PatchKind::VelocityInlet => format!("type fixedValue; value {kv};"),
-        _ => format!("type inletOutlet; inletValue {kv}; value {kv};"),
-    });
-    out.push(k_field);
+        |_| "type fixedValue; value uniform 1e-10;".into(),
+    ));
     out.push(turbulence_field(
         "omega",
         "[0 0 -1 0 0 0 0]",
         uniform(omega),
-        "type omegaWallFunction; value",
+        |v| format!("type omegaWallFunction; value {v};"),
     ));
     out
 }
