@@ -30,8 +30,5 @@ if [ -f "$FOAM_RC" ]; then
   set -eu
 fi
 
-echo "== installing Python packages into .venv"
-if [ ! -x .venv/bin/python ]; then python3 -m venv .venv; fi
-.venv/bin/pip install -q --disable-pip-version-check -r scripts/requirements.txt
-PY="$ROOT/.venv/bin/python"
-
+# shellcheck source=scripts/venv.sh
+source scripts/venv.sh

@@ -92,11 +92,24 @@ pub fn to_model(
     }
 }
 
+/// One staged file's size and the time its writer took (the bench's
+/// writer throughput; the fsync for durability is not counted).
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct FileWrite {
+    /// The final path.
+    pub path: PathBuf,
+    pub bytes: u64,
+    /// Seconds from the first byte to the last one handed to the kernel.
+    pub seconds: f64,
+}
+
 /// Files written to temporary names, renamed together by `commit`.
 pub struct Staged {
     pending: Vec<(PathBuf, PathBuf)>,
     /// Directories this run created, removed again (when empty) on abort.
     created: Vec<PathBuf>,
+    /// Every file staged so far, in order.
+    pub written: Vec<FileWrite>,
 }
 
 impl Staged {
@@ -104,6 +117,7 @@ impl Staged {
         Staged {
             pending: Vec::new(),
             created: Vec::new(),
+            written: Vec::new(),
         }
     }
 
@@ -130,10 +144,16 @@ impl Staged {
         }
         self.pending.push((tmp.clone(), path.to_path_buf()));
         let file = std::fs::File::create(&tmp).map_err(fail)?;
-        let mut buf = std::io::BufWriter::with_capacity(1 << 20, file);
+        let start = std::time::Instant::now();
+        let mut buf = std::io::BufWriter::with_capacity(1 << 20, CountingWriter::new(file));
         write(&mut buf).map_err(fail)?;
-        let file = buf.into_inner().map_err(|e| fail(e.into_error()))?;
-        file.sync_all().ok();
+        let counted = buf.into_inner().map_err(|e| fail(e.into_error()))?;
+        self.written.push(FileWrite {
+            path: path.to_path_buf(),
+            bytes: counted.bytes,
+            seconds: start.elapsed().as_secs_f64(),
+        });
+        counted.inner.sync_all().ok();
         Ok(())
     }
 
@@ -170,6 +190,29 @@ impl Drop for Staged {
                 let _ = std::fs::remove_dir(dir);
             }
         }
+    }
+}
+
+/// Counts the bytes that pass through to the file.
+struct CountingWriter {
+    inner: std::fs::File,
+    bytes: u64,
+}
+
+impl CountingWriter {
+    fn new(inner: std::fs::File) -> Self {
+        CountingWriter { inner, bytes: 0 }
+    }
+}
+
+impl Write for CountingWriter {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        let n = self.inner.write(buf)?;
+        self.bytes += n as u64;
+        Ok(n)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.inner.flush()
     }
 }
 

@@ -36,6 +36,9 @@ pub struct RunReport {
     pub yplus_sizing: Option<crate::yplus::YplusResult>,
     /// The extension to the ambient domain, if any.
     pub extension: Option<crate::extend::ExtendReport>,
+    /// Each mesh file's size and writer time (report.json and the preview
+    /// are written after this list is made, so they are not in it).
+    pub writes: Vec<crate::output::FileWrite>,
 }
 
 #[derive(Debug, serde::Serialize)]
@@ -131,7 +134,12 @@ pub fn run_mesh(s: &RunSettings, progress: &mut dyn Progress) -> Result<RunOutco
         }
         layer_report = Some(report);
     }
+    let t = Instant::now();
     let model = to_model(mesh, &patches, &quality, &extra);
+    timings.push(StageTime {
+        stage: "model",
+        seconds: t.elapsed().as_secs_f64(),
+    });
     let mut report = build_report(s, mesh, &patches, quality, core, timings);
     if let Some(l) = &layered {
         if l.result.unresolved_points > 0 {
@@ -153,7 +161,13 @@ pub fn run_mesh(s: &RunSettings, progress: &mut dyn Progress) -> Result<RunOutco
 
     progress.stage("write");
     let mut staged = Staged::new();
+    let t = Instant::now();
     stage_mesh_files(&mut staged, &s.out_dir, &model, &s.output, &s.title)?;
+    report.timings.push(StageTime {
+        stage: "write",
+        seconds: t.elapsed().as_secs_f64(),
+    });
+    report.writes = staged.written.clone();
     let json = serde_json::to_vec_pretty(&report)
         .map_err(|e| ArchmeshError::Model(format!("report.json: {e}")))?;
     staged.file(&s.out_dir.join("report.json"), |w| w.write_all(&json))?;
@@ -205,6 +219,7 @@ fn build_report(
         boundary_layer: None,
         yplus_sizing: None,
         extension: None,
+        writes: Vec::new(),
         worst_cells,
         archmesh_version: env!("CARGO_PKG_VERSION"),
         title: s.title.clone(),

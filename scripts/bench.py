@@ -1,0 +1,563 @@
+#!/usr/bin/env python3
+"""archmesh's performance benchmark, side by side with Gmsh (run it through
+``scripts/bench``, which builds the release binary and the virtual
+environment first).
+
+Two families are meshed with the release binary, from about 10^4 to 10^7
+quads:
+
+* ``reichstag``: the Reichstag case (``cases/reichstag/case.toml``: two
+  boundary layers sized for y+ = 30, the far-field extension) with its
+  drawing re-rendered at a finer pixel size and the starting cell size
+  shrunk step by step;
+* ``skyline``: a synthetic city skyline, dozens of rectangular buildings of
+  random widths, heights and gaps on the ground (fixed seed), five boundary
+  layers from a 0.01 m first height with growth 1.2, no extension.
+
+Each size is meshed twice, with 1 and with 2 threads (``RAYON_NUM_THREADS``);
+the mesh files of the two runs must be byte-identical or the bench fails.
+For each run the bench records the time of every stage (``report.json``),
+quads per second for the meshing stages (input field to quality) and end to
+end (process wall time, all three writers included), the peak resident
+memory of the process (``wait4``'s ``ru_maxrss``) per quad, each writer's
+throughput in MB/s (``report.json``'s ``writes``), the speed-up from 1 to 2
+threads per stage, and VTK's check of ``mesh.vtu`` (inverted cells, minimum
+scaled Jacobian, triangles).
+
+Gmsh meshes the skyline's polygon (the same one that draws the image) with
+its best all-quad route with a boundary layer: the BoundaryLayer field with
+``Quads = 1`` and the same first height, growth and layer count, a size
+field graded like ours (wall size at the buildings, starting size away from
+them) and Frontal-Delaunay for quads, by its two all-quad routes: Blossom
+full-quad recombination, and Blossom recombination followed by the
+subdivision of every element into quads. Its runs have a time limit; a run
+that fails or overruns is recorded as such. VTK checks Gmsh's meshes as it
+checks ours.
+
+Outputs: ``out/bench/bench.json``, ``out/bench/bench.md`` (the tables) and
+``out/bench/time_vs_quads.png`` (log-log, with a linear reference line).
+
+``--small`` runs one tiny size of each family and a tiny Gmsh run, so that
+CI exercises every code path in a few seconds; it asserts no timing.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import os
+import random
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from PIL import Image
+
+ROOT = Path(__file__).resolve().parent.parent
+BIN = ROOT / "target" / "release" / "archmesh"
+OUT = ROOT / "out" / "bench"
+sys.path.insert(0, str(ROOT / "scripts"))
+
+# The stages from the input field to the quality metrics ("meshing").
+MESHING = ["field", "level", "contour", "untangle", "refine", "smooth", "layers", "extend", "quality"]
+# Stages that run on rayon's thread pool (the rest are serial).
+PARALLEL = ["contour", "untangle", "smooth", "quality"]
+GMSH_TIME_LIMIT_S = 240
+# Gmsh's two all-quad routes: Blossom full-quad recombination, and Blossom
+# followed by subdivision of every element into quads.
+GMSH_VARIANTS = ["full-quad", "subdivision"]
+MEGA = 1e6
+
+# ---------------------------------------------------------------- families
+# (pixel size m, starting cell size m) per run. The Reichstag is re-rendered
+# at 0.025 m per pixel (6280 x 2400 px) for every run, so the input is the
+# same and only the mesh grows.
+REICHSTAG_PX = 0.025
+REICHSTAG_CELLS = [1.6, 0.8, 0.4, 0.2, 0.1, 0.06, 0.035]
+REICHSTAG_SMALL = [1.6]
+
+SKYLINE_SEED = 20261213
+SKYLINE_BUILDINGS = 40
+SKYLINE_PX = 0.125  # every coordinate is a whole metre, so edges are pixel-aligned
+SKYLINE_CELLS = [4.0, 2.0, 1.0, 0.5, 0.25, 0.15]
+SKYLINE_SMALL = [8.0]
+SKYLINE_FIRST_HEIGHT = 0.01  # m
+SKYLINE_LAYERS = 5
+SKYLINE_GROWTH = 1.2
+GMSH_MAX_QUADS = 1_500_000  # Gmsh is run on the skyline sizes up to this many of our quads
+
+SKYLINE_CASE = """# Synthetic skyline for the benchmark (scripts/bench.py), seed {seed}.
+title = "Synthetic skyline, {n} buildings, seed {seed}"
+image = "{image}"
+pixel_size = {px}
+
+[mesh]
+cell_size = {cell}
+refine_levels = 2
+
+[patches]
+left = {{ name = "inlet", type = "velocity-inlet" }}
+right = {{ name = "outlet", type = "pressure-outlet" }}
+bottom = {{ name = "ground", type = "wall" }}
+top = {{ name = "top", type = "symmetry" }}
+wall = {{ name = "buildings", type = "wall" }}
+
+[boundary_layer]
+first_height = {h1}
+layers = {layers}
+growth = {growth}
+"""
+
+
+def skyline(seed: int = SKYLINE_SEED, count: int = SKYLINE_BUILDINGS):
+    """Buildings (x0, x1, height) in whole metres and the domain (W, H).
+
+    Python's Mersenne Twister with a fixed seed: ``random()`` gives the same
+    stream on every platform and version.
+    """
+    rng = random.Random(seed)
+    upstream, downstream, above = 60, 120, 60
+    x, buildings = upstream, []
+    for _ in range(count):
+        w = 6 + int(rng.random() * 25)  # 6..30 m
+        h = 8 + int(rng.random() * 53)  # 8..60 m
+        buildings.append((x, x + w, h))
+        x += w + 4 + int(rng.random() * 17)  # gaps of 4..20 m
+    width = buildings[-1][1] + downstream
+    height = max(b[2] for b in buildings) + above
+    return buildings, (width, height)
+
+
+def skyline_polygon(buildings, domain):
+    """The fluid domain's boundary, counter-clockwise, and which of its
+    edges are building walls (edge k runs from vertex k to k+1)."""
+    width, height = domain
+    pts = [(0.0, 0.0)]
+    for x0, x1, h in buildings:
+        pts += [(float(x0), 0.0), (float(x0), float(h)), (float(x1), float(h)), (float(x1), 0.0)]
+    pts += [(float(width), 0.0), (float(width), float(height)), (0.0, float(height))]
+    wall = []
+    for k, a in enumerate(pts):
+        b = pts[(k + 1) % len(pts)]
+        on_ground = a[1] == 0.0 and b[1] == 0.0
+        on_side = a[0] == b[0] and a[0] in (0.0, width)
+        on_top = a[1] == b[1] == height
+        wall.append(not (on_ground or on_side or on_top))
+    return pts, wall
+
+
+def draw_skyline(buildings, domain, px: float, path: Path) -> None:
+    """Solid 0, fluid 255; edges fall on pixel boundaries (whole metres,
+    pixel sizes of 1/2^k m), so the image is exact without anti-aliasing."""
+    width, height = domain
+    w, h = round(width / px), round(height / px)
+    grey = np.full((h, w), 255, dtype=np.uint8)
+    for x0, x1, bh in buildings:
+        grey[h - round(bh / px) :, round(x0 / px) : round(x1 / px)] = 0
+    Image.fromarray(grey, mode="L").save(path, format="PNG", compress_level=1)
+
+
+def draw_reichstag(px: float, path: Path) -> None:
+    import draw_cases as d
+
+    grey = d.render(d.reichstag_inside, round(d.R_W / px), round(d.R_H / px), px)
+    Image.fromarray(grey, mode="L").save(path, format="PNG", compress_level=1)
+
+
+def prepare_inputs(small: bool):
+    """Images and case files under out/bench/inputs; returns [(family,
+    case path, cell size)]."""
+    inputs = OUT / "inputs"
+    inputs.mkdir(parents=True, exist_ok=True)
+    runs = []
+    r_px = 0.1 if small else REICHSTAG_PX
+    r_img = inputs / f"reichstag_{r_px}.png"
+    if not r_img.exists():
+        if r_px == 0.1:
+            shutil.copy(ROOT / "cases/reichstag/drawing.png", r_img)
+        else:
+            print(f"rendering the Reichstag at {r_px} m per pixel", flush=True)
+            draw_reichstag(r_px, r_img)
+    text = (ROOT / "cases/reichstag/case.toml").read_text()
+    text = text.replace('image = "drawing.png"', f'image = "{r_img.name}"')
+    text = text.replace("pixel_size = 0.1 ", f"pixel_size = {r_px} ")
+    r_case = inputs / f"reichstag_{r_px}.toml"
+    r_case.write_text(text)
+    for cell in REICHSTAG_SMALL if small else REICHSTAG_CELLS:
+        runs.append(("reichstag", r_case, cell))
+
+    buildings, domain = skyline()
+    s_img = inputs / f"skyline_{SKYLINE_PX}.png"
+    if not s_img.exists():
+        draw_skyline(buildings, domain, SKYLINE_PX, s_img)
+    for cell in SKYLINE_SMALL if small else SKYLINE_CELLS:
+        case = inputs / f"skyline_{cell}.toml"
+        case.write_text(
+            SKYLINE_CASE.format(
+                seed=SKYLINE_SEED,
+                n=len(buildings),
+                image=s_img.name,
+                px=SKYLINE_PX,
+                cell=cell,
+                h1=SKYLINE_FIRST_HEIGHT,
+                layers=SKYLINE_LAYERS,
+                growth=SKYLINE_GROWTH,
+            )
+        )
+        runs.append(("skyline", case, cell))
+    return runs
+
+
+# ------------------------------------------------------------ archmesh runs
+def run_archmesh(case: Path, cell: float, out: Path, threads: int) -> dict:
+    """One release-binary run; wall time and peak RSS of the process."""
+    if out.exists():
+        shutil.rmtree(out)
+    cmd = [str(BIN), "mesh", str(case), "--out", str(out), "--quiet", "--max-cells", "40000000"]
+    if "reichstag" in case.name:
+        cmd += ["--cell-size", str(cell)]
+    env = dict(os.environ, RAYON_NUM_THREADS=str(threads))
+    start = time.perf_counter()
+    proc = subprocess.Popen(cmd, env=env, stderr=subprocess.PIPE)
+    _, status, usage = os.wait4(proc.pid, 0)
+    wall = time.perf_counter() - start
+    err = proc.stderr.read().decode()
+    proc.returncode = os.waitstatus_to_exitcode(status)
+    if proc.returncode != 0:
+        return {"error": err.strip() or f"exit {proc.returncode}", "wall_s": wall}
+    report = json.loads((out / "report.json").read_text())
+    return {"wall_s": wall, "peak_rss_bytes": usage.ru_maxrss * 1024, "report": report}
+
+
+def stage_seconds(report: dict) -> dict:
+    """Seconds per stage; retried stages are summed."""
+    out: dict[str, float] = {}
+    for t in report["timings"]:
+        out[t["stage"]] = out.get(t["stage"], 0.0) + t["seconds"]
+    return out
+
+
+def writer_throughput(report: dict) -> dict:
+    """MB/s per format from the per-file writer times."""
+    groups: dict[str, list[float]] = {}
+    for w in report["writes"]:
+        name = Path(w["path"]).name
+        fmt = (
+            "fluent" if name.endswith(".msh")
+            else "vtu" if name.endswith(".vtu")
+            else "openfoam" if "polyMesh" in w["path"]
+            else None
+        )
+        if fmt is None:
+            continue
+        b, s = groups.setdefault(fmt, [0.0, 0.0])
+        groups[fmt] = [b + w["bytes"], s + w["seconds"]]
+    return {
+        fmt: {"bytes": int(b), "seconds": s, "mb_per_s": b / MEGA / s if s > 0 else None}
+        for fmt, (b, s) in sorted(groups.items())
+    }
+
+
+def mesh_digest(out: Path) -> str:
+    """SHA-256 over the mesh files (not report.json, which holds timings)."""
+    h = hashlib.sha256()
+    files = [out / "mesh.msh", out / "mesh.vtu", out / "boundary.vtu"]
+    files += sorted((out / "openfoam/constant/polyMesh").iterdir())
+    for f in files:
+        h.update(f.name.encode())
+        h.update(f.read_bytes())
+    return h.hexdigest()
+
+
+def vtk_check(path: Path) -> dict:
+    """VTK's verdict on a mesh file: cell types, inverted cells, min SJ."""
+    import pyvista as pv
+
+    mesh = pv.read(str(path))
+    if isinstance(mesh, pv.MultiBlock):
+        mesh = mesh.combine()
+    types = np.asarray(mesh.celltypes)
+    quads = int(np.count_nonzero(types == pv.CellType.QUAD))
+    tris = int(np.count_nonzero(types == pv.CellType.TRIANGLE))
+    sj = np.asarray(mesh.cell_quality("scaled_jacobian").cell_data["scaled_jacobian"])
+    keep = (types == pv.CellType.QUAD) | (types == pv.CellType.TRIANGLE)
+    sj = sj[keep]
+    return {
+        "quads": quads,
+        "triangles": tris,
+        "other_cells": int(types.size - quads - tris),
+        "inverted": int(np.count_nonzero(sj <= 0.0)),
+        "min_scaled_jacobian": float(sj.min()) if sj.size else None,
+    }
+
+
+def bench_archmesh(family: str, case: Path, cell: float) -> dict:
+    row: dict = {"family": family, "cell_size_m": cell, "case": str(case.relative_to(ROOT))}
+    runs = {}
+    for threads in (2, 1):
+        out = OUT / "runs" / f"{family}_{cell}_t{threads}"
+        print(f"archmesh {family} cell {cell} m, {threads} thread(s)", flush=True)
+        r = run_archmesh(case, cell, out, threads)
+        if "error" in r:
+            row["error"] = r["error"]
+            return row
+        r["digest"] = mesh_digest(out)
+        runs[threads] = (r, out)
+    (r2, out2), (r1, _) = runs[2], runs[1]
+    rep = r2["report"]
+    quads = rep["cells"]
+    st2, st1 = stage_seconds(rep), stage_seconds(r1["report"])
+    meshing = sum(st2.get(s, 0.0) for s in MESHING)
+    par2 = sum(st2.get(s, 0.0) for s in PARALLEL)
+    par1 = sum(st1.get(s, 0.0) for s in PARALLEL)
+    row.update(
+        quads=quads,
+        retries=rep["stages"]["retries"],
+        stage_s=st2,
+        meshing_s=meshing,
+        wall_s=r2["wall_s"],
+        meshing_quads_per_s=quads / meshing,
+        end_to_end_quads_per_s=quads / r2["wall_s"],
+        peak_rss_bytes=r2["peak_rss_bytes"],
+        bytes_per_quad=r2["peak_rss_bytes"] / quads,
+        writers=writer_throughput(rep),
+        one_thread_stage_s=st1,
+        one_thread_wall_s=r1["wall_s"],
+        speedup_parallel_stages=par1 / par2 if par2 > 0 else None,
+        speedup_per_stage={
+            s: st1[s] / st2[s] for s in PARALLEL + ["layers"] if st2.get(s, 0) > 0 and s in st1
+        },
+        speedup_end_to_end=r1["wall_s"] / r2["wall_s"],
+        identical_1_vs_2_threads=r1["digest"] == r2["digest"],
+        vtk=vtk_check(out2 / "mesh.vtu"),
+    )
+    shutil.rmtree(OUT / "runs" / f"{family}_{cell}_t1")
+    return row
+
+
+# -------------------------------------------------------------------- Gmsh
+def gmsh_worker(args) -> None:
+    """Runs in a child process (so that a time limit can stop it): meshes the
+    skyline polygon and prints one JSON line."""
+    import gmsh
+
+    buildings, domain = skyline()
+    pts, wall = skyline_polygon(buildings, domain)
+    wall_size, far_size = args.wall_size, args.far_size
+    gmsh.initialize(interruptible=False)
+    gmsh.option.setNumber("General.Terminal", 0)
+    gmsh.option.setNumber("General.NumThreads", args.threads)
+    gmsh.model.add("skyline")
+    occ = gmsh.model.geo
+    ids = [occ.addPoint(x, y, 0.0) for x, y in pts]
+    lines = [occ.addLine(ids[k], ids[(k + 1) % len(ids)]) for k in range(len(ids))]
+    loop = occ.addCurveLoop(lines)
+    occ.addPlaneSurface([loop])
+    occ.synchronize()
+    walls = [c for c, w in zip(lines, wall) if w]
+    # Convex roof corners get fans (made of quads with Quads = 1).
+    roof_corners = []
+    for k in range(len(pts)):
+        if wall[k] and wall[k - 1]:
+            a, b, c = pts[k - 1], pts[k], pts[(k + 1) % len(pts)]
+            cross = (b[0] - a[0]) * (c[1] - b[1]) - (b[1] - a[1]) * (c[0] - b[0])
+            if cross < 0:  # a right turn on a counter-clockwise loop: convex solid corner
+                roof_corners.append(ids[k])
+    f = gmsh.model.mesh.field
+    dist = f.add("Distance")
+    f.setNumbers(dist, "CurvesList", walls)
+    f.setNumber(dist, "Sampling", 200)
+    thr = f.add("Threshold")
+    f.setNumber(thr, "InField", dist)
+    f.setNumber(thr, "SizeMin", wall_size)
+    f.setNumber(thr, "SizeMax", far_size)
+    f.setNumber(thr, "DistMin", far_size)
+    f.setNumber(thr, "DistMax", 4 * far_size)
+    f.setAsBackgroundMesh(thr)
+    bl = f.add("BoundaryLayer")
+    f.setNumbers(bl, "CurvesList", walls)
+    f.setNumbers(bl, "FanPointsList", roof_corners)
+    f.setNumber(bl, "Size", SKYLINE_FIRST_HEIGHT)
+    f.setNumber(bl, "Ratio", SKYLINE_GROWTH)
+    thickness = SKYLINE_FIRST_HEIGHT * (SKYLINE_GROWTH**SKYLINE_LAYERS - 1) / (SKYLINE_GROWTH - 1)
+    f.setNumber(bl, "Thickness", thickness * 1.0001)
+    f.setNumber(bl, "Quads", 1)
+    f.setAsBoundaryLayer(bl)
+    gmsh.option.setNumber("Mesh.MeshSizeExtendFromBoundary", 0)
+    gmsh.option.setNumber("Mesh.MeshSizeFromPoints", 0)
+    gmsh.option.setNumber("Mesh.MeshSizeFromCurvature", 0)
+    gmsh.option.setNumber("Mesh.Algorithm", 8)  # Frontal-Delaunay for quads
+    gmsh.option.setNumber("Mesh.RecombineAll", 1)
+    if args.variant == "full-quad":
+        gmsh.option.setNumber("Mesh.RecombinationAlgorithm", 3)  # Blossom full-quad
+    else:
+        # Blossom, then every element split into quads: Gmsh's other
+        # all-quad route (full-quad leaves triangles next to the layer).
+        gmsh.option.setNumber("Mesh.RecombinationAlgorithm", 1)
+        gmsh.option.setNumber("Mesh.SubdivisionAlgorithm", 1)
+    start = time.perf_counter()
+    gmsh.model.mesh.generate(2)
+    seconds = time.perf_counter() - start
+    counts = {}
+    for etype in gmsh.model.mesh.getElementTypes(2):
+        name = gmsh.model.mesh.getElementProperties(etype)[0]
+        counts[name] = len(gmsh.model.mesh.getElementsByType(etype)[0])
+    gmsh.write(args.out)
+    gmsh.finalize()
+    print(json.dumps({"seconds": seconds, "elements_by_type": counts}))
+
+
+def bench_gmsh(ours: dict, variant: str, threads: int) -> dict:
+    """Gmsh on the skyline at a size comparable to our run `ours`."""
+    cell = ours["cell_size_m"]
+    # Our starting size away from the walls and our wall size (2 levels of
+    # 1:3 refinement). Both routes split every element in four, so Gmsh is
+    # given twice the size, as its manual advises.
+    far, wall = 2 * cell, 2 * cell / 9
+    out = OUT / "runs" / f"gmsh_{variant}_{cell}.vtk"
+    cmd = [sys.executable, __file__, "gmsh-worker", "--wall-size", str(wall), "--variant", variant,
+           "--far-size", str(far), "--threads", str(threads), "--out", str(out)]
+    row = {"variant": variant, "cell_size_m": cell, "wall_size_m": wall / 2, "far_size_m": far / 2, "threads": threads}
+    start = time.perf_counter()
+    try:
+        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=GMSH_TIME_LIMIT_S)
+    except subprocess.TimeoutExpired:
+        row.update(status=f"timed out after {GMSH_TIME_LIMIT_S} s")
+        return row
+    row["wall_s"] = time.perf_counter() - start
+    if proc.returncode != 0:
+        tail = (proc.stderr or proc.stdout).strip().splitlines()[-3:]
+        row.update(status="failed", error=" | ".join(tail))
+        return row
+    result = json.loads(proc.stdout.strip().splitlines()[-1])
+    elements = sum(result["elements_by_type"].values())
+    row.update(
+        status="ok",
+        mesh_s=result["seconds"],
+        elements=elements,
+        elements_by_type=result["elements_by_type"],
+        elements_per_s=elements / result["seconds"],
+        vtk=vtk_check(out),
+    )
+    row["ratio_elements_per_s"] = ours["meshing_quads_per_s"] / row["elements_per_s"]
+    out.unlink()
+    return row
+
+
+# ------------------------------------------------------------------ report
+def fmt_table(rows, gmsh_rows) -> str:
+    lines = [
+        "| family | cell m | quads | " + " | ".join(MESHING) + " | write s | meshing q/s | end-to-end q/s | B/quad | fluent MB/s | vtu MB/s | foam MB/s | 2-thread speed-up | identical | inverted | min SJ (VTK) |",
+        "|" + "---|" * (len(MESHING) + 14),
+    ]
+    for r in rows:
+        if "error" in r:
+            lines.append(f"| {r['family']} | {r['cell_size_m']} | error: {r['error']} |")
+            continue
+        st = r["stage_s"]
+        w = r["writers"]
+        mbs = lambda k: f"{w[k]['mb_per_s']:.0f}" if k in w and w[k]["mb_per_s"] else "-"
+        lines.append(
+            f"| {r['family']} | {r['cell_size_m']} | {r['quads']:,} | "
+            + " | ".join(f"{st.get(s, 0.0):.3f}" for s in MESHING)
+            + f" | {st.get('write', 0.0):.3f} | {r['meshing_quads_per_s']:,.0f} | {r['end_to_end_quads_per_s']:,.0f}"
+            + f" | {r['bytes_per_quad']:.0f} | {mbs('fluent')} | {mbs('vtu')} | {mbs('openfoam')}"
+            + f" | {r['speedup_parallel_stages']:.2f} | {r['identical_1_vs_2_threads']}"
+            + f" | {r['vtk']['inverted']} | {r['vtk']['min_scaled_jacobian']:.3f} |"
+        )
+    lines += ["", "| Gmsh route | cell m | archmesh quads | archmesh q/s | Gmsh status | Gmsh elements | Gmsh s | Gmsh el/s | Gmsh triangles | Gmsh inverted | Gmsh min SJ | ratio |", "|" + "---|" * 11]
+    for g in gmsh_rows:
+        ours = g["ours"]
+        if g.get("status") != "ok":
+            lines.append(f"| {g['variant']} | {g['cell_size_m']} | {ours['quads']:,} | {ours['meshing_quads_per_s']:,.0f} | {g['status']} {g.get('error', '')} | | | | | | | |")
+            continue
+        v = g["vtk"]
+        lines.append(
+            f"| {g['variant']} | {g['cell_size_m']} | {ours['quads']:,} | {ours['meshing_quads_per_s']:,.0f} | ok | {g['elements']:,} | {g['mesh_s']:.2f}"
+            f" | {g['elements_per_s']:,.0f} | {v['triangles']} | {v['inverted']} | {v['min_scaled_jacobian']:.3f} | {g['ratio_elements_per_s']:.0f}x |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def plot(rows, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 5))
+    ok = [r for r in rows if "error" not in r]
+    for fam, marker in (("reichstag", "o"), ("skyline", "s")):
+        rs = sorted((r for r in ok if r["family"] == fam), key=lambda r: r["quads"])
+        if not rs:
+            continue
+        q = [r["quads"] for r in rs]
+        ax.loglog(q, [r["meshing_s"] for r in rs], marker + "-", label=f"{fam}: meshing")
+        ax.loglog(q, [r["wall_s"] for r in rs], marker + "--", label=f"{fam}: end to end")
+    if ok:
+        qs = np.array([min(r["quads"] for r in ok), max(r["quads"] for r in ok)], dtype=float)
+        ax.loglog(qs, qs / 1e6, "k:", label="linear: 1 million quads/s")
+    ax.set_xlabel("quads")
+    ax.set_ylabel("seconds (2 threads)")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    sub = ap.add_subparsers(dest="command")
+    w = sub.add_parser("gmsh-worker")
+    w.add_argument("--wall-size", type=float, required=True)
+    w.add_argument("--far-size", type=float, required=True)
+    w.add_argument("--threads", type=int, default=1)
+    w.add_argument("--out", required=True)
+    w.add_argument("--variant", choices=GMSH_VARIANTS, required=True)
+    ap.add_argument("--small", action="store_true", help="one tiny size per family (CI)")
+    ap.add_argument("--no-gmsh", action="store_true", help="skip the Gmsh side")
+    args = ap.parse_args()
+    if args.command == "gmsh-worker":
+        gmsh_worker(args)
+        return 0
+
+    OUT.mkdir(parents=True, exist_ok=True)
+    (OUT / "runs").mkdir(exist_ok=True)
+    rows = [bench_archmesh(f, c, cell) for f, c, cell in prepare_inputs(args.small)]
+    gmsh_rows = []
+    if not args.no_gmsh:
+        for r in rows:
+            if r["family"] != "skyline" or "error" in r or r["quads"] > GMSH_MAX_QUADS:
+                continue
+            for variant in GMSH_VARIANTS:
+                print(f"gmsh {variant} skyline at cell {r['cell_size_m']} m", flush=True)
+                g = bench_gmsh(r, variant, threads=2)
+                g["ours"] = {k: r[k] for k in ("quads", "meshing_quads_per_s", "wall_s")}
+                gmsh_rows.append(g)
+    result = {
+        "machine": {"cpus": os.cpu_count(), "note": "times with RAYON_NUM_THREADS=2 unless named one_thread"},
+        "small": args.small,
+        "runs": rows,
+        "gmsh": gmsh_rows,
+    }
+    (OUT / "bench.json").write_text(json.dumps(result, indent=1))
+    table = fmt_table(rows, gmsh_rows)
+    (OUT / "bench.md").write_text(table)
+    plot(rows, OUT / "time_vs_quads.png")
+    print(table)
+    print(f"wrote {OUT / 'bench.json'}, bench.md, time_vs_quads.png")
+    bad = [r for r in rows if "error" in r or not r["identical_1_vs_2_threads"] or r["vtk"]["inverted"]]
+    for r in bad:
+        print(f"FAILED: {r['family']} cell {r['cell_size_m']} m: "
+              + (r.get("error") or ("output differs between 1 and 2 threads" if not r["identical_1_vs_2_threads"] else "VTK finds inverted cells")),
+              file=sys.stderr)
+    return 1 if bad else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
