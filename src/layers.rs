@@ -142,17 +142,32 @@ pub fn add_layers(
     // Insert at full height, let the core relax behind the frozen layers,
     // and compress the stack only at the wall points of cells that still
     // end up inverted; a bounded number of times.
+    // Later attempts change the stack only at the compressed wall points,
+    // so only the core near them is relaxed again; the rest keeps the
+    // previous attempt's relaxed positions (same topology, same indices).
     let mut attempt = 0;
+    let mut previous: Option<(Vec<DVec2>, Vec<u32>)> = None;
+    let mut topo_l: Option<Topology> = None;
     let (out, layered, unresolved) = loop {
         attempt += 1;
         let out = pillow(mesh, &topo.ring, &heights, &scale, &offsets);
         let mut layered = out.mesh.clone();
         make_room_for_stack(&mut layered, mesh, &topo, &offsets, heights.len());
-        let frozen: Vec<bool> = (0..layered.points.len())
+        let topo_l = topo_l.get_or_insert_with(|| Topology::new(&layered));
+        let mut frozen: Vec<bool> = (0..layered.points.len())
             .map(|v| v >= old_points || offsets[v].is_some())
             .collect();
-        let topo_l = Topology::new(&layered);
-        relax(&mut layered, &topo_l, None, &frozen, &smooth);
+        if let Some((relaxed, squeezed)) = &previous {
+            let rings = heights.len() + RELAX_AGAIN_RINGS;
+            let near = points_near(&layered, &topo_l.around, squeezed, rings);
+            for v in 0..old_points {
+                if !near[v] {
+                    layered.points[v] = relaxed[v];
+                    frozen[v] = true;
+                }
+            }
+        }
+        relax(&mut layered, topo_l, None, &frozen, &smooth);
         let squeeze = wall_points_to_compress(
             &layered,
             mesh.quads.len(),
@@ -163,9 +178,10 @@ pub fn add_layers(
         if squeeze.is_empty() || attempt == MAX_ATTEMPTS {
             break (out, layered, squeeze.len());
         }
-        for v in squeeze {
+        for &v in &squeeze {
             scale[v as usize] *= 0.6;
         }
+        previous = Some((layered.points, squeeze));
     };
     let squeezed = scale.iter().filter(|&&s| s < 1.0).count();
     if let Err(defect) = layered.sanity_check() {
@@ -238,6 +254,39 @@ const FIT: f64 = 0.8;
 const POOR_CELL: f64 = 0.3;
 /// Insertions tried before giving up on a valid mesh.
 const MAX_ATTEMPTS: usize = 6;
+/// A later insertion relaxes the core again this many quad rings beyond the
+/// stack around each compressed wall point (the room the core made for the
+/// stack fades out within three stack heights, less than a cell).
+const RELAX_AGAIN_RINGS: usize = 6;
+
+/// Points within `rings` quad rings of `seeds`.
+fn points_near(
+    mesh: &QuadMesh,
+    around: &crate::topology::PointQuads,
+    seeds: &[u32],
+    rings: usize,
+) -> Vec<bool> {
+    let mut on = vec![false; mesh.points.len()];
+    let mut front: Vec<u32> = seeds.to_vec();
+    for &v in &front {
+        on[v as usize] = true;
+    }
+    for _ in 0..rings {
+        let mut next = Vec::new();
+        for &v in &front {
+            for &q in around.of(v) {
+                for &w in &mesh.quads[q as usize] {
+                    if !on[w as usize] {
+                        on[w as usize] = true;
+                        next.push(w);
+                    }
+                }
+            }
+        }
+        front = next;
+    }
+    on
+}
 
 /// Per wall point, the factor that makes the stack fit: the first core
 /// cell next to a wall point must stay at least half its height, so where it

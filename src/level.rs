@@ -241,45 +241,94 @@ fn edges_cross_twice(field: &Field, g: &GridSigns) -> bool {
 /// 8-connected for solid (the pairing that makes a binary image's topology
 /// well defined).
 pub fn label_components(cells: &[bool], w: usize, h: usize, want: bool) -> (Vec<u32>, usize) {
-    let mut label = vec![u32::MAX; cells.len()];
-    let mut count = 0usize;
-    let mut stack = Vec::new();
     let eight = !want;
-    for start in 0..cells.len() {
-        if cells[start] != want || label[start] != u32::MAX {
-            continue;
+    let runs = row_runs(cells, w, h, want);
+    let mut parent: Vec<u32> = (0..runs.len() as u32).collect();
+    // Runs of consecutive rows that touch (4-connected: overlap; 8-connected:
+    // overlap or meet at a corner) are one component.
+    let reach = usize::from(eight);
+    let mut prev = 0..0;
+    let mut k = 0;
+    for y in 0..h {
+        let row_start = k;
+        while k < runs.len() && runs[k].y == y {
+            k += 1;
         }
-        label[start] = count as u32;
-        stack.push(start);
-        while let Some(k) = stack.pop() {
-            let (x, y) = ((k % w) as isize, (k / w) as isize);
-            for (dx, dy) in NEIGHBOURS.iter().take(if eight { 8 } else { 4 }) {
-                let (nx, ny) = (x + dx, y + dy);
-                if nx < 0 || ny < 0 || nx >= w as isize || ny >= h as isize {
-                    continue;
-                }
-                let n = ny as usize * w + nx as usize;
-                if cells[n] == want && label[n] == u32::MAX {
-                    label[n] = count as u32;
-                    stack.push(n);
-                }
+        let mut j = prev.start;
+        for i in row_start..k {
+            let r = runs[i];
+            while j < prev.end && runs[j].end + reach <= r.start {
+                j += 1;
+            }
+            let mut m = j;
+            while m < prev.end && runs[m].start < r.end + reach {
+                union(&mut parent, i as u32, m as u32);
+                m += 1;
             }
         }
-        count += 1;
+        prev = row_start..k;
     }
-    (label, count)
+    // Labels in order of each component's first pixel in raster order.
+    let mut label = vec![u32::MAX; cells.len()];
+    let mut label_of_root = vec![u32::MAX; runs.len()];
+    let mut count = 0u32;
+    for (i, r) in runs.iter().enumerate() {
+        let root = find(&mut parent, i as u32) as usize;
+        if label_of_root[root] == u32::MAX {
+            label_of_root[root] = count;
+            count += 1;
+        }
+        label[r.y * w + r.start..r.y * w + r.end].fill(label_of_root[root]);
+    }
+    (label, count as usize)
 }
 
-const NEIGHBOURS: [(isize, isize); 8] = [
-    (1, 0),
-    (-1, 0),
-    (0, 1),
-    (0, -1),
-    (1, 1),
-    (1, -1),
-    (-1, 1),
-    (-1, -1),
-];
+/// A horizontal run of equal cells: row `y`, columns `start..end`.
+#[derive(Clone, Copy)]
+struct Run {
+    y: usize,
+    start: usize,
+    end: usize,
+}
+
+fn row_runs(cells: &[bool], w: usize, h: usize, want: bool) -> Vec<Run> {
+    let mut runs = Vec::new();
+    for y in 0..h {
+        let row = &cells[y * w..(y + 1) * w];
+        let mut x = 0;
+        while x < w {
+            if row[x] != want {
+                x += 1;
+                continue;
+            }
+            let start = x;
+            while x < w && row[x] == want {
+                x += 1;
+            }
+            runs.push(Run { y, start, end: x });
+        }
+    }
+    runs
+}
+
+fn find(parent: &mut [u32], mut a: u32) -> u32 {
+    while parent[a as usize] != a {
+        let up = parent[parent[a as usize] as usize];
+        parent[a as usize] = up;
+        a = up;
+    }
+    a
+}
+
+/// Joins two sets; the smaller index becomes the root, so the result does
+/// not depend on the order of the unions.
+fn union(parent: &mut [u32], a: u32, b: u32) {
+    let (ra, rb) = (find(parent, a), find(parent, b));
+    if ra != rb {
+        let (lo, hi) = (ra.min(rb), ra.max(rb));
+        parent[hi as usize] = lo;
+    }
+}
 
 fn count_components(cells: &[bool], w: usize, h: usize, want: bool) -> usize {
     label_components(cells, w, h, want).1
@@ -395,4 +444,75 @@ fn note(warnings: &mut Vec<String>, what: &str, c: &ComponentInfo, px: f64, h: u
         c.bbox[1] as f64 * px,
         (c.bbox[3] + 1) as f64 * px
     ));
+}
+
+#[cfg(test)]
+mod tests {
+    use super::label_components;
+    use proptest::prelude::*;
+
+    /// The plain flood fill the run-based labelling replaced: the oracle.
+    fn flood_labels(cells: &[bool], w: usize, h: usize, want: bool) -> (Vec<u32>, usize) {
+        let mut label = vec![u32::MAX; cells.len()];
+        let mut count = 0u32;
+        let steps: &[(isize, isize)] = if want {
+            &[(1, 0), (-1, 0), (0, 1), (0, -1)]
+        } else {
+            &[
+                (1, 0),
+                (-1, 0),
+                (0, 1),
+                (0, -1),
+                (1, 1),
+                (1, -1),
+                (-1, 1),
+                (-1, -1),
+            ]
+        };
+        for start in 0..cells.len() {
+            if cells[start] != want || label[start] != u32::MAX {
+                continue;
+            }
+            label[start] = count;
+            let mut stack = vec![start];
+            while let Some(k) = stack.pop() {
+                let (x, y) = ((k % w) as isize, (k / w) as isize);
+                for (dx, dy) in steps {
+                    let (nx, ny) = (x + dx, y + dy);
+                    if nx < 0 || ny < 0 || nx >= w as isize || ny >= h as isize {
+                        continue;
+                    }
+                    let n = ny as usize * w + nx as usize;
+                    if cells[n] == want && label[n] == u32::MAX {
+                        label[n] = count;
+                        stack.push(n);
+                    }
+                }
+            }
+            count += 1;
+        }
+        (label, count as usize)
+    }
+
+    proptest! {
+        /// Same labels, numbered the same way, as the flood fill, for both
+        /// connectivities.
+        #[test]
+        fn runs_label_like_the_flood_fill(
+            (w, h, cells) in (1usize..24, 1usize..24)
+                .prop_flat_map(|(w, h)| (Just(w), Just(h), proptest::collection::vec(any::<bool>(), w * h)))
+        ) {
+            for want in [true, false] {
+                prop_assert_eq!(label_components(&cells, w, h, want), flood_labels(&cells, w, h, want));
+            }
+        }
+    }
+
+    #[test]
+    fn diagonal_solids_join_and_diagonal_fluids_do_not() {
+        // X . / . X : the solids (false) touch at a corner, the fluids too.
+        let cells = [false, true, true, false];
+        assert_eq!(label_components(&cells, 2, 2, false).1, 1);
+        assert_eq!(label_components(&cells, 2, 2, true).1, 2);
+    }
 }

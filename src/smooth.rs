@@ -257,6 +257,8 @@ pub fn local_quality(mesh: &QuadMesh, around: &PointQuads, v: u32) -> f64 {
 /// portico corner, area 5e-9 m²). The cap only bites below a ratio of 0.01,
 /// so thin but square-cornered cells next to a boundary layer stay good.
 pub fn move_quality(p: [DVec2; 4]) -> f64 {
+    // Edge k runs from corner k to k+1; its length serves the edge ratio
+    // and the sines of both corners it touches (one square root each).
     let edges = [0, 1, 2, 3].map(|k| p[k].distance(p[(k + 1) % 4]));
     let longest = edges.iter().copied().fold(0.0, f64::max);
     let shortest = edges.iter().copied().fold(f64::INFINITY, f64::min);
@@ -265,18 +267,21 @@ pub fn move_quality(p: [DVec2; 4]) -> f64 {
     } else {
         0.0
     };
-    min_corner_sine(p).min(100.0 * ratio)
+    corner_sines_min(&corner_areas(p), &edges).min(100.0 * ratio)
 }
 
 pub fn min_corner_sine(p: [DVec2; 4]) -> f64 {
-    let a = corner_areas(p);
+    let edges = [0, 1, 2, 3].map(|k| p[k].distance(p[(k + 1) % 4]));
+    corner_sines_min(&corner_areas(p), &edges)
+}
+
+/// The smallest of area_k / (|edge k−1|·|edge k|); −1 at a zero-length edge.
+fn corner_sines_min(areas: &[f64; 4], edges: &[f64; 4]) -> f64 {
     (0..4)
         .map(|k| {
-            let l_prev = (p[k] - p[(k + 3) % 4]).length();
-            let l_next = (p[(k + 1) % 4] - p[k]).length();
-            let d = l_prev * l_next;
+            let d = edges[(k + 3) % 4] * edges[k];
             if d > 0.0 {
-                a[k] / d
+                areas[k] / d
             } else {
                 -1.0
             }
@@ -391,6 +396,17 @@ fn optimise_worst(
 /// Hill-climbing sweeps over the worst quads.
 const OPTIMISE_SWEEPS: usize = 4;
 
+/// The eight unit directions of the hill climb, k·45°, computed once.
+fn climb_directions() -> &'static [DVec2; 8] {
+    static DIRS: std::sync::OnceLock<[DVec2; 8]> = std::sync::OnceLock::new();
+    DIRS.get_or_init(|| {
+        std::array::from_fn(|k| {
+            let a = k as f64 * std::f64::consts::FRAC_PI_4;
+            DVec2::new(a.cos(), a.sin())
+        })
+    })
+}
+
 fn hill_climb(mesh: &mut QuadMesh, around: &PointQuads, v: u32) {
     let p = mesh.points[v as usize];
     // Start from a quarter of the mean edge length around v: slivers have a
@@ -406,11 +422,11 @@ fn hill_climb(mesh: &mut QuadMesh, around: &PointQuads, v: u32) {
     let mut step = 0.25 * sum / count.max(1) as f64;
     let mut best = local_quality(mesh, around, v);
     let mut at = p;
+    let dirs = climb_directions();
     for _ in 0..24 {
         let mut improved = false;
-        for k in 0..8 {
-            let a = k as f64 * std::f64::consts::FRAC_PI_4;
-            let cand = at + DVec2::new(a.cos(), a.sin()) * step;
+        for dir in dirs {
+            let cand = at + *dir * step;
             mesh.points[v as usize] = cand;
             let q = local_quality(mesh, around, v);
             if q > best + 1e-9 {
