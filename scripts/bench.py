@@ -85,7 +85,9 @@ SKYLINE_BUILDINGS = 40
 SKYLINE_PX = 0.125  # every coordinate is a whole metre, so edges are pixel-aligned
 SKYLINE_CELLS = [4.0, 2.0, 1.0, 0.5, 0.25, 0.15]
 SKYLINE_SMALL = [8.0]
-SKYLINE_FIRST_HEIGHT = 0.01  # m
+# The first-layer height follows the starting cell size (0.01 m at 4 m
+# cells), so that the stack keeps its share of the wall cells at every size.
+SKYLINE_FIRST_HEIGHT_PER_CELL = 0.0025
 SKYLINE_LAYERS = 5
 SKYLINE_GROWTH = 1.2
 GMSH_MAX_QUADS = 1_500_000  # Gmsh is run on the skyline sizes up to this many of our quads
@@ -203,7 +205,7 @@ def prepare_inputs(small: bool):
                 image=s_img.name,
                 px=SKYLINE_PX,
                 cell=cell,
-                h1=SKYLINE_FIRST_HEIGHT,
+                h1=SKYLINE_FIRST_HEIGHT_PER_CELL * cell,
                 layers=SKYLINE_LAYERS,
                 growth=SKYLINE_GROWTH,
             )
@@ -381,9 +383,10 @@ def gmsh_worker(args) -> None:
     bl = f.add("BoundaryLayer")
     f.setNumbers(bl, "CurvesList", walls)
     f.setNumbers(bl, "FanPointsList", roof_corners)
-    f.setNumber(bl, "Size", SKYLINE_FIRST_HEIGHT)
+    h1 = args.first_height
+    f.setNumber(bl, "Size", h1)
     f.setNumber(bl, "Ratio", SKYLINE_GROWTH)
-    thickness = SKYLINE_FIRST_HEIGHT * (SKYLINE_GROWTH**SKYLINE_LAYERS - 1) / (SKYLINE_GROWTH - 1)
+    thickness = h1 * (SKYLINE_GROWTH**SKYLINE_LAYERS - 1) / (SKYLINE_GROWTH - 1)
     f.setNumber(bl, "Thickness", thickness * 1.0001)
     f.setNumber(bl, "Quads", 1)
     f.setAsBoundaryLayer(bl)
@@ -420,8 +423,9 @@ def bench_gmsh(ours: dict, variant: str, threads: int) -> dict:
     far, wall = 2 * cell, 2 * cell / 9
     out = OUT / "runs" / f"gmsh_{variant}_{cell}.vtk"
     cmd = [sys.executable, __file__, "gmsh-worker", "--wall-size", str(wall), "--variant", variant,
-           "--far-size", str(far), "--threads", str(threads), "--out", str(out)]
-    row = {"variant": variant, "cell_size_m": cell, "wall_size_m": wall / 2, "far_size_m": far / 2, "threads": threads}
+           "--far-size", str(far), "--threads", str(threads), "--out", str(out),
+           "--first-height", str(SKYLINE_FIRST_HEIGHT_PER_CELL * cell)]
+    row = {"variant": variant, "cell_size_m": cell, "first_height_m": SKYLINE_FIRST_HEIGHT_PER_CELL * cell, "wall_size_m": wall / 2, "far_size_m": far / 2, "threads": threads}
     start = time.perf_counter()
     try:
         proc = subprocess.run(cmd, capture_output=True, text=True, timeout=GMSH_TIME_LIMIT_S)
@@ -517,6 +521,7 @@ def main() -> int:
     w.add_argument("--wall-size", type=float, required=True)
     w.add_argument("--far-size", type=float, required=True)
     w.add_argument("--threads", type=int, default=1)
+    w.add_argument("--first-height", type=float, required=True)
     w.add_argument("--out", required=True)
     w.add_argument("--variant", choices=GMSH_VARIANTS, required=True)
     ap.add_argument("--small", action="store_true", help="one tiny size per family (CI)")

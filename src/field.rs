@@ -276,10 +276,12 @@ pub fn field_from_image(
             why: format!("{alpha} is outside the image's value range [{lo}, {hi}] (0–255 scale); choose an α inside it"),
         });
     }
-    let values: Vec<f32> = flip_rows(&f, w, h)
-        .into_iter()
-        .map(|v| (v as f64 - alpha) as f32)
-        .collect();
+    // In place: one image-sized buffer, bottom row first.
+    let mut values = f;
+    flip_rows(&mut values, w, h);
+    for v in &mut values {
+        *v = (*v as f64 - alpha) as f32;
+    }
     let field = Field {
         width: w,
         height: h,
@@ -376,12 +378,11 @@ fn colour_values(img: &image::DynamicImage, rgb: [u8; 3], tol: f64, solid: bool)
         .collect()
 }
 
-fn flip_rows(f: &[f32], w: usize, h: usize) -> Vec<f32> {
-    let mut out = Vec::with_capacity(f.len());
-    for row in (0..h).rev() {
-        out.extend_from_slice(&f[row * w..(row + 1) * w]);
+fn flip_rows(f: &mut [f32], w: usize, h: usize) {
+    for row in 0..h / 2 {
+        let (top, bottom) = f.split_at_mut((h - 1 - row) * w);
+        top[row * w..(row + 1) * w].swap_with_slice(&mut bottom[..w]);
     }
-    out
 }
 
 fn gaussian(f: Vec<f32>, w: usize, h: usize, sigma: f32) -> Vec<f32> {

@@ -65,7 +65,7 @@ pub struct RunOutcome {
 }
 
 pub fn run_mesh(s: &RunSettings, progress: &mut dyn Progress) -> Result<RunOutcome, ArchmeshError> {
-    let (core_mesh, _field, img, core) = mesh_image(&s.image, &s.field, &s.core, progress)?;
+    let (core_mesh, _, img, core) = mesh_image(&s.image, &s.field, &s.core, progress)?;
     let mut timings = core.timings.clone();
     let layered = match s.layers.first_height {
         Some(first) => {
@@ -136,11 +136,16 @@ pub fn run_mesh(s: &RunSettings, progress: &mut dyn Progress) -> Result<RunOutco
     }
     let t = Instant::now();
     let model = to_model(mesh, &patches, &quality, &extra);
+    drop(extra);
     timings.push(StageTime {
         stage: "model",
         seconds: t.elapsed().as_secs_f64(),
     });
     let mut report = build_report(s, mesh, &patches, quality, core, timings);
+    // The per-cell metrics live on in the model; report.json needs only
+    // their statistics.
+    report.quality.per_cell = Vec::new();
+    report.quality.vertex_scaled_jacobian = Vec::new();
     if let Some(l) = &layered {
         if l.result.unresolved_points > 0 {
             report.warnings.push(format!(

@@ -1,6 +1,9 @@
-//! VTK output through the `vtkio` crate: the cells as an XML UnstructuredGrid
-//! (`mesh.vtu`) or legacy binary `.vtk`, and the boundary faces as line cells
-//! (`boundary.vtu`).
+//! VTK output: the cells as an XML UnstructuredGrid (`mesh.vtu`, streamed
+//! here: vtkio builds the whole document in memory, about three times the
+//! file, which broke the memory budget at millions of cells) or legacy binary
+//! `.vtk` (through the `vtkio` crate), and the boundary faces as line cells
+//! (`boundary.vtu`, streamed). The tests read the streamed files back with
+//! vtkio's parser and with VTK.
 //!
 //! Points are 3D with z = 0 (metres). `mesh` carries every `cell_fields`
 //! array as Float64 cell data plus an Int32 `zone` array; `boundary` carries
@@ -82,29 +85,6 @@ fn mesh_piece(mesh: &FaceMesh<'_>, legacy: bool) -> UnstructuredGridPiece {
     }
 }
 
-fn boundary_piece(mesh: &FaceMesh<'_>) -> UnstructuredGridPiece {
-    let faces = mesh.boundary_faces();
-    let conn = faces
-        .iter()
-        .flat_map(|f| f.nodes.map(|v| v as u64))
-        .collect();
-    let mut patch = Vec::with_capacity(faces.len());
-    for p in 0..mesh.patches().len() {
-        patch.resize(patch.len() + mesh.patch_range(p).len(), p as i32);
-    }
-    UnstructuredGridPiece {
-        points: points_3d(mesh).into(),
-        cells: Cells {
-            cell_verts: vertex_numbers(conn, 2, false),
-            types: vec![CellType::Line; faces.len()],
-        },
-        data: Attributes {
-            point: Vec::new(),
-            cell: vec![Attribute::scalars(PATCH_ARRAY, 1).with_data(patch)],
-        },
-    }
-}
-
 fn vtk_file(piece: UnstructuredGridPiece, title: &str, version: Version) -> Vtk {
     // vtkio writes binary data in the byte order given here. Legacy binary
     // files must be big-endian (VTK's legacy reader assumes it, and crashed
@@ -127,11 +107,169 @@ fn to_io(e: vtkio::Error) -> io::Error {
 }
 
 /// Writes the quads as an XML UnstructuredGrid (`.vtu`, base64 binary,
-/// uncompressed). Pass a buffered writer for large meshes.
+/// uncompressed, UInt64 headers). Streamed: each array is encoded as it is
+/// written, so memory does not grow with the file. Pass a buffered writer.
 pub fn write_vtu<W: Write>(mesh: &FaceMesh<'_>, w: W) -> io::Result<()> {
-    vtk_file(mesh_piece(mesh, false), "archmesh", Version::new_xml(1, 0))
-        .write_xml(w)
-        .map_err(to_io)
+    let n = mesh.n_cells();
+    let fields = &mesh.mesh().cell_fields;
+    let mut x = XmlOut::begin(
+        w,
+        mesh.n_points(),
+        n,
+        fields.first().map_or(ZONE_ARRAY, |f| f.name.as_str()),
+    )?;
+    for f in fields {
+        x.array(
+            "Float64",
+            &f.name,
+            1,
+            n,
+            (0..n as u32).map(|c| f.values[mesh.original_cell(c) as usize]),
+        )?;
+    }
+    x.array(
+        "Int32",
+        ZONE_ARRAY,
+        1,
+        n,
+        (0..n as u32).map(|c| mesh.cell_zone(c) as i32),
+    )?;
+    x.points(mesh)?;
+    let conn = (0..n as u32).flat_map(|c| mesh.cell(c)).map(u64::from);
+    x.cells(conn, 4, n, 9)?;
+    x.end()
+}
+
+/// Writes the boundary faces as VTK_LINE cells with an Int32 `patch` array,
+/// in [`FaceMesh`] face order. Streamed like [`write_vtu`].
+pub fn write_boundary_vtu<W: Write>(mesh: &FaceMesh<'_>, w: W) -> io::Result<()> {
+    let faces = mesh.boundary_faces();
+    let mut x = XmlOut::begin(w, mesh.n_points(), faces.len(), PATCH_ARRAY)?;
+    let patch = (0..mesh.patches().len())
+        .flat_map(|p| std::iter::repeat_n(p as i32, mesh.patch_range(p).len()));
+    x.array("Int32", PATCH_ARRAY, 1, faces.len(), patch)?;
+    x.points(mesh)?;
+    let conn = faces.iter().flat_map(|f| f.nodes).map(u64::from);
+    x.cells(conn, 2, faces.len(), 3)?;
+    x.end()
+}
+
+/// Little-endian bytes of a value written into a binary DataArray.
+trait LeBytes: Copy {
+    const SIZE: usize;
+    fn put(self, out: &mut Vec<u8>);
+}
+
+macro_rules! le_bytes {
+    ($($t:ty),*) => {$(
+        impl LeBytes for $t {
+            const SIZE: usize = std::mem::size_of::<$t>();
+            fn put(self, out: &mut Vec<u8>) {
+                out.extend_from_slice(&self.to_le_bytes());
+            }
+        }
+    )*};
+}
+le_bytes!(f64, i32, u64, u8);
+
+/// The XML skeleton of one UnstructuredGrid piece, with its arrays streamed.
+struct XmlOut<W: Write> {
+    w: W,
+}
+
+impl<W: Write> XmlOut<W> {
+    fn begin(mut w: W, points: usize, cells: usize, first_scalar: &str) -> io::Result<Self> {
+        write!(
+            w,
+            r#"<?xml version="1.0"?>
+<VTKFile type="UnstructuredGrid" version="1.0" byte_order="LittleEndian" header_type="UInt64">
+<UnstructuredGrid>
+<Piece NumberOfPoints="{points}" NumberOfCells="{cells}">
+<CellData Scalars="{}">
+"#,
+            xml_escape(first_scalar)
+        )?;
+        Ok(XmlOut { w })
+    }
+
+    /// One binary DataArray of `count` values: base64 of the UInt64 byte
+    /// count followed by the values, encoded as one stream (as VTK writes it).
+    fn array<T: LeBytes>(
+        &mut self,
+        kind: &str,
+        name: &str,
+        components: usize,
+        count: usize,
+        values: impl Iterator<Item = T>,
+    ) -> io::Result<()> {
+        write!(
+            self.w,
+            r#"<DataArray type="{kind}" Name="{}" NumberOfComponents="{components}" format="binary">"#,
+            xml_escape(name)
+        )?;
+        {
+            let mut enc = base64::write::EncoderWriter::new(
+                &mut self.w,
+                &base64::engine::general_purpose::STANDARD,
+            );
+            enc.write_all(&((count * T::SIZE) as u64).to_le_bytes())?;
+            let mut chunk = Vec::with_capacity(CHUNK_BYTES + 8);
+            for v in values {
+                v.put(&mut chunk);
+                if chunk.len() >= CHUNK_BYTES {
+                    enc.write_all(&chunk)?;
+                    chunk.clear();
+                }
+            }
+            enc.write_all(&chunk)?;
+            enc.finish()?;
+        }
+        self.w.write_all(b"</DataArray>\n")
+    }
+
+    fn points(&mut self, mesh: &FaceMesh<'_>) -> io::Result<()> {
+        self.w.write_all(b"</CellData>\n<Points>\n")?;
+        let pts = &mesh.mesh().points;
+        let xyz = pts.iter().flat_map(|p| [p[0], p[1], 0.0]);
+        self.array("Float64", "Points", 3, 3 * pts.len(), xyz)?;
+        self.w.write_all(b"</Points>\n<Cells>\n")
+    }
+
+    fn cells(
+        &mut self,
+        conn: impl Iterator<Item = u64>,
+        per_cell: usize,
+        n: usize,
+        vtk_type: u8,
+    ) -> io::Result<()> {
+        self.array("UInt64", "connectivity", 1, per_cell * n, conn)?;
+        self.array(
+            "UInt64",
+            "offsets",
+            1,
+            n,
+            (1..=n as u64).map(|i| i * per_cell as u64),
+        )?;
+        self.array("UInt8", "types", 1, n, std::iter::repeat_n(vtk_type, n))?;
+        self.w.write_all(b"</Cells>\n")
+    }
+
+    fn end(mut self) -> io::Result<()> {
+        self.w
+            .write_all(b"</Piece>\n</UnstructuredGrid>\n</VTKFile>\n")?;
+        self.w.flush()
+    }
+}
+
+/// Bytes handed to the base64 encoder at a time.
+const CHUNK_BYTES: usize = 1 << 16;
+
+/// Names come from the caller; quotes and markup characters are escaped.
+fn xml_escape(s: &str) -> String {
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+        .replace('"', "&quot;")
 }
 
 /// Writes the quads as a legacy binary `.vtk` file (big-endian, as the legacy
@@ -143,17 +281,5 @@ pub fn write_legacy_vtk<W: Write>(mesh: &FaceMesh<'_>, w: W) -> io::Result<()> {
         Version::new_legacy(4, 2),
     )
     .write_legacy(w)
-    .map_err(to_io)
-}
-
-/// Writes the boundary faces as VTK_LINE cells with an Int32 `patch` array,
-/// in [`FaceMesh`] face order. Pass a buffered writer for large meshes.
-pub fn write_boundary_vtu<W: Write>(mesh: &FaceMesh<'_>, w: W) -> io::Result<()> {
-    vtk_file(
-        boundary_piece(mesh),
-        "archmesh boundary",
-        Version::new_xml(1, 0),
-    )
-    .write_xml(w)
     .map_err(to_io)
 }
