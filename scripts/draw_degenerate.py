@@ -76,6 +76,13 @@ def main():
     a[6:, 190:205] = 0
     save(a, out, "extreme_aspect.png")
 
+    # The Reichstag's corner tower, cropped from the case drawing (x 20–40 m,
+    # y 0–36 m at 0.1 m per pixel): its top corner lies on the 1 and 2 px
+    # grids' vertices.
+    case = Path(__file__).resolve().parent.parent / "cases/reichstag/drawing.png"
+    reichstag = Image.open(case)
+    reichstag.crop((200, reichstag.height - 360, 400, reichstag.height)).save(out / "tower_corner.png")
+
 
 if __name__ == "__main__":
     main()

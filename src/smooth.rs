@@ -209,9 +209,17 @@ fn cleanup_layer(mesh: &QuadMesh, ring: &BoundaryRing, fraction: f64) -> QuadMes
     // Halve the layer where it would invert an old quad; after the last try
     // the smoothing that follows untangles what is left.
     const TRIES: usize = 7;
+    // A quad that is already inverted before the pillow (the one quad
+    // around a convex corner's vertex, with its reflex angle there) is the
+    // smoothing's to repair: halving the layer under it would only shrink
+    // the two layer quads that give the corner its room.
+    let inverted_before = vec_of_flags(mesh.quads.len(), &inverted_quads(mesh));
     let mut out = pillow(mesh, ring, &[fraction], &scale, &offsets);
     for _ in 1..TRIES {
-        let bad = inverted_quads(&out.mesh);
+        let bad: Vec<usize> = inverted_quads(&out.mesh)
+            .into_iter()
+            .filter(|&q| !inverted_before.get(q).copied().unwrap_or(false))
+            .collect();
         if bad.is_empty() {
             break;
         }
@@ -232,6 +240,14 @@ fn cleanup_layer(mesh: &QuadMesh, ring: &BoundaryRing, fraction: f64) -> QuadMes
         out = pillow(mesh, ring, &[fraction], &scale, &offsets);
     }
     out.mesh
+}
+
+fn vec_of_flags(n: usize, set: &[usize]) -> Vec<bool> {
+    let mut flags = vec![false; n];
+    for &i in set {
+        flags[i] = true;
+    }
+    flags
 }
 
 fn inverted_quads(mesh: &QuadMesh) -> Vec<usize> {

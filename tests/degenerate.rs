@@ -14,6 +14,10 @@ fn image(name: &str) -> PathBuf {
 
 /// Meshes the image; returns report.json and the output folder.
 fn mesh(name: &str) -> (serde_json::Value, PathBuf) {
+    mesh_with(name, &[])
+}
+
+fn mesh_with(name: &str, extra: &[&str]) -> (serde_json::Value, PathBuf) {
     let out =
         std::env::temp_dir().join(format!("archmesh-degenerate-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&out);
@@ -25,6 +29,7 @@ fn mesh(name: &str) -> (serde_json::Value, PathBuf) {
             "0.1",
             "--quiet",
         ])
+        .args(extra)
         .arg("--out")
         .arg(&out)
         .output()
@@ -116,14 +121,31 @@ fn specks_are_removed_with_warnings() {
 #[test]
 fn solids_touching_the_frame_mesh() {
     // The 10 px block on the ground puts its top corners on the 2 px
-    // grid's vertices; every finer grid fails there, the 4 px one works.
+    // grid's vertices. Each corner's one fluid quad has a reflex angle
+    // there, which the clean-up layer used to shrink away until every finer
+    // grid failed; it now leaves that quad to the smoothing, and the 2 px
+    // grid meshes without a retry.
     let (r, _) = mesh("touching_frame.png");
-    assert!(
-        warnings(&r)
-            .iter()
-            .any(|w| w.contains("rebuilt from a 4 px grid")),
-        "{r}"
-    );
+    assert_eq!(r["stages"]["start_cell_px"].as_f64(), Some(2.0), "{r}");
+    assert!(r["stages"]["retries"].as_array().unwrap().is_empty(), "{r}");
+    let sj = r["quality"]["scaled_jacobian"]["min"].as_f64().unwrap();
+    assert!(sj > 0.5, "min scaled Jacobian {sj}");
+}
+
+#[test]
+fn a_convex_corner_on_a_one_and_a_two_pixel_grid_meshes() {
+    // The Reichstag's corner tower (x 20–40 m of the case drawing): its
+    // pixel-aligned top corner at (30, 28) m lies on the vertices of the
+    // 1 and 2 px grids. Both used to fail and fall back to 0.5 px.
+    for cell in ["0.2", "0.1"] {
+        let (r, _) = mesh_with("tower_corner.png", &["--cell-size", cell]);
+        assert!(
+            r["stages"]["retries"].as_array().unwrap().is_empty(),
+            "{cell}: {r}"
+        );
+        let sj = r["quality"]["scaled_jacobian"]["min"].as_f64().unwrap();
+        assert!(sj > 0.5, "{cell} m cells: min scaled Jacobian {sj}");
+    }
 }
 
 #[test]
