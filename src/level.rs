@@ -10,6 +10,7 @@
 //! (4-connected) and solid (8-connected) components, no saddle cell and no
 //! cell edge crossed by the contour more than once.
 
+use rayon::prelude::*;
 use crate::field::Field;
 use crate::ArchmeshError;
 
@@ -166,12 +167,15 @@ impl GridSigns {
     pub fn new(field: &Field, h: f64) -> Self {
         let nx = ((field.width as f64 / h).ceil() as usize).max(2);
         let ny = ((field.height as f64 / h).ceil() as usize).max(2);
-        let mut fluid = Vec::with_capacity((nx + 1) * (ny + 1));
-        for j in 0..=ny {
-            for i in 0..=nx {
-                fluid.push(field.sample(point(i, j, h)) >= 0.0);
-            }
-        }
+        let mut fluid = vec![false; (nx + 1) * (ny + 1)];
+        fluid
+            .par_chunks_mut(nx + 1)
+            .enumerate()
+            .for_each(|(j, row)| {
+                for (i, f) in row.iter_mut().enumerate() {
+                    *f = field.sample(point(i, j, h)) >= 0.0;
+                }
+            });
         GridSigns { nx, ny, h, fluid }
     }
     #[inline]
@@ -223,18 +227,13 @@ fn edges_cross_twice(field: &Field, g: &GridSigns) -> bool {
         }
         changes > 1
     };
-    for j in 0..=g.ny {
-        for i in 0..=g.nx {
+    (0..=g.ny).into_par_iter().any(|j| {
+        (0..=g.nx).any(|i| {
             let p = point(i, j, g.h);
-            if i < g.nx && crosses_twice(p, point(i + 1, j, g.h)) {
-                return true;
-            }
-            if j < g.ny && crosses_twice(p, point(i, j + 1, g.h)) {
-                return true;
-            }
-        }
-    }
-    false
+            (i < g.nx && crosses_twice(p, point(i + 1, j, g.h)))
+                || (j < g.ny && crosses_twice(p, point(i, j + 1, g.h)))
+        })
+    })
 }
 
 /// Connected components of `want`-valued cells: 4-connected for fluid,

@@ -127,34 +127,50 @@ impl Staged {
         path: &Path,
         write: impl FnOnce(&mut dyn Write) -> std::io::Result<()>,
     ) -> Result<(), ArchmeshError> {
+        let tmp = self.prepare(path)?;
+        let done = write_tmp(path, &tmp, write)?;
+        self.written.push(done);
+        Ok(())
+    }
+
+    /// Writes several files at once on rayon's pool; each is one writer
+    /// into its own file, so the bytes do not depend on the thread count.
+    /// The report lists them in the order given.
+    pub fn files_in_parallel(&mut self, jobs: Vec<WriteJob<'_>>) -> Result<(), ArchmeshError> {
+        use rayon::prelude::*;
+        let mut tmps = Vec::with_capacity(jobs.len());
+        for (path, _) in &jobs {
+            tmps.push(self.prepare(path)?);
+        }
+        let results: Vec<Result<FileWrite, ArchmeshError>> = jobs
+            .into_par_iter()
+            .zip(tmps.into_par_iter())
+            .map(|((path, write), tmp)| write_tmp(&path, &tmp, write))
+            .collect();
+        for r in results {
+            self.written.push(r?);
+        }
+        Ok(())
+    }
+
+    /// Creates `path`'s directory and registers its temporary name.
+    fn prepare(&mut self, path: &Path) -> Result<PathBuf, ArchmeshError> {
         let tmp = tmp_name(path);
-        let fail = |source| ArchmeshError::Write {
-            path: path.to_path_buf(),
-            source,
-        };
         if let Some(dir) = path.parent() {
             let mut missing: Vec<PathBuf> = dir
                 .ancestors()
                 .take_while(|a| !a.as_os_str().is_empty() && !a.exists())
                 .map(Path::to_path_buf)
                 .collect();
-            std::fs::create_dir_all(dir).map_err(fail)?;
+            std::fs::create_dir_all(dir).map_err(|source| ArchmeshError::Write {
+                path: path.to_path_buf(),
+                source,
+            })?;
             // Deepest first, so an abort can remove them in order.
             self.created.append(&mut missing);
         }
         self.pending.push((tmp.clone(), path.to_path_buf()));
-        let file = std::fs::File::create(&tmp).map_err(fail)?;
-        let start = std::time::Instant::now();
-        let mut buf = std::io::BufWriter::with_capacity(1 << 20, CountingWriter::new(file));
-        write(&mut buf).map_err(fail)?;
-        let counted = buf.into_inner().map_err(|e| fail(e.into_error()))?;
-        self.written.push(FileWrite {
-            path: path.to_path_buf(),
-            bytes: counted.bytes,
-            seconds: start.elapsed().as_secs_f64(),
-        });
-        counted.inner.sync_all().ok();
-        Ok(())
+        Ok(tmp)
     }
 
     /// Renames every staged file to its final name.
@@ -191,6 +207,36 @@ impl Drop for Staged {
             }
         }
     }
+}
+
+/// A file to write: its final path and the writer.
+pub type WriteJob<'a> = (
+    PathBuf,
+    Box<dyn FnOnce(&mut dyn Write) -> std::io::Result<()> + Send + 'a>,
+);
+
+/// Writes into `tmp` (the staged name of `path`), flushed and synced.
+fn write_tmp(
+    path: &Path,
+    tmp: &Path,
+    write: impl FnOnce(&mut dyn Write) -> std::io::Result<()>,
+) -> Result<FileWrite, ArchmeshError> {
+    let fail = |source| ArchmeshError::Write {
+        path: path.to_path_buf(),
+        source,
+    };
+    let file = std::fs::File::create(tmp).map_err(fail)?;
+    let start = std::time::Instant::now();
+    let mut buf = std::io::BufWriter::with_capacity(1 << 20, CountingWriter::new(file));
+    write(&mut buf).map_err(fail)?;
+    let counted = buf.into_inner().map_err(|e| fail(e.into_error()))?;
+    let done = FileWrite {
+        path: path.to_path_buf(),
+        bytes: counted.bytes,
+        seconds: start.elapsed().as_secs_f64(),
+    };
+    counted.inner.sync_all().ok();
+    Ok(done)
 }
 
 /// Counts the bytes that pass through to the file.
@@ -249,41 +295,54 @@ pub fn stage_mesh_files(
             .map(|(n, t)| (n.to_string(), t))
             .collect(),
     };
+    // The big files are written side by side; the small case files after.
+    let mut jobs: Vec<WriteJob<'_>> = Vec::new();
+    let faces = &faces;
     if opts.msh {
         let o = fluent::FluentOptions {
             encoding: fluent::FluentEncoding::Ascii,
             comment: title.into(),
         };
-        staged.file(&dir.join("mesh.msh"), |w| {
-            fluent::write_fluent(&faces, &o, w)
-        })?;
+        jobs.push((
+            dir.join("mesh.msh"),
+            Box::new(move |w| fluent::write_fluent(faces, &o, w)),
+        ));
     }
     if opts.fluent_binary {
         let o = fluent::FluentOptions {
             encoding: fluent::FluentEncoding::Binary,
             comment: title.into(),
         };
-        staged.file(&dir.join("mesh_binary.msh"), |w| {
-            fluent::write_fluent(&faces, &o, w)
-        })?;
+        jobs.push((
+            dir.join("mesh_binary.msh"),
+            Box::new(move |w| fluent::write_fluent(faces, &o, w)),
+        ));
     }
     if opts.vtu {
-        staged.file(&dir.join("mesh.vtu"), |w| vtk::write_vtu(&faces, w))?;
-        staged.file(&dir.join("boundary.vtu"), |w| {
-            vtk::write_boundary_vtu(&faces, w)
-        })?;
+        jobs.push((dir.join("mesh.vtu"), Box::new(|w| vtk::write_vtu(faces, w))));
+        jobs.push((
+            dir.join("boundary.vtu"),
+            Box::new(|w| vtk::write_boundary_vtu(faces, w)),
+        ));
     }
     if opts.legacy_vtk {
-        staged.file(&dir.join("mesh.vtk"), |w| vtk::write_legacy_vtk(&faces, w))?;
+        jobs.push((
+            dir.join("mesh.vtk"),
+            Box::new(|w| vtk::write_legacy_vtk(faces, w)),
+        ));
     }
+    let case = dir.join("openfoam");
     if opts.foam {
         let dz = opts.extrusion.unwrap_or_else(|| default_extrusion(model));
-        let case = dir.join("openfoam");
         for name in foam::POLYMESH_FILES {
-            staged.file(&case.join("constant/polyMesh").join(name), |w| {
-                foam::write_polymesh_file(&faces, name, dz, w)
-            })?;
+            jobs.push((
+                case.join("constant/polyMesh").join(name),
+                Box::new(move |w| foam::write_polymesh_file(faces, name, dz, w)),
+            ));
         }
+    }
+    staged.files_in_parallel(jobs)?;
+    if opts.foam {
         for (name, text) in foam_files {
             staged.file(&case.join(name), |w| w.write_all(text.as_bytes()))?;
         }

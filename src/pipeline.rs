@@ -95,13 +95,15 @@ pub fn mesh_field(
     // vertices can defeat every finer grid too (a 10 px block on a 2 px
     // grid); then grids twice and four times as coarse are tried, as long
     // as they keep the topology. Each retry is reported.
-    let attempts = grid_attempts(&field, &level);
+    let mut attempts = GridAttempts::new(&field, &level);
     let mut retries = Vec::new();
-    let mut cell_px = attempts[0];
+    let mut cell_px = level.cell_px;
     let built = loop {
         match build(&field, cell_px, opts, progress, &mut timed) {
-            Err(ArchmeshError::Defect { stage, defect }) if retries.len() + 1 < attempts.len() => {
-                let next = attempts[retries.len() + 1];
+            Err(ArchmeshError::Defect { stage, defect }) => {
+                let Some(next) = attempts.next() else {
+                    return Err(ArchmeshError::Defect { stage, defect });
+                };
                 retries.push(format!(
                     "the {cell_px} px starting grid gave an invalid mesh after `{stage}` ({defect}); rebuilt from a {next} px grid"
                 ));
@@ -144,33 +146,61 @@ const MAX_COARSER: usize = 2;
 /// A coarser retry keeps at least this many cells across the smaller side.
 const MIN_CELLS_ACROSS: f64 = 8.0;
 
-/// The starting cell sizes to try, in order: the chosen one, up to
-/// `MAX_RETRIES` halvings (not below `MIN_RETRY_CELL_PX`), then up to
-/// `MAX_COARSER` doublings that keep the topology and `MIN_CELLS_ACROSS`.
-fn grid_attempts(field: &Field, level: &crate::level::LevelResult) -> Vec<f64> {
-    let first = level.cell_px;
-    let mut cells = vec![first];
-    let mut c = first;
-    while cells.len() <= MAX_RETRIES && c > MIN_RETRY_CELL_PX {
-        c /= 2.0;
-        cells.push(c);
-    }
-    let across = field.width.min(field.height) as f64;
-    let mut c = first;
-    for _ in 0..MAX_COARSER {
-        c *= 2.0;
-        let keeps = crate::level::grid_keeps_topology(
+/// The starting cell sizes to retry with, in order, after the chosen one
+/// failed: up to `MAX_RETRIES` halvings (not below `MIN_RETRY_CELL_PX`),
+/// then up to `MAX_COARSER` doublings that keep the topology and
+/// `MIN_CELLS_ACROSS`. The coarser ones are checked only when reached: the
+/// topology check samples the whole field.
+struct GridAttempts<'f> {
+    field: &'f Field,
+    level: &'f crate::level::LevelResult,
+    finer: f64,
+    finer_left: usize,
+    coarser: f64,
+    coarser_left: usize,
+}
+
+impl<'f> GridAttempts<'f> {
+    fn new(field: &'f Field, level: &'f crate::level::LevelResult) -> Self {
+        GridAttempts {
             field,
-            c,
-            level.fluid_components,
-            level.solid_components,
-        );
-        if !level.topology_preserved || !keeps || across / c < MIN_CELLS_ACROSS {
-            break;
+            level,
+            finer: level.cell_px,
+            finer_left: MAX_RETRIES,
+            coarser: level.cell_px,
+            coarser_left: MAX_COARSER,
         }
-        cells.push(c);
     }
-    cells
+}
+
+impl Iterator for GridAttempts<'_> {
+    type Item = f64;
+    fn next(&mut self) -> Option<f64> {
+        if self.finer_left > 0 && self.finer > MIN_RETRY_CELL_PX {
+            self.finer_left -= 1;
+            self.finer /= 2.0;
+            return Some(self.finer);
+        }
+        if self.coarser_left == 0 || !self.level.topology_preserved {
+            return None;
+        }
+        let c = self.coarser * 2.0;
+        let across = self.field.width.min(self.field.height) as f64;
+        let keeps = across / c >= MIN_CELLS_ACROSS
+            && crate::level::grid_keeps_topology(
+                self.field,
+                c,
+                self.level.fluid_components,
+                self.level.solid_components,
+            );
+        if !keeps {
+            self.coarser_left = 0;
+            return None;
+        }
+        self.coarser_left -= 1;
+        self.coarser = c;
+        Some(c)
+    }
 }
 
 /// The mesh of stages 3–5 and their diagnostics.
