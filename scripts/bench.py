@@ -7,9 +7,9 @@ Two families are meshed with the release binary, from about 10^4 to 10^7
 quads:
 
 * ``reichstag``: the Reichstag case (``cases/reichstag/case.toml``: two
-  boundary layers sized for y+ = 30, the far-field extension) with its
-  drawing re-rendered at a finer pixel size and the starting cell size
-  shrunk step by step;
+  boundary layers sized for y+ = 30, the far-field extension) with the
+  starting cell size shrunk step by step and its drawing re-rendered at 2 to
+  4 px per starting cell;
 * ``skyline``: a synthetic city skyline, dozens of rectangular buildings of
   random widths, heights and gaps on the ground (fixed seed), five boundary
   layers from a 0.01 m first height with growth 1.2, no extension.
@@ -73,18 +73,19 @@ GMSH_VARIANTS = ["full-quad", "subdivision"]
 MEGA = 1e6
 
 # ---------------------------------------------------------------- families
-# (pixel size m, starting cell size m) per run. The Reichstag is re-rendered
-# at 0.025 m per pixel (6280 x 2400 px) for every run, so the input is the
-# same and only the mesh grows.
-REICHSTAG_PX = 0.025
-REICHSTAG_CELLS = [1.6, 0.8, 0.4, 0.2, 0.1, 0.06, 0.035]
-REICHSTAG_SMALL = [1.6]
+# (starting cell size m, pixel size m) per run. The drawing is rendered at a
+# resolution that grows with the mesh (2 to 4 px per starting cell), as a
+# user would draw it: a fixed large image would charge the small meshes for
+# pixels they do not use.
+REICHSTAG_RUNS = [(1.6, 0.4), (0.8, 0.2), (0.4, 0.1), (0.2, 0.05), (0.1, 0.025), (0.06, 0.025), (0.035, 0.0175)]
+REICHSTAG_SMALL = [(1.6, 0.1)]
 
 SKYLINE_SEED = 20261213
 SKYLINE_BUILDINGS = 40
-SKYLINE_PX = 0.125  # every coordinate is a whole metre, so edges are pixel-aligned
-SKYLINE_CELLS = [4.0, 2.0, 1.0, 0.5, 0.25, 0.15]
-SKYLINE_SMALL = [8.0]
+# Every coordinate is a whole metre and every pixel size 1/2^k m, so the
+# edges are pixel-aligned.
+SKYLINE_RUNS = [(4.0, 1.0), (2.0, 0.5), (1.0, 0.25), (0.5, 0.125), (0.25, 0.0625), (0.15, 0.0625)]
+SKYLINE_SMALL = [(8.0, 1.0)]
 # The first-layer height follows the starting cell size (0.01 m at 4 m
 # cells), so that the stack keeps its share of the wall cells at every size.
 SKYLINE_FIRST_HEIGHT_PER_CELL = 0.0025
@@ -176,34 +177,35 @@ def prepare_inputs(small: bool):
     inputs = OUT / "inputs"
     inputs.mkdir(parents=True, exist_ok=True)
     runs = []
-    r_px = 0.1 if small else REICHSTAG_PX
-    r_img = inputs / f"reichstag_{r_px}.png"
-    if not r_img.exists():
-        if r_px == 0.1:
-            shutil.copy(ROOT / "cases/reichstag/drawing.png", r_img)
-        else:
-            print(f"rendering the Reichstag at {r_px} m per pixel", flush=True)
-            draw_reichstag(r_px, r_img)
     text = (ROOT / "cases/reichstag/case.toml").read_text()
-    text = text.replace('image = "drawing.png"', f'image = "{r_img.name}"')
-    text = text.replace("pixel_size = 0.1 ", f"pixel_size = {r_px} ")
-    r_case = inputs / f"reichstag_{r_px}.toml"
-    r_case.write_text(text)
-    for cell in REICHSTAG_SMALL if small else REICHSTAG_CELLS:
-        runs.append(("reichstag", r_case, cell))
+    for cell, px in REICHSTAG_SMALL if small else REICHSTAG_RUNS:
+        image = inputs / f"reichstag_{px}.png"
+        if not image.exists():
+            if px == 0.1:
+                shutil.copy(ROOT / "cases/reichstag/drawing.png", image)
+            else:
+                print(f"rendering the Reichstag at {px} m per pixel", flush=True)
+                draw_reichstag(px, image)
+        case = inputs / f"reichstag_{cell}.toml"
+        case.write_text(
+            text.replace('image = "drawing.png"', f'image = "{image.name}"').replace(
+                "pixel_size = 0.1 ", f"pixel_size = {px} "
+            )
+        )
+        runs.append(("reichstag", case, cell))
 
     buildings, domain = skyline()
-    s_img = inputs / f"skyline_{SKYLINE_PX}.png"
-    if not s_img.exists():
-        draw_skyline(buildings, domain, SKYLINE_PX, s_img)
-    for cell in SKYLINE_SMALL if small else SKYLINE_CELLS:
+    for cell, px in SKYLINE_SMALL if small else SKYLINE_RUNS:
+        image = inputs / f"skyline_{px}.png"
+        if not image.exists():
+            draw_skyline(buildings, domain, px, image)
         case = inputs / f"skyline_{cell}.toml"
         case.write_text(
             SKYLINE_CASE.format(
                 seed=SKYLINE_SEED,
                 n=len(buildings),
-                image=s_img.name,
-                px=SKYLINE_PX,
+                image=image.name,
+                px=px,
                 cell=cell,
                 h1=SKYLINE_FIRST_HEIGHT_PER_CELL * cell,
                 layers=SKYLINE_LAYERS,

@@ -10,9 +10,9 @@
 //! (4-connected) and solid (8-connected) components, no saddle cell and no
 //! cell edge crossed by the contour more than once.
 
-use rayon::prelude::*;
 use crate::field::Field;
 use crate::ArchmeshError;
+use rayon::prelude::*;
 
 /// Options of stage 2.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]

@@ -215,7 +215,10 @@ pub type WriteJob<'a> = (
     Box<dyn FnOnce(&mut dyn Write) -> std::io::Result<()> + Send + 'a>,
 );
 
-/// Writes into `tmp` (the staged name of `path`), flushed and synced.
+/// Writes into `tmp` (the staged name of `path`), flushed. Not fsynced: the
+/// rename on commit keeps a failed, killed or crashed run from leaving a
+/// partial file under a final name; surviving a power cut would need an
+/// fsync of every file, which cost 15 % of the write stage at 2.3M quads.
 fn write_tmp(
     path: &Path,
     tmp: &Path,
@@ -235,7 +238,6 @@ fn write_tmp(
         bytes: counted.bytes,
         seconds: start.elapsed().as_secs_f64(),
     };
-    counted.inner.sync_all().ok();
     Ok(done)
 }
 

@@ -98,16 +98,28 @@ pub fn mesh_field(
     let mut attempts = GridAttempts::new(&field, &level);
     let mut retries = Vec::new();
     let mut cell_px = level.cell_px;
+    // Each grid is tried first as it is, then with the clean-up layer kept
+    // whole at convex corners (see `SmoothOptions::cleanup_keeps_corner_room`).
+    let mut keep_corner_room = false;
     let built = loop {
-        match build(&field, cell_px, opts, progress, &mut timed) {
+        let mut o = opts.clone();
+        o.smooth.cleanup_keeps_corner_room = keep_corner_room;
+        match build(&field, cell_px, &o, progress, &mut timed) {
+            Err(ArchmeshError::Defect { stage, defect }) if !keep_corner_room => {
+                retries.push(format!(
+                    "the {cell_px} px starting grid gave an invalid mesh after `{stage}` ({defect}); rebuilt with the clean-up layer kept whole at convex corners"
+                ));
+                keep_corner_room = true;
+            }
             Err(ArchmeshError::Defect { stage, defect }) => {
                 let Some(next) = attempts.next() else {
                     return Err(ArchmeshError::Defect { stage, defect });
                 };
                 retries.push(format!(
-                    "the {cell_px} px starting grid gave an invalid mesh after `{stage}` ({defect}); rebuilt from a {next} px grid"
+                    "the {cell_px} px starting grid gave an invalid mesh after `{stage}` ({defect}) also with the clean-up layer kept whole; rebuilt from a {next} px grid"
                 ));
                 cell_px = next;
+                keep_corner_room = false;
             }
             other => break other?,
         }

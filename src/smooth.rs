@@ -30,6 +30,12 @@ pub struct SmoothOptions {
     pub cleanup_layer: bool,
     /// Height of that layer as a fraction of the local wall edge length. Default 0.4.
     pub cleanup_fraction: f64,
+    /// The clean-up layer halves itself under the quads it inverts; with
+    /// this set, not under quads that were inverted before it (the dual
+    /// quad at a convex corner's vertex, reflex there by construction), so
+    /// that the layer keeps giving that corner room. The pipeline retries a
+    /// failed grid with it set before it tries another grid. Default false.
+    pub cleanup_keeps_corner_room: bool,
     /// Smoothing sweeps. Default 10.
     pub iterations: u32,
     /// Wall points turning by more than this (degrees) are sharp corners and
@@ -49,6 +55,7 @@ impl Default for SmoothOptions {
             project: true,
             cleanup_layer: true,
             cleanup_fraction: 0.4,
+            cleanup_keeps_corner_room: false,
             iterations: 10,
             feature_angle_deg: 30.0,
             accept_quality: 0.7,
@@ -94,7 +101,12 @@ fn project_and_relax(
         0
     };
     if cleanup {
-        mesh = cleanup_layer(&mesh, &topo.ring, opts.cleanup_fraction);
+        mesh = cleanup_layer(
+            &mesh,
+            &topo.ring,
+            opts.cleanup_fraction,
+            opts.cleanup_keeps_corner_room,
+        );
         topo = Topology::new(&mesh);
     }
     let frozen = vec![false; mesh.points.len()];
@@ -191,7 +203,12 @@ pub fn contour_along(field: &Field, p: DVec2, n: DVec2, reach: f64) -> Option<DV
     None
 }
 
-fn cleanup_layer(mesh: &QuadMesh, ring: &BoundaryRing, fraction: f64) -> QuadMesh {
+fn cleanup_layer(
+    mesh: &QuadMesh,
+    ring: &BoundaryRing,
+    fraction: f64,
+    keep_corner_room: bool,
+) -> QuadMesh {
     let offsets = wall_offsets(mesh, ring);
     let mut scale: Vec<f64> = (0..mesh.points.len())
         .map(|v| {
@@ -209,11 +226,17 @@ fn cleanup_layer(mesh: &QuadMesh, ring: &BoundaryRing, fraction: f64) -> QuadMes
     // Halve the layer where it would invert an old quad; after the last try
     // the smoothing that follows untangles what is left.
     const TRIES: usize = 7;
-    // A quad that is already inverted before the pillow (the one quad
-    // around a convex corner's vertex, with its reflex angle there) is the
-    // smoothing's to repair: halving the layer under it would only shrink
-    // the two layer quads that give the corner its room.
-    let inverted_before = vec_of_flags(mesh.quads.len(), &inverted_quads(mesh));
+    // With `keep_corner_room`, a quad that is already inverted before the
+    // pillow (the one quad around a convex corner's vertex, with its reflex
+    // angle there) is the smoothing's to repair: halving the layer under it
+    // would only shrink the two layer quads that give the corner its room.
+    // Without it (the first try: better quality where it works), the layer
+    // halves under every inverted quad.
+    let inverted_before = if keep_corner_room {
+        vec_of_flags(mesh.quads.len(), &inverted_quads(mesh))
+    } else {
+        Vec::new()
+    };
     let mut out = pillow(mesh, ring, &[fraction], &scale, &offsets);
     for _ in 1..TRIES {
         let bad: Vec<usize> = inverted_quads(&out.mesh)

@@ -118,16 +118,29 @@ fn specks_are_removed_with_warnings() {
     assert!(warnings(&r).len() >= 5, "{r}");
 }
 
+/// The grid a run ended on, and that it got there by keeping the clean-up
+/// layer whole at convex corners rather than by changing grids.
+fn kept_corner_room_on_the_first_grid(r: &serde_json::Value, grid_px: f64) {
+    assert_eq!(r["stages"]["start_cell_px"].as_f64(), Some(grid_px), "{r}");
+    let retries = r["stages"]["retries"].as_array().unwrap();
+    assert_eq!(retries.len(), 1, "{r}");
+    assert!(
+        retries[0]
+            .as_str()
+            .unwrap()
+            .contains("kept whole at convex corners"),
+        "{r}"
+    );
+}
+
 #[test]
 fn solids_touching_the_frame_mesh() {
     // The 10 px block on the ground puts its top corners on the 2 px
     // grid's vertices. Each corner's one fluid quad has a reflex angle
-    // there, which the clean-up layer used to shrink away until every finer
-    // grid failed; it now leaves that quad to the smoothing, and the 2 px
-    // grid meshes without a retry.
+    // there; the clean-up layer halving itself under it failed this grid and
+    // every finer one. Kept whole there, the 2 px grid meshes.
     let (r, _) = mesh("touching_frame.png");
-    assert_eq!(r["stages"]["start_cell_px"].as_f64(), Some(2.0), "{r}");
-    assert!(r["stages"]["retries"].as_array().unwrap().is_empty(), "{r}");
+    kept_corner_room_on_the_first_grid(&r, 2.0);
     let sj = r["quality"]["scaled_jacobian"]["min"].as_f64().unwrap();
     assert!(sj > 0.5, "min scaled Jacobian {sj}");
 }
@@ -137,12 +150,9 @@ fn a_convex_corner_on_a_one_and_a_two_pixel_grid_meshes() {
     // The Reichstag's corner tower (x 20–40 m of the case drawing): its
     // pixel-aligned top corner at (30, 28) m lies on the vertices of the
     // 1 and 2 px grids. Both used to fail and fall back to 0.5 px.
-    for cell in ["0.2", "0.1"] {
+    for (cell, px) in [("0.2", 2.0), ("0.1", 1.0)] {
         let (r, _) = mesh_with("tower_corner.png", &["--cell-size", cell]);
-        assert!(
-            r["stages"]["retries"].as_array().unwrap().is_empty(),
-            "{cell}: {r}"
-        );
+        kept_corner_room_on_the_first_grid(&r, px);
         let sj = r["quality"]["scaled_jacobian"]["min"].as_f64().unwrap();
         assert!(sj > 0.5, "{cell} m cells: min scaled Jacobian {sj}");
     }
