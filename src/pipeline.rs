@@ -99,27 +99,38 @@ pub fn mesh_field(
     let mut retries = Vec::new();
     let mut cell_px = level.cell_px;
     // Each grid is tried first as it is, then with the clean-up layer kept
-    // whole at convex corners (see `SmoothOptions::cleanup_keeps_corner_room`).
-    let mut keep_corner_room = false;
+    // whole at convex corners (see `SmoothOptions::cleanup_keeps_corner_room`);
+    // grids of 2 px and finer start with it, because there the first try
+    // fails at every pixel-aligned convex corner on a grid vertex.
+    let first_keeps = |cell_px: f64| cell_px <= KEEP_CORNER_ROOM_FIRST_PX;
+    let mut keep_corner_room = first_keeps(cell_px);
+    let mut tried_both = false;
     let built = loop {
         let mut o = opts.clone();
         o.smooth.cleanup_keeps_corner_room = keep_corner_room;
         match build(&field, cell_px, &o, progress, &mut timed) {
-            Err(ArchmeshError::Defect { stage, defect }) if !keep_corner_room => {
+            Err(ArchmeshError::Defect { stage, defect }) if !tried_both => {
+                let how = if keep_corner_room {
+                    "without keeping the clean-up layer whole at convex corners"
+                } else {
+                    "with the clean-up layer kept whole at convex corners"
+                };
                 retries.push(format!(
-                    "the {cell_px} px starting grid gave an invalid mesh after `{stage}` ({defect}); rebuilt with the clean-up layer kept whole at convex corners"
+                    "the {cell_px} px starting grid gave an invalid mesh after `{stage}` ({defect}); rebuilt {how}"
                 ));
-                keep_corner_room = true;
+                keep_corner_room = !keep_corner_room;
+                tried_both = true;
             }
             Err(ArchmeshError::Defect { stage, defect }) => {
                 let Some(next) = attempts.next() else {
                     return Err(ArchmeshError::Defect { stage, defect });
                 };
                 retries.push(format!(
-                    "the {cell_px} px starting grid gave an invalid mesh after `{stage}` ({defect}) also with the clean-up layer kept whole; rebuilt from a {next} px grid"
+                    "the {cell_px} px starting grid gave an invalid mesh after `{stage}` ({defect}) both with and without the clean-up layer kept whole at convex corners; rebuilt from a {next} px grid"
                 ));
                 cell_px = next;
-                keep_corner_room = false;
+                keep_corner_room = first_keeps(cell_px);
+                tried_both = false;
             }
             other => break other?,
         }
@@ -149,6 +160,9 @@ pub fn mesh_field(
     Ok((mesh, field, report))
 }
 
+/// Grids this fine (pixels) or finer are first tried with the clean-up
+/// layer kept whole at convex corners.
+const KEEP_CORNER_ROOM_FIRST_PX: f64 = 2.0;
 /// Rebuilds from a grid half as fine at most this many times.
 const MAX_RETRIES: usize = 3;
 /// No retry below this starting cell size (pixels).

@@ -328,6 +328,75 @@ fn corner_sines_min(areas: &[f64; 4], edges: &[f64; 4]) -> f64 {
         .fold(f64::INFINITY, f64::min)
 }
 
+/// Worst quad quality around v if v stood at `at` (the mesh is not touched,
+/// so points that share no quad can be evaluated at the same time).
+fn local_quality_at(mesh: &QuadMesh, around: &PointQuads, v: u32, at: DVec2) -> f64 {
+    around
+        .of(v)
+        .iter()
+        .map(|&q| {
+            let quad = mesh.quads[q as usize];
+            let mut c = mesh.corners(q as usize);
+            for k in 0..4 {
+                if quad[k] == v {
+                    c[k] = at;
+                }
+            }
+            move_quality(c)
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// Where v may move towards `target` (the full step, else a half, else a
+/// quarter) with the quads around it staying acceptable; None if nowhere.
+fn accepted_move(
+    mesh: &QuadMesh,
+    around: &PointQuads,
+    v: u32,
+    target: DVec2,
+    accept: f64,
+) -> Option<DVec2> {
+    let old = mesh.points[v as usize];
+    let before = local_quality(mesh, around, v);
+    [1.0, 0.5, 0.25]
+        .into_iter()
+        .map(|f| old.lerp(target, f))
+        .find(|&at| {
+            let after = local_quality_at(mesh, around, v, at);
+            after > 0.0 && (after >= before || after >= accept)
+        })
+}
+
+/// Greedy colouring of `points` (ascending) so that no two points of one
+/// class share a quad: a class can then move all at once, and the result
+/// is that of moving its points one by one, in any order and on any number
+/// of threads. Classes in colour order, points ascending within each.
+fn independent_classes(mesh: &QuadMesh, around: &PointQuads, points: &[u32]) -> Vec<Vec<u32>> {
+    const NONE: u16 = u16::MAX;
+    let mut colour = vec![NONE; mesh.points.len()];
+    let mut classes: Vec<Vec<u32>> = Vec::new();
+    let mut used: Vec<bool> = Vec::new();
+    for &v in points {
+        used.clear();
+        used.resize(classes.len() + 1, false);
+        for &q in around.of(v) {
+            for &w in &mesh.quads[q as usize] {
+                let c = colour[w as usize];
+                if w != v && c != NONE {
+                    used[c as usize] = true;
+                }
+            }
+        }
+        let c = used.iter().position(|u| !u).unwrap_or(classes.len());
+        if c == classes.len() {
+            classes.push(Vec::new());
+        }
+        colour[v as usize] = c as u16;
+        classes[c].push(v);
+    }
+    classes
+}
+
 /// Moves v towards `target` if the quads around it stay acceptable;
 /// tries the full step, then a half and a quarter.
 fn try_move(mesh: &mut QuadMesh, around: &PointQuads, v: u32, target: DVec2, accept: f64) -> bool {
@@ -371,22 +440,36 @@ pub fn relax(
         sharp_corners: pin.iter().filter(|p| **p).count(),
         ..Default::default()
     };
-    let active = active_points(mesh, around);
+    let movable: Vec<u32> = active_points(mesh, around)
+        .into_iter()
+        .filter(|&v| !frozen[v as usize] && !pin[v as usize])
+        .collect();
+    // Gauss–Seidel by independent classes: each class moves at once (in
+    // parallel), then the next sees its moves.
+    let classes = independent_classes(mesh, around, &movable);
     for _ in 0..opts.iterations {
-        for &v in &active {
-            if frozen[v as usize] || pin[v as usize] {
-                continue;
-            }
-            let Some(target) = smoothing_target(mesh, ring, around, field, v) else {
-                continue;
-            };
-            if target.distance_squared(mesh.points[v as usize]) < 1e-18 {
-                continue;
-            }
-            if try_move(mesh, around, v, target, opts.accept_quality) {
-                stats.moves_accepted += 1;
-            } else {
-                stats.moves_rejected += 1;
+        for class in &classes {
+            let moves: Vec<Option<(u32, Option<DVec2>)>> = class
+                .par_iter()
+                .map(|&v| {
+                    let target = smoothing_target(mesh, ring, around, field, v)?;
+                    if target.distance_squared(mesh.points[v as usize]) < 1e-18 {
+                        return None;
+                    }
+                    Some((
+                        v,
+                        accepted_move(mesh, around, v, target, opts.accept_quality),
+                    ))
+                })
+                .collect();
+            for (v, to) in moves.into_iter().flatten() {
+                match to {
+                    Some(p) => {
+                        mesh.points[v as usize] = p;
+                        stats.moves_accepted += 1;
+                    }
+                    None => stats.moves_rejected += 1,
+                }
             }
         }
     }
@@ -425,8 +508,14 @@ fn optimise_worst(
         if bad.is_empty() {
             break;
         }
-        for v in bad {
-            hill_climb(mesh, around, v);
+        for class in independent_classes(mesh, around, &bad) {
+            let moved: Vec<DVec2> = class
+                .par_iter()
+                .map(|&v| hill_climb(mesh, around, v))
+                .collect();
+            for (&v, p) in class.iter().zip(moved) {
+                mesh.points[v as usize] = p;
+            }
         }
     }
     poor(mesh).len()
@@ -446,7 +535,8 @@ fn climb_directions() -> &'static [DVec2; 8] {
     })
 }
 
-fn hill_climb(mesh: &mut QuadMesh, around: &PointQuads, v: u32) {
+/// The position the hill climb takes v to (the mesh is not touched).
+fn hill_climb(mesh: &QuadMesh, around: &PointQuads, v: u32) -> DVec2 {
     let p = mesh.points[v as usize];
     // Start from a quarter of the mean edge length around v: slivers have a
     // tiny shortest edge, and a step scaled by it could not travel far
@@ -466,19 +556,18 @@ fn hill_climb(mesh: &mut QuadMesh, around: &PointQuads, v: u32) {
         let mut improved = false;
         for dir in dirs {
             let cand = at + *dir * step;
-            mesh.points[v as usize] = cand;
-            let q = local_quality(mesh, around, v);
+            let q = local_quality_at(mesh, around, v, cand);
             if q > best + 1e-9 {
                 best = q;
                 at = cand;
                 improved = true;
             }
         }
-        mesh.points[v as usize] = at;
         if !improved {
             step *= 0.5;
         }
     }
+    at
 }
 
 /// Points of non-square quads and two rings around them, ascending.

@@ -118,19 +118,12 @@ fn specks_are_removed_with_warnings() {
     assert!(warnings(&r).len() >= 5, "{r}");
 }
 
-/// The grid a run ended on, and that it got there by keeping the clean-up
-/// layer whole at convex corners rather than by changing grids.
-fn kept_corner_room_on_the_first_grid(r: &serde_json::Value, grid_px: f64) {
+/// The run ended on its first grid, without changing grids (grids of 2 px
+/// and finer start with the clean-up layer kept whole at convex corners).
+fn meshed_on_the_first_grid(r: &serde_json::Value, grid_px: f64) {
     assert_eq!(r["stages"]["start_cell_px"].as_f64(), Some(grid_px), "{r}");
     let retries = r["stages"]["retries"].as_array().unwrap();
-    assert_eq!(retries.len(), 1, "{r}");
-    assert!(
-        retries[0]
-            .as_str()
-            .unwrap()
-            .contains("kept whole at convex corners"),
-        "{r}"
-    );
+    assert!(retries.is_empty(), "{r}");
 }
 
 #[test]
@@ -140,7 +133,7 @@ fn solids_touching_the_frame_mesh() {
     // there; the clean-up layer halving itself under it failed this grid and
     // every finer one. Kept whole there, the 2 px grid meshes.
     let (r, _) = mesh("touching_frame.png");
-    kept_corner_room_on_the_first_grid(&r, 2.0);
+    meshed_on_the_first_grid(&r, 2.0);
     let sj = r["quality"]["scaled_jacobian"]["min"].as_f64().unwrap();
     assert!(sj > 0.5, "min scaled Jacobian {sj}");
 }
@@ -152,7 +145,7 @@ fn a_convex_corner_on_a_one_and_a_two_pixel_grid_meshes() {
     // 1 and 2 px grids. Both used to fail and fall back to 0.5 px.
     for (cell, px) in [("0.2", 2.0), ("0.1", 1.0)] {
         let (r, _) = mesh_with("tower_corner.png", &["--cell-size", cell]);
-        kept_corner_room_on_the_first_grid(&r, px);
+        meshed_on_the_first_grid(&r, px);
         let sj = r["quality"]["scaled_jacobian"]["min"].as_f64().unwrap();
         assert!(sj > 0.5, "{cell} m cells: min scaled Jacobian {sj}");
     }
