@@ -19,7 +19,7 @@ the mesh files of the two runs must be byte-identical or the bench fails.
 For each run the bench records the time of every stage (``report.json``),
 quads per second for the meshing stages (input field to quality) and end to
 end (process wall time, all three writers included), the peak resident
-memory of the process (``wait4``'s ``ru_maxrss``) per quad, each writer's
+memory of the process (``/usr/bin/time``, its ``ru_maxrss``) per quad, each writer's
 throughput in MB/s (``report.json``'s ``writes``), the speed-up from 1 to 2
 threads per stage, and VTK's check of ``mesh.vtu`` (inverted cells, minimum
 scaled Jacobian, triangles).
@@ -218,23 +218,30 @@ def prepare_inputs(small: bool):
 
 # ------------------------------------------------------------ archmesh runs
 def run_archmesh(case: Path, cell: float, out: Path, threads: int) -> dict:
-    """One release-binary run; wall time and peak RSS of the process."""
+    """One release-binary run; wall time and peak RSS of the process.
+
+    The peak comes from /usr/bin/time (its child's wait4 ru_maxrss), not
+    from this process's own wait4: Linux carries a process's high-water
+    RSS across exec, so a child forked from this Python process (which has
+    read large meshes with pyvista) would report Python's peak instead.
+    """
     if out.exists():
         shutil.rmtree(out)
-    cmd = [str(BIN), "mesh", str(case), "--out", str(out), "--quiet", "--max-cells", "40000000"]
+    rss_file = out.parent / f"{out.name}.rss"
+    cmd = ["/usr/bin/time", "-f", "%M", "-o", str(rss_file), str(BIN), "mesh", str(case),
+           "--out", str(out), "--quiet", "--max-cells", "40000000"]
     if "reichstag" in case.name:
         cmd += ["--cell-size", str(cell)]
     env = dict(os.environ, RAYON_NUM_THREADS=str(threads))
     start = time.perf_counter()
-    proc = subprocess.Popen(cmd, env=env, stderr=subprocess.PIPE)
-    _, status, usage = os.wait4(proc.pid, 0)
+    proc = subprocess.run(cmd, env=env, stderr=subprocess.PIPE, text=True)
     wall = time.perf_counter() - start
-    err = proc.stderr.read().decode()
-    proc.returncode = os.waitstatus_to_exitcode(status)
     if proc.returncode != 0:
-        return {"error": err.strip() or f"exit {proc.returncode}", "wall_s": wall}
+        return {"error": proc.stderr.strip() or f"exit {proc.returncode}", "wall_s": wall}
+    peak_kb = int(rss_file.read_text().split()[-1])
+    rss_file.unlink()
     report = json.loads((out / "report.json").read_text())
-    return {"wall_s": wall, "peak_rss_bytes": usage.ru_maxrss * 1024, "report": report}
+    return {"wall_s": wall, "peak_rss_bytes": peak_kb * 1024, "report": report}
 
 
 def stage_seconds(report: dict) -> dict:
@@ -528,6 +535,11 @@ def main() -> int:
     w.add_argument("--variant", choices=GMSH_VARIANTS, required=True)
     ap.add_argument("--small", action="store_true", help="one tiny size per family (CI)")
     ap.add_argument("--no-gmsh", action="store_true", help="skip the Gmsh side")
+    ap.add_argument(
+        "--reuse-gmsh",
+        action="store_true",
+        help="take the Gmsh rows from the last out/bench/bench.json (Gmsh does not change with archmesh)",
+    )
     args = ap.parse_args()
     if args.command == "gmsh-worker":
         gmsh_worker(args)
@@ -537,7 +549,19 @@ def main() -> int:
     (OUT / "runs").mkdir(exist_ok=True)
     rows = [bench_archmesh(f, c, cell) for f, c, cell in prepare_inputs(args.small)]
     gmsh_rows = []
-    if not args.no_gmsh:
+    previous = OUT / "bench.json"
+    if args.reuse_gmsh and previous.exists():
+        by_cell = {r["cell_size_m"]: r for r in rows if r["family"] == "skyline" and "error" not in r}
+        for g in json.loads(previous.read_text())["gmsh"]:
+            ours = by_cell.get(g["cell_size_m"])
+            if ours is None:
+                continue
+            g["ours"] = {k: ours[k] for k in ("quads", "meshing_quads_per_s", "wall_s")}
+            if g.get("status") == "ok":
+                g["ratio_elements_per_s"] = ours["meshing_quads_per_s"] / g["elements_per_s"]
+            g["reused"] = True
+            gmsh_rows.append(g)
+    elif not args.no_gmsh:
         for r in rows:
             if r["family"] != "skyline" or "error" in r or r["quads"] > GMSH_MAX_QUADS:
                 continue

@@ -100,8 +100,9 @@ pub fn mesh_field(
     let mut cell_px = level.cell_px;
     // Each grid is tried first as it is, then with the clean-up layer kept
     // whole at convex corners (see `SmoothOptions::cleanup_keeps_corner_room`);
-    // grids of 2 px and finer start with it, because there the first try
-    // fails at every pixel-aligned convex corner on a grid vertex.
+    // grids of 3 px and finer start with it, because there the first try
+    // fails at pixel-aligned convex corners on grid vertices (seen at 1, 2
+    // and 2.4 px; 4 px grids work).
     let first_keeps = |cell_px: f64| cell_px <= KEEP_CORNER_ROOM_FIRST_PX;
     let mut keep_corner_room = first_keeps(cell_px);
     let mut tried_both = false;
@@ -162,7 +163,7 @@ pub fn mesh_field(
 
 /// Grids this fine (pixels) or finer are first tried with the clean-up
 /// layer kept whole at convex corners.
-const KEEP_CORNER_ROOM_FIRST_PX: f64 = 2.0;
+const KEEP_CORNER_ROOM_FIRST_PX: f64 = 3.0;
 /// Rebuilds from a grid half as fine at most this many times.
 const MAX_RETRIES: usize = 3;
 /// No retry below this starting cell size (pixels).

@@ -118,7 +118,7 @@ fn specks_are_removed_with_warnings() {
     assert!(warnings(&r).len() >= 5, "{r}");
 }
 
-/// The run ended on its first grid, without changing grids (grids of 2 px
+/// The run ended on its first grid, without changing grids (grids of 3 px
 /// and finer start with the clean-up layer kept whole at convex corners).
 fn meshed_on_the_first_grid(r: &serde_json::Value, grid_px: f64) {
     assert_eq!(r["stages"]["start_cell_px"].as_f64(), Some(grid_px), "{r}");
