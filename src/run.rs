@@ -1,5 +1,6 @@
 //! One `archmesh mesh` run from typed settings to files on disk.
 
+use crate::layers::Layered;
 use crate::mesh::QuadMesh;
 use crate::output::{stage_mesh_files, to_model, Staged};
 use crate::pipeline::{mesh_image, CoreReport, Progress, StageTime};
@@ -67,25 +68,37 @@ pub struct RunOutcome {
 pub fn run_mesh(s: &RunSettings, progress: &mut dyn Progress) -> Result<RunOutcome, ArchmeshError> {
     let (core_mesh, _, img, core) = mesh_image(&s.image, &s.field, &s.core, progress)?;
     let mut timings = core.timings.clone();
-    let layered = match s.layers.first_height {
+    // Each mesh copy is dropped as soon as the next stage's exists: the
+    // peak memory is the largest two copies, not all of them.
+    let (drawn, layers) = match s.layers.first_height {
         Some(first) => {
             progress.stage("layers");
             let t = Instant::now();
-            let l = crate::layers::add_layers(&core_mesh, first, &s.layers)?;
+            let Layered {
+                mesh,
+                layer,
+                first_layer,
+                result,
+            } = crate::layers::add_layers(&core_mesh, first, &s.layers)?;
+            drop(core_mesh);
             timings.push(StageTime {
                 stage: "layers",
                 seconds: t.elapsed().as_secs_f64(),
             });
-            Some(l)
+            (mesh, Some((layer, first_layer, result)))
         }
-        None => None,
+        None => (core_mesh, None),
     };
-    let drawn = layered.as_ref().map_or(&core_mesh, |l| &l.mesh);
-    let extended = match &s.extension {
+    progress.stage("preview");
+    // The preview shows the drawing with its mesh; the far field is plain rectangles.
+    let png = preview_png(&drawn, &img, s.field.pixel_size)?;
+    drop(img);
+    let (mut mesh, extension) = match &s.extension {
         Some(opts) => {
             progress.stage("extend");
             let t = Instant::now();
-            let (m, r) = crate::extend::extend(drawn, opts, &s.patches.wall_sides())?;
+            let (m, r) = crate::extend::extend(&drawn, opts, &s.patches.wall_sides())?;
+            drop(drawn);
             m.sanity_check().map_err(|defect| ArchmeshError::Defect {
                 stage: "extend",
                 defect,
@@ -94,11 +107,10 @@ pub fn run_mesh(s: &RunSettings, progress: &mut dyn Progress) -> Result<RunOutco
                 stage: "extend",
                 seconds: t.elapsed().as_secs_f64(),
             });
-            Some((m, r))
+            (m, Some(r))
         }
-        None => None,
+        None => (drawn, None),
     };
-    let mesh = extended.as_ref().map_or(drawn, |(m, _)| m);
     progress.stage("quality");
     let t = Instant::now();
     let quality = mesh_quality_with(&mesh.points, &mesh.quads, &QualityOptions::default());
@@ -106,18 +118,28 @@ pub fn run_mesh(s: &RunSettings, progress: &mut dyn Progress) -> Result<RunOutco
         stage: "quality",
         seconds: t.elapsed().as_secs_f64(),
     });
-    let patches = crate::patches::assign(mesh, &s.patches);
+    let patches = crate::patches::assign(&mesh, &s.patches);
     let mut extra = Vec::new();
     let mut layer_report = None;
-    if let Some(l) = &layered {
+    let mut unresolved_points = 0;
+    if let Some((layer, first_layer, result)) = layers {
+        // The extension appends its points and quads after the drawn ones,
+        // so the layer cells keep their indices and positions in `mesh`.
+        let l = Layered {
+            mesh,
+            layer,
+            first_layer,
+            result,
+        };
         let estimate = s
             .yplus
             .as_ref()
             .map(|r| move |y: f64| crate::yplus::yplus_of(r, y).unwrap_or(f64::NAN));
         let estimate_dyn = estimate.as_ref().map(|f| f as &dyn Fn(f64) -> f64);
-        let (report, yplus_cells) = crate::layers::layer_report(l, &quality.per_cell, estimate_dyn);
+        let (report, yplus_cells) =
+            crate::layers::layer_report(&l, &quality.per_cell, estimate_dyn);
         // Cells added by the extension follow the drawn ones: layer 0, no y+.
-        let n = mesh.quads.len();
+        let n = l.mesh.quads.len();
         let mut layer: Vec<f64> = l.layer.iter().map(|&k| k as f64).collect();
         layer.resize(n, 0.0);
         extra.push(CellField {
@@ -133,26 +155,27 @@ pub fn run_mesh(s: &RunSettings, progress: &mut dyn Progress) -> Result<RunOutco
             });
         }
         layer_report = Some(report);
+        unresolved_points = l.result.unresolved_points;
+        mesh = l.mesh;
     }
     let t = Instant::now();
-    let model = to_model(mesh, &patches, &quality, &extra);
+    let model = to_model(&mesh, &patches, &quality, &extra);
     drop(extra);
     timings.push(StageTime {
         stage: "model",
         seconds: t.elapsed().as_secs_f64(),
     });
-    let mut report = build_report(s, mesh, &patches, quality, core, timings);
-    // The per-cell metrics live on in the model; report.json needs only
-    // their statistics.
+    let mut report = build_report(s, &mesh, &patches, quality, core, timings);
+    // From here on the model holds the mesh, its patches and the per-cell
+    // metrics; report.json needs only the statistics.
+    drop(mesh);
+    drop(patches);
     report.quality.per_cell = Vec::new();
     report.quality.vertex_scaled_jacobian = Vec::new();
-    if let Some(l) = &layered {
-        if l.result.unresolved_points > 0 {
-            report.warnings.push(format!(
-                "the boundary layer's insertion did not converge at {} wall points (their cells stay below a corner sine of 0.3); see worst_cells",
-                l.result.unresolved_points
-            ));
-        }
+    if unresolved_points > 0 {
+        report.warnings.push(format!(
+            "the boundary layer's insertion did not converge at {unresolved_points} wall points (their cells stay below a corner sine of 0.3); see worst_cells"
+        ));
     }
     let poor = report.stages.smooth.poor_quads_left;
     if poor > 0 {
@@ -162,7 +185,7 @@ pub fn run_mesh(s: &RunSettings, progress: &mut dyn Progress) -> Result<RunOutco
     }
     report.boundary_layer = layer_report;
     report.yplus_sizing = s.yplus;
-    report.extension = extended.map(|(_, r)| r);
+    report.extension = extension;
 
     progress.stage("write");
     let mut staged = Staged::new();
@@ -176,9 +199,6 @@ pub fn run_mesh(s: &RunSettings, progress: &mut dyn Progress) -> Result<RunOutco
     let json = serde_json::to_vec_pretty(&report)
         .map_err(|e| ArchmeshError::Model(format!("report.json: {e}")))?;
     staged.file(&s.out_dir.join("report.json"), |w| w.write_all(&json))?;
-    progress.stage("preview");
-    // The preview shows the drawing with its mesh; the far field is plain rectangles.
-    let png = preview_png(drawn, &img, s.field.pixel_size)?;
     staged.file(&s.out_dir.join("preview.png"), |w| w.write_all(&png))?;
     let files = staged.commit()?;
     Ok(RunOutcome { files, report })
