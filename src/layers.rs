@@ -159,7 +159,8 @@ pub fn add_layers(
             .collect();
         if let Some((relaxed, squeezed)) = &previous {
             let rings = heights.len() + RELAX_AGAIN_RINGS;
-            let near = points_near(&layered, &topo_l.around, squeezed, rings);
+            let near =
+                crate::topology::points_within_rings(&layered, &topo_l.around, squeezed, rings);
             for v in 0..old_points {
                 if !near[v] {
                     layered.points[v] = relaxed[v];
@@ -258,35 +259,6 @@ const MAX_ATTEMPTS: usize = 6;
 /// stack around each compressed wall point (the room the core made for the
 /// stack fades out within three stack heights, less than a cell).
 const RELAX_AGAIN_RINGS: usize = 6;
-
-/// Points within `rings` quad rings of `seeds`.
-fn points_near(
-    mesh: &QuadMesh,
-    around: &crate::topology::PointQuads,
-    seeds: &[u32],
-    rings: usize,
-) -> Vec<bool> {
-    let mut on = vec![false; mesh.points.len()];
-    let mut front: Vec<u32> = seeds.to_vec();
-    for &v in &front {
-        on[v as usize] = true;
-    }
-    for _ in 0..rings {
-        let mut next = Vec::new();
-        for &v in &front {
-            for &q in around.of(v) {
-                for &w in &mesh.quads[q as usize] {
-                    if !on[w as usize] {
-                        on[w as usize] = true;
-                        next.push(w);
-                    }
-                }
-            }
-        }
-        front = next;
-    }
-    on
-}
 
 /// Per wall point, the factor that makes the stack fit: the first core
 /// cell next to a wall point must stay at least half its height, so where it

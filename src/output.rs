@@ -93,7 +93,7 @@ pub fn to_model(
 }
 
 /// One staged file's size and the time its writer took (the bench's
-/// writer throughput; the fsync for durability is not counted).
+/// writer throughput).
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct FileWrite {
     /// The final path.

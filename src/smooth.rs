@@ -33,8 +33,9 @@ pub struct SmoothOptions {
     /// The clean-up layer halves itself under the quads it inverts; with
     /// this set, not under quads that were inverted before it (the dual
     /// quad at a convex corner's vertex, reflex there by construction), so
-    /// that the layer keeps giving that corner room. The pipeline retries a
-    /// failed grid with it set before it tries another grid. Default false.
+    /// that the layer keeps giving that corner room. The pipeline tries each
+    /// grid both ways before it tries another grid (grids of 3 px and finer
+    /// with this set first). Default false.
     pub cleanup_keeps_corner_room: bool,
     /// Smoothing sweeps. Default 10.
     pub iterations: u32,
@@ -232,10 +233,13 @@ fn cleanup_layer(
     // would only shrink the two layer quads that give the corner its room.
     // Without it (the first try: better quality where it works), the layer
     // halves under every inverted quad.
-    let inverted_before = if keep_corner_room {
-        vec_of_flags(mesh.quads.len(), &inverted_quads(mesh))
+    let inverted_before: Vec<bool> = if keep_corner_room {
+        (0..mesh.quads.len())
+            .into_par_iter()
+            .map(|q| is_inverted(mesh, q))
+            .collect()
     } else {
-        Vec::new()
+        vec![false; mesh.quads.len()]
     };
     let mut out = pillow(mesh, ring, &[fraction], &scale, &offsets);
     for _ in 1..TRIES {
@@ -265,28 +269,20 @@ fn cleanup_layer(
     out.mesh
 }
 
-fn vec_of_flags(n: usize, set: &[usize]) -> Vec<bool> {
-    let mut flags = vec![false; n];
-    for &i in set {
-        flags[i] = true;
-    }
-    flags
+fn is_inverted(mesh: &QuadMesh, q: usize) -> bool {
+    corner_areas(mesh.corners(q)).iter().any(|a| *a <= 0.0)
 }
 
 fn inverted_quads(mesh: &QuadMesh) -> Vec<usize> {
     (0..mesh.quads.len())
         .into_par_iter()
-        .filter(|&q| corner_areas(mesh.corners(q)).iter().any(|a| *a <= 0.0))
+        .filter(|&q| is_inverted(mesh, q))
         .collect()
 }
 
 /// Worst quad quality around v, as the smoother sees it.
 pub fn local_quality(mesh: &QuadMesh, around: &PointQuads, v: u32) -> f64 {
-    around
-        .of(v)
-        .iter()
-        .map(|&q| move_quality(mesh.corners(q as usize)))
-        .fold(f64::INFINITY, f64::min)
+    local_quality_at(mesh, around, v, mesh.points[v as usize])
 }
 
 /// The worst corner sine, capped by 100 times the shortest-to-longest edge
@@ -397,20 +393,15 @@ fn independent_classes(mesh: &QuadMesh, around: &PointQuads, points: &[u32]) -> 
     classes
 }
 
-/// Moves v towards `target` if the quads around it stay acceptable;
-/// tries the full step, then a half and a quarter.
+/// Moves v as [`accepted_move`] allows; false if it stays.
 fn try_move(mesh: &mut QuadMesh, around: &PointQuads, v: u32, target: DVec2, accept: f64) -> bool {
-    let old = mesh.points[v as usize];
-    let before = local_quality(mesh, around, v);
-    for f in [1.0, 0.5, 0.25] {
-        mesh.points[v as usize] = old.lerp(target, f);
-        let after = local_quality(mesh, around, v);
-        if after > 0.0 && (after >= before || after >= accept) {
-            return true;
+    match accepted_move(mesh, around, v, target, accept) {
+        Some(at) => {
+            mesh.points[v as usize] = at;
+            true
         }
+        None => false,
     }
-    mesh.points[v as usize] = old;
-    false
 }
 
 /// Statistics of `relax`.
@@ -572,26 +563,12 @@ fn hill_climb(mesh: &QuadMesh, around: &PointQuads, v: u32) -> DVec2 {
 
 /// Points of non-square quads and two rings around them, ascending.
 fn active_points(mesh: &QuadMesh, around: &PointQuads) -> Vec<u32> {
-    let mut on = vec![false; mesh.points.len()];
     let distorted: Vec<usize> = (0..mesh.quads.len())
         .into_par_iter()
         .filter(|&q| min_corner_sine(mesh.corners(q)) < 0.99 || aspect(mesh.corners(q)) > 1.05)
         .collect();
-    for q in distorted {
-        for &v in &mesh.quads[q] {
-            on[v as usize] = true;
-        }
-    }
-    for _ in 0..2 {
-        let seeds: Vec<u32> = (0..on.len() as u32).filter(|&v| on[v as usize]).collect();
-        for v in seeds {
-            for &q in around.of(v) {
-                for &w in &mesh.quads[q as usize] {
-                    on[w as usize] = true;
-                }
-            }
-        }
-    }
+    let seeds: Vec<u32> = distorted.into_iter().flat_map(|q| mesh.quads[q]).collect();
+    let on = crate::topology::points_within_rings(mesh, around, &seeds, 2);
     (0..on.len() as u32).filter(|&v| on[v as usize]).collect()
 }
 

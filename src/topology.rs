@@ -91,3 +91,35 @@ impl Topology {
         Topology { around, ring }
     }
 }
+
+/// Marks the points within `rings` quad rings of `seeds` (the seeds included).
+pub fn points_within_rings(
+    mesh: &QuadMesh,
+    around: &PointQuads,
+    seeds: &[u32],
+    rings: usize,
+) -> Vec<bool> {
+    let mut on = vec![false; mesh.points.len()];
+    let mut front = Vec::new();
+    for &v in seeds {
+        if !on[v as usize] {
+            on[v as usize] = true;
+            front.push(v);
+        }
+    }
+    for _ in 0..rings {
+        let mut next = Vec::new();
+        for &v in &front {
+            for &q in around.of(v) {
+                for &w in &mesh.quads[q as usize] {
+                    if !on[w as usize] {
+                        on[w as usize] = true;
+                        next.push(w);
+                    }
+                }
+            }
+        }
+        front = next;
+    }
+    on
+}

@@ -17,11 +17,10 @@ fn mesh(name: &str) -> (serde_json::Value, PathBuf) {
     mesh_with(name, &[])
 }
 
-fn mesh_with(name: &str, extra: &[&str]) -> (serde_json::Value, PathBuf) {
-    let out =
-        std::env::temp_dir().join(format!("archmesh-degenerate-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&out);
-    let run = Command::new(env!("CARGO_BIN_EXE_archmesh"))
+/// `archmesh mesh` on a test image at 0.1 m per pixel into a fresh `out`.
+fn archmesh_on(name: &str, extra: &[&str], out: &Path) -> std::process::Output {
+    let _ = std::fs::remove_dir_all(out);
+    Command::new(env!("CARGO_BIN_EXE_archmesh"))
         .args([
             "mesh",
             image(name).to_str().unwrap(),
@@ -31,9 +30,15 @@ fn mesh_with(name: &str, extra: &[&str]) -> (serde_json::Value, PathBuf) {
         ])
         .args(extra)
         .arg("--out")
-        .arg(&out)
+        .arg(out)
         .output()
-        .expect("runs");
+        .expect("runs")
+}
+
+fn mesh_with(name: &str, extra: &[&str]) -> (serde_json::Value, PathBuf) {
+    let out =
+        std::env::temp_dir().join(format!("archmesh-degenerate-{}-{name}", std::process::id()));
+    let run = archmesh_on(name, extra, &out);
     let stderr = String::from_utf8_lossy(&run.stderr);
     assert!(run.status.success(), "{name}: {stderr}");
     let report: serde_json::Value =
@@ -173,19 +178,7 @@ fn a_solid_reaching_a_side_refuses_that_sides_extension() {
     mesh("fuzz_right_side_touch.bmp");
     let out =
         std::env::temp_dir().join(format!("archmesh-degenerate-{}-extend", std::process::id()));
-    let _ = std::fs::remove_dir_all(&out);
-    let run = Command::new(env!("CARGO_BIN_EXE_archmesh"))
-        .args([
-            "mesh",
-            image("fuzz_right_side_touch.bmp").to_str().unwrap(),
-            "--pixel-size",
-            "0.1",
-            "--extend",
-        ])
-        .arg("--out")
-        .arg(&out)
-        .output()
-        .expect("runs");
+    let run = archmesh_on("fuzz_right_side_touch.bmp", &["--extend"], &out);
     let err = String::from_utf8_lossy(&run.stderr);
     assert!(!run.status.success());
     assert!(

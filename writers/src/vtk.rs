@@ -30,26 +30,17 @@ fn points_3d(mesh: &FaceMesh<'_>) -> Vec<f64> {
     v
 }
 
-/// Cell connectivity in the layout the chosen flavour expects.
-fn vertex_numbers(conn: Vec<u64>, per_cell: usize, legacy: bool) -> VertexNumbers {
+/// Legacy cell connectivity: per cell its vertex count, then its vertices.
+fn legacy_vertices(conn: &[u32], per_cell: usize) -> VertexNumbers {
     let n_cells = conn.len() / per_cell;
-    if legacy {
-        let mut vertices = Vec::with_capacity(n_cells * (per_cell + 1));
-        for c in conn.chunks_exact(per_cell) {
-            vertices.push(per_cell as u32);
-            // Point ids fit in u32: validate caps them below i32::MAX.
-            vertices.extend(c.iter().map(|&x| x as u32));
-        }
-        VertexNumbers::Legacy {
-            num_cells: n_cells as u32,
-            vertices,
-        }
-    } else {
-        let offsets = (1..=n_cells as u64).map(|i| i * per_cell as u64).collect();
-        VertexNumbers::XML {
-            connectivity: conn,
-            offsets,
-        }
+    let mut vertices = Vec::with_capacity(n_cells * (per_cell + 1));
+    for c in conn.chunks_exact(per_cell) {
+        vertices.push(per_cell as u32);
+        vertices.extend_from_slice(c);
+    }
+    VertexNumbers::Legacy {
+        num_cells: n_cells as u32,
+        vertices,
     }
 }
 
@@ -70,35 +61,18 @@ fn cell_data(mesh: &FaceMesh<'_>) -> Attributes {
     }
 }
 
-fn mesh_piece(mesh: &FaceMesh<'_>, legacy: bool) -> UnstructuredGridPiece {
-    let mut conn = Vec::with_capacity(4 * mesh.n_cells());
-    for c in 0..mesh.n_cells() as u32 {
-        conn.extend(mesh.cell(c).iter().map(|&v| v as u64));
-    }
+fn legacy_piece(mesh: &FaceMesh<'_>) -> UnstructuredGridPiece {
+    // Point ids fit in u32: validate caps them below i32::MAX.
+    let conn: Vec<u32> = (0..mesh.n_cells() as u32)
+        .flat_map(|c| mesh.cell(c))
+        .collect();
     UnstructuredGridPiece {
         points: points_3d(mesh).into(),
         cells: Cells {
-            cell_verts: vertex_numbers(conn, 4, legacy),
+            cell_verts: legacy_vertices(&conn, 4),
             types: vec![CellType::Quad; mesh.n_cells()],
         },
         data: cell_data(mesh),
-    }
-}
-
-fn vtk_file(piece: UnstructuredGridPiece, title: &str, version: Version) -> Vtk {
-    // vtkio writes binary data in the byte order given here. Legacy binary
-    // files must be big-endian (VTK's legacy reader assumes it, and crashed
-    // on a little-endian file in testing); XML files declare their order.
-    let byte_order = match version {
-        Version::Legacy { .. } => ByteOrder::BigEndian,
-        _ => ByteOrder::LittleEndian,
-    };
-    Vtk {
-        version,
-        title: title.to_string(),
-        byte_order,
-        data: DataSet::inline(piece),
-        file_path: None,
     }
 }
 
@@ -273,13 +247,16 @@ fn xml_escape(s: &str) -> String {
 }
 
 /// Writes the quads as a legacy binary `.vtk` file (big-endian, as the legacy
-/// format requires). Pass a buffered writer for large meshes.
+/// format requires: VTK's legacy reader assumes it, and crashed on a
+/// little-endian file in testing). Pass a buffered writer for large meshes.
 pub fn write_legacy_vtk<W: Write>(mesh: &FaceMesh<'_>, w: W) -> io::Result<()> {
-    vtk_file(
-        mesh_piece(mesh, true),
-        "archmesh",
-        Version::new_legacy(4, 2),
-    )
+    Vtk {
+        version: Version::new_legacy(4, 2),
+        title: "archmesh".to_string(),
+        byte_order: ByteOrder::BigEndian,
+        data: DataSet::inline(legacy_piece(mesh)),
+        file_path: None,
+    }
     .write_legacy(w)
     .map_err(to_io)
 }
