@@ -175,6 +175,26 @@ impl Field {
     }
 
     /// Lower-left pixel-centre index and fractions for bilinear lookup.
+    /// The pixels `sample` reads for any point in the box lo..=hi (pixel
+    /// units): columns and rows, inclusive. Every sample in the box is a
+    /// convex combination of these pixels, so when they share a sign, so do
+    /// all the samples.
+    pub fn footprint(
+        &self,
+        lo: DVec2,
+        hi: DVec2,
+    ) -> (
+        std::ops::RangeInclusive<usize>,
+        std::ops::RangeInclusive<usize>,
+    ) {
+        let (i_lo, j_lo, _, _) = self.cell_of(lo);
+        let (i_hi, j_hi, _, _) = self.cell_of(hi);
+        (
+            i_lo..=(i_hi + 1).min(self.width - 1),
+            j_lo..=(j_hi + 1).min(self.height - 1),
+        )
+    }
+
     fn cell_of(&self, p: DVec2) -> (usize, usize, f64, f64) {
         let fx = (p.x - 0.5).clamp(0.0, (self.width - 1) as f64);
         let fy = (p.y - 0.5).clamp(0.0, (self.height - 1) as f64);

@@ -10,7 +10,7 @@
 
 use crate::mesh::QuadMesh;
 use crate::pillow::{
-    is_wall_edge, pillow, wall_offsets, with_corner_blocks, with_leaning_neighbours,
+    is_wall_edge, pillow, wall_offsets, with_corner_blocks, with_leaning_neighbours, WallOffsets,
 };
 use crate::quality::{paper_stats, skew_within, PaperStats, QuadQuality};
 use crate::room::{make_room, WallSegment};
@@ -18,6 +18,7 @@ use crate::smooth::{min_corner_sine, move_quality, relax, SmoothOptions};
 use crate::topology::Topology;
 use crate::ArchmeshError;
 use glam::DVec2;
+use rayon::prelude::*;
 
 /// Options of the boundary-layer stage.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
@@ -159,12 +160,13 @@ pub fn add_layers(
     let mut topo_l: Option<Topology> = None;
     let (out, layered, unresolved) = loop {
         attempt += 1;
-        let out = pillow(mesh, &topo.ring, &heights, &scale, &offsets);
-        let mut layered = out.mesh.clone();
+        let mut out = pillow(mesh, &topo.ring, &heights, &scale, &offsets);
+        // The layered mesh is the pillow's, moved out rather than copied.
+        let mut layered = std::mem::take(&mut out.mesh);
         make_room_for_stack(&mut layered, mesh, &topo, &offsets, heights.len());
         let topo_l = topo_l.get_or_insert_with(|| Topology::new(&layered));
         let mut frozen: Vec<bool> = (0..layered.points.len())
-            .map(|v| v >= old_points || offsets[v].is_some())
+            .map(|v| v >= old_points || offsets.is_wall(v))
             .collect();
         if let Some((relaxed, squeezed)) = &previous {
             let rings = heights.len() + RELAX_AGAIN_RINGS;
@@ -237,23 +239,28 @@ fn wall_points_to_compress(
     owner: &[u32],
     old_points: usize,
 ) -> Vec<u32> {
-    let mut out: Vec<u32> = Vec::new();
-    for q in 0..layered.quads.len() {
-        let p = layered.corners(q);
-        if q < core_quads {
-            if move_quality(p) >= POOR_CELL {
-                continue;
-            }
-            let owners = layered.quads[q]
-                .iter()
-                .filter_map(|&w| (w as usize).checked_sub(old_points))
-                .filter_map(|k| owner.get(k).copied());
-            out.extend(owners);
-        } else if min_corner_sine(p) < POOR_CELL {
-            out.extend(wall_edge[q - core_quads]);
-        }
-    }
-    out.sort_unstable();
+    let mut out: Vec<u32> = (0..layered.quads.len())
+        .into_par_iter()
+        .flat_map_iter(|q| {
+            let p = layered.corners(q);
+            let points: Vec<u32> = if q < core_quads {
+                if move_quality(p) >= POOR_CELL {
+                    return Vec::new();
+                }
+                layered.quads[q]
+                    .iter()
+                    .filter_map(|&w| (w as usize).checked_sub(old_points))
+                    .filter_map(|k| owner.get(k).copied())
+                    .collect()
+            } else if min_corner_sine(p) < POOR_CELL {
+                wall_edge[q - core_quads].to_vec()
+            } else {
+                Vec::new()
+            };
+            points
+        })
+        .collect();
+    out.par_sort_unstable();
     out.dedup();
     out
 }
@@ -289,15 +296,14 @@ const RELAX_AGAIN_RINGS: usize = 6;
 fn fit_scale(
     mesh: &QuadMesh,
     topo: &Topology,
-    offsets: &[Option<crate::pillow::Offset>],
+    offsets: &WallOffsets,
     total: f64,
 ) -> Result<(Vec<f64>, usize), ArchmeshError> {
     let mut scale = vec![1.0; mesh.points.len()];
     let room = wall_room(mesh, topo, offsets);
     let (mut walls, mut squeezed) = (0usize, 0usize);
     let mut worst: Option<(f64, usize, f64)> = None;
-    for (v, off) in offsets.iter().enumerate() {
-        let Some(off) = off else { continue };
+    for (v, off) in offsets.iter() {
         walls += 1;
         if off.foot.is_some() {
             continue;
@@ -334,18 +340,16 @@ fn make_room_for_stack(
     layered: &mut QuadMesh,
     core: &QuadMesh,
     topo: &Topology,
-    offsets: &[Option<crate::pillow::Offset>],
+    offsets: &WallOffsets,
     layers: usize,
 ) {
     let old = core.points.len();
     // Pillow numbers the duplicates per wall point in point order.
     let mut outer = vec![u32::MAX; old];
     let mut next = old;
-    for (v, off) in offsets.iter().enumerate() {
-        if off.is_some() {
-            outer[v] = (next + layers - 1) as u32;
-            next += layers;
-        }
+    for (v, _) in offsets.iter() {
+        outer[v] = (next + layers - 1) as u32;
+        next += layers;
     }
     let stack = |v: u32| layered.points[outer[v as usize] as usize] - core.points[v as usize];
     let walls: Vec<WallSegment> = topo
@@ -360,22 +364,16 @@ fn make_room_for_stack(
             stack_b: stack(b),
         })
         .collect();
-    let movable: Vec<bool> = (0..layered.points.len())
-        .map(|v| {
-            v < old
-                && offsets[v].is_none()
-                && !core.tags[v].wall
-                && core.tags[v].frame.count_ones() <= 1
-        })
-        .collect();
-    let slide: Vec<Option<DVec2>> = (0..layered.points.len())
-        .map(|v| match layered.tags[v].frame {
-            0 => None,
-            1 | 2 => Some(DVec2::Y),
-            _ => Some(DVec2::X),
-        })
-        .collect();
-    make_room(layered, &movable, &slide, &walls);
+    let movable = |v: usize| {
+        v < old && !offsets.is_wall(v) && !core.tags[v].wall && core.tags[v].frame.count_ones() <= 1
+    };
+    // Points of the new stacks never move, so the core's tags say it all.
+    let slide = |v: usize| match core.tags[v].frame {
+        0 => None,
+        1 | 2 => Some(DVec2::Y),
+        _ => Some(DVec2::X),
+    };
+    make_room(layered, movable, slide, &walls);
 }
 
 /// Per wall point, the height its stack may take before compression: the
@@ -385,20 +383,14 @@ fn make_room_for_stack(
 /// the lesser room of its two wall neighbours instead, so the layer keeps
 /// its height around the corner rather than pinching to a wedge (the
 /// Reichstag's portico corner: 2e-3 m of room against 1.2e-2 m beside it).
-fn wall_room(
-    mesh: &QuadMesh,
-    topo: &Topology,
-    offsets: &[Option<crate::pillow::Offset>],
-) -> Vec<f64> {
+fn wall_room(mesh: &QuadMesh, topo: &Topology, offsets: &WallOffsets) -> Vec<f64> {
     let mut room = vec![f64::INFINITY; mesh.points.len()];
-    for (v, off) in offsets.iter().enumerate() {
-        if let Some(off) = off {
-            room[v] = room_along(mesh, topo, v as u32, off.dir);
-        }
+    for (v, off) in offsets.iter() {
+        room[v] = room_along(mesh, topo, v as u32, off.dir);
     }
     let mut out = room.clone();
-    for (v, off) in offsets.iter().enumerate() {
-        if off.is_none_or(|o| o.foot.is_some()) {
+    for (v, off) in offsets.iter() {
+        if off.foot.is_some() {
             continue;
         }
         let (p, w) = (topo.ring.prev[v], topo.ring.next[v]);

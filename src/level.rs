@@ -59,11 +59,19 @@ pub struct LevelResult {
 pub fn choose_level(field: &mut Field, opts: &LevelOptions) -> Result<LevelResult, ArchmeshError> {
     check(opts, field)?;
     let mut warnings = Vec::new();
-    let pixels_changed = remove_specks(field, opts.min_feature_px, &mut warnings);
-    let fluid: Vec<bool> = field.values.iter().map(|v| *v >= 0.0).collect();
-    let (w, h) = (field.width, field.height);
-    let fluid_components = count_components(&fluid, w, h, true);
-    let solid_components = count_components(&fluid, w, h, false);
+    let (pixels_changed, fluid_before, solid_before) =
+        remove_specks(field, opts.min_feature_px, &mut warnings);
+    // Unchanged pixels keep their components: count again only after a flip.
+    let (fluid_components, solid_components) = if pixels_changed == 0 {
+        (fluid_before, solid_before)
+    } else {
+        let fluid = fluid_cells(field);
+        let (w, h) = (field.width, field.height);
+        (
+            count_components(&fluid, w, h, true),
+            count_components(&fluid, w, h, false),
+        )
+    };
     let forced = forced_cell(opts, field);
     let (cell_px, topology_preserved) = match forced {
         Some(c) => (
@@ -217,7 +225,17 @@ fn has_saddle(g: &GridSigns) -> bool {
 /// pixel spacing along it (a feature thinner than the cell crosses it).
 fn edges_cross_twice(field: &Field, g: &GridSigns) -> bool {
     let steps = g.h.ceil().max(1.0) as usize;
+    let one_sign = |a: glam::DVec2, b: glam::DVec2| {
+        let (cols, rows) = field.footprint(a.min(b), a.max(b));
+        let first = field.at(*cols.start(), *rows.start()) >= 0.0;
+        rows.into_iter()
+            .all(|j| cols.clone().all(|i| (field.at(i, j) >= 0.0) == first))
+    };
     let crosses_twice = |a: glam::DVec2, b: glam::DVec2| {
+        // Most edges lie in one material: a few sign reads settle them.
+        if one_sign(a, b) {
+            return false;
+        }
         let mut changes = 0;
         let mut prev = field.sample(a) >= 0.0;
         for s in 1..=steps {
@@ -238,8 +256,28 @@ fn edges_cross_twice(field: &Field, g: &GridSigns) -> bool {
 
 /// Connected components of `want`-valued cells: 4-connected for fluid,
 /// 8-connected for solid (the pairing that makes a binary image's topology
-/// well defined).
+/// well defined). Dense labels per cell (`u32::MAX` elsewhere).
 pub fn label_components(cells: &[bool], w: usize, h: usize, want: bool) -> (Vec<u32>, usize) {
+    let runs = label_runs(cells, w, h, want);
+    let mut label = vec![u32::MAX; cells.len()];
+    for (r, &l) in runs.runs.iter().zip(&runs.label) {
+        label[r.y * w + r.start..r.y * w + r.end].fill(l);
+    }
+    (label, runs.count)
+}
+
+/// The components as labelled runs: an image of tens of millions of pixels
+/// has a few runs per row, so per-pixel label arrays (4 bytes a pixel) are
+/// never needed to count, measure or flip components.
+struct RunLabels {
+    runs: Vec<Run>,
+    /// Component of each run, numbered in order of each component's first
+    /// pixel in raster order.
+    label: Vec<u32>,
+    count: usize,
+}
+
+fn label_runs(cells: &[bool], w: usize, h: usize, want: bool) -> RunLabels {
     let eight = !want;
     let runs = row_runs(cells, w, h, want);
     let mut parent: Vec<u32> = (0..runs.len() as u32).collect();
@@ -267,19 +305,23 @@ pub fn label_components(cells: &[bool], w: usize, h: usize, want: bool) -> (Vec<
         }
         prev = row_start..k;
     }
-    // Labels in order of each component's first pixel in raster order.
-    let mut label = vec![u32::MAX; cells.len()];
     let mut label_of_root = vec![u32::MAX; runs.len()];
     let mut count = 0u32;
-    for (i, r) in runs.iter().enumerate() {
-        let root = find(&mut parent, i as u32) as usize;
-        if label_of_root[root] == u32::MAX {
-            label_of_root[root] = count;
-            count += 1;
-        }
-        label[r.y * w + r.start..r.y * w + r.end].fill(label_of_root[root]);
+    let label = (0..runs.len())
+        .map(|i| {
+            let root = find(&mut parent, i as u32) as usize;
+            if label_of_root[root] == u32::MAX {
+                label_of_root[root] = count;
+                count += 1;
+            }
+            label_of_root[root]
+        })
+        .collect();
+    RunLabels {
+        runs,
+        label,
+        count: count as usize,
     }
-    (label, count as usize)
 }
 
 /// A horizontal run of equal cells: row `y`, columns `start..end`.
@@ -290,24 +332,30 @@ struct Run {
     end: usize,
 }
 
+/// The runs of `want` cells, row by row (rows found in parallel, joined in
+/// row order).
 fn row_runs(cells: &[bool], w: usize, h: usize, want: bool) -> Vec<Run> {
-    let mut runs = Vec::new();
-    for y in 0..h {
-        let row = &cells[y * w..(y + 1) * w];
-        let mut x = 0;
-        while x < w {
-            if row[x] != want {
-                x += 1;
-                continue;
+    let per_row: Vec<Vec<Run>> = (0..h)
+        .into_par_iter()
+        .map(|y| {
+            let row = &cells[y * w..(y + 1) * w];
+            let mut runs = Vec::new();
+            let mut x = 0;
+            while x < w {
+                if row[x] != want {
+                    x += 1;
+                    continue;
+                }
+                let start = x;
+                while x < w && row[x] == want {
+                    x += 1;
+                }
+                runs.push(Run { y, start, end: x });
             }
-            let start = x;
-            while x < w && row[x] == want {
-                x += 1;
-            }
-            runs.push(Run { y, start, end: x });
-        }
-    }
-    runs
+            runs
+        })
+        .collect();
+    per_row.concat()
 }
 
 fn find(parent: &mut [u32], mut a: u32) -> u32 {
@@ -330,7 +378,7 @@ fn union(parent: &mut [u32], a: u32, b: u32) {
 }
 
 fn count_components(cells: &[bool], w: usize, h: usize, want: bool) -> usize {
-    label_components(cells, w, h, want).1
+    label_runs(cells, w, h, want).count
 }
 
 #[derive(Clone, Copy)]
@@ -340,40 +388,41 @@ struct ComponentInfo {
     bbox: [usize; 4],
 }
 
-fn component_info(label: &[u32], count: usize, w: usize, h: usize) -> Vec<ComponentInfo> {
+fn component_info(labels: &RunLabels, w: usize, h: usize) -> Vec<ComponentInfo> {
     let mut info = vec![
         ComponentInfo {
             area: 0,
             touches_frame: false,
             bbox: [usize::MAX, usize::MAX, 0, 0]
         };
-        count
+        labels.count
     ];
-    for (k, &l) in label.iter().enumerate() {
-        if l == u32::MAX {
-            continue;
-        }
-        let (x, y) = (k % w, k / w);
+    for (r, &l) in labels.runs.iter().zip(&labels.label) {
         let c = &mut info[l as usize];
-        c.area += 1;
-        c.touches_frame |= x == 0 || y == 0 || x + 1 == w || y + 1 == h;
+        c.area += r.end - r.start;
+        c.touches_frame |= r.start == 0 || r.y == 0 || r.end == w || r.y + 1 == h;
         c.bbox = [
-            c.bbox[0].min(x),
-            c.bbox[1].min(y),
-            c.bbox[2].max(x),
-            c.bbox[3].max(y),
+            c.bbox[0].min(r.start),
+            c.bbox[1].min(r.y),
+            c.bbox[2].max(r.end - 1),
+            c.bbox[3].max(r.y),
         ];
     }
     info
 }
 
-/// Flips pixels of unwanted components; returns how many changed.
-fn remove_specks(field: &mut Field, min_feature: f64, warnings: &mut Vec<String>) -> usize {
+/// Flips pixels of unwanted components; returns how many changed and the
+/// fluid and solid component counts before the change.
+fn remove_specks(
+    field: &mut Field,
+    min_feature: f64,
+    warnings: &mut Vec<String>,
+) -> (usize, usize, usize) {
     let (w, h) = (field.width, field.height);
-    let fluid: Vec<bool> = field.values.iter().map(|v| *v >= 0.0).collect();
-    let mut changed = 0;
-    let (flabel, fcount) = label_components(&fluid, w, h, true);
-    let finfo = component_info(&flabel, fcount, w, h);
+    let fluid = fluid_cells(field);
+    let fluid_runs = label_runs(&fluid, w, h, true);
+    let fcount = fluid_runs.count;
+    let finfo = component_info(&fluid_runs, w, h);
     let main =
         (0..fcount).max_by_key(|&c| (finfo[c].touches_frame, finfo[c].area, std::cmp::Reverse(c)));
     let mut drop_fluid = vec![false; fcount];
@@ -389,8 +438,9 @@ fn remove_specks(field: &mut Field, min_feature: f64, warnings: &mut Vec<String>
             );
         }
     }
-    let (slabel, scount) = label_components(&fluid, w, h, false);
-    let sinfo = component_info(&slabel, scount, w, h);
+    let solid_runs = label_runs(&fluid, w, h, false);
+    let scount = solid_runs.count;
+    let sinfo = component_info(&solid_runs, w, h);
     let drop_solid: Vec<bool> = sinfo
         .iter()
         .map(|c| {
@@ -410,18 +460,24 @@ fn remove_specks(field: &mut Field, min_feature: f64, warnings: &mut Vec<String>
             );
         }
     }
-    for k in 0..field.values.len() {
-        let to_solid = flabel[k] != u32::MAX && drop_fluid[flabel[k] as usize];
-        let to_fluid = slabel[k] != u32::MAX && drop_solid[slabel[k] as usize];
-        if to_solid {
-            field.values[k] = -127.0;
-            changed += 1;
-        } else if to_fluid {
-            field.values[k] = 127.0;
-            changed += 1;
+    let mut changed = 0;
+    for (labels, drop, value) in [
+        (&fluid_runs, &drop_fluid, -127.0),
+        (&solid_runs, &drop_solid, 127.0),
+    ] {
+        for (r, &l) in labels.runs.iter().zip(&labels.label) {
+            if drop[l as usize] {
+                field.values[r.y * w + r.start..r.y * w + r.end].fill(value);
+                changed += r.end - r.start;
+            }
         }
     }
-    changed
+    (changed, fcount, scount)
+}
+
+/// Per pixel, whether it is fluid (F ≥ α).
+fn fluid_cells(field: &Field) -> Vec<bool> {
+    field.values.par_iter().map(|v| *v >= 0.0).collect()
 }
 
 fn note(warnings: &mut Vec<String>, what: &str, c: &ComponentInfo, px: f64, h: usize) {

@@ -172,25 +172,72 @@ impl QuadMesh {
 
     /// `boundary_edges` with the point → quads map already at hand.
     pub fn boundary_edges_with(&self, around: &crate::topology::PointQuads) -> Vec<BoundaryEdge> {
-        let has_reverse = |a: u32, b: u32| {
-            around.of(a).iter().any(|&q| {
-                let c = &self.quads[q as usize];
-                (0..4).any(|k| c[k] == b && c[(k + 1) % 4] == a)
-            })
-        };
-        (0..self.quads.len())
+        // Per point a: the edges a→b of its quads whose b is a's predecessor
+        // in none of them (that quad would hold b→a). Each quad's corners
+        // are read once per point, not once per edge and neighbour quad.
+        const CHUNK: u32 = 4096;
+        let n = self.points.len() as u32;
+        let per_chunk: Vec<Vec<(u32, u8, u32, u32)>> = (0..n.div_ceil(CHUNK))
             .into_par_iter()
-            .flat_map_iter(|q| {
-                let c = self.quads[q];
-                (0..4).filter_map(move |k| {
-                    let (a, b) = (c[k], c[(k + 1) % 4]);
-                    (!has_reverse(a, b)).then_some(BoundaryEdge {
-                        nodes: [a, b],
-                        quad: q as u32,
-                    })
-                })
+            .map(|c| {
+                let mut found = Vec::new();
+                let (mut preds, mut succs) = (Vec::new(), Vec::new());
+                for a in c * CHUNK..((c + 1) * CHUNK).min(n) {
+                    preds.clear();
+                    succs.clear();
+                    for (q, k, pred, succ) in self.corners_of(around, a) {
+                        preds.push(pred);
+                        succs.push((q, k, succ));
+                    }
+                    for &(q, k, b) in &succs {
+                        if !preds.contains(&b) {
+                            found.push((q, k, a, b));
+                        }
+                    }
+                }
+                found
+            })
+            .collect();
+        let mut found = per_chunk.concat();
+        // By quad, then local edge: the order the callers rely on.
+        found.par_sort_unstable_by_key(|&(q, k, _, _)| (q, k));
+        found
+            .into_iter()
+            .map(|(q, _, a, b)| BoundaryEdge {
+                nodes: [a, b],
+                quad: q,
             })
             .collect()
+    }
+
+    /// The corners at point a of the quads around it: (quad, local index,
+    /// the corner before a, the corner after a).
+    fn corners_of<'a>(
+        &'a self,
+        around: &'a crate::topology::PointQuads,
+        a: u32,
+    ) -> impl Iterator<Item = (u32, u8, u32, u32)> + 'a {
+        around.of(a).iter().flat_map(move |&q| {
+            let c = self.quads[q as usize];
+            (0..4)
+                .filter(move |&k| c[k] == a)
+                .map(move |k| (q, k as u8, c[(k + 3) % 4], c[(k + 1) % 4]))
+        })
+    }
+
+    /// Whether two corners of the quads around some point a leave a towards
+    /// the same point (one directed edge used twice).
+    fn repeats_a_directed_edge(&self, around: &crate::topology::PointQuads) -> bool {
+        const CHUNK: u32 = 4096;
+        let n = self.points.len() as u32;
+        (0..n.div_ceil(CHUNK)).into_par_iter().any(|c| {
+            let mut succs: Vec<u32> = Vec::new();
+            (c * CHUNK..((c + 1) * CHUNK).min(n)).any(|a| {
+                succs.clear();
+                succs.extend(self.corners_of(around, a).map(|(_, _, _, succ)| succ));
+                (1..succs.len()).any(|i| succs[..i].contains(&succs[i]))
+            })
+        })
     }
 
     /// The invariants of a valid conforming all-quad mesh:
@@ -295,22 +342,29 @@ impl QuadMesh {
                 (0..4).any(|k| c[k] == a && c[(k + 1) % 4] == b)
             })
         };
-        let edge_defect = (0..self.quads.len()).into_par_iter().find_map_first(|q| {
-            let c = self.quads[q];
-            (0..4).find_map(|k| {
-                let (a, b) = (c[k], c[(k + 1) % 4]);
-                // Allocates only for the defect itself.
-                (using(a, b).count() > 1).then(|| {
-                    let quads: Vec<u32> = using(a, b).collect();
-                    MeshDefect::EdgeSameDirection {
-                        a,
-                        b,
-                        count: quads.len(),
-                        quads,
-                    }
+        // Almost always there is none: find that out per point first (each
+        // quad read once per corner), and only then look for the first
+        // defect in quad order.
+        let edge_defect = if !self.repeats_a_directed_edge(&around) {
+            None
+        } else {
+            (0..self.quads.len()).into_par_iter().find_map_first(|q| {
+                let c = self.quads[q];
+                (0..4).find_map(|k| {
+                    let (a, b) = (c[k], c[(k + 1) % 4]);
+                    // Allocates only for the defect itself.
+                    (using(a, b).count() > 1).then(|| {
+                        let quads: Vec<u32> = using(a, b).collect();
+                        MeshDefect::EdgeSameDirection {
+                            a,
+                            b,
+                            count: quads.len(),
+                            quads,
+                        }
+                    })
                 })
             })
-        });
+        };
         if let Some(defect) = edge_defect {
             return Err(defect);
         }

@@ -168,7 +168,7 @@ struct Guide {
 fn pillow_guides(
     old_points: usize,
     ring: &BoundaryRing,
-    offsets: &[Option<crate::pillow::Offset>],
+    offsets: &crate::pillow::WallOffsets,
     owner: &[u32],
 ) -> Vec<Option<Guide>> {
     // One layer: each wall point has exactly one duplicate.
@@ -178,7 +178,7 @@ fn pillow_guides(
     }
     let mut out = vec![None; old_points + owner.len()];
     for (k, &v) in owner.iter().enumerate() {
-        let Some(off) = &offsets[v as usize] else {
+        let Some(off) = offsets.get(v as usize) else {
             continue;
         };
         let beside = [ring.prev[v as usize], ring.next[v as usize]]

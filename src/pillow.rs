@@ -47,14 +47,68 @@ pub struct Offset {
     pub block: Option<[DVec2; 2]>,
 }
 
-/// Offsets for all points on wall edges (None elsewhere).
-pub fn wall_offsets(mesh: &QuadMesh, ring: &BoundaryRing) -> Vec<Option<Offset>> {
+/// The offsets of the wall points, stored for those points only: a mesh of
+/// millions of points has a few thousand on its walls, and a dense
+/// `Vec<Option<Offset>>` (96 bytes a point) cost the layer stages more
+/// time in memory traffic than their arithmetic.
+#[derive(Debug, Clone)]
+pub struct WallOffsets {
+    /// Per mesh point, its index in `list`; `NO_SLOT` off the walls.
+    slot: Vec<u32>,
+    /// The wall points' offsets, ascending by point.
+    list: Vec<(u32, Offset)>,
+}
+
+const NO_SLOT: u32 = u32::MAX;
+
+impl WallOffsets {
+    fn from_sorted(points: usize, list: Vec<(u32, Offset)>) -> Self {
+        let mut slot = vec![NO_SLOT; points];
+        for (k, (v, _)) in list.iter().enumerate() {
+            slot[*v as usize] = k as u32;
+        }
+        WallOffsets { slot, list }
+    }
+
+    /// The offset of point v, if it stands on a wall edge.
+    pub fn get(&self, v: usize) -> Option<&Offset> {
+        match self.slot.get(v) {
+            Some(&k) if k != NO_SLOT => Some(&self.list[k as usize].1),
+            _ => None,
+        }
+    }
+
+    pub fn is_wall(&self, v: usize) -> bool {
+        self.get(v).is_some()
+    }
+
+    /// (point, offset), ascending by point.
+    pub fn iter(&self) -> impl Iterator<Item = (usize, &Offset)> + '_ {
+        self.list.iter().map(|(v, o)| (*v as usize, o))
+    }
+
+    fn iter_mut(&mut self) -> impl Iterator<Item = (usize, &mut Offset)> + '_ {
+        self.list.iter_mut().map(|(v, o)| (*v as usize, o))
+    }
+
+    fn get_mut(&mut self, v: usize) -> Option<&mut Offset> {
+        match self.slot.get(v) {
+            Some(&k) if k != NO_SLOT => Some(&mut self.list[k as usize].1),
+            _ => None,
+        }
+    }
+}
+
+/// Offsets for all points on wall edges.
+pub fn wall_offsets(mesh: &QuadMesh, ring: &BoundaryRing) -> WallOffsets {
     let tags = &mesh.tags;
-    (0..mesh.points.len() as u32)
-        .map(|v| {
-            if !ring.is_boundary(v) {
-                return None;
-            }
+    // Every wall point has a boundary edge: walk the edges, not the points.
+    let mut on_boundary: Vec<u32> = ring.edges().map(|[a, _]| a).collect();
+    on_boundary.sort_unstable();
+    on_boundary.dedup();
+    let list = on_boundary
+        .into_iter()
+        .filter_map(|v| {
             let (p, w) = (ring.prev[v as usize], ring.next[v as usize]);
             let (in_wall, out_wall) = (is_wall_edge(tags, p, v), is_wall_edge(tags, v, w));
             let pos = |i: u32| mesh.points[i as usize];
@@ -76,8 +130,10 @@ pub fn wall_offsets(mesh: &QuadMesh, ring: &BoundaryRing) -> Vec<Option<Offset>>
                 (false, true) => Some(foot_offset(mesh, v, p)),
                 (true, false) => Some(foot_offset(mesh, v, w)),
             }
+            .map(|o| (v, o))
         })
-        .collect()
+        .collect();
+    WallOffsets::from_sorted(mesh.points.len(), list)
 }
 
 fn foot_offset(mesh: &QuadMesh, v: u32, along: u32) -> Offset {
@@ -104,37 +160,38 @@ fn foot_offset(mesh: &QuadMesh, v: u32, along: u32) -> Offset {
 pub fn with_leaning_neighbours(
     mesh: &QuadMesh,
     ring: &BoundaryRing,
-    mut offsets: Vec<Option<Offset>>,
+    mut offsets: WallOffsets,
     max_turn_deg: f64,
-) -> Vec<Option<Offset>> {
+) -> WallOffsets {
     let turn = |v: u32| crate::topology::turn_deg(mesh, ring, v);
-    let plain = |o: &Option<Offset>| {
-        o.as_ref()
-            .is_some_and(|o| o.foot.is_none() && o.block.is_none())
-    };
-    let mut lean = vec![None::<f64>; offsets.len()];
-    let mut claims = vec![0u8; offsets.len()];
-    for c in 0..offsets.len() as u32 {
-        if !plain(&offsets[c as usize]) || !ring.is_boundary(c) {
+    let plain = |o: Option<&Offset>| o.is_some_and(|o| o.foot.is_none() && o.block.is_none());
+    // (neighbour, lean angle), in corner order; a neighbour claimed by two
+    // corners does not lean.
+    let mut leans: Vec<(u32, f64)> = Vec::new();
+    for (c, c_off) in offsets.iter() {
+        if !plain(Some(c_off)) {
             continue;
         }
-        let t = turn(c);
+        let t = turn(c as u32);
         if !(15.0..=max_turn_deg).contains(&t) {
             continue;
         }
-        let c_dir = offsets[c as usize].as_ref().map_or(DVec2::ZERO, |o| o.dir);
-        for n in [ring.prev[c as usize], ring.next[c as usize]] {
-            if !plain(&offsets[n as usize]) || turn(n) >= 10.0 {
+        for n in [ring.prev[c], ring.next[c]] {
+            let n_off = offsets.get(n as usize);
+            if !plain(n_off) || turn(n) >= 10.0 {
                 continue;
             }
-            let n_dir = offsets[n as usize].as_ref().map_or(DVec2::ZERO, |o| o.dir);
-            lean[n as usize] = Some(-0.5 * n_dir.angle_to(c_dir));
-            claims[n as usize] += 1;
+            let n_dir = n_off.map_or(DVec2::ZERO, |o| o.dir);
+            leans.push((n, -0.5 * n_dir.angle_to(c_off.dir)));
         }
     }
-    for (v, off) in offsets.iter_mut().enumerate() {
-        if let (Some(a), Some(o), 1) = (lean[v], off.as_mut(), claims[v]) {
-            o.dir = DVec2::from_angle(a).rotate(o.dir);
+    // Stable: a lone claim keeps its angle, and the result does not depend
+    // on the order the corners were visited in beyond that.
+    leans.sort_by_key(|(n, _)| *n);
+    for group in leans.chunk_by(|a, b| a.0 == b.0) {
+        let [(n, a)] = group else { continue };
+        if let Some(o) = offsets.get_mut(*n as usize) {
+            o.dir = DVec2::from_angle(*a).rotate(o.dir);
             o.mitre /= a.cos();
         }
     }
@@ -151,14 +208,14 @@ pub fn with_leaning_neighbours(
 pub fn with_corner_blocks(
     mesh: &QuadMesh,
     ring: &BoundaryRing,
-    mut offsets: Vec<Option<Offset>>,
+    mut offsets: WallOffsets,
     max_off_square_deg: f64,
-) -> Vec<Option<Offset>> {
+) -> WallOffsets {
     let pos = |i: u32| mesh.points[i as usize];
-    for (v, off) in offsets.iter_mut().enumerate() {
-        let Some(off) = off.as_mut().filter(|o| o.foot.is_none()) else {
+    for (v, off) in offsets.iter_mut() {
+        if off.foot.is_some() {
             continue;
-        };
+        }
         let (p, w, c) = (ring.prev[v], ring.next[v], v as u32);
         let (to_p, to_w) = (
             (pos(p) - pos(c)).normalize_or_zero(),
@@ -193,7 +250,7 @@ pub fn pillow(
     ring: &BoundaryRing,
     distances: &[f64],
     scale: &[f64],
-    offsets: &[Option<Offset>],
+    offsets: &WallOffsets,
 ) -> Pillowed {
     let n_layers = distances.len();
     let mut points = mesh.points.clone();
@@ -201,17 +258,10 @@ pub fn pillow(
     let mut owner = Vec::new();
     // dup[v] = index of v¹ (layers follow consecutively); u32::MAX if none.
     let mut dup = vec![u32::MAX; mesh.points.len()];
-    for (v, off) in offsets.iter().enumerate() {
-        let Some(off) = off else { continue };
+    for (v, off) in offsets.iter() {
         dup[v] = points.len() as u32;
-        let total = distances.last().copied().unwrap_or(0.0) * off.mitre * scale[v];
-        let shrink = if total > off.cap {
-            off.cap / total
-        } else {
-            1.0
-        };
-        for d in squeezed(distances, scale[v] * shrink) {
-            points.push(mesh.points[v] + off.dir * (d * off.mitre));
+        for p in stack(mesh.points[v], off, distances, scale[v]) {
+            points.push(p);
             tags.push(match off.foot {
                 Some(side) => PointTag {
                     frame: side,
@@ -223,6 +273,12 @@ pub fn pillow(
         }
     }
     let blocks = corner_blocks(mesh, ring, distances, scale, offsets, points.len() as u32);
+    let block_of = |v: u32| {
+        blocks
+            .binary_search_by_key(&v, |b| b.corner)
+            .ok()
+            .map(|k| &blocks[k])
+    };
     let outer = |v: u32| {
         if dup[v as usize] == u32::MAX {
             v
@@ -254,11 +310,11 @@ pub fn pillow(
             continue;
         }
         // The edge's ends inside a block stand on the block's outer column.
-        let start = |k: usize| match &blocks[a as usize] {
+        let start = |k: usize| match block_of(a) {
             Some(bl) => block_point(bl, k, n_layers),
             None => at(a, k),
         };
-        let end = |k: usize| match &blocks[b as usize] {
+        let end = |k: usize| match block_of(b) {
             Some(bl) => block_point(bl, n_layers, k),
             None => at(b, k),
         };
@@ -269,7 +325,7 @@ pub fn pillow(
             wall_edge.push([wall_a, wall_b]);
         }
     }
-    for bl in blocks.iter().flatten() {
+    for bl in &blocks {
         let n = n_layers;
         for i in 1..=n {
             for j in 1..=n {
@@ -296,7 +352,7 @@ pub fn pillow(
             }
         }
     }
-    for bl in blocks.into_iter().flatten() {
+    for bl in blocks {
         owner.extend(std::iter::repeat_n(bl.corner, bl.points.len()));
         points.extend(bl.points);
         tags.extend(bl.tags);
@@ -311,6 +367,46 @@ pub fn pillow(
         wall_edge,
         owner,
     }
+}
+
+/// The points of v's stack, from the wall out: `distances` scaled by
+/// `scale_v`, compressed to fit the offset's cap, along its direction.
+fn stack(at: DVec2, off: &Offset, distances: &[f64], scale_v: f64) -> impl Iterator<Item = DVec2> {
+    let total = distances.last().copied().unwrap_or(0.0) * off.mitre * scale_v;
+    let shrink = if total > off.cap {
+        off.cap / total
+    } else {
+        1.0
+    };
+    let (dir, mitre) = (off.dir, off.mitre);
+    squeezed(distances, scale_v * shrink)
+        .into_iter()
+        .map(move |d| at + dir * (d * mitre))
+}
+
+/// Moves the stacks of `out`, the pillow of `mesh` with these `distances`
+/// and `offsets`, to the new `scale`, in place: the same result as a new
+/// pillow without rebuilding the mesh (the connectivity does not depend on
+/// the scale). Not when a corner is marked for a block, whose existence
+/// does depend on it: then false, and `out` is left as it was.
+pub fn restack(
+    out: &mut Pillowed,
+    mesh: &QuadMesh,
+    distances: &[f64],
+    scale: &[f64],
+    offsets: &WallOffsets,
+) -> bool {
+    if offsets.iter().any(|(_, o)| o.block.is_some()) {
+        return false;
+    }
+    let mut next = mesh.points.len();
+    for (v, off) in offsets.iter() {
+        for p in stack(mesh.points[v], off, distances, scale[v]) {
+            out.mesh.points[next] = p;
+            next += 1;
+        }
+    }
+    true
 }
 
 /// The grid of one concave corner's block: its (N + 1)² points but the
@@ -374,26 +470,31 @@ fn block_slot(n: usize, i: usize, j: usize) -> u32 {
 /// enough: the block reaches `H_N / sin φ` along each wall (φ the fluid
 /// angle), and each edge must be `BLOCK_ROOM` times that (plus the next
 /// point's own block's reach) long. Their points are numbered from
-/// `first_point`, after all stacks.
+/// `first_point`, after all stacks. Ascending by corner point.
 fn corner_blocks(
     mesh: &QuadMesh,
     ring: &BoundaryRing,
     distances: &[f64],
     scale: &[f64],
-    offsets: &[Option<Offset>],
+    offsets: &WallOffsets,
     first_point: u32,
-) -> Vec<Option<Block>> {
+) -> Vec<Block> {
     let n = distances.len();
     let total = distances.last().copied().unwrap_or(0.0);
     let pos = |i: u32| mesh.points[i as usize];
     let reach = |v: usize| -> Option<f64> {
-        let [to_p, to_w] = offsets[v].as_ref()?.block?;
+        let [to_p, to_w] = offsets.get(v)?.block?;
         let sin = to_p.perp_dot(to_w).abs();
         (sin > 0.5).then(|| total * scale[v] / sin)
     };
     let mut next = first_point;
-    (0..mesh.points.len())
-        .map(|v| {
+    // Only marked corners can hold a block: walk those, not every point.
+    let marked = offsets
+        .iter()
+        .filter(|(_, o)| o.block.is_some())
+        .map(|(v, _)| v);
+    marked
+        .filter_map(|v| {
             let r = reach(v)?;
             let (p, w) = (ring.prev[v], ring.next[v]);
             // The wall cell left between the block and the next wall point
@@ -405,7 +506,7 @@ fn corner_blocks(
             if !(clear(p) && clear(w)) {
                 return None;
             }
-            let [to_p, to_w] = offsets[v].as_ref()?.block?;
+            let [to_p, to_w] = offsets.get(v)?.block?;
             let sin = to_p.perp_dot(to_w).abs();
             let at = squeezed(distances, scale[v]);
             let coord = |k: usize| if k == 0 { 0.0 } else { at[k - 1] / sin };

@@ -14,6 +14,7 @@
 
 use crate::mesh::QuadMesh;
 use glam::DVec2;
+use rayon::prelude::*;
 
 /// A core point this many stack heights from the nearest wall point no
 /// longer moves.
@@ -50,8 +51,8 @@ impl WallSegment {
 /// None for a free point.
 pub fn make_room(
     mesh: &mut QuadMesh,
-    movable: &[bool],
-    slide: &[Option<DVec2>],
+    movable: impl Fn(usize) -> bool + Sync,
+    slide: impl Fn(usize) -> Option<DVec2> + Sync,
     walls: &[WallSegment],
 ) -> usize {
     let longest = walls
@@ -65,24 +66,29 @@ pub fn make_room(
     // A bin as large as the reach plus half an edge: every segment that can
     // move a point has its midpoint in the point's 3×3 bins.
     let grid = Buckets::new(walls, REACH * longest + edge);
-    let mut moved = 0;
-    for v in 0..mesh.points.len() {
-        if !movable[v] {
-            continue;
-        }
-        let p = mesh.points[v];
-        let Some(d) = grid.displacement(p, walls) else {
-            continue;
-        };
-        let d = match slide[v] {
-            Some(t) => t * d.dot(t),
-            None => d,
-        };
-        if d != DVec2::ZERO {
-            mesh.points[v] = p + d;
-            moved += 1;
-        }
-    }
+    // Each point's move reads only the walls, so all points move at once.
+    let moved: usize = mesh
+        .points
+        .par_iter_mut()
+        .enumerate()
+        .map(|(v, p)| {
+            if !movable(v) {
+                return 0;
+            }
+            let Some(d) = grid.displacement(*p, walls) else {
+                return 0;
+            };
+            let d = match slide(v) {
+                Some(t) => t * d.dot(t),
+                None => d,
+            };
+            if d == DVec2::ZERO {
+                return 0;
+            }
+            *p += d;
+            1
+        })
+        .sum();
     moved
 }
 
@@ -199,7 +205,7 @@ mod tests {
             stack_a: DVec2::new(0.0, 0.1),
             stack_b: DVec2::new(0.0, 0.1),
         }];
-        let moved = make_room(&mut mesh, &[true; 3], &[None; 3], &walls);
+        let moved = make_room(&mut mesh, |_| true, |_| None, &walls);
         assert_eq!(moved, 2);
         approx::assert_relative_eq!(mesh.points[0].y, 0.1, epsilon = 1e-12);
         approx::assert_relative_eq!(mesh.points[1].y, 0.2, epsilon = 1e-12);
@@ -219,7 +225,7 @@ mod tests {
             stack_a: DVec2::new(0.1, 0.1),
             stack_b: DVec2::new(0.1, 0.1),
         }];
-        make_room(&mut mesh, &[true], &[Some(DVec2::Y)], &walls);
+        make_room(&mut mesh, |_| true, |_| Some(DVec2::Y), &walls);
         assert_eq!(mesh.points[0].x, 0.0);
         assert!(mesh.points[0].y > 0.05);
     }

@@ -15,7 +15,7 @@
 
 use crate::field::Field;
 use crate::mesh::{corner_areas, QuadMesh};
-use crate::pillow::{is_wall_edge, left_normal, pillow, wall_offsets};
+use crate::pillow::{is_wall_edge, left_normal, pillow, restack, wall_offsets};
 use crate::topology::{BoundaryRing, PointQuads, Topology};
 use glam::DVec2;
 use rayon::prelude::*;
@@ -233,9 +233,19 @@ fn cleanup_layer(
         vec![false; mesh.quads.len()]
     };
     let mut out = pillow(mesh, ring, &[fraction], &scale, &offsets);
+    // Only the quads the layer touches can change from try to try: the old
+    // quads at wall points and the layer's own.
+    let old = mesh.quads.len();
+    let touched: Vec<usize> = (0..old)
+        .into_par_iter()
+        .filter(|&q| mesh.quads[q].iter().any(|&v| offsets.is_wall(v as usize)))
+        .chain((old..out.mesh.quads.len()).into_par_iter())
+        .collect();
     for _ in 1..TRIES {
-        let bad: Vec<usize> = inverted_quads(&out.mesh)
-            .into_iter()
+        let bad: Vec<usize> = touched
+            .par_iter()
+            .copied()
+            .filter(|&q| is_inverted(&out.mesh, q))
             .filter(|&q| !inverted_before.get(q).copied().unwrap_or(false))
             .collect();
         if bad.is_empty() {
@@ -244,7 +254,6 @@ fn cleanup_layer(
         // Old quads keep their index in the pillowed mesh; the layer quads
         // follow, one per wall edge, and invert in narrow fluid wedges where
         // the offsets of both sides cross.
-        let old = mesh.quads.len();
         for q in bad {
             let points: &[u32] = if q < old {
                 &mesh.quads[q]
@@ -255,20 +264,15 @@ fn cleanup_layer(
                 scale[v as usize] *= 0.5;
             }
         }
-        out = pillow(mesh, ring, &[fraction], &scale, &offsets);
+        if !restack(&mut out, mesh, &[fraction], &scale, &offsets) {
+            out = pillow(mesh, ring, &[fraction], &scale, &offsets);
+        }
     }
     out.mesh
 }
 
 fn is_inverted(mesh: &QuadMesh, q: usize) -> bool {
     corner_areas(mesh.corners(q)).iter().any(|a| *a <= 0.0)
-}
-
-fn inverted_quads(mesh: &QuadMesh) -> Vec<usize> {
-    (0..mesh.quads.len())
-        .into_par_iter()
-        .filter(|&q| is_inverted(mesh, q))
-        .collect()
 }
 
 /// Worst quad quality around v, as the smoother sees it.
@@ -426,7 +430,13 @@ pub fn relax(
         sharp_corners: pin.iter().filter(|p| **p).count(),
         ..Default::default()
     };
-    let movable: Vec<u32> = active_points(mesh, around)
+    let active = active_points(mesh, around);
+    // Every other quad is square and none of its points moves: the poor
+    // quads are found among these.
+    let mut near: Vec<u32> = active.iter().flat_map(|&v| around.of(v)).copied().collect();
+    near.par_sort_unstable();
+    near.dedup();
+    let movable: Vec<u32> = active
         .into_iter()
         .filter(|&v| !frozen[v as usize] && !pin[v as usize])
         .collect();
@@ -459,11 +469,13 @@ pub fn relax(
             }
         }
     }
-    stats.poor_quads_left = optimise_worst(mesh, around, ring, frozen, &pin, opts.optimise_below);
+    let fixed = Fixed { frozen, pin: &pin };
+    stats.poor_quads_left = optimise_worst(mesh, around, ring, &near, fixed, opts.optimise_below);
     stats
 }
 
-/// Hill-climbing on the worst quads: each free interior point of a quad
+/// Hill-climbing on the worst of the `candidates` (the only quads that can
+/// be poor): each free interior point of a quad
 /// whose scaled Jacobian is below `threshold` tries eight directions at a
 /// shrinking step and keeps the position that raises the worst scaled
 /// Jacobian around it the most. Laplacian-type smoothing cannot undo the
@@ -472,22 +484,25 @@ fn optimise_worst(
     mesh: &mut QuadMesh,
     around: &PointQuads,
     ring: &BoundaryRing,
-    frozen: &[bool],
-    pin: &[bool],
+    candidates: &[u32],
+    fixed: Fixed,
     threshold: f64,
 ) -> usize {
-    let poor = |mesh: &QuadMesh| -> Vec<usize> {
-        (0..mesh.quads.len())
-            .into_par_iter()
-            .filter(|&q| move_quality(mesh.corners(q)) < threshold)
+    let poor = |mesh: &QuadMesh| -> Vec<u32> {
+        candidates
+            .par_iter()
+            .copied()
+            .filter(|&q| move_quality(mesh.corners(q as usize)) < threshold)
             .collect()
     };
     for _sweep in 0..OPTIMISE_SWEEPS {
         let worst = poor(mesh);
         let mut bad: Vec<u32> = worst
             .into_iter()
-            .flat_map(|q| mesh.quads[q])
-            .filter(|&v| !frozen[v as usize] && !pin[v as usize] && !ring.is_boundary(v))
+            .flat_map(|q| mesh.quads[q as usize])
+            .filter(|&v| {
+                !fixed.frozen[v as usize] && !fixed.pin[v as usize] && !ring.is_boundary(v)
+            })
             .collect();
         bad.sort_unstable();
         bad.dedup();
@@ -505,6 +520,14 @@ fn optimise_worst(
         }
     }
     poor(mesh).len()
+}
+
+/// The points the hill climb must leave: frozen by the caller, or pinned
+/// sharp corners.
+#[derive(Clone, Copy)]
+struct Fixed<'a> {
+    frozen: &'a [bool],
+    pin: &'a [bool],
 }
 
 /// Hill-climbing sweeps over the worst quads.

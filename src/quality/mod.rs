@@ -36,6 +36,8 @@ use glam::DVec2;
 use rayon::prelude::*;
 use serde::Serialize;
 
+mod summary;
+
 /// Verdict's `VERDICT_DBL_MAX`: the value returned for an undefined metric that
 /// would be infinite (e.g. the condition number of a degenerate corner), and
 /// the clamp applied to every metric.  Kept finite so that JSON stays valid.
@@ -586,19 +588,46 @@ pub fn quad_quality(p: [DVec2; 4]) -> QuadQuality {
 /// Returns one value per point; a point used by no quad gets `NaN`.
 /// Quads referring to a point out of range are skipped.
 pub fn vertex_scaled_jacobian(points: &[DVec2], quads: &[[u32; 4]]) -> Vec<f64> {
-    let mut v = vec![f64::NAN; points.len()];
-    for q in quads {
+    use std::sync::atomic::{AtomicU64, Ordering};
+    // A minimum is exact whatever the order, so the quads can be visited
+    // in parallel: each point's slot holds its minimum so far as an
+    // order-preserving integer key (u64::MAX: no quad yet).
+    let slots: Vec<AtomicU64> = (0..points.len())
+        .map(|_| AtomicU64::new(u64::MAX))
+        .collect();
+    quads.par_iter().for_each(|q| {
         let Some(p) = gather(points, q) else {
-            continue;
+            return;
         };
         let s = corner_sines(p);
         for k in 0..4 {
-            let slot = &mut v[q[k] as usize];
-            // f64::min ignores the NaN placeholder.
-            *slot = slot.min(s[k]);
+            if !s[k].is_nan() {
+                slots[q[k] as usize].fetch_min(order_key(s[k]), Ordering::Relaxed);
+            }
         }
+    });
+    slots
+        .into_iter()
+        .map(|a| match a.into_inner() {
+            u64::MAX => f64::NAN,
+            key => from_order_key(key),
+        })
+        .collect()
+}
+
+/// An integer that orders as the (non-NaN) float does: negative floats have
+/// all bits flipped, the others only their sign bit.
+fn order_key(x: f64) -> u64 {
+    let b = x.to_bits();
+    if b >> 63 == 1 {
+        !b
+    } else {
+        b | (1 << 63)
     }
-    v
+}
+
+fn from_order_key(k: u64) -> f64 {
+    f64::from_bits(if k >> 63 == 1 { k & !(1 << 63) } else { !k })
 }
 
 fn gather(points: &[DVec2], q: &[u32; 4]) -> Option<[DVec2; 4]> {
@@ -620,14 +649,6 @@ fn stats_with<F>(n: usize, f: F) -> Stats
 where
     F: Fn(usize) -> f64 + Sync,
 {
-    if n == 0 {
-        return Stats {
-            avg: 0.0,
-            std: 0.0,
-            max: 0.0,
-            min: 0.0,
-        };
-    }
     let chunks = n.div_ceil(REDUCTION_CHUNK);
     let range = |c: usize| (c * REDUCTION_CHUNK)..((c + 1) * REDUCTION_CHUNK).min(n);
     let partial: Vec<(f64, f64, f64)> = (0..chunks)
@@ -662,21 +683,7 @@ where
         })
         .collect();
     let ss: f64 = partial_sq.into_iter().fold(0.0, |a, b| a + b);
-    if min > max {
-        // Every value was NaN.
-        return Stats {
-            avg: f64::NAN,
-            std: f64::NAN,
-            max: f64::NAN,
-            min: f64::NAN,
-        };
-    }
-    Stats {
-        avg,
-        std: (ss / n as f64).sqrt(),
-        max,
-        min,
-    }
+    summary::finish(n, min, max, avg, ss)
 }
 
 /// Statistics of a slice of values (deterministic; empty → all zeros;
@@ -771,6 +778,20 @@ pub fn histogram(values: &[f64], bins: usize) -> Histogram {
     histogram_with(values.len(), |i| values[i], bins)
 }
 
+/// `bins` equal bins over [lo, hi]: their `bins + 1` edges, the last exactly hi.
+fn bin_edges(lo: f64, hi: f64, bins: usize) -> Vec<f64> {
+    let width = hi - lo;
+    (0..=bins)
+        .map(|i| {
+            if i == bins {
+                hi
+            } else {
+                lo + width * (i as f64 / bins as f64)
+            }
+        })
+        .collect()
+}
+
 fn histogram_with<F>(n: usize, f: F, bins: usize) -> Histogram
 where
     F: Fn(usize) -> f64 + Sync,
@@ -811,15 +832,7 @@ where
         (lo - 0.5, hi + 0.5)
     };
     let width = hi - lo;
-    let edges: Vec<f64> = (0..=bins)
-        .map(|i| {
-            if i == bins {
-                hi
-            } else {
-                lo + width * (i as f64 / bins as f64)
-            }
-        })
-        .collect();
+    let edges = bin_edges(lo, hi, bins);
     let counts = (0..chunks)
         .into_par_iter()
         .map(|c| {
@@ -829,13 +842,7 @@ where
                 if !x.is_finite() {
                     continue;
                 }
-                let t = ((x - lo) / width * bins as f64).floor();
-                let b = if t < 0.0 {
-                    0
-                } else {
-                    (t as usize).min(bins - 1)
-                };
-                counts[b] += 1;
+                counts[summary::bin_of(x, lo, width, bins)] += 1;
             }
             counts
         })
@@ -918,14 +925,15 @@ pub fn try_mesh_quality(
     } else {
         0.0
     };
-    let bins = opts.histogram_bins;
-    let hist = |m: Metric| histogram_with(per_cell.len(), |i| m.of(&per_cell[i]), bins);
+    let summary::Summary { stats, histograms } = summary::summarize(&per_cell, opts.histogram_bins);
+    let [aspect_ratio, skew_angle, scaled_jacobian, condition_number] = histograms;
     let histograms = Histograms {
-        aspect_ratio: hist(Metric::AspectRatio),
-        skew_angle: hist(Metric::SkewAngle),
-        scaled_jacobian: hist(Metric::ScaledJacobian),
-        condition_number: hist(Metric::ConditionNumber),
+        aspect_ratio,
+        skew_angle,
+        scaled_jacobian,
+        condition_number,
     };
+    let [s_ar, s_skew, s_sj, s_cn, s_mer, s_vskew, s_vsj, s_vcond] = stats;
     let inverted_cells = per_cell
         .par_iter()
         .filter(|q| q.scaled_jacobian < 0.0)
@@ -933,8 +941,18 @@ pub fn try_mesh_quality(
     Ok(QualityReport {
         cells: per_cell.len(),
         inverted_cells,
-        paper: paper_stats(&per_cell, None),
-        verdict: verdict_stats(&per_cell, None),
+        paper: PaperStats {
+            aspect_ratio: s_ar,
+            skew_angle: s_skew,
+            scaled_jacobian: s_sj,
+            condition_number: s_cn,
+        },
+        verdict: VerdictStats {
+            max_edge_ratio: s_mer,
+            skew: s_vskew,
+            scaled_jacobian: s_vsj,
+            condition: s_vcond,
+        },
         vertex_scaled_jacobian_min,
         histograms,
         vertex_scaled_jacobian: vsj,

@@ -1,0 +1,212 @@
+//! The whole-mesh statistics and histograms of all metrics in two passes
+//! over the cells instead of two per metric and two per histogram: a mesh
+//! of millions of cells is hundreds of megabytes of [`QuadQuality`], and
+//! reading it two dozen times cost more than computing the metrics.
+//!
+//! The arithmetic is that of `stats_with` and `histogram_with`, chunk for
+//! chunk and in the same order, so the figures are bit-identical to theirs
+//! (and independent of the thread count).
+
+use super::{Histogram, Metric, QuadQuality, Stats, REDUCTION_CHUNK};
+use rayon::prelude::*;
+
+const METRICS: usize = Metric::ALL.len();
+/// The paper's metrics, the first four of [`Metric::ALL`], get histograms.
+const HISTOGRAMS: usize = 4;
+
+/// Statistics of every metric, in [`Metric::ALL`] order, and histograms of
+/// the paper's four.
+pub(super) struct Summary {
+    pub stats: [Stats; METRICS],
+    pub histograms: [Histogram; HISTOGRAMS],
+}
+
+/// Sum, minimum and maximum of one metric over a chunk, and the extremes
+/// of its finite values (the histogram's range).
+#[derive(Clone, Copy)]
+struct FirstPass {
+    sum: f64,
+    lo: f64,
+    hi: f64,
+    finite_lo: f64,
+    finite_hi: f64,
+}
+
+impl FirstPass {
+    const EMPTY: FirstPass = FirstPass {
+        sum: 0.0,
+        lo: f64::INFINITY,
+        hi: f64::NEG_INFINITY,
+        finite_lo: f64::INFINITY,
+        finite_hi: f64::NEG_INFINITY,
+    };
+}
+
+pub(super) fn summarize(per_cell: &[QuadQuality], bins: usize) -> Summary {
+    let n = per_cell.len();
+    let chunks = n.div_ceil(REDUCTION_CHUNK);
+    let chunk = |c: usize| &per_cell[c * REDUCTION_CHUNK..((c + 1) * REDUCTION_CHUNK).min(n)];
+    let first: Vec<[FirstPass; METRICS]> = (0..chunks)
+        .into_par_iter()
+        .map(|c| {
+            let mut acc = [FirstPass::EMPTY; METRICS];
+            for q in chunk(c) {
+                for (a, m) in acc.iter_mut().zip(Metric::ALL) {
+                    let x = m.of(q);
+                    a.sum += x;
+                    a.lo = a.lo.min(x);
+                    a.hi = a.hi.max(x);
+                    if x.is_finite() {
+                        a.finite_lo = a.finite_lo.min(x);
+                        a.finite_hi = a.finite_hi.max(x);
+                    }
+                }
+            }
+            acc
+        })
+        .collect();
+    let mut total = [FirstPass::EMPTY; METRICS];
+    for acc in &first {
+        for (t, a) in total.iter_mut().zip(acc) {
+            t.sum += a.sum;
+            t.lo = t.lo.min(a.lo);
+            t.hi = t.hi.max(a.hi);
+            t.finite_lo = t.finite_lo.min(a.finite_lo);
+            t.finite_hi = t.finite_hi.max(a.finite_hi);
+        }
+    }
+    let avg = total.map(|t| t.sum / n.max(1) as f64);
+    let ranges: [Option<(f64, f64)>; HISTOGRAMS] = std::array::from_fn(|k| {
+        let (lo, hi) = (total[k].finite_lo, total[k].finite_hi);
+        if bins == 0 || n == 0 || lo > hi {
+            None
+        } else if hi > lo {
+            Some((lo, hi))
+        } else {
+            Some((lo - 0.5, hi + 0.5))
+        }
+    });
+    let second: Vec<([f64; METRICS], Vec<u64>)> = (0..chunks)
+        .into_par_iter()
+        .map(|c| {
+            let mut ss = [0.0; METRICS];
+            let mut counts = vec![0u64; HISTOGRAMS * bins];
+            for q in chunk(c) {
+                for (k, m) in Metric::ALL.into_iter().enumerate() {
+                    let x = m.of(q);
+                    let d = x - avg[k];
+                    ss[k] += d * d;
+                    if let Some(Some((lo, hi))) = ranges.get(k) {
+                        if x.is_finite() {
+                            counts[k * bins + bin_of(x, *lo, hi - lo, bins)] += 1;
+                        }
+                    }
+                }
+            }
+            (ss, counts)
+        })
+        .collect();
+    let mut ss = [0.0; METRICS];
+    let mut counts = vec![0u64; HISTOGRAMS * bins];
+    for (s, c) in &second {
+        for (t, x) in ss.iter_mut().zip(s) {
+            *t += x;
+        }
+        for (t, x) in counts.iter_mut().zip(c) {
+            *t += x;
+        }
+    }
+    let stats = std::array::from_fn(|k| finish(n, total[k].lo, total[k].hi, avg[k], ss[k]));
+    let histograms = std::array::from_fn(|k| match ranges[k] {
+        None => Histogram {
+            edges: Vec::new(),
+            counts: Vec::new(),
+        },
+        Some((lo, hi)) => Histogram {
+            edges: super::bin_edges(lo, hi, bins),
+            counts: counts[k * bins..(k + 1) * bins].to_vec(),
+        },
+    });
+    Summary { stats, histograms }
+}
+
+/// The bin of a finite x in `bins` bins of `width / bins` from `lo`.
+pub(super) fn bin_of(x: f64, lo: f64, width: f64, bins: usize) -> usize {
+    let t = ((x - lo) / width * bins as f64).floor();
+    if t < 0.0 {
+        0
+    } else {
+        (t as usize).min(bins - 1)
+    }
+}
+
+/// The statistics from n, the extremes, the mean and the sum of squared
+/// deviations (zeros for no value, NaN when every value was NaN).
+pub(super) fn finish(n: usize, lo: f64, hi: f64, avg: f64, ss: f64) -> Stats {
+    if n == 0 {
+        return Stats {
+            avg: 0.0,
+            std: 0.0,
+            max: 0.0,
+            min: 0.0,
+        };
+    }
+    if lo > hi {
+        // Every value was NaN.
+        return Stats {
+            avg: f64::NAN,
+            std: f64::NAN,
+            max: f64::NAN,
+            min: f64::NAN,
+        };
+    }
+    Stats {
+        avg,
+        std: (ss / n as f64).sqrt(),
+        max: hi,
+        min: lo,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::quality::{histogram_with, metric_stats, quad_quality};
+    use glam::DVec2;
+    use proptest::prelude::*;
+
+    fn same(a: &Stats, b: &Stats) -> bool {
+        let eq = |x: f64, y: f64| x.to_bits() == y.to_bits() || (x.is_nan() && y.is_nan());
+        eq(a.avg, b.avg) && eq(a.std, b.std) && eq(a.min, b.min) && eq(a.max, b.max)
+    }
+
+    proptest! {
+        /// Bit for bit what the per-metric reductions give, over more than
+        /// one chunk, with degenerate (collapsed) quads among the cells.
+        #[test]
+        fn matches_the_per_metric_reductions(
+            cells in proptest::collection::vec(
+                proptest::array::uniform8(-3.0f64..3.0), 1..40_000),
+            bins in 0usize..25,
+        ) {
+            let per_cell: Vec<QuadQuality> = cells
+                .iter()
+                .map(|c| quad_quality([
+                    DVec2::new(c[0], c[1]),
+                    DVec2::new(c[2], c[3]),
+                    DVec2::new(c[4], c[5]),
+                    DVec2::new(c[6], c[7]),
+                ]))
+                .collect();
+            let s = summarize(&per_cell, bins);
+            for (k, m) in Metric::ALL.into_iter().enumerate() {
+                prop_assert!(same(&s.stats[k], &metric_stats(&per_cell, m)), "{m:?}");
+                if k < HISTOGRAMS {
+                    let h = histogram_with(per_cell.len(), |i| m.of(&per_cell[i]), bins);
+                    prop_assert_eq!(&s.histograms[k].edges, &h.edges);
+                    prop_assert_eq!(&s.histograms[k].counts, &h.counts);
+                }
+            }
+        }
+    }
+}
