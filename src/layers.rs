@@ -168,15 +168,27 @@ pub fn add_layers(
         let mut frozen: Vec<bool> = (0..layered.points.len())
             .map(|v| v >= old_points || offsets.is_wall(v))
             .collect();
-        if let Some((relaxed, squeezed)) = &previous {
-            let rings = heights.len() + RELAX_AGAIN_RINGS;
-            let near =
-                crate::topology::points_within_rings(&layered, &topo_l.around, squeezed, rings);
-            for v in 0..old_points {
-                if !near[v] {
+        // Only the core near the stacks relaxes: the rest was smoothed by
+        // the stage before, and the room the core made for the stacks
+        // fades out within less than a cell. The first insertion relaxes
+        // near every wall point, a later one near the compressed ones and
+        // keeps the previous attempt's positions elsewhere.
+        let walls: Vec<u32>;
+        let (seeds, relaxed) = match &previous {
+            Some((relaxed, squeezed)) => (squeezed.as_slice(), Some(relaxed)),
+            None => {
+                walls = offsets.iter().map(|(v, _)| v as u32).collect();
+                (walls.as_slice(), None)
+            }
+        };
+        let rings = heights.len() + RELAX_AGAIN_RINGS;
+        let near = crate::topology::points_within_rings(&layered, &topo_l.around, seeds, rings);
+        for v in 0..old_points {
+            if !near[v] {
+                if let Some(relaxed) = relaxed {
                     layered.points[v] = relaxed[v];
-                    frozen[v] = true;
                 }
+                frozen[v] = true;
             }
         }
         relax(&mut layered, topo_l, None, &frozen, &smooth);
@@ -283,9 +295,10 @@ const BLOCK_MAX_OFF_SQUARE_DEG: f64 = 8.0;
 const LEAN_MAX_TURN_DEG: f64 = 75.0;
 /// Insertions tried before giving up on a valid mesh.
 const MAX_ATTEMPTS: usize = 6;
-/// A later insertion relaxes the core again this many quad rings beyond the
-/// stack around each compressed wall point (the room the core made for the
-/// stack fades out within three stack heights, less than a cell).
+/// An insertion relaxes the core this many quad rings beyond the stacks
+/// (around every wall point the first time, around each compressed one
+/// later): the room the core made for the stack fades out within three
+/// stack heights, less than a cell.
 const RELAX_AGAIN_RINGS: usize = 6;
 
 /// Per wall point, the factor that makes the stack fit: the first core

@@ -117,6 +117,7 @@ pub struct SanityReport {
 }
 
 /// Signed area of corner k of a quad: (L_{k-1} × L_k), with L_k = P_{k+1}−P_k.
+#[inline]
 pub fn corner_areas(p: [DVec2; 4]) -> [f64; 4] {
     let mut a = [0.0; 4];
     for (k, ak) in a.iter_mut().enumerate() {
@@ -144,6 +145,7 @@ fn collapsed_edge_ratio(p: [DVec2; 4]) -> Option<f64> {
 }
 
 impl QuadMesh {
+    #[inline]
     pub fn corners(&self, q: usize) -> [DVec2; 4] {
         let c = self.quads[q];
         [

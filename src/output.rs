@@ -136,19 +136,57 @@ impl Staged {
     /// Writes several files at once on rayon's pool; each is one writer
     /// into its own file, so the bytes do not depend on the thread count.
     /// The report lists them in the order given.
-    pub fn files_in_parallel(&mut self, jobs: Vec<WriteJob<'_>>) -> Result<(), ArchmeshError> {
+    ///
+    /// Each worker takes the next job in `run_order` (indices into `jobs`)
+    /// when it is free, so with the largest files first the last to finish
+    /// is a small one; a fixed split of the list left one thread writing
+    /// two of the largest files while the other idled.
+    pub fn files_in_parallel(
+        &mut self,
+        jobs: Vec<WriteJob<'_>>,
+        run_order: &[usize],
+    ) -> Result<(), ArchmeshError> {
         use rayon::prelude::*;
-        let mut tmps = Vec::with_capacity(jobs.len());
-        for (path, _) in &jobs {
-            tmps.push(self.prepare(path)?);
+        use std::sync::atomic::{AtomicUsize, Ordering};
+        use std::sync::Mutex;
+        let n = jobs.len();
+        let mut pending: Vec<Mutex<Option<(PathBuf, PathBuf, WriteFn<'_>)>>> =
+            Vec::with_capacity(n);
+        for (path, write) in jobs {
+            let tmp = self.prepare(&path)?;
+            pending.push(Mutex::new(Some((path, tmp, write))));
         }
-        let results: Vec<Result<FileWrite, ArchmeshError>> = jobs
-            .into_par_iter()
-            .zip(tmps.into_par_iter())
-            .map(|((path, write), tmp)| write_tmp(&path, &tmp, write))
+        let order: Vec<usize> = run_order
+            .iter()
+            .copied()
+            .filter(|&i| i < n)
+            .chain((0..n).filter(|i| !run_order.contains(i)))
             .collect();
+        let results: Vec<Mutex<Option<Result<FileWrite, ArchmeshError>>>> =
+            (0..n).map(|_| Mutex::new(None)).collect();
+        let next = AtomicUsize::new(0);
+        let take = |i: usize| pending[i].lock().ok().and_then(|mut slot| slot.take());
+        (0..rayon::current_num_threads().min(n))
+            .into_par_iter()
+            .for_each(|_| {
+                while let Some(&i) = order.get(next.fetch_add(1, Ordering::Relaxed)) {
+                    if let Some((path, tmp, write)) = take(i) {
+                        let r = write_tmp(&path, &tmp, write);
+                        if let Ok(mut slot) = results[i].lock() {
+                            *slot = Some(r);
+                        }
+                    }
+                }
+            });
         for r in results {
-            self.written.push(r?);
+            match r.into_inner().ok().flatten() {
+                Some(r) => self.written.push(r?),
+                None => {
+                    return Err(ArchmeshError::Model(
+                        "a file writer stopped without a result".into(),
+                    ))
+                }
+            }
         }
         Ok(())
     }
@@ -210,10 +248,10 @@ impl Drop for Staged {
 }
 
 /// A file to write: its final path and the writer.
-pub type WriteJob<'a> = (
-    PathBuf,
-    Box<dyn FnOnce(&mut dyn Write) -> std::io::Result<()> + Send + 'a>,
-);
+pub type WriteJob<'a> = (PathBuf, WriteFn<'a>);
+
+/// A writer of one file's bytes.
+pub type WriteFn<'a> = Box<dyn FnOnce(&mut dyn Write) -> std::io::Result<()> + Send + 'a>;
 
 /// Writes into `tmp` (the staged name of `path`), flushed. Not fsynced: the
 /// rename on commit keeps a failed, killed or crashed run from leaving a
@@ -343,7 +381,17 @@ pub fn stage_mesh_files(
             ));
         }
     }
-    staged.files_in_parallel(jobs)?;
+    // Largest first: the volume files, the faces, the rest.
+    let rank = |path: &Path| match path.file_name().and_then(|n| n.to_str()) {
+        Some("mesh.vtu") => 0,
+        Some("points") => 1,
+        Some("faces") => 2,
+        Some("mesh.msh" | "mesh_binary.msh" | "mesh.vtk") => 3,
+        _ => 4,
+    };
+    let mut run_order: Vec<usize> = (0..jobs.len()).collect();
+    run_order.sort_by_key(|&i| rank(&jobs[i].0));
+    staged.files_in_parallel(jobs, &run_order)?;
     if opts.foam {
         for (name, text) in foam_files {
             staged.file(&case.join(name), |w| w.write_all(text.as_bytes()))?;

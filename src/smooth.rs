@@ -286,10 +286,11 @@ pub fn local_quality(mesh: &QuadMesh, around: &PointQuads, v: u32) -> f64 {
 /// fine while the quad collapses to a line (seen at the Reichstag's
 /// portico corner, area 5e-9 m²). The cap only bites below a ratio of 0.01,
 /// so thin but square-cornered cells next to a boundary layer stay good.
+#[inline]
 pub fn move_quality(p: [DVec2; 4]) -> f64 {
     // Edge k runs from corner k to k+1; its length serves the edge ratio
     // and the sines of both corners it touches (one square root each).
-    let edges = [0, 1, 2, 3].map(|k| p[k].distance(p[(k + 1) % 4]));
+    let edges = edge_lengths(&p);
     let longest = edges.iter().copied().fold(0.0, f64::max);
     let shortest = edges.iter().copied().fold(f64::INFINITY, f64::min);
     let ratio = if longest > 0.0 {
@@ -300,8 +301,20 @@ pub fn move_quality(p: [DVec2; 4]) -> f64 {
     corner_sines_min(&corner_areas(p), &edges).min(100.0 * ratio)
 }
 
+/// Lengths of the edges k → k + 1 (spelt out: the array `map` did not
+/// inline in the smoother's inner loop).
+#[inline]
+fn edge_lengths(p: &[DVec2; 4]) -> [f64; 4] {
+    [
+        p[0].distance(p[1]),
+        p[1].distance(p[2]),
+        p[2].distance(p[3]),
+        p[3].distance(p[0]),
+    ]
+}
+
 pub fn min_corner_sine(p: [DVec2; 4]) -> f64 {
-    let edges = [0, 1, 2, 3].map(|k| p[k].distance(p[(k + 1) % 4]));
+    let edges = edge_lengths(&p);
     corner_sines_min(&corner_areas(p), &edges)
 }
 
@@ -348,13 +361,17 @@ fn accepted_move(
     accept: f64,
 ) -> Option<DVec2> {
     let old = mesh.points[v as usize];
-    let before = local_quality(mesh, around, v);
+    // The quality before the move matters only for a move that ends below
+    // `accept`: most do not, so it is computed at most once and only then.
+    let before = std::cell::OnceCell::new();
     [1.0, 0.5, 0.25]
         .into_iter()
         .map(|f| old.lerp(target, f))
         .find(|&at| {
             let after = local_quality_at(mesh, around, v, at);
-            after > 0.0 && (after >= before || after >= accept)
+            after > 0.0
+                && (after >= accept
+                    || after >= *before.get_or_init(|| local_quality(mesh, around, v)))
         })
 }
 
