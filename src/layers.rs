@@ -169,15 +169,22 @@ pub fn add_layers(
             .map(|v| v >= old_points || offsets.is_wall(v))
             .collect();
         // Only the core near the stacks relaxes: the rest was smoothed by
-        // the stage before, and the room the core made for the stacks
-        // fades out within less than a cell. The first insertion relaxes
-        // near every wall point, a later one near the compressed ones and
-        // keeps the previous attempt's positions elsewhere.
+        // the stage before. The first insertion relaxes near every wall
+        // point and every point the room-making moved, a later one near
+        // the compressed wall points, keeping the previous attempt's
+        // positions elsewhere.
         let walls: Vec<u32>;
         let (seeds, relaxed) = match &previous {
             Some((relaxed, squeezed)) => (squeezed.as_slice(), Some(relaxed)),
             None => {
-                walls = offsets.iter().map(|(v, _)| v as u32).collect();
+                // The wall points and every core point make_room moved
+                // (a stack as high as a few cells pushes points beyond the
+                // rings of the walls).
+                walls = (0..old_points)
+                    .into_par_iter()
+                    .filter(|&v| offsets.is_wall(v) || layered.points[v] != mesh.points[v])
+                    .map(|v| v as u32)
+                    .collect();
                 (walls.as_slice(), None)
             }
         };
