@@ -174,15 +174,24 @@ impl QuadMesh {
 
     /// `boundary_edges` with the point → quads map already at hand.
     pub fn boundary_edges_with(&self, around: &crate::topology::PointQuads) -> Vec<BoundaryEdge> {
-        // Per point a: the edges a→b of its quads whose b is a's predecessor
-        // in none of them (that quad would hold b→a). Each quad's corners
-        // are read once per point, not once per edge and neighbour quad.
+        self.scan_edges(around).boundary
+    }
+
+    /// One pass over the points, for the boundary edges and the repeated
+    /// edge check at once. Per point a: the edges a→b of its quads whose b
+    /// is a's predecessor in none of them (that quad would hold b→a), and
+    /// whether two of its quads leave a towards the same point. Each quad's
+    /// corners are read once per point, not once per edge and neighbour.
+    fn scan_edges(&self, around: &crate::topology::PointQuads) -> EdgeScan {
         const CHUNK: u32 = 4096;
         let n = self.points.len() as u32;
-        let per_chunk: Vec<Vec<(u32, u8, u32, u32)>> = (0..n.div_ceil(CHUNK))
+        // Per chunk: a repeated edge seen, and (quad, local edge, a, b).
+        type Found = Vec<(u32, u8, u32, u32)>;
+        let per_chunk: Vec<(bool, Found)> = (0..n.div_ceil(CHUNK))
             .into_par_iter()
             .map(|c| {
                 let mut found = Vec::new();
+                let mut repeated = false;
                 let (mut preds, mut succs) = (Vec::new(), Vec::new());
                 for a in c * CHUNK..((c + 1) * CHUNK).min(n) {
                     preds.clear();
@@ -191,25 +200,28 @@ impl QuadMesh {
                         preds.push(pred);
                         succs.push((q, k, succ));
                     }
-                    for &(q, k, b) in &succs {
+                    for (i, &(q, k, b)) in succs.iter().enumerate() {
+                        repeated |= succs[..i].iter().any(|s| s.2 == b);
                         if !preds.contains(&b) {
                             found.push((q, k, a, b));
                         }
                     }
                 }
-                found
+                (repeated, found)
             })
             .collect();
-        let mut found = per_chunk.concat();
+        let repeated = per_chunk.iter().any(|(r, _)| *r);
+        let mut found: Found = per_chunk.into_iter().flat_map(|(_, f)| f).collect();
         // By quad, then local edge: the order the callers rely on.
         found.par_sort_unstable_by_key(|&(q, k, _, _)| (q, k));
-        found
+        let boundary = found
             .into_iter()
             .map(|(q, _, a, b)| BoundaryEdge {
                 nodes: [a, b],
                 quad: q,
             })
-            .collect()
+            .collect();
+        EdgeScan { repeated, boundary }
     }
 
     /// The corners at point a of the quads around it: (quad, local index,
@@ -224,21 +236,6 @@ impl QuadMesh {
             (0..4)
                 .filter(move |&k| c[k] == a)
                 .map(move |k| (q, k as u8, c[(k + 3) % 4], c[(k + 1) % 4]))
-        })
-    }
-
-    /// Whether two corners of the quads around some point a leave a towards
-    /// the same point (one directed edge used twice).
-    fn repeats_a_directed_edge(&self, around: &crate::topology::PointQuads) -> bool {
-        const CHUNK: u32 = 4096;
-        let n = self.points.len() as u32;
-        (0..n.div_ceil(CHUNK)).into_par_iter().any(|c| {
-            let mut succs: Vec<u32> = Vec::new();
-            (c * CHUNK..((c + 1) * CHUNK).min(n)).any(|a| {
-                succs.clear();
-                succs.extend(self.corners_of(around, a).map(|(_, _, _, succ)| succ));
-                (1..succs.len()).any(|i| succs[..i].contains(&succs[i]))
-            })
         })
     }
 
@@ -324,20 +321,13 @@ impl QuadMesh {
         {
             return Err(defect);
         }
-        let mut used = vec![false; n];
-        for c in &self.quads {
-            for &v in c {
-                used[v as usize] = true;
-            }
-        }
-        if let Some(point) = used.iter().position(|u| !u) {
-            return Err(MeshDefect::UnusedPoint {
-                point: point as u32,
-            });
-        }
         // Edges through the point → quads map: no hash map, parallel, and
-        // the first defect in quad order is the one reported.
+        // the first defect in quad order is the one reported. (Indices are
+        // in range by now.) A point no quad uses has no quads around it.
         let around = crate::topology::PointQuads::new(self);
+        if let Some(point) = (0..n as u32).find(|&v| around.of(v).is_empty()) {
+            return Err(MeshDefect::UnusedPoint { point });
+        }
         let using = |a: u32, b: u32| {
             around.of(a).iter().copied().filter(move |&q| {
                 let c = &self.quads[q as usize];
@@ -347,7 +337,8 @@ impl QuadMesh {
         // Almost always there is none: find that out per point first (each
         // quad read once per corner), and only then look for the first
         // defect in quad order.
-        let edge_defect = if !self.repeats_a_directed_edge(&around) {
+        let scan = self.scan_edges(&around);
+        let edge_defect = if !scan.repeated {
             None
         } else {
             (0..self.quads.len()).into_par_iter().find_map_first(|q| {
@@ -370,43 +361,16 @@ impl QuadMesh {
         if let Some(defect) = edge_defect {
             return Err(defect);
         }
-        let boundary_edges = self.boundary_edges_with(&around);
+        let boundary_edges = scan.boundary;
         let boundary = boundary_edges.len();
         let interior = 4 * self.quads.len() - boundary;
-        let mut out_deg = vec![0usize; n];
-        let mut in_deg = vec![0usize; n];
-        let mut next = vec![u32::MAX; n];
         for e in &boundary_edges {
-            let [a, b] = e.nodes;
-            out_deg[a as usize] += 1;
-            in_deg[b as usize] += 1;
-            next[a as usize] = b;
+            let a = e.nodes[0];
             if !self.tags[a as usize].is_boundary() {
                 return Err(MeshDefect::UntaggedBoundary { point: a });
             }
         }
-        for i in 0..n {
-            if out_deg[i] != in_deg[i] || out_deg[i] > 1 {
-                return Err(MeshDefect::OpenBoundary {
-                    point: i as u32,
-                    out: out_deg[i],
-                    into: in_deg[i],
-                });
-            }
-        }
-        let mut seen = vec![false; n];
-        let mut loops = 0;
-        for start in 0..n {
-            if out_deg[start] == 0 || seen[start] {
-                continue;
-            }
-            loops += 1;
-            let mut v = start;
-            while !seen[v] {
-                seen[v] = true;
-                v = next[v] as usize;
-            }
-        }
+        let loops = boundary_loops(&boundary_edges)?;
         Ok(SanityReport {
             quads: self.quads.len(),
             points: n,
@@ -415,6 +379,67 @@ impl QuadMesh {
             boundary_loops: loops,
         })
     }
+}
+
+/// What [`QuadMesh::scan_edges`] finds.
+struct EdgeScan {
+    /// Some directed edge is used by two quads.
+    repeated: bool,
+    boundary: Vec<BoundaryEdge>,
+}
+
+/// The number of closed loops the boundary edges form, or the first point
+/// (lowest index) where a loop is open or branches: as many edges in as
+/// out, at most one each. Works on the boundary's points alone (sorted
+/// edge lists), not on arrays over every point of the mesh.
+fn boundary_loops(edges: &[BoundaryEdge]) -> Result<usize, MeshDefect> {
+    let mut out: Vec<[u32; 2]> = edges.iter().map(|e| e.nodes).collect();
+    let mut into: Vec<u32> = edges.iter().map(|e| e.nodes[1]).collect();
+    out.sort_unstable();
+    into.sort_unstable();
+    // Per point on the boundary, ascending: (point, edges out, edges in).
+    let mut degrees: Vec<(u32, usize, usize)> = Vec::new();
+    let (mut i, mut j) = (0, 0);
+    while i < out.len() || j < into.len() {
+        let v = match (out.get(i), into.get(j)) {
+            (Some(o), Some(&b)) => o[0].min(b),
+            (Some(o), None) => o[0],
+            (None, Some(&b)) => b,
+            (None, None) => break,
+        };
+        let (i0, j0) = (i, j);
+        while out.get(i).is_some_and(|o| o[0] == v) {
+            i += 1;
+        }
+        while into.get(j) == Some(&v) {
+            j += 1;
+        }
+        degrees.push((v, i - i0, j - j0));
+    }
+    if let Some(&(point, o, n)) = degrees.iter().find(|(_, o, n)| o != n || *o > 1) {
+        return Err(MeshDefect::OpenBoundary {
+            point,
+            out: o,
+            into: n,
+        });
+    }
+    // Each point now has one edge out and one in: the edges are cycles.
+    let next = |v: u32| out[out.partition_point(|o| o[0] < v)][1];
+    let mut seen = vec![false; out.len()];
+    let mut loops = 0;
+    for start in 0..out.len() {
+        if seen[start] {
+            continue;
+        }
+        loops += 1;
+        let mut k = start;
+        while !seen[k] {
+            seen[k] = true;
+            let w = next(out[k][0]);
+            k = out.partition_point(|o| o[0] < w);
+        }
+    }
+    Ok(loops)
 }
 
 #[cfg(test)]
@@ -499,5 +524,40 @@ mod tests {
             m.sanity_check(),
             Err(MeshDefect::NonFinite { point: 5 })
         ));
+    }
+
+    /// Two unit squares apart, and two that touch at one corner only.
+    #[test]
+    fn loops_are_counted_and_a_pinch_is_an_open_boundary() {
+        let square = |x0: f64, y0: f64| {
+            [(0., 0.), (1., 0.), (1., 1.), (0., 1.)].map(|(x, y)| DVec2::new(x0 + x, y0 + y))
+        };
+        let boundary = PointTag {
+            frame: 1,
+            wall: false,
+        };
+        let apart = QuadMesh {
+            points: [square(0.0, 0.0), square(3.0, 0.0)].concat(),
+            tags: vec![boundary; 8],
+            quads: vec![[0, 1, 2, 3], [4, 5, 6, 7]],
+        };
+        let r = apart.sanity_check().expect("valid");
+        assert_eq!((r.boundary_edges, r.boundary_loops), (8, 2));
+        // The second square's first corner is the first's third (point 2).
+        let mut points = square(0.0, 0.0).to_vec();
+        points.extend(&square(1.0, 1.0)[1..]);
+        let pinched = QuadMesh {
+            points,
+            tags: vec![boundary; 7],
+            quads: vec![[0, 1, 2, 3], [2, 4, 5, 6]],
+        };
+        assert_eq!(
+            pinched.sanity_check().err(),
+            Some(MeshDefect::OpenBoundary {
+                point: 2,
+                out: 2,
+                into: 2
+            })
+        );
     }
 }
