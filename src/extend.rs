@@ -249,17 +249,25 @@ pub fn extend(
     opts: &ExtendOptions,
     wall_sides: &[Side],
 ) -> Result<(QuadMesh, ExtendReport), ArchmeshError> {
+    extend_owned(mesh.clone(), opts, wall_sides)
+}
+
+/// [`extend`], growing the given mesh itself instead of a copy.
+pub fn extend_owned(
+    mesh: QuadMesh,
+    opts: &ExtendOptions,
+    wall_sides: &[Side],
+) -> Result<(QuadMesh, ExtendReport), ArchmeshError> {
     check(opts)?;
-    let b = boxes(mesh);
+    let b = boxes(&mesh);
     let height = b.solids.map(|s| s[3] - b.frame[1]);
-    let ring = BoundaryRing::new(mesh);
+    let ring = BoundaryRing::new(&mesh);
     let extents = [
         (Side::Left, opts.upstream),
         (Side::Right, opts.downstream),
         (Side::Bottom, opts.below),
         (Side::Top, opts.above),
     ];
-    let mut out = mesh.clone();
     let mut blocks: [Option<SideBlock>; 4] = [None, None, None, None];
     let mut sides = Vec::new();
     for (k, (side, extent)) in extents.into_iter().enumerate() {
@@ -275,8 +283,8 @@ pub fn extend(
                 ),
             });
         }
-        let chain = side_chain(mesh, &ring, side)?;
-        let first = mean_edge(mesh, &chain);
+        let chain = side_chain(&mesh, &ring, side)?;
+        let first = mean_edge(&mesh, &chain);
         let (offsets, first, ratio) = grading(first, distance, opts.max_ratio);
         sides.push(SideExtension {
             side,
@@ -287,6 +295,7 @@ pub fn extend(
         });
         blocks[k] = Some(SideBlock { chain, offsets });
     }
+    let mut out = mesh;
     let ext_bits = sides.iter().fold(0u8, |m, s| m | s.side.bit());
     for t in &mut out.tags {
         t.frame &= !ext_bits;

@@ -157,14 +157,25 @@ pub fn add_layers(
     // previous attempt's relaxed positions (same topology, same indices).
     let mut attempt = 0;
     let mut previous: Option<(Vec<DVec2>, Vec<u32>)> = None;
-    let mut topo_l: Option<Topology> = None;
+    // The layered mesh's maps and its point count: scales only shrink, so
+    // corner blocks only appear, and an unchanged count is an unchanged
+    // connectivity.
+    let mut topo_l: Option<(usize, Topology)> = None;
     let (out, layered, unresolved) = loop {
         attempt += 1;
         let mut out = pillow(mesh, &topo.ring, &heights, &scale, &offsets);
         // The layered mesh is the pillow's, moved out rather than copied.
         let mut layered = std::mem::take(&mut out.mesh);
         make_room_for_stack(&mut layered, mesh, &topo, &offsets, heights.len());
-        let topo_l = topo_l.get_or_insert_with(|| Topology::new(&layered));
+        if topo_l
+            .as_ref()
+            .is_some_and(|(n, _)| *n != layered.points.len())
+        {
+            topo_l = None;
+        }
+        let (_, topo_l) =
+            topo_l.get_or_insert_with(|| (layered.points.len(), Topology::new(&layered)));
+        let topo_l = &*topo_l;
         let mut frozen: Vec<bool> = (0..layered.points.len())
             .map(|v| v >= old_points || offsets.is_wall(v))
             .collect();
@@ -215,7 +226,12 @@ pub fn add_layers(
         previous = Some((layered.points, squeeze));
     };
     let squeezed = scale.iter().filter(|&&s| s < 1.0).count();
-    if let Err(defect) = layered.sanity_check() {
+    // The last insertion's map of the layered quads (relaxing moves points only).
+    let checked = match &topo_l {
+        Some((_, t)) => layered.sanity_check_with(&t.around),
+        None => layered.sanity_check(),
+    };
+    if let Err(defect) = checked {
         return Err(ArchmeshError::Geometry(format!(
             "the boundary layer ({} layers, {total:.3e} m thick) leaves an invalid cell ({defect}); use fewer layers, a smaller growth or a thinner first layer, or fewer refine_levels so the wall cells are larger",
             opts.layers

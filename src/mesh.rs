@@ -247,14 +247,23 @@ impl QuadMesh {
     /// closed simple loops (one edge in and one out at each boundary point), and
     /// boundary points tagged as such.
     pub fn sanity_check(&self) -> Result<SanityReport, MeshDefect> {
-        self.check(true)
+        self.check(true, None)
+    }
+
+    /// `sanity_check` with the point → quads map of these very quads at
+    /// hand (a stage that moved points only), so it is not built again.
+    pub fn sanity_check_with(
+        &self,
+        around: &crate::topology::PointQuads,
+    ) -> Result<SanityReport, MeshDefect> {
+        self.check(true, Some(around))
     }
 
     /// The same invariants, except that quads need only a positive total
     /// area, not four positive corners: dual contouring and the templates may
     /// leave non-convex quads at the wall that stage 5 repairs.
     pub fn sanity_check_topology(&self) -> Result<SanityReport, MeshDefect> {
-        self.check(false)
+        self.check(false, None)
     }
 
     /// Index range, repeated corners and orientation of one quad.
@@ -302,7 +311,11 @@ impl QuadMesh {
         }
     }
 
-    fn check(&self, strict: bool) -> Result<SanityReport, MeshDefect> {
+    fn check(
+        &self,
+        strict: bool,
+        around: Option<&crate::topology::PointQuads>,
+    ) -> Result<SanityReport, MeshDefect> {
         let n = self.points.len();
         if self.tags.len() != n {
             return Err(MeshDefect::TagCount {
@@ -324,7 +337,14 @@ impl QuadMesh {
         // Edges through the point → quads map: no hash map, parallel, and
         // the first defect in quad order is the one reported. (Indices are
         // in range by now.) A point no quad uses has no quads around it.
-        let around = crate::topology::PointQuads::new(self);
+        let built;
+        let around = match around {
+            Some(a) => a,
+            None => {
+                built = crate::topology::PointQuads::new(self);
+                &built
+            }
+        };
         if let Some(point) = (0..n as u32).find(|&v| around.of(v).is_empty()) {
             return Err(MeshDefect::UnusedPoint { point });
         }
@@ -337,7 +357,7 @@ impl QuadMesh {
         // Almost always there is none: find that out per point first (each
         // quad read once per corner), and only then look for the first
         // defect in quad order.
-        let scan = self.scan_edges(&around);
+        let scan = self.scan_edges(around);
         let edge_defect = if !scan.repeated {
             None
         } else {

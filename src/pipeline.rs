@@ -7,7 +7,9 @@ use crate::field::{Field, FieldOptions};
 use crate::level::{choose_level, LevelOptions, LevelResult};
 use crate::mesh::QuadMesh;
 use crate::refine::{levels_for, refine, RefineOptions, RefineResult};
-use crate::smooth::{smooth, untangle, SmoothOptions, SmoothResult};
+use crate::smooth::{
+    smooth_keeping_topology, untangle_keeping_topology, SmoothOptions, SmoothResult,
+};
 use crate::ArchmeshError;
 use std::time::Instant;
 
@@ -256,7 +258,7 @@ fn build(
 
     progress.stage("untangle");
     let t = Instant::now();
-    let (mesh, untangle_res) = untangle(mesh, field, &opts.smooth);
+    let (mesh, untangle_res, untangled_topo) = untangle_keeping_topology(mesh, field, &opts.smooth);
     timed("untangle", t);
     if mesh.quads.is_empty() {
         return Err(ArchmeshError::Geometry(format!(
@@ -268,16 +270,19 @@ fn build(
     progress.stage("refine");
     let t = Instant::now();
     let levels = levels_for(&opts.refine, cell_px * field.pixel_size);
+    // Without refinement the quads stay the untangled ones: keep their
+    // maps for the smoothing (and drop them before a refinement).
+    let known = (levels == 0).then_some(untangled_topo);
     let (mesh, refine_res) = refine(mesh, levels);
     timed("refine", t);
     check(opts, "refine", &mesh)?;
 
     progress.stage("smooth");
     let t = Instant::now();
-    let (mut mesh, smooth_res) = smooth(mesh, field, &opts.smooth);
+    let (mut mesh, smooth_res, topo) = smooth_keeping_topology(mesh, field, &opts.smooth, known);
     to_metres(&mut mesh, field.pixel_size);
     timed("smooth", t);
-    mesh.sanity_check()
+    mesh.sanity_check_with(&topo.around)
         .map_err(|defect| ArchmeshError::Defect {
             stage: "smooth",
             defect,

@@ -116,8 +116,7 @@ pub fn run_mesh(s: &RunSettings, progress: &mut dyn Progress) -> Result<RunOutco
         Some(opts) => {
             progress.stage("extend");
             let t = Instant::now();
-            let (m, r) = crate::extend::extend(&drawn, opts, &s.patches.wall_sides())?;
-            drop(drawn);
+            let (m, r) = crate::extend::extend_owned(drawn, opts, &s.patches.wall_sides())?;
             m.sanity_check().map_err(|defect| ArchmeshError::Defect {
                 stage: "extend",
                 defect,

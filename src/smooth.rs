@@ -79,12 +79,36 @@ pub struct SmoothResult {
 /// Right after dual contouring: projection, the clean-up layer and a first
 /// smoothing, so that every quad is convex before the templates split it.
 pub fn untangle(mesh: QuadMesh, field: &Field, opts: &SmoothOptions) -> (QuadMesh, SmoothResult) {
-    project_and_relax(mesh, field, opts, opts.cleanup_layer)
+    let (mesh, result, _) = untangle_keeping_topology(mesh, field, opts);
+    (mesh, result)
+}
+
+/// [`untangle`], also handing back the maps of the mesh it returns.
+pub fn untangle_keeping_topology(
+    mesh: QuadMesh,
+    field: &Field,
+    opts: &SmoothOptions,
+) -> (QuadMesh, SmoothResult, Topology) {
+    project_and_relax(mesh, field, opts, opts.cleanup_layer, None)
 }
 
 /// After refinement: projection onto the contour, then smoothing (mesh in pixel units).
 pub fn smooth(mesh: QuadMesh, field: &Field, opts: &SmoothOptions) -> (QuadMesh, SmoothResult) {
-    project_and_relax(mesh, field, opts, false)
+    let (mesh, result, _) = smooth_keeping_topology(mesh, field, opts, None);
+    (mesh, result)
+}
+
+/// [`smooth`], also handing back the maps of the mesh's quads (smoothing
+/// moves points only), for the checks that follow. `known`: the maps of
+/// these very quads when the caller has them (no refinement since the
+/// untangling), so they are not built again.
+pub fn smooth_keeping_topology(
+    mesh: QuadMesh,
+    field: &Field,
+    opts: &SmoothOptions,
+    known: Option<Topology>,
+) -> (QuadMesh, SmoothResult, Topology) {
+    project_and_relax(mesh, field, opts, false, known)
 }
 
 /// Projection, an optional clean-up layer, then smoothing. The adjacency is
@@ -94,8 +118,9 @@ fn project_and_relax(
     field: &Field,
     opts: &SmoothOptions,
     cleanup: bool,
-) -> (QuadMesh, SmoothResult) {
-    let mut topo = Topology::new(&mesh);
+    known: Option<Topology>,
+) -> (QuadMesh, SmoothResult, Topology) {
+    let mut topo = known.unwrap_or_else(|| Topology::new(&mesh));
     let projected = if opts.project {
         project_walls(&mut mesh, &topo, field, opts.feature_angle_deg)
     } else {
@@ -118,6 +143,7 @@ fn project_and_relax(
             projected,
             ..s.into()
         },
+        topo,
     )
 }
 
