@@ -133,7 +133,16 @@ pub fn add_layers(
     first: f64,
     opts: &LayerOptions,
 ) -> Result<Layered, ArchmeshError> {
-    let topo = Topology::new(mesh);
+    add_layers_with(mesh, Topology::new(mesh), first, opts)
+}
+
+/// [`add_layers`] with the maps of the core's quads already at hand.
+pub fn add_layers_with(
+    mesh: &QuadMesh,
+    topo: Topology,
+    first: f64,
+    opts: &LayerOptions,
+) -> Result<Layered, ArchmeshError> {
     let offsets = with_corner_blocks(
         mesh,
         &topo.ring,

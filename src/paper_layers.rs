@@ -109,6 +109,7 @@ pub fn add_paper_layers(
         mesh = out.mesh;
         let in_layer: Vec<bool> = layer.iter().map(|&k| k > 0).collect();
         thicken(&mut mesh, *step, &guide, &in_layer, feature_angle_deg);
+        open_stuck(&mut mesh, &guide);
     }
     // The paper's steps leave the layer quads next to convex corners
     // sheared (the corner's own small cells give its duplicates less room
@@ -268,6 +269,61 @@ fn thicken(
                 }
             }
         }
+    }
+}
+
+/// A duplicate whose every step was refused (in a cusp, or between core
+/// cells the steps may not worsen) still stands on its wall point and
+/// leaves a layer cell of no area. It goes along its guide to where its
+/// neighbours' duplicates reached, or a fraction of that, to the first
+/// place where every quad around it has positive corners: a thinner layer
+/// there beats an invalid cell. Points are taken in index order, so the
+/// result does not depend on the thread count.
+fn open_stuck(mesh: &mut QuadMesh, guide: &[Option<Guide>]) {
+    let around = PointQuads::new(mesh);
+    // A quad is open when its worst corner is clearly positive for its
+    // size (a cell of no area reads ±1e-15 from round-off).
+    let open = |p: [DVec2; 4]| {
+        let size = (0..4)
+            .map(|k| p[k].distance_squared(p[(k + 1) % 4]))
+            .sum::<f64>();
+        worst_corner(p) > 1e-9 * size
+    };
+    let stuck: Vec<(u32, DVec2, DVec2)> = guide
+        .iter()
+        .enumerate()
+        .filter_map(|(v, g)| {
+            let g = g.as_ref()?;
+            let closed = around
+                .of(v as u32)
+                .iter()
+                .any(|&q| !open(mesh.corners(q as usize)));
+            let target = guided_target(mesh, g)?;
+            closed.then(|| (v as u32, mesh.points[g.wall as usize], target))
+        })
+        .collect();
+    if stuck.is_empty() {
+        return;
+    }
+    // Neighbouring stuck points share cells, so they move together: the
+    // same share of their way, halved until every cell around them opens.
+    let before: Vec<DVec2> = stuck
+        .iter()
+        .map(|&(v, _, _)| mesh.points[v as usize])
+        .collect();
+    for k in 0..8 {
+        for &(v, wall, target) in &stuck {
+            mesh.points[v as usize] = wall + (target - wall) * 0.5f64.powi(k);
+        }
+        let all_open = stuck
+            .iter()
+            .all(|&(v, _, _)| around.of(v).iter().all(|&q| open(mesh.corners(q as usize))));
+        if all_open {
+            return;
+        }
+    }
+    for (&(v, _, _), p) in stuck.iter().zip(before) {
+        mesh.points[v as usize] = p;
     }
 }
 

@@ -10,6 +10,7 @@ use crate::refine::{levels_for, refine, RefineOptions, RefineResult};
 use crate::smooth::{
     smooth_keeping_topology, untangle_keeping_topology, SmoothOptions, SmoothResult,
 };
+use crate::topology::Topology;
 use crate::ArchmeshError;
 use std::time::Instant;
 
@@ -73,10 +74,28 @@ impl Progress for () {}
 
 /// Stages 2–5 on a loaded field. The mesh comes back in metres.
 pub fn mesh_field(
-    mut field: Field,
+    field: Field,
     opts: &CoreOptions,
     progress: &mut dyn Progress,
 ) -> Result<(QuadMesh, Field, CoreReport), ArchmeshError> {
+    let (core, field) = mesh_field_keeping_topology(field, opts, progress)?;
+    Ok((core.mesh, field, core.report))
+}
+
+/// The core mesh with the maps of its quads (for the layers, which would
+/// otherwise build them again) and its report.
+pub struct Core {
+    pub mesh: QuadMesh,
+    pub topology: Topology,
+    pub report: CoreReport,
+}
+
+/// [`mesh_field`], keeping the maps of the final quads.
+pub fn mesh_field_keeping_topology(
+    mut field: Field,
+    opts: &CoreOptions,
+    progress: &mut dyn Progress,
+) -> Result<(Core, Field), ArchmeshError> {
     let mut timings = Vec::new();
     let mut timed = |stage: &'static str, t: Instant| {
         timings.push(StageTime {
@@ -140,6 +159,7 @@ pub fn mesh_field(
     };
     let Built {
         mesh,
+        topology,
         contour,
         untangle: untangle_res,
         refine: refine_res,
@@ -160,7 +180,14 @@ pub fn mesh_field(
         timings,
         warnings,
     };
-    Ok((mesh, field, report))
+    Ok((
+        Core {
+            mesh,
+            topology,
+            report,
+        },
+        field,
+    ))
 }
 
 /// Grids this fine (pixels) or finer are first tried with the clean-up
@@ -235,6 +262,7 @@ impl Iterator for GridAttempts<'_> {
 /// The mesh of stages 3–5 and their diagnostics.
 struct Built {
     mesh: QuadMesh,
+    topology: Topology,
     contour: ContourResult,
     untangle: SmoothResult,
     refine: RefineResult,
@@ -289,6 +317,7 @@ fn build(
         })?;
     Ok(Built {
         mesh,
+        topology: topo,
         contour,
         untangle: untangle_res,
         refine: refine_res,
@@ -333,18 +362,18 @@ pub fn mesh_image(
     field_opts: &FieldOptions,
     opts: &CoreOptions,
     progress: &mut dyn Progress,
-) -> Result<(QuadMesh, Field, image::DynamicImage, CoreReport), ArchmeshError> {
+) -> Result<(Core, Field, image::DynamicImage), ArchmeshError> {
     progress.stage("field");
     let t = Instant::now();
     let (field, img) = crate::field::load_field(path, field_opts)?;
     let field_time = t.elapsed().as_secs_f64();
-    let (mesh, field, mut report) = mesh_field(field, opts, progress)?;
-    report.timings.insert(
+    let (mut core, field) = mesh_field_keeping_topology(field, opts, progress)?;
+    core.report.timings.insert(
         0,
         StageTime {
             stage: "field",
             seconds: field_time,
         },
     );
-    Ok((mesh, field, img, report))
+    Ok((core, field, img))
 }

@@ -3,7 +3,7 @@
 use crate::layers::Layered;
 use crate::mesh::QuadMesh;
 use crate::output::{stage_mesh_files, to_model, Staged};
-use crate::pipeline::{mesh_image, CoreReport, Progress, StageTime};
+use crate::pipeline::{mesh_image, Core, CoreReport, Progress, StageTime};
 use crate::quality::{mesh_quality_with, QualityOptions, QualityReport};
 use crate::settings::RunSettings;
 use crate::ArchmeshError;
@@ -66,7 +66,12 @@ pub struct RunOutcome {
 }
 
 pub fn run_mesh(s: &RunSettings, progress: &mut dyn Progress) -> Result<RunOutcome, ArchmeshError> {
-    let (core_mesh, _, img, core) = mesh_image(&s.image, &s.field, &s.core, progress)?;
+    let (core, _, img) = mesh_image(&s.image, &s.field, &s.core, progress)?;
+    let Core {
+        mesh: core_mesh,
+        topology: core_topology,
+        report: core,
+    } = core;
     // The colour labels outlive the image (dropped after the preview).
     let colors = if s.patches.by_color.is_empty() {
         None
@@ -91,13 +96,19 @@ pub fn run_mesh(s: &RunSettings, progress: &mut dyn Progress) -> Result<RunOutco
             first_layer,
             result,
         } = match s.layers.first_height {
-            Some(first) if !paper => crate::layers::add_layers(&core_mesh, first, &s.layers)?,
-            target => crate::paper_layers::add_paper_layers(
-                &core_mesh,
-                &s.layers.paper_steps,
-                target,
-                s.core.smooth.feature_angle_deg,
-            )?,
+            Some(first) if !paper => {
+                crate::layers::add_layers_with(&core_mesh, core_topology, first, &s.layers)?
+            }
+            target => {
+                // The paper's mode rebuilds its maps at every pillow.
+                drop(core_topology);
+                crate::paper_layers::add_paper_layers(
+                    &core_mesh,
+                    &s.layers.paper_steps,
+                    target,
+                    s.core.smooth.feature_angle_deg,
+                )?
+            }
         };
         drop(core_mesh);
         timings.push(StageTime {
@@ -106,6 +117,7 @@ pub fn run_mesh(s: &RunSettings, progress: &mut dyn Progress) -> Result<RunOutco
         });
         (mesh, Some((layer, first_layer, result)))
     } else {
+        drop(core_topology);
         (core_mesh, None)
     };
     progress.stage("preview");

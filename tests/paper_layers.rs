@@ -150,11 +150,41 @@ fn bad_paper_steps_name_the_entry() {
     }
 }
 
+/// Found by the property below: a disc sinking into the ground strip makes
+/// a cusp on each side, and in the cusp a layer point's every step is
+/// refused (it would fold a quad), so one layer cell keeps zero area. The
+/// run is refused with that advice rather than writing the cell. (The
+/// property now keeps the disc off the ground; 20 steps of 0.025 fail the
+/// same way at such a cusp.)
+#[test]
+fn a_cusp_at_the_ground_is_refused_with_advice() {
+    let (x, y, r) = (53.865486239746005, 28.584910205371592, 20.54728062204397);
+    let field = common::field_from_shape(160, 120, |px, py| {
+        (px - x).powi(2) + (py - y).powi(2) <= r * r || py < 10.0
+    });
+    let (core, _, _) = mesh_field(field, &CoreOptions::default(), &mut ()).expect("core");
+    let plan = [PaperStep {
+        steps: 20,
+        step_size: 0.002,
+    }];
+    let Err(err) = add_paper_layers(&core, &plan, None, 30.0) else {
+        panic!("20 steps of 0.002 opened every layer cell on this shape");
+    };
+    assert!(
+        err.to_string()
+            .contains("use more steps or a larger step size"),
+        "{err}"
+    );
+}
+
 proptest! {
     #![proptest_config(ProptestConfig { cases: 8, ..ProptestConfig::default() })]
+    /// Discs clear of the ground strip by at least 2 px (no cusp, see
+    /// above) keep every setting valid.
     #[test]
     fn paper_layers_keep_random_shapes_valid(
-        x in 20.0..140.0f64, y in 20.0..100.0f64, r in 8.0..25.0f64,
+        x in 20.0..140.0f64,
+        (r, y) in (8.0..25.0f64).prop_flat_map(|r| (Just(r), (r + 12.0)..(r + 80.0))),
         steps in 20u32..120, step_size in 0.002..0.05f64, layers in 1usize..3,
     ) {
         let field = common::field_from_shape(160, 120, |px, py| (px - x).powi(2) + (py - y).powi(2) <= r * r || py < 10.0);
