@@ -193,19 +193,19 @@ pub fn add_layers_with(
         // point and every point the room-making moved, a later one near
         // the compressed wall points, keeping the previous attempt's
         // positions elsewhere.
-        let walls: Vec<u32>;
+        let disturbed: Vec<u32>;
         let (seeds, relaxed) = match &previous {
             Some((relaxed, squeezed)) => (squeezed.as_slice(), Some(relaxed)),
             None => {
                 // The wall points and every core point make_room moved
                 // (a stack as high as a few cells pushes points beyond the
                 // rings of the walls).
-                walls = (0..old_points)
+                disturbed = (0..old_points)
                     .into_par_iter()
                     .filter(|&v| offsets.is_wall(v) || layered.points[v] != mesh.points[v])
                     .map(|v| v as u32)
                     .collect();
-                (walls.as_slice(), None)
+                (disturbed.as_slice(), None)
             }
         };
         let rings = heights.len() + RELAX_AGAIN_RINGS;

@@ -86,6 +86,7 @@ pub fn add_paper_layers(
     let mut mesh = core.clone();
     let mut layer = vec![0u32; mesh.quads.len()];
     let mut first_layer = Vec::new();
+    let mut layered_topo: Option<Topology> = None;
     for step in steps.iter().rev() {
         let topo = Topology::new(&mesh);
         let offsets = wall_offsets(&mesh, &topo.ring);
@@ -108,8 +109,20 @@ pub fn add_paper_layers(
             .collect();
         mesh = out.mesh;
         let in_layer: Vec<bool> = layer.iter().map(|&k| k > 0).collect();
-        thicken(&mut mesh, *step, &guide, &in_layer, feature_angle_deg);
-        open_stuck(&mut mesh, &guide);
+        // The steps move points only: one set of maps serves them, the
+        // stuck points' opening and, after the last layer, the hill climb
+        // and the check.
+        let topo = Topology::new(&mesh);
+        thicken(
+            &mut mesh,
+            &topo,
+            *step,
+            &guide,
+            &in_layer,
+            feature_angle_deg,
+        );
+        open_stuck(&mut mesh, &topo.around, &guide);
+        layered_topo = Some(topo);
     }
     // The paper's steps leave the layer quads next to convex corners
     // sheared (the corner's own small cells give its duplicates less room
@@ -120,10 +133,10 @@ pub fn add_paper_layers(
         feature_angle_deg,
         ..Default::default()
     };
-    let topo = Topology::new(&mesh);
+    let topo = layered_topo.unwrap_or_else(|| Topology::new(&mesh));
     let frozen = vec![false; mesh.points.len()];
     let poor_left = relax(&mut mesh, &topo, None, &frozen, &opts).poor_quads_left;
-    if let Err(defect) = mesh.sanity_check() {
+    if let Err(defect) = mesh.sanity_check_with(&topo.around) {
         return Err(ArchmeshError::Geometry(format!(
             "the paper-mode boundary layer leaves an invalid cell ({defect}); use more steps or a larger step size so every layer opens, or the direct mode (first_height or yplus)"
         )));
@@ -223,12 +236,12 @@ fn guided_target(mesh: &QuadMesh, g: &Guide) -> Option<DVec2> {
 /// inside the solid. Every other point takes the free step.
 fn thicken(
     mesh: &mut QuadMesh,
+    topo: &Topology,
     step: PaperStep,
     guide: &[Option<Guide>],
     in_layer: &[bool],
     feature_angle_deg: f64,
 ) {
-    let topo = Topology::new(mesh);
     let pin = pinned(mesh, &topo.ring, feature_angle_deg);
     let walls = WallPolyline::of(mesh, &topo.ring);
     let movable: Vec<u32> = (0..mesh.points.len() as u32)
@@ -240,7 +253,7 @@ fn thicken(
             let moves: Vec<Option<DVec2>> = class
                 .par_iter()
                 .map(|&v| {
-                    let target = target_of(mesh, &topo, &walls, v)?;
+                    let target = target_of(mesh, topo, &walls, v)?;
                     let p = mesh.points[v as usize];
                     let free = Some(p + step.step_size * (target - p));
                     let (normal, beside) = match guide.get(v as usize).copied().flatten() {
@@ -279,8 +292,7 @@ fn thicken(
 /// place where every quad around it has positive corners: a thinner layer
 /// there beats an invalid cell. Points are taken in index order, so the
 /// result does not depend on the thread count.
-fn open_stuck(mesh: &mut QuadMesh, guide: &[Option<Guide>]) {
-    let around = PointQuads::new(mesh);
+fn open_stuck(mesh: &mut QuadMesh, around: &PointQuads, guide: &[Option<Guide>]) {
     // A quad is open when its worst corner is clearly positive for its
     // size (a cell of no area reads ±1e-15 from round-off).
     let open = |p: [DVec2; 4]| {

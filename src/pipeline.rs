@@ -7,9 +7,7 @@ use crate::field::{Field, FieldOptions};
 use crate::level::{choose_level, LevelOptions, LevelResult};
 use crate::mesh::QuadMesh;
 use crate::refine::{levels_for, refine, RefineOptions, RefineResult};
-use crate::smooth::{
-    smooth_keeping_topology, untangle_keeping_topology, SmoothOptions, SmoothResult,
-};
+use crate::smooth::{smooth, untangle, SmoothOptions, SmoothResult};
 use crate::topology::Topology;
 use crate::ArchmeshError;
 use std::time::Instant;
@@ -286,7 +284,7 @@ fn build(
 
     progress.stage("untangle");
     let t = Instant::now();
-    let (mesh, untangle_res, untangled_topo) = untangle_keeping_topology(mesh, field, &opts.smooth);
+    let (mesh, untangle_res, untangled_topo) = untangle(mesh, field, &opts.smooth);
     timed("untangle", t);
     if mesh.quads.is_empty() {
         return Err(ArchmeshError::Geometry(format!(
@@ -307,7 +305,7 @@ fn build(
 
     progress.stage("smooth");
     let t = Instant::now();
-    let (mut mesh, smooth_res, topo) = smooth_keeping_topology(mesh, field, &opts.smooth, known);
+    let (mut mesh, smooth_res, topo) = smooth(mesh, field, &opts.smooth, known);
     to_metres(&mut mesh, field.pixel_size);
     timed("smooth", t);
     mesh.sanity_check_with(&topo.around)

@@ -78,13 +78,8 @@ pub struct SmoothResult {
 
 /// Right after dual contouring: projection, the clean-up layer and a first
 /// smoothing, so that every quad is convex before the templates split it.
-pub fn untangle(mesh: QuadMesh, field: &Field, opts: &SmoothOptions) -> (QuadMesh, SmoothResult) {
-    let (mesh, result, _) = untangle_keeping_topology(mesh, field, opts);
-    (mesh, result)
-}
-
-/// [`untangle`], also handing back the maps of the mesh it returns.
-pub fn untangle_keeping_topology(
+/// Also hands back the maps of the mesh it returns.
+pub fn untangle(
     mesh: QuadMesh,
     field: &Field,
     opts: &SmoothOptions,
@@ -92,17 +87,12 @@ pub fn untangle_keeping_topology(
     project_and_relax(mesh, field, opts, opts.cleanup_layer, None)
 }
 
-/// After refinement: projection onto the contour, then smoothing (mesh in pixel units).
-pub fn smooth(mesh: QuadMesh, field: &Field, opts: &SmoothOptions) -> (QuadMesh, SmoothResult) {
-    let (mesh, result, _) = smooth_keeping_topology(mesh, field, opts, None);
-    (mesh, result)
-}
-
-/// [`smooth`], also handing back the maps of the mesh's quads (smoothing
+/// After refinement: projection onto the contour, then smoothing (mesh in
+/// pixel units). Also hands back the maps of the mesh's quads (smoothing
 /// moves points only), for the checks that follow. `known`: the maps of
 /// these very quads when the caller has them (no refinement since the
 /// untangling), so they are not built again.
-pub fn smooth_keeping_topology(
+pub fn smooth(
     mesh: QuadMesh,
     field: &Field,
     opts: &SmoothOptions,

@@ -2,9 +2,23 @@
 //! target, refusals, and random shapes staying valid.
 mod common;
 
-use archmesh::layers::{add_layers, first_height_of, layer_heights, LayerOptions};
+use archmesh::field::Field;
+use archmesh::layers::{add_layers, first_height_of, layer_heights, LayerOptions, Layered};
 use archmesh::pipeline::{mesh_field, CoreOptions};
+use archmesh::ArchmeshError;
 use proptest::prelude::*;
+
+/// The core of `field` with `layers` layers from `first` metres, growth 1.2.
+fn layered(field: Field, first: f64, layers: u32) -> Result<Layered, ArchmeshError> {
+    let (core, _, _) = mesh_field(field, &CoreOptions::default(), &mut ()).expect("core");
+    let opts = LayerOptions {
+        first_height: Some(first),
+        layers,
+        growth: 1.2,
+        ..Default::default()
+    };
+    add_layers(&core, first, &opts)
+}
 
 #[test]
 fn layer_heights_are_a_geometric_series() {
@@ -40,14 +54,7 @@ fn a_squeezed_stack_keeps_its_first_layer() {
 #[test]
 fn a_block_gets_its_first_height_on_the_straight_walls() {
     let field = common::block_with_dome(400, 200);
-    let (core, _, _) = mesh_field(field, &CoreOptions::default(), &mut ()).expect("core");
-    let opts = LayerOptions {
-        first_height: Some(0.004),
-        layers: 4,
-        growth: 1.2,
-        ..Default::default()
-    };
-    let l = add_layers(&core, 0.004, &opts).expect("layers fit");
+    let l = layered(field, 0.004, 4).expect("layers fit");
     l.mesh.sanity_check().expect("valid");
     let heights: Vec<f64> = l
         .first_layer
@@ -80,14 +87,7 @@ fn a_square_concave_corner_gets_a_block_of_square_cells() {
     // An L-shaped solid at 0.1 m per pixel: the ground slab below y = 4 m
     // and a tower left of x = 4 m; their square concave corner at (4, 4) m.
     let field = common::field_from_shape(160, 120, |x, y| y < 40.0 || (x < 40.0 && y < 100.0));
-    let (core, _, _) = mesh_field(field, &CoreOptions::default(), &mut ()).expect("core");
-    let opts = LayerOptions {
-        first_height: Some(0.004),
-        layers: 4,
-        growth: 1.2,
-        ..Default::default()
-    };
-    let l = add_layers(&core, 0.004, &opts).expect("layers fit");
+    let l = layered(field, 0.004, 4).expect("layers fit");
     l.mesh.sanity_check().expect("valid");
     // Layer tops at 4, 8.8, 14.56, 21.47 mm: the block reaches 21.5 mm
     // along both walls, and its 16 cells (and the columns beside it) are
@@ -129,14 +129,7 @@ fn cells_beside_moderate_corners_stay_near_square() {
         };
         y < 20.0 + roof
     });
-    let (core, _, _) = mesh_field(field, &CoreOptions::default(), &mut ()).expect("core");
-    let opts = LayerOptions {
-        first_height: Some(0.004),
-        layers: 3,
-        growth: 1.2,
-        ..Default::default()
-    };
-    let l = add_layers(&core, 0.004, &opts).expect("layers fit");
+    let l = layered(field, 0.004, 3).expect("layers fit");
     l.mesh.sanity_check().expect("valid");
     let layer_cells: Vec<usize> = (0..l.mesh.quads.len())
         .filter(|&q| l.layer[q] > 0)
@@ -166,14 +159,7 @@ fn cells_beside_moderate_corners_stay_near_square() {
 #[test]
 fn a_stack_too_thick_for_the_mesh_is_refused() {
     let field = common::block_with_dome(400, 200);
-    let (core, _, _) = mesh_field(field, &CoreOptions::default(), &mut ()).expect("core");
-    let opts = LayerOptions {
-        first_height: Some(1.0),
-        layers: 10,
-        growth: 1.2,
-        ..Default::default()
-    };
-    let err = add_layers(&core, 1.0, &opts).err().expect("refused");
+    let err = layered(field, 1.0, 10).err().expect("refused");
     assert!(err.to_string().contains("do not fit"), "{err}");
 }
 
