@@ -51,6 +51,13 @@ impl Default for LayerOptions {
     }
 }
 
+/// The core behind the frozen layers stops moving a point once its step is
+/// below 3 % of its shortest edge: that halves the stage on the skyline and
+/// the coarse Reichstag, and moves no validation figure by more than 1.5°
+/// of skew (the smallest steps only shuffle the core behind a stack that
+/// is already in place).
+const CORE_CONVERGED_STEP: f64 = 0.03;
+
 /// The most layers allowed.
 pub const MAX_LAYERS: u32 = 100;
 
@@ -156,6 +163,7 @@ pub fn add_layers_with(
     let old_points = mesh.points.len();
     let smooth = SmoothOptions {
         iterations: opts.smoothing_iterations,
+        converged_step: CORE_CONVERGED_STEP,
         ..Default::default()
     };
     // Insert at full height, let the core relax behind the frozen layers,

@@ -39,6 +39,14 @@ pub struct SmoothOptions {
     pub cleanup_keeps_corner_room: bool,
     /// Smoothing sweeps. Default 10.
     pub iterations: u32,
+    /// A point whose smoothing step is shorter than this fraction of its
+    /// distance to the nearest point of its quads stays where it is: it has
+    /// converged. Late sweeps are mostly such steps, and each one that moves
+    /// makes the points around it look again. Default 0: every step is
+    /// taken. The core's own smoothing keeps 0: its result feeds the
+    /// paper-mode layers, whose worst cells swing with the smallest change
+    /// of the core (a tolerance of 0.003 moved their worst skew by 7°).
+    pub converged_step: f64,
     /// Wall points turning by more than this (degrees) are sharp corners and
     /// never move. Default 30°.
     pub feature_angle_deg: f64,
@@ -58,6 +66,7 @@ impl Default for SmoothOptions {
             cleanup_fraction: 0.4,
             cleanup_keeps_corner_room: false,
             iterations: 10,
+            converged_step: 0.0,
             feature_angle_deg: 30.0,
             accept_quality: 0.7,
             optimise_below: 0.6,
@@ -473,38 +482,167 @@ pub fn relax(
         .into_iter()
         .filter(|&v| !frozen[v as usize] && !pin[v as usize])
         .collect();
-    // Gauss–Seidel by independent classes: each class moves at once (in
-    // parallel), then the next sees its moves.
     let classes = independent_classes(mesh, around, &movable);
-    for _ in 0..opts.iterations {
-        for class in &classes {
-            let moves: Vec<Option<(u32, Option<DVec2>)>> = class
-                .par_iter()
-                .map(|&v| {
-                    let target = smoothing_target(mesh, ring, around, field, v)?;
-                    if target.distance_squared(mesh.points[v as usize]) < 1e-18 {
-                        return None;
-                    }
-                    Some((
-                        v,
-                        accepted_move(mesh, around, v, target, opts.accept_quality),
-                    ))
-                })
-                .collect();
-            for (v, to) in moves.into_iter().flatten() {
-                match to {
-                    Some(p) => {
-                        mesh.points[v as usize] = p;
-                        stats.moves_accepted += 1;
-                    }
-                    None => stats.moves_rejected += 1,
-                }
-            }
-        }
-    }
+    let mut memo = SweepMemo::new(mesh.points.len(), true);
+    sweep(mesh, topo, field, &classes, opts, &mut memo, &mut stats);
     let fixed = Fixed { frozen, pin: &pin };
     stats.poor_quads_left = optimise_worst(mesh, around, ring, &near, fixed, opts.optimise_below);
     stats
+}
+
+/// `opts.iterations` Gauss–Seidel sweeps by independent classes: each class
+/// moves at once (in parallel), then the next sees its moves.
+fn sweep(
+    mesh: &mut QuadMesh,
+    topo: &Topology,
+    field: Option<&Field>,
+    classes: &[Vec<u32>],
+    opts: &SmoothOptions,
+    memo: &mut SweepMemo,
+    stats: &mut RelaxStats,
+) {
+    let (ring, around) = (&topo.ring, &topo.around);
+    for _ in 0..opts.iterations {
+        for class in classes {
+            let tick = memo.next_tick();
+            let moves: Vec<Outcome> = class
+                .par_iter()
+                .map(|&v| {
+                    if memo.unchanged_since_last_look(mesh, around, v) {
+                        return Outcome::Same;
+                    }
+                    let Some(target) = smoothing_target(mesh, ring, around, field, v) else {
+                        return Outcome::Stays;
+                    };
+                    if has_converged(mesh, around, v, target, opts.converged_step) {
+                        return Outcome::Stays;
+                    }
+                    match accepted_move(mesh, around, v, target, opts.accept_quality) {
+                        Some(p) => Outcome::Moves(p),
+                        None => Outcome::Refused,
+                    }
+                })
+                .collect();
+            for (&v, outcome) in class.iter().zip(moves) {
+                memo.record(v, tick, &outcome, &mut mesh.points, stats);
+            }
+        }
+    }
+}
+
+/// True when the step from v to `target` is shorter than `fraction` of the
+/// shortest edge around v (or shorter than 1e-9 m): v has converged, and
+/// moving it would only make its neighbours look again. Squared lengths,
+/// so the test costs no square root.
+fn has_converged(
+    mesh: &QuadMesh,
+    around: &PointQuads,
+    v: u32,
+    target: DVec2,
+    fraction: f64,
+) -> bool {
+    let p = mesh.points[v as usize];
+    let step = target.distance_squared(p);
+    if step < 1e-18 {
+        return true;
+    }
+    let shortest = around
+        .of(v)
+        .iter()
+        .flat_map(|&q| mesh.quads[q as usize])
+        .filter(|&w| w != v)
+        .map(|w| mesh.points[w as usize].distance_squared(p))
+        .fold(f64::INFINITY, f64::min);
+    step < fraction * fraction * shortest
+}
+
+/// What one look at a point in a sweep came to.
+enum Outcome {
+    /// Nothing around it moved since its last look: that look stands.
+    Same,
+    /// No target, or the target is where it stands.
+    Stays,
+    /// The move towards the target was refused at every step length.
+    Refused,
+    Moves(DVec2),
+}
+
+/// When each point was last looked at and last moved, in ticks (one tick
+/// per class of a sweep), so that a point whose quads saw no move since its
+/// last look is not looked at again: the look would come to the same, so
+/// skipping it changes no byte. Late sweeps are mostly such looks.
+struct SweepMemo {
+    /// False: every point is looked at in every sweep (the tests' reference).
+    remembers: bool,
+    tick: u32,
+    /// Tick of the last look; 0 before the first.
+    looked: Vec<u32>,
+    /// Tick of the last move; 0 if never moved.
+    moved: Vec<u32>,
+    /// Whether the last look was a refused move (counted again when the
+    /// look is skipped, so the statistics stay those of a full sweep).
+    refused: Vec<bool>,
+}
+
+impl SweepMemo {
+    fn new(points: usize, remembers: bool) -> Self {
+        SweepMemo {
+            remembers,
+            tick: 0,
+            looked: vec![0; points],
+            moved: vec![0; points],
+            refused: vec![false; points],
+        }
+    }
+
+    fn next_tick(&mut self) -> u32 {
+        self.tick += 1;
+        self.tick
+    }
+
+    /// True when v was looked at before and neither v nor any point of its
+    /// quads moved since. A point of v's own class cannot have moved in
+    /// v's tick (classes share no quad), and v itself moving at its look
+    /// makes `moved == looked`, so `>=` catches both.
+    fn unchanged_since_last_look(&self, mesh: &QuadMesh, around: &PointQuads, v: u32) -> bool {
+        let last = self.looked[v as usize];
+        self.remembers
+            && last != 0
+            && around.of(v).iter().all(|&q| {
+                mesh.quads[q as usize]
+                    .iter()
+                    .all(|&w| self.moved[w as usize] < last)
+            })
+    }
+
+    fn record(
+        &mut self,
+        v: u32,
+        tick: u32,
+        outcome: &Outcome,
+        points: &mut [DVec2],
+        stats: &mut RelaxStats,
+    ) {
+        let i = v as usize;
+        match outcome {
+            Outcome::Same => {
+                stats.moves_rejected += self.refused[i] as usize;
+                return;
+            }
+            Outcome::Stays => self.refused[i] = false,
+            Outcome::Refused => {
+                self.refused[i] = true;
+                stats.moves_rejected += 1;
+            }
+            Outcome::Moves(p) => {
+                points[i] = *p;
+                self.moved[i] = tick;
+                self.refused[i] = false;
+                stats.moves_accepted += 1;
+            }
+        }
+        self.looked[i] = tick;
+    }
 }
 
 /// Hill-climbing on the worst of the `candidates` (the only quads that can
@@ -677,5 +815,112 @@ fn area_weighted_centroid(mesh: &QuadMesh, around: &PointQuads, v: u32) -> DVec2
         sum / weight
     } else {
         mesh.points[v as usize]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mesh::PointTag;
+
+    /// An n×n grid of unit squares whose interior points are shifted by a
+    /// fixed pseudo-random pattern (up to a third of a cell), so that the
+    /// smoother has work everywhere.
+    fn shaken_grid(n: usize) -> QuadMesh {
+        let id = |i: usize, j: usize| (j * (n + 1) + i) as u32;
+        let mut m = QuadMesh::default();
+        for j in 0..=n {
+            for i in 0..=n {
+                let frame = i == 0 || j == 0 || i == n || j == n;
+                let k = (i * 7919 + j * 104_729) % 1000;
+                let shift = if frame {
+                    DVec2::ZERO
+                } else {
+                    DVec2::new(
+                        k as f64 / 1500.0 - 0.33,
+                        (k * 37 % 1000) as f64 / 1500.0 - 0.33,
+                    )
+                };
+                m.points.push(DVec2::new(i as f64, j as f64) + shift);
+                m.tags.push(PointTag {
+                    frame: if frame { 1 } else { 0 },
+                    wall: false,
+                });
+            }
+        }
+        for j in 0..n {
+            for i in 0..n {
+                m.quads
+                    .push([id(i, j), id(i + 1, j), id(i + 1, j + 1), id(i, j + 1)]);
+            }
+        }
+        m
+    }
+
+    /// The shaken 12×12 grid after `opts.iterations` sweeps over its interior
+    /// points whose index `moves` admits.
+    fn swept(
+        opts: &SmoothOptions,
+        remembers: bool,
+        moves: impl Fn(u32) -> bool,
+    ) -> (QuadMesh, RelaxStats) {
+        let mut mesh = shaken_grid(12);
+        let topo = Topology::new(&mesh);
+        let interior: Vec<u32> = (0..mesh.points.len() as u32)
+            .filter(|&v| !topo.ring.is_boundary(v) && moves(v))
+            .collect();
+        let classes = independent_classes(&mesh, &topo.around, &interior);
+        let mut memo = SweepMemo::new(mesh.points.len(), remembers);
+        let mut stats = RelaxStats::default();
+        sweep(
+            &mut mesh, &topo, None, &classes, opts, &mut memo, &mut stats,
+        );
+        (mesh, stats)
+    }
+
+    #[test]
+    fn skipping_unchanged_points_gives_the_same_bits_and_counts() {
+        let opts = SmoothOptions {
+            iterations: 40,
+            ..Default::default()
+        };
+        // All interior points; then every third point of every third row,
+        // whose neighbours stay put, so that a point is looked at again
+        // only because it moved itself (its area-weighted target follows).
+        let every_third = |v: u32| v % 3 == 0 && (v / 13) % 3 == 0;
+        for moves in [&(|_| true) as &dyn Fn(u32) -> bool, &every_third] {
+            let (reference, full) = swept(&opts, false, moves);
+            let (remembered, skipping) = swept(&opts, true, moves);
+            assert!(full.moves_accepted > 0, "the shaken grid must move");
+            assert_eq!(reference.points, remembered.points);
+            assert_eq!(full.moves_accepted, skipping.moves_accepted);
+            assert_eq!(full.moves_rejected, skipping.moves_rejected);
+        }
+    }
+
+    #[test]
+    fn a_converged_step_tolerance_stops_small_moves_only() {
+        let exact = SmoothOptions {
+            iterations: 40,
+            ..Default::default()
+        };
+        let tolerant = SmoothOptions {
+            converged_step: 0.03,
+            ..exact.clone()
+        };
+        let (_, all) = swept(&exact, true, |_| true);
+        let (mesh, fewer) = swept(&tolerant, true, |_| true);
+        assert!(fewer.moves_accepted > 0);
+        assert!(
+            fewer.moves_accepted < all.moves_accepted / 2,
+            "{} of {} moves",
+            fewer.moves_accepted,
+            all.moves_accepted
+        );
+        // What it leaves is still smoothed: every quad well shaped.
+        let worst = (0..mesh.quads.len())
+            .map(|q| min_corner_sine(mesh.corners(q)))
+            .fold(f64::INFINITY, f64::min);
+        assert!(worst > 0.9, "worst corner sine {worst}");
     }
 }
