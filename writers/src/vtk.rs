@@ -108,22 +108,32 @@ pub fn write_vtu<W: Write>(mesh: &FaceMesh<'_>, w: W) -> io::Result<()> {
         n,
         (0..n as u32).map(|c| mesh.cell_zone(c) as i32),
     )?;
-    x.points(mesh)?;
-    let conn = (0..n as u32).flat_map(|c| mesh.cell(c)).map(u64::from);
+    let pts = &mesh.mesh().points;
+    x.points(pts.len(), pts.iter().copied())?;
+    let conn = (0..n as u32).flat_map(|c| mesh.cell(c)).map(|v| v as i32);
     x.cells(conn, 4, n, 9)?;
     x.end()
 }
 
 /// Writes the boundary faces as VTK_LINE cells with an Int32 `patch` array,
-/// in [`FaceMesh`] face order. Streamed like [`write_vtu`].
+/// in [`FaceMesh`] face order. Only the points the faces use are written
+/// (ascending in mesh numbering): the boundary of a large mesh touches a
+/// few per cent of its points, and the full array made this file half the
+/// size of `mesh.vtu`. Streamed like [`write_vtu`].
 pub fn write_boundary_vtu<W: Write>(mesh: &FaceMesh<'_>, w: W) -> io::Result<()> {
     let faces = mesh.boundary_faces();
-    let mut x = XmlOut::begin(w, mesh.n_points(), faces.len(), PATCH_ARRAY)?;
+    let mut used: Vec<u32> = faces.iter().flat_map(|f| f.nodes).collect();
+    used.sort_unstable();
+    used.dedup();
+    let mut x = XmlOut::begin(w, used.len(), faces.len(), PATCH_ARRAY)?;
     let patch = (0..mesh.patches().len())
         .flat_map(|p| std::iter::repeat_n(p as i32, mesh.patch_range(p).len()));
     x.array("Int32", PATCH_ARRAY, 1, faces.len(), patch)?;
-    x.points(mesh)?;
-    let conn = faces.iter().flat_map(|f| f.nodes).map(u64::from);
+    let pts = &mesh.mesh().points;
+    x.points(used.len(), used.iter().map(|&v| pts[v as usize]))?;
+    // Every node is in `used`, so the search always finds it.
+    let local = |v: u32| used.binary_search(&v).unwrap_or_default() as i32;
+    let conn = faces.iter().flat_map(|f| f.nodes).map(local);
     x.cells(conn, 2, faces.len(), 3)?;
     x.end()
 }
@@ -201,28 +211,31 @@ impl<W: Write> XmlOut<W> {
         self.w.write_all(b"</DataArray>\n")
     }
 
-    fn points(&mut self, mesh: &FaceMesh<'_>) -> io::Result<()> {
+    /// The `count` points as 3D with z = 0.
+    fn points(&mut self, count: usize, pts: impl Iterator<Item = [f64; 2]>) -> io::Result<()> {
         self.w.write_all(b"</CellData>\n<Points>\n")?;
-        let pts = &mesh.mesh().points;
-        let xyz = pts.iter().flat_map(|p| [p[0], p[1], 0.0]);
-        self.array("Float64", "Points", 3, 3 * pts.len(), xyz)?;
+        let xyz = pts.flat_map(|p| [p[0], p[1], 0.0]);
+        self.array("Float64", "Points", 3, 3 * count, xyz)?;
         self.w.write_all(b"</Points>\n<Cells>\n")
     }
 
     fn cells(
         &mut self,
-        conn: impl Iterator<Item = u64>,
+        conn: impl Iterator<Item = i32>,
         per_cell: usize,
         n: usize,
         vtk_type: u8,
     ) -> io::Result<()> {
-        self.array("UInt64", "connectivity", 1, per_cell * n, conn)?;
+        // Int32 ids and offsets: validate keeps points below i32::MAX / 2 and
+        // cells below i32::MAX / 8, so both fit, and the file is 26 bytes a
+        // quad smaller than with UInt64.
+        self.array("Int32", "connectivity", 1, per_cell * n, conn)?;
         self.array(
-            "UInt64",
+            "Int32",
             "offsets",
             1,
             n,
-            (1..=n as u64).map(|i| i * per_cell as u64),
+            (1..=n).map(|i| (i * per_cell) as i32),
         )?;
         self.array("UInt8", "types", 1, n, std::iter::repeat_n(vtk_type, n))?;
         self.w.write_all(b"</Cells>\n")

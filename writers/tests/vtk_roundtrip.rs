@@ -50,4 +50,24 @@ fn vtu_and_legacy_parse_back() {
     assert_eq!(p.cells.types.len(), m.boundary.len());
     assert!(p.cells.types.iter().all(|t| *t == CellType::Line));
     assert_eq!(names(&p), vec!["patch"]);
+    // Only the boundary's own points, and each line still joins the
+    // coordinates of its face's two nodes.
+    let pts: Vec<f64> = p.points.cast_into().expect("f64 points");
+    let mut used: Vec<u32> = fm.boundary_faces().iter().flat_map(|f| f.nodes).collect();
+    used.sort_unstable();
+    used.dedup();
+    assert_eq!(pts.len(), 3 * used.len());
+    assert!(used.len() < m.points.len(), "the grid has interior points");
+    let VertexNumbers::XML { connectivity, .. } = &p.cells.cell_verts else {
+        panic!("XML connectivity expected");
+    };
+    for (face, line) in fm.boundary_faces().iter().zip(connectivity.chunks_exact(2)) {
+        for (&node, &id) in face.nodes.iter().zip(line) {
+            let at = &pts[3 * id as usize..3 * id as usize + 3];
+            assert_eq!(
+                at,
+                [m.points[node as usize][0], m.points[node as usize][1], 0.0]
+            );
+        }
+    }
 }
