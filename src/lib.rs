@@ -28,6 +28,7 @@ pub mod room;
 pub mod run;
 pub mod settings;
 pub mod smooth;
+mod star;
 pub mod topology;
 pub mod yplus;
 

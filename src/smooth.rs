@@ -16,6 +16,7 @@
 use crate::field::Field;
 use crate::mesh::{corner_areas, QuadMesh};
 use crate::pillow::{is_wall_edge, left_normal, pillow, restack, wall_offsets};
+use crate::star::Star;
 use crate::topology::{BoundaryRing, PointQuads, Topology};
 use glam::DVec2;
 use rayon::prelude::*;
@@ -300,11 +301,6 @@ fn is_inverted(mesh: &QuadMesh, q: usize) -> bool {
     corner_areas(mesh.corners(q)).iter().any(|a| *a <= 0.0)
 }
 
-/// Worst quad quality around v, as the smoother sees it.
-pub fn local_quality(mesh: &QuadMesh, around: &PointQuads, v: u32) -> f64 {
-    local_quality_at(mesh, around, v, mesh.points[v as usize])
-}
-
 /// The worst corner sine, capped by 100 times the shortest-to-longest edge
 /// ratio. Corner sines alone are blind to a point sliding onto its
 /// neighbour: the vanishing edge keeps its direction, so the sines stay
@@ -357,35 +353,12 @@ fn corner_sines_min(areas: &[f64; 4], edges: &[f64; 4]) -> f64 {
         .fold(f64::INFINITY, f64::min)
 }
 
-/// Worst quad quality around v if v stood at `at` (the mesh is not touched,
-/// so points that share no quad can be evaluated at the same time).
-fn local_quality_at(mesh: &QuadMesh, around: &PointQuads, v: u32, at: DVec2) -> f64 {
-    around
-        .of(v)
-        .iter()
-        .map(|&q| {
-            let quad = mesh.quads[q as usize];
-            let mut c = mesh.corners(q as usize);
-            for k in 0..4 {
-                if quad[k] == v {
-                    c[k] = at;
-                }
-            }
-            move_quality(c)
-        })
-        .fold(f64::INFINITY, f64::min)
-}
-
-/// Where v may move towards `target` (the full step, else a half, else a
-/// quarter) with the quads around it staying acceptable; None if nowhere.
-fn accepted_move(
-    mesh: &QuadMesh,
-    around: &PointQuads,
-    v: u32,
-    target: DVec2,
-    accept: f64,
-) -> Option<DVec2> {
-    let old = mesh.points[v as usize];
+/// Where the star's point may move towards `target` (the full step, else a
+/// half, else a quarter) with the quads around it staying acceptable; None
+/// if nowhere. The mesh is not touched, so points that share no quad can
+/// be looked at the same time.
+fn accepted_move(star: &Star, target: DVec2, accept: f64) -> Option<DVec2> {
+    let old = star.at();
     // The quality before the move matters only for a move that ends below
     // `accept`: most do not, so it is computed at most once and only then.
     let before = std::cell::OnceCell::new();
@@ -393,10 +366,8 @@ fn accepted_move(
         .into_iter()
         .map(|f| old.lerp(target, f))
         .find(|&at| {
-            let after = local_quality_at(mesh, around, v, at);
-            after > 0.0
-                && (after >= accept
-                    || after >= *before.get_or_init(|| local_quality(mesh, around, v)))
+            let after = star.quality_at(at);
+            after > 0.0 && (after >= accept || after >= *before.get_or_init(|| star.quality()))
         })
 }
 
@@ -436,7 +407,7 @@ pub(crate) fn independent_classes(
 
 /// Moves v as [`accepted_move`] allows; false if it stays.
 fn try_move(mesh: &mut QuadMesh, around: &PointQuads, v: u32, target: DVec2, accept: f64) -> bool {
-    match accepted_move(mesh, around, v, target, accept) {
+    match accepted_move(&Star::gather(mesh, around, v), target, accept) {
         Some(at) => {
             mesh.points[v as usize] = at;
             true
@@ -511,13 +482,14 @@ fn sweep(
                     if memo.unchanged_since_last_look(mesh, around, v) {
                         return Outcome::Same;
                     }
-                    let Some(target) = smoothing_target(mesh, ring, around, field, v) else {
+                    let star = Star::gather(mesh, around, v);
+                    let Some(target) = star_target(mesh, ring, &star, field, v) else {
                         return Outcome::Stays;
                     };
-                    if has_converged(mesh, around, v, target, opts.converged_step) {
+                    if has_converged(&star, target, opts.converged_step) {
                         return Outcome::Stays;
                     }
-                    match accepted_move(mesh, around, v, target, opts.accept_quality) {
+                    match accepted_move(&star, target, opts.accept_quality) {
                         Some(p) => Outcome::Moves(p),
                         None => Outcome::Refused,
                     }
@@ -530,30 +502,16 @@ fn sweep(
     }
 }
 
-/// True when the step from v to `target` is shorter than `fraction` of the
-/// shortest edge around v (or shorter than 1e-9 m): v has converged, and
-/// moving it would only make its neighbours look again. Squared lengths,
-/// so the test costs no square root.
-fn has_converged(
-    mesh: &QuadMesh,
-    around: &PointQuads,
-    v: u32,
-    target: DVec2,
-    fraction: f64,
-) -> bool {
-    let p = mesh.points[v as usize];
-    let step = target.distance_squared(p);
+/// True when the step from the star's point to `target` is shorter than
+/// `fraction` of the shortest edge around it (or shorter than 1e-9 m): the
+/// point has converged, and moving it would only make its neighbours look
+/// again. Squared lengths, so the test costs no square root.
+fn has_converged(star: &Star, target: DVec2, fraction: f64) -> bool {
+    let step = target.distance_squared(star.at());
     if step < 1e-18 {
         return true;
     }
-    let shortest = around
-        .of(v)
-        .iter()
-        .flat_map(|&q| mesh.quads[q as usize])
-        .filter(|&w| w != v)
-        .map(|w| mesh.points[w as usize].distance_squared(p))
-        .fold(f64::INFINITY, f64::min);
-    step < fraction * fraction * shortest
+    fraction > 0.0 && step < fraction * fraction * star.nearest_squared()
 }
 
 /// What one look at a point in a sweep came to.
@@ -717,26 +675,19 @@ fn climb_directions() -> &'static [DVec2; 8] {
 
 /// The position the hill climb takes v to (the mesh is not touched).
 fn hill_climb(mesh: &QuadMesh, around: &PointQuads, v: u32) -> DVec2 {
-    let p = mesh.points[v as usize];
+    let star = Star::gather(mesh, around, v);
     // Start from a quarter of the mean edge length around v: slivers have a
     // tiny shortest edge, and a step scaled by it could not travel far
     // enough to open them.
-    let (sum, count) = around.of(v).iter().fold((0.0, 0usize), |(s, n), &q| {
-        let c = mesh.corners(q as usize);
-        (
-            s + (0..4).map(|k| c[k].distance(c[(k + 1) % 4])).sum::<f64>(),
-            n + 4,
-        )
-    });
-    let mut step = 0.25 * sum / count.max(1) as f64;
-    let mut best = local_quality(mesh, around, v);
-    let mut at = p;
+    let mut step = 0.25 * star.mean_edge_length();
+    let mut best = star.quality();
+    let mut at = star.at();
     let dirs = climb_directions();
     for _ in 0..24 {
         let mut improved = false;
         for dir in dirs {
             let cand = at + *dir * step;
-            let q = local_quality_at(mesh, around, v, cand);
+            let q = star.quality_at(cand);
             if q > best + 1e-9 {
                 best = q;
                 at = cand;
@@ -767,6 +718,9 @@ fn aspect(p: [DVec2; 4]) -> f64 {
     x1.max(x2) / x1.min(x2).max(1e-300)
 }
 
+/// Where smoothing would take v: the area-weighted centroid of its quads
+/// inside, a slide along the wall (re-projected onto the contour with a
+/// field) or along the frame on the boundary; None where v must stay.
 pub(crate) fn smoothing_target(
     mesh: &QuadMesh,
     ring: &BoundaryRing,
@@ -774,11 +728,31 @@ pub(crate) fn smoothing_target(
     field: Option<&Field>,
     v: u32,
 ) -> Option<DVec2> {
+    star_target(mesh, ring, &Star::gather(mesh, around, v), field, v)
+}
+
+/// [`smoothing_target`] with the quads around v already gathered.
+fn star_target(
+    mesh: &QuadMesh,
+    ring: &BoundaryRing,
+    star: &Star,
+    field: Option<&Field>,
+    v: u32,
+) -> Option<DVec2> {
+    if !ring.is_boundary(v) {
+        return Some(star.area_weighted_centroid());
+    }
+    boundary_target(mesh, ring, field, v)
+}
+
+fn boundary_target(
+    mesh: &QuadMesh,
+    ring: &BoundaryRing,
+    field: Option<&Field>,
+    v: u32,
+) -> Option<DVec2> {
     let tag = mesh.tags[v as usize];
     let pos = |i: u32| mesh.points[i as usize];
-    if !ring.is_boundary(v) {
-        return Some(area_weighted_centroid(mesh, around, v));
-    }
     let (p, w) = (ring.prev[v as usize], ring.next[v as usize]);
     let mid = 0.5 * (pos(p) + pos(w));
     if tag.frame != 0 {
@@ -800,22 +774,6 @@ pub(crate) fn smoothing_target(
     let n = t.perp();
     let reach = 0.5 * pos(p).distance(pos(w));
     Some(contour_along(field, slid, n, reach).unwrap_or(slid))
-}
-
-fn area_weighted_centroid(mesh: &QuadMesh, around: &PointQuads, v: u32) -> DVec2 {
-    let (mut sum, mut weight) = (DVec2::ZERO, 0.0);
-    for &q in around.of(v) {
-        let p = mesh.corners(q as usize);
-        let area = 0.5 * (p[2] - p[0]).perp_dot(p[3] - p[1]);
-        let centroid = 0.25 * (p[0] + p[1] + p[2] + p[3]);
-        sum += centroid * area.abs();
-        weight += area.abs();
-    }
-    if weight > 0.0 {
-        sum / weight
-    } else {
-        mesh.points[v as usize]
-    }
 }
 
 #[cfg(test)]
