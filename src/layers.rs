@@ -52,11 +52,12 @@ impl Default for LayerOptions {
 }
 
 /// The core behind the frozen layers stops moving a point once its step is
-/// below 3 % of its shortest edge: that halves the stage on the skyline and
-/// the coarse Reichstag, and moves no validation figure by more than 1.5°
-/// of skew (the smallest steps only shuffle the core behind a stack that
-/// is already in place).
-const CORE_CONVERGED_STEP: f64 = 0.03;
+/// below 1 % of its shortest edge: that cuts the stage by a third on the
+/// skyline and by half on the coarse Reichstag, and the validation figures
+/// stay within their tolerances. 3 % saved a little more but let the worst
+/// cell at a roof corner of the 4.6M-quad Reichstag fall from SJ 0.57 to
+/// 0.45 (1 %: 0.55).
+const CORE_CONVERGED_STEP: f64 = 0.01;
 
 /// The most layers allowed.
 pub const MAX_LAYERS: u32 = 100;
