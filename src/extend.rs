@@ -258,10 +258,21 @@ pub fn extend_owned(
     opts: &ExtendOptions,
     wall_sides: &[Side],
 ) -> Result<(QuadMesh, ExtendReport), ArchmeshError> {
+    let ring = BoundaryRing::new(&mesh);
+    extend_owned_with(mesh, &ring, opts, wall_sides)
+}
+
+/// [`extend_owned`] with the mesh's boundary ring at hand (the run builds
+/// it once for the preview and the extension).
+pub fn extend_owned_with(
+    mesh: QuadMesh,
+    ring: &BoundaryRing,
+    opts: &ExtendOptions,
+    wall_sides: &[Side],
+) -> Result<(QuadMesh, ExtendReport), ArchmeshError> {
     check(opts)?;
     let b = boxes(&mesh);
     let height = b.solids.map(|s| s[3] - b.frame[1]);
-    let ring = BoundaryRing::new(&mesh);
     let extents = [
         (Side::Left, opts.upstream),
         (Side::Right, opts.downstream),
@@ -283,7 +294,7 @@ pub fn extend_owned(
                 ),
             });
         }
-        let chain = side_chain(&mesh, &ring, side)?;
+        let chain = side_chain(&mesh, ring, side)?;
         let first = mean_edge(&mesh, &chain);
         let (offsets, first, ratio) = grading(first, distance, opts.max_ratio);
         sides.push(SideExtension {

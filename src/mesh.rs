@@ -247,6 +247,15 @@ impl QuadMesh {
     /// closed simple loops (one edge in and one out at each boundary point), and
     /// boundary points tagged as such.
     pub fn sanity_check(&self) -> Result<SanityReport, MeshDefect> {
+        self.check(true, None).map(|(report, _)| report)
+    }
+
+    /// `sanity_check`, also handing back the boundary edges it found (in
+    /// quad order, as [`QuadMesh::boundary_edges`]) for a caller that
+    /// needs them next.
+    pub fn sanity_check_keeping_boundary(
+        &self,
+    ) -> Result<(SanityReport, Vec<BoundaryEdge>), MeshDefect> {
         self.check(true, None)
     }
 
@@ -256,14 +265,14 @@ impl QuadMesh {
         &self,
         around: &crate::topology::PointQuads,
     ) -> Result<SanityReport, MeshDefect> {
-        self.check(true, Some(around))
+        self.check(true, Some(around)).map(|(report, _)| report)
     }
 
     /// The same invariants, except that quads need only a positive total
     /// area, not four positive corners: dual contouring and the templates may
     /// leave non-convex quads at the wall that stage 5 repairs.
     pub fn sanity_check_topology(&self) -> Result<SanityReport, MeshDefect> {
-        self.check(false, None)
+        self.check(false, None).map(|(report, _)| report)
     }
 
     /// Index range, repeated corners and orientation of one quad.
@@ -315,7 +324,7 @@ impl QuadMesh {
         &self,
         strict: bool,
         around: Option<&crate::topology::PointQuads>,
-    ) -> Result<SanityReport, MeshDefect> {
+    ) -> Result<(SanityReport, Vec<BoundaryEdge>), MeshDefect> {
         let n = self.points.len();
         if self.tags.len() != n {
             return Err(MeshDefect::TagCount {
@@ -391,13 +400,14 @@ impl QuadMesh {
             }
         }
         let loops = boundary_loops(&boundary_edges)?;
-        Ok(SanityReport {
+        let report = SanityReport {
             quads: self.quads.len(),
             points: n,
             interior_edges: interior / 2,
             boundary_edges: boundary,
             boundary_loops: loops,
-        })
+        };
+        Ok((report, boundary_edges))
     }
 }
 

@@ -100,7 +100,17 @@ pub fn assign(
     opts: &PatchOptions,
     colors: Option<&crate::patch_colors::ColorLabels>,
 ) -> Assignment {
-    let boundary = mesh.boundary_edges();
+    assign_with(mesh, mesh.boundary_edges(), opts, colors)
+}
+
+/// [`assign`] with the mesh's boundary edges at hand, in quad order (as
+/// [`QuadMesh::boundary_edges`] gives them).
+pub fn assign_with(
+    mesh: &QuadMesh,
+    boundary: Vec<crate::mesh::BoundaryEdge>,
+    opts: &PatchOptions,
+    colors: Option<&crate::patch_colors::ColorLabels>,
+) -> Assignment {
     let edges: Vec<[u32; 2]> = boundary.iter().map(|e| e.nodes).collect();
     let wall_run = if opts.walls_per_object {
         wall_runs(mesh, &edges)

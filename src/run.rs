@@ -122,25 +122,32 @@ pub fn run_mesh(s: &RunSettings, progress: &mut dyn Progress) -> Result<RunOutco
     };
     progress.stage("preview");
     // The preview shows the drawing with its mesh; the far field is plain rectangles.
-    let png = preview_png(&drawn, &img, s.field.pixel_size)?;
+    // One ring of the drawn mesh serves the preview's focus and the extension.
+    let ring = crate::topology::BoundaryRing::new(&drawn);
+    let png = preview_png(&drawn, &ring, &img, s.field.pixel_size)?;
     drop(img);
-    let (mut mesh, extension) = match &s.extension {
+    // The extension's check finds the boundary edges the patches need next.
+    let (mut mesh, extension, boundary) = match &s.extension {
         Some(opts) => {
             progress.stage("extend");
             let t = Instant::now();
-            let (m, r) = crate::extend::extend_owned(drawn, opts, &s.patches.wall_sides())?;
-            m.sanity_check().map_err(|defect| ArchmeshError::Defect {
-                stage: "extend",
-                defect,
-            })?;
+            let (m, r) =
+                crate::extend::extend_owned_with(drawn, &ring, opts, &s.patches.wall_sides())?;
+            let (_, boundary) =
+                m.sanity_check_keeping_boundary()
+                    .map_err(|defect| ArchmeshError::Defect {
+                        stage: "extend",
+                        defect,
+                    })?;
             timings.push(StageTime {
                 stage: "extend",
                 seconds: t.elapsed().as_secs_f64(),
             });
-            (m, Some(r))
+            (m, Some(r), Some(boundary))
         }
-        None => (drawn, None),
+        None => (drawn, None, None),
     };
+    drop(ring);
     progress.stage("quality");
     let t = Instant::now();
     let quality = mesh_quality_with(&mesh.points, &mesh.quads, &QualityOptions::default());
@@ -148,7 +155,8 @@ pub fn run_mesh(s: &RunSettings, progress: &mut dyn Progress) -> Result<RunOutco
         stage: "quality",
         seconds: t.elapsed().as_secs_f64(),
     });
-    let patches = crate::patches::assign(&mesh, &s.patches, colors.as_ref());
+    let boundary = boundary.unwrap_or_else(|| mesh.boundary_edges());
+    let patches = crate::patches::assign_with(&mesh, boundary, &s.patches, colors.as_ref());
     drop(colors);
     let mut extra = Vec::new();
     let mut layer_report = None;
@@ -305,6 +313,7 @@ fn build_report(
 /// The preview, zoomed on the wall point with the sharpest turn.
 fn preview_png(
     mesh: &QuadMesh,
+    ring: &crate::topology::BoundaryRing,
     img: &image::DynamicImage,
     pixel_size: f64,
 ) -> Result<Vec<u8>, ArchmeshError> {
@@ -315,8 +324,8 @@ fn preview_png(
         grey.width() as f64 * pixel_size,
         grey.height() as f64 * pixel_size,
     ];
-    let focus =
-        sharpest_wall_point(mesh).unwrap_or(glam::DVec2::new(0.5 * extent[2], 0.5 * extent[3]));
+    let focus = sharpest_wall_point(mesh, ring)
+        .unwrap_or(glam::DVec2::new(0.5 * extent[2], 0.5 * extent[3]));
     let pic = crate::preview::render_preview(
         Some(&grey),
         extent,
@@ -332,8 +341,10 @@ fn preview_png(
     Ok(png)
 }
 
-fn sharpest_wall_point(mesh: &QuadMesh) -> Option<glam::DVec2> {
-    let ring = crate::topology::BoundaryRing::new(mesh);
+fn sharpest_wall_point(
+    mesh: &QuadMesh,
+    ring: &crate::topology::BoundaryRing,
+) -> Option<glam::DVec2> {
     let mut best: Option<(f64, u32)> = None;
     for v in 0..mesh.points.len() as u32 {
         if !ring.is_boundary(v) || !mesh.tags[v as usize].wall || mesh.tags[v as usize].frame != 0 {
