@@ -357,18 +357,29 @@ fn corner_sines_min(areas: &[f64; 4], edges: &[f64; 4]) -> f64 {
 /// half, else a quarter) with the quads around it staying acceptable; None
 /// if nowhere. The mesh is not touched, so points that share no quad can
 /// be looked at the same time.
+///
+/// A step is taken when its worst quad is above 0 and at or above the
+/// smaller of `accept` and the quality before the move. The quality before
+/// is needed only once the full step ends below `accept` (most do not);
+/// from then on the floor is known, and the half and quarter steps stop at
+/// their first quad below it: the same decisions, fewer quads measured.
 fn accepted_move(star: &Star, target: DVec2, accept: f64) -> Option<DVec2> {
     let old = star.at();
-    // The quality before the move matters only for a move that ends below
-    // `accept`: most do not, so it is computed at most once and only then.
-    let before = std::cell::OnceCell::new();
-    [1.0, 0.5, 0.25]
+    // Through lerp like the shorter steps (its rounding is part of the result).
+    let whole = old.lerp(target, 1.0);
+    let full = star.quality_at(whole);
+    if full > 0.0 && full >= accept {
+        return Some(whole);
+    }
+    let before = star.quality();
+    if full > 0.0 && full >= before {
+        return Some(whole);
+    }
+    let floor = accept.min(before);
+    [0.5, 0.25]
         .into_iter()
         .map(|f| old.lerp(target, f))
-        .find(|&at| {
-            let after = star.quality_at(at);
-            after > 0.0 && (after >= accept || after >= *before.get_or_init(|| star.quality()))
-        })
+        .find(|&at| star.all_quads_reach(at, floor))
 }
 
 /// Greedy colouring of `points` (ascending) so that no two points of one
@@ -687,8 +698,7 @@ fn hill_climb(mesh: &QuadMesh, around: &PointQuads, v: u32) -> DVec2 {
         let mut improved = false;
         for dir in dirs {
             let cand = at + *dir * step;
-            let q = star.quality_at(cand);
-            if q > best + 1e-9 {
+            if let Some(q) = star.quality_above(cand, best + 1e-9) {
                 best = q;
                 at = cand;
                 improved = true;

@@ -69,6 +69,37 @@ impl Star {
             .fold(f64::INFINITY, f64::min)
     }
 
+    /// Whether [`Star::quality_at`] would be above 0 and at or above
+    /// `floor`, stopping at the first quad that is not. A NaN quality is
+    /// passed over, as the minimum in `quality_at` passes over it.
+    pub(crate) fn all_quads_reach(&self, at: DVec2, floor: f64) -> bool {
+        self.quads.iter().zip(&self.slots).all(|(c, &k)| {
+            let mut c = *c;
+            c[k as usize] = at;
+            let q = crate::smooth::move_quality(c);
+            q.is_nan() || (q > 0.0 && q >= floor)
+        })
+    }
+
+    /// [`Star::quality_at`] if it is above `floor`, else None, stopping at
+    /// the first quad that is not (NaN passed over, as there).
+    pub(crate) fn quality_above(&self, at: DVec2, floor: f64) -> Option<f64> {
+        let mut worst = f64::INFINITY;
+        for (c, &k) in self.quads.iter().zip(&self.slots) {
+            let mut c = *c;
+            c[k as usize] = at;
+            let q = crate::smooth::move_quality(c);
+            if q.is_nan() {
+                continue;
+            }
+            if q <= floor {
+                return None;
+            }
+            worst = worst.min(q);
+        }
+        Some(worst)
+    }
+
     /// Worst move quality where the point stands.
     pub(crate) fn quality(&self) -> f64 {
         self.quality_at(self.at)
@@ -103,5 +134,53 @@ impl Star {
                     .map(|(_, p)| p.distance_squared(self.at))
             })
             .fold(f64::INFINITY, f64::min)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    /// Four quads around the origin point, their outer corners shifted by
+    /// `jitter` (so some are poor, some folded).
+    fn star(jitter: &[(f64, f64)]) -> Star {
+        let ring: Vec<DVec2> = (0..8)
+            .map(|k| {
+                let a = k as f64 * std::f64::consts::FRAC_PI_4;
+                let r = if k % 2 == 0 {
+                    1.0
+                } else {
+                    std::f64::consts::SQRT_2
+                };
+                DVec2::new(a.cos(), a.sin()) * r + DVec2::new(jitter[k].0, jitter[k].1)
+            })
+            .collect();
+        let centre = DVec2::ZERO;
+        let quads: SmallVec<[[DVec2; 4]; INLINE_QUADS]> = (0..4)
+            .map(|q| [centre, ring[2 * q], ring[2 * q + 1], ring[(2 * q + 2) % 8]])
+            .collect();
+        Star {
+            quads,
+            slots: SmallVec::from_slice(&[0, 0, 0, 0]),
+            at: centre,
+        }
+    }
+
+    proptest! {
+        /// The early-stopping tests decide exactly as the full minimum does.
+        #[test]
+        fn early_stops_agree_with_the_full_minimum(
+            jitter in proptest::collection::vec((-0.9f64..0.9, -0.9f64..0.9), 8),
+            at in (-0.8f64..0.8, -0.8f64..0.8),
+            floor in -0.5f64..1.0,
+        ) {
+            let s = star(&jitter);
+            let at = DVec2::new(at.0, at.1);
+            let q = s.quality_at(at);
+            prop_assert_eq!(s.all_quads_reach(at, floor), q > 0.0 && q >= floor);
+            let above = s.quality_above(at, floor).map(f64::to_bits);
+            prop_assert_eq!(above, (q > floor).then_some(q.to_bits()));
+        }
     }
 }
