@@ -246,7 +246,7 @@ pub fn add_layers_with(
     let squeezed = scale.iter().filter(|&&s| s < 1.0).count();
     // The last insertion's map of the layered quads (relaxing moves points only).
     let checked = match &topo_l {
-        Some((_, t)) => layered.sanity_check_with(&t.around),
+        Some((_, t)) => layered.sanity_check_with(t),
         None => layered.sanity_check(),
     };
     if let Err(defect) = checked {

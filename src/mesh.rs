@@ -182,7 +182,7 @@ impl QuadMesh {
     /// is a's predecessor in none of them (that quad would hold b→a), and
     /// whether two of its quads leave a towards the same point. Each quad's
     /// corners are read once per point, not once per edge and neighbour.
-    fn scan_edges(&self, around: &crate::topology::PointQuads) -> EdgeScan {
+    pub(crate) fn scan_edges(&self, around: &crate::topology::PointQuads) -> EdgeScan {
         const CHUNK: u32 = 4096;
         let n = self.points.len() as u32;
         // Per chunk: a repeated edge seen, and (quad, local edge, a, b).
@@ -259,13 +259,15 @@ impl QuadMesh {
         self.check(true, None)
     }
 
-    /// `sanity_check` with the point → quads map of these very quads at
-    /// hand (a stage that moved points only), so it is not built again.
+    /// `sanity_check` with the maps of these very quads at hand (a stage
+    /// that moved points only): the point → quads map and the edge scan are
+    /// not built again.
     pub fn sanity_check_with(
         &self,
-        around: &crate::topology::PointQuads,
+        topo: &crate::topology::Topology,
     ) -> Result<SanityReport, MeshDefect> {
-        self.check(true, Some(around)).map(|(report, _)| report)
+        self.check(true, Some((&topo.around, topo.ring.scan())))
+            .map(|(report, _)| report)
     }
 
     /// The same invariants, except that quads need only a positive total
@@ -323,7 +325,7 @@ impl QuadMesh {
     fn check(
         &self,
         strict: bool,
-        around: Option<&crate::topology::PointQuads>,
+        known: Option<(&crate::topology::PointQuads, &EdgeScan)>,
     ) -> Result<(SanityReport, Vec<BoundaryEdge>), MeshDefect> {
         let n = self.points.len();
         if self.tags.len() != n {
@@ -347,11 +349,11 @@ impl QuadMesh {
         // the first defect in quad order is the one reported. (Indices are
         // in range by now.) A point no quad uses has no quads around it.
         let built;
-        let around = match around {
-            Some(a) => a,
+        let (around, known_scan) = match known {
+            Some((a, scan)) => (a, Some(scan)),
             None => {
                 built = crate::topology::PointQuads::new(self);
-                &built
+                (&built, None)
             }
         };
         if let Some(point) = (0..n as u32).find(|&v| around.of(v).is_empty()) {
@@ -366,7 +368,10 @@ impl QuadMesh {
         // Almost always there is none: find that out per point first (each
         // quad read once per corner), and only then look for the first
         // defect in quad order.
-        let scan = self.scan_edges(around);
+        let scan = match known_scan {
+            Some(scan) => std::borrow::Cow::Borrowed(scan),
+            None => std::borrow::Cow::Owned(self.scan_edges(around)),
+        };
         let edge_defect = if !scan.repeated {
             None
         } else {
@@ -390,7 +395,7 @@ impl QuadMesh {
         if let Some(defect) = edge_defect {
             return Err(defect);
         }
-        let boundary_edges = scan.boundary;
+        let boundary_edges = scan.into_owned().boundary;
         let boundary = boundary_edges.len();
         let interior = 4 * self.quads.len() - boundary;
         for e in &boundary_edges {
@@ -411,11 +416,14 @@ impl QuadMesh {
     }
 }
 
-/// What [`QuadMesh::scan_edges`] finds.
-struct EdgeScan {
+/// What [`QuadMesh::scan_edges`] finds. It depends on the quads alone, so
+/// a stage that moves points only can keep it (`Topology` does).
+#[derive(Debug, Clone)]
+pub(crate) struct EdgeScan {
     /// Some directed edge is used by two quads.
-    repeated: bool,
-    boundary: Vec<BoundaryEdge>,
+    pub repeated: bool,
+    /// By quad, then local edge.
+    pub boundary: Vec<BoundaryEdge>,
 }
 
 /// The number of closed loops the boundary edges form, or the first point
@@ -507,6 +515,25 @@ mod tests {
             ),
             (2, 6, 1, 6, 1)
         );
+    }
+
+    #[test]
+    fn the_check_with_kept_maps_finds_what_the_full_check_finds() {
+        // Valid; a repeated directed edge; an untagged boundary point.
+        let valid = two_quads();
+        let mut repeated = two_quads();
+        repeated.quads.push([0, 1, 4, 3]);
+        let mut untagged = two_quads();
+        untagged.tags[4] = PointTag::INTERIOR;
+        for m in [valid, repeated, untagged] {
+            let topo = crate::topology::Topology::new(&m);
+            let kept = m.sanity_check_with(&topo);
+            let full = m.sanity_check();
+            assert_eq!(format!("{kept:?}"), format!("{full:?}"));
+        }
+        let (report, edges) = two_quads().sanity_check_keeping_boundary().expect("valid");
+        assert_eq!(edges, two_quads().boundary_edges());
+        assert_eq!(report.boundary_edges, edges.len());
     }
 
     #[test]

@@ -136,7 +136,7 @@ pub fn add_paper_layers(
     let topo = layered_topo.unwrap_or_else(|| Topology::new(&mesh));
     let frozen = vec![false; mesh.points.len()];
     let poor_left = relax(&mut mesh, &topo, None, &frozen, &opts).poor_quads_left;
-    if let Err(defect) = mesh.sanity_check_with(&topo.around) {
+    if let Err(defect) = mesh.sanity_check_with(&topo) {
         return Err(ArchmeshError::Geometry(format!(
             "the paper-mode boundary layer leaves an invalid cell ({defect}); use more steps or a larger step size so every layer opens, or the direct mode (first_height or yplus)"
         )));

@@ -308,7 +308,7 @@ fn build(
     let (mut mesh, smooth_res, topo) = smooth(mesh, field, &opts.smooth, known);
     to_metres(&mut mesh, field.pixel_size);
     timed("smooth", t);
-    mesh.sanity_check_with(&topo.around)
+    mesh.sanity_check_with(&topo)
         .map_err(|defect| ArchmeshError::Defect {
             stage: "smooth",
             defect,

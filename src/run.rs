@@ -126,7 +126,8 @@ pub fn run_mesh(s: &RunSettings, progress: &mut dyn Progress) -> Result<RunOutco
     let ring = crate::topology::BoundaryRing::new(&drawn);
     let png = preview_png(&drawn, &ring, &img, s.field.pixel_size)?;
     drop(img);
-    // The extension's check finds the boundary edges the patches need next.
+    // The boundary edges the patches need: the extension's check finds them,
+    // or the ring has them.
     let (mut mesh, extension, boundary) = match &s.extension {
         Some(opts) => {
             progress.stage("extend");
@@ -143,11 +144,12 @@ pub fn run_mesh(s: &RunSettings, progress: &mut dyn Progress) -> Result<RunOutco
                 stage: "extend",
                 seconds: t.elapsed().as_secs_f64(),
             });
-            (m, Some(r), Some(boundary))
+            drop(ring);
+            (m, Some(r), boundary)
         }
-        None => (drawn, None, None),
+        // The drawn mesh is the final one: its ring holds the edges.
+        None => (drawn, None, ring.into_boundary_edges()),
     };
-    drop(ring);
     progress.stage("quality");
     let t = Instant::now();
     let quality = mesh_quality_with(&mesh.points, &mesh.quads, &QualityOptions::default());
@@ -155,7 +157,6 @@ pub fn run_mesh(s: &RunSettings, progress: &mut dyn Progress) -> Result<RunOutco
         stage: "quality",
         seconds: t.elapsed().as_secs_f64(),
     });
-    let boundary = boundary.unwrap_or_else(|| mesh.boundary_edges());
     let patches = crate::patches::assign_with(&mesh, boundary, &s.patches, colors.as_ref());
     drop(colors);
     let mut extra = Vec::new();

@@ -1,7 +1,7 @@
 //! Adjacency helpers shared by the stages: point → quads (CSR) and the
 //! boundary loops with each boundary point's predecessor and successor.
 
-use crate::mesh::QuadMesh;
+use crate::mesh::{BoundaryEdge, EdgeScan, QuadMesh};
 
 /// Point → incident quads, compressed rows.
 pub struct PointQuads {
@@ -42,8 +42,10 @@ impl PointQuads {
 pub struct BoundaryRing {
     pub prev: Vec<u32>,
     pub next: Vec<u32>,
-    /// The boundary edges a→b in quad order (see `QuadMesh::boundary_edges`).
-    edges: Vec<[u32; 2]>,
+    /// The scan it was built from: the boundary edges a→b in quad order
+    /// (see `QuadMesh::boundary_edges`) and the repeated-edge flag, kept
+    /// for the sanity check of the same quads.
+    scan: EdgeScan,
 }
 
 impl BoundaryRing {
@@ -56,16 +58,13 @@ impl BoundaryRing {
         let n = mesh.points.len();
         let mut prev = vec![u32::MAX; n];
         let mut next = vec![u32::MAX; n];
-        let edges: Vec<[u32; 2]> = mesh
-            .boundary_edges_with(around)
-            .into_iter()
-            .map(|e| e.nodes)
-            .collect();
-        for &[a, b] in &edges {
+        let scan = mesh.scan_edges(around);
+        for e in &scan.boundary {
+            let [a, b] = e.nodes;
             next[a as usize] = b;
             prev[b as usize] = a;
         }
-        BoundaryRing { prev, next, edges }
+        BoundaryRing { prev, next, scan }
     }
 
     pub fn is_boundary(&self, v: u32) -> bool {
@@ -74,7 +73,17 @@ impl BoundaryRing {
 
     /// Boundary edges a→b (fluid on the left), in quad order.
     pub fn edges(&self) -> impl Iterator<Item = [u32; 2]> + '_ {
-        self.edges.iter().copied()
+        self.scan.boundary.iter().map(|e| e.nodes)
+    }
+
+    /// The boundary edges with their quads, in quad order, taken out of
+    /// the ring (as [`QuadMesh::boundary_edges`] gives them).
+    pub fn into_boundary_edges(self) -> Vec<BoundaryEdge> {
+        self.scan.boundary
+    }
+
+    pub(crate) fn scan(&self) -> &EdgeScan {
+        &self.scan
     }
 }
 
