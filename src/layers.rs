@@ -145,11 +145,30 @@ pub fn add_layers(
 }
 
 /// [`add_layers`] with the maps of the core's quads already at hand.
+///
+/// The core behind the layers relaxes with a converged-step tolerance
+/// first; should the insertion still leave a folded cell, it runs again
+/// with every step taken before the run is refused, so the tolerance never
+/// refuses a mesh the full relax would give. (Which stacks get compressed
+/// depends on the relaxed core, so a small change there can decide a
+/// marginal case either way.)
 pub fn add_layers_with(
     mesh: &QuadMesh,
     topo: Topology,
     first: f64,
     opts: &LayerOptions,
+) -> Result<Layered, ArchmeshError> {
+    insert(mesh, &topo, first, opts, CORE_CONVERGED_STEP)
+        .or_else(|_| insert(mesh, &topo, first, opts, 0.0))
+}
+
+/// One insertion, the core relaxing with `converged_step`.
+fn insert(
+    mesh: &QuadMesh,
+    topo: &Topology,
+    first: f64,
+    opts: &LayerOptions,
+    converged_step: f64,
 ) -> Result<Layered, ArchmeshError> {
     let offsets = with_corner_blocks(
         mesh,
@@ -160,11 +179,11 @@ pub fn add_layers_with(
     let offsets = with_leaning_neighbours(mesh, &topo.ring, offsets, LEAN_MAX_TURN_DEG);
     let heights = layer_heights(first, opts.growth, opts.layers);
     let total = heights.last().copied().unwrap_or(0.0);
-    let (mut scale, _) = fit_scale(mesh, &topo, &offsets, total)?;
+    let (mut scale, _) = fit_scale(mesh, topo, &offsets, total)?;
     let old_points = mesh.points.len();
     let smooth = SmoothOptions {
         iterations: opts.smoothing_iterations,
-        converged_step: CORE_CONVERGED_STEP,
+        converged_step,
         ..Default::default()
     };
     // Insert at full height, let the core relax behind the frozen layers,
@@ -184,7 +203,7 @@ pub fn add_layers_with(
         let mut out = pillow(mesh, &topo.ring, &heights, &scale, &offsets);
         // The layered mesh is the pillow's, moved out rather than copied.
         let mut layered = std::mem::take(&mut out.mesh);
-        make_room_for_stack(&mut layered, mesh, &topo, &offsets, heights.len());
+        make_room_for_stack(&mut layered, mesh, topo, &offsets, heights.len());
         if topo_l
             .as_ref()
             .is_some_and(|(n, _)| *n != layered.points.len())

@@ -497,7 +497,7 @@ fn sweep(
                     let Some(target) = star_target(mesh, ring, &star, field, v) else {
                         return Outcome::Stays;
                     };
-                    if has_converged(&star, target, opts.converged_step) {
+                    if has_converged(&star, target, opts.converged_step, opts.optimise_below) {
                         return Outcome::Stays;
                     }
                     match accepted_move(&star, target, opts.accept_quality) {
@@ -514,15 +514,18 @@ fn sweep(
 }
 
 /// True when the step from the star's point to `target` is shorter than
-/// `fraction` of the shortest edge around it (or shorter than 1e-9 m): the
-/// point has converged, and moving it would only make its neighbours look
-/// again. Squared lengths, so the test costs no square root.
-fn has_converged(star: &Star, target: DVec2, fraction: f64) -> bool {
+/// 1e-9 m, or shorter than `fraction` of the shortest edge around it while
+/// its quads are all `good` or better (the hill climb's `optimise_below`):
+/// the point has converged, and moving it would only make its neighbours
+/// look again. A point beside a poor or folded quad keeps taking its small
+/// steps (without that, the core behind a layer on an 8 m skyline kept a
+/// folded cell). Squared lengths, so the step test costs no square root.
+fn has_converged(star: &Star, target: DVec2, fraction: f64, good: f64) -> bool {
     let step = target.distance_squared(star.at());
     if step < 1e-18 {
         return true;
     }
-    fraction > 0.0 && step < fraction * fraction * star.nearest_squared()
+    fraction > 0.0 && step < fraction * fraction * star.nearest_squared() && star.quality() >= good
 }
 
 /// What one look at a point in a sweep came to.
