@@ -14,11 +14,12 @@ fn archmesh(args: &[&str]) -> (i32, String) {
     )
 }
 
-fn scratch(name: &str) -> std::path::PathBuf {
-    let d = std::env::temp_dir().join(format!("archmesh-cli-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).expect("scratch dir");
-    d
+/// A fresh directory for one test, removed when the test ends.
+fn scratch(name: &str) -> tempfile::TempDir {
+    tempfile::Builder::new()
+        .prefix(&format!("archmesh-cli-{name}-"))
+        .tempdir()
+        .expect("scratch dir")
 }
 
 fn assert_refused(args: &[&str], out: &Path, needle: &str) {
@@ -38,7 +39,8 @@ fn assert_refused(args: &[&str], out: &Path, needle: &str) {
 
 #[test]
 fn missing_image_is_named() {
-    let d = scratch("missing");
+    let tmp = scratch("missing");
+    let d = tmp.path();
     let out = d.join("out");
     assert_refused(
         &[
@@ -56,7 +58,8 @@ fn missing_image_is_named() {
 
 #[test]
 fn empty_and_corrupt_images_are_refused() {
-    let d = scratch("corrupt");
+    let tmp = scratch("corrupt");
+    let d = tmp.path();
     std::fs::write(d.join("empty.png"), b"").unwrap();
     std::fs::write(d.join("junk.png"), b"not an image at all").unwrap();
     let out = d.join("out");
@@ -106,8 +109,9 @@ fn box_png(dir: &Path) -> std::path::PathBuf {
 
 #[test]
 fn bad_values_are_named() {
-    let d = scratch("values");
-    let png = box_png(&d);
+    let tmp = scratch("values");
+    let d = tmp.path();
+    let png = box_png(d);
     let out = d.join("out");
     let p = png.to_str().unwrap();
     let o = out.to_str().unwrap();
@@ -154,8 +158,9 @@ fn bad_values_are_named() {
 
 #[test]
 fn case_file_errors_name_the_key() {
-    let d = scratch("case");
-    box_png(&d);
+    let tmp = scratch("case");
+    let d = tmp.path();
+    box_png(d);
     let out = d.join("out");
     let case = d.join("case.toml");
     std::fs::write(
@@ -188,7 +193,8 @@ fn case_file_errors_name_the_key() {
 
 #[test]
 fn all_fluid_image_meshes_and_writes_everything() {
-    let d = scratch("white");
+    let tmp = scratch("white");
+    let d = tmp.path();
     let png = d.join("white.png");
     write_png(&png, |_, _| 255);
     let out = d.join("out");
@@ -226,7 +232,8 @@ fn all_fluid_image_meshes_and_writes_everything() {
 
 #[test]
 fn unwritable_output_is_refused() {
-    let d = scratch("unwritable");
+    let tmp = scratch("unwritable");
+    let d = tmp.path();
     let png = d.join("box.png");
     write_png(&png, |_, _| 255);
     let blocker = d.join("file");
@@ -277,8 +284,9 @@ fn yplus_reproduces_the_worked_example() {
 
 #[test]
 fn layer_options_are_checked() {
-    let d = scratch("layers");
-    let png = box_png(&d);
+    let tmp = scratch("layers");
+    let d = tmp.path();
+    let png = box_png(d);
     let out = d.join("out");
     let (p, o) = (png.to_str().unwrap(), out.to_str().unwrap());
     assert_refused(
@@ -373,8 +381,9 @@ fn layer_options_are_checked() {
 
 #[test]
 fn a_case_with_layers_reports_them() {
-    let d = scratch("with-layers");
-    box_png(&d);
+    let tmp = scratch("with-layers");
+    let d = tmp.path();
+    box_png(d);
     let case = d.join("case.toml");
     std::fs::write(&case, "image = \"box.png\"\npixel_size = 0.1\n[boundary_layer]\nfirst_height = 0.01\nlayers = 3\ngrowth = 1.2\n").unwrap();
     let out = d.join("out");
@@ -404,8 +413,9 @@ fn a_case_with_layers_reports_them() {
 
 #[test]
 fn the_paper_mode_runs_from_the_case_file_and_the_flag() {
-    let d = scratch("paper-layers");
-    box_png(&d);
+    let tmp = scratch("paper-layers");
+    let d = tmp.path();
+    box_png(d);
     let case = d.join("case.toml");
     std::fs::write(&case, "image = \"box.png\"\npixel_size = 0.1\n[boundary_layer]\npaper_steps = [[60, 0.01], [60, 0.02]]\n").unwrap();
     let out = d.join("out");
@@ -459,7 +469,8 @@ fn the_paper_mode_runs_from_the_case_file_and_the_flag() {
 
 #[test]
 fn output_is_byte_identical_at_one_and_two_threads() {
-    let d = scratch("threads");
+    let tmp = scratch("threads");
+    let d = tmp.path();
     let png = d.join("blob.png");
     write_png(&png, |x, y| {
         if (x as i32 - 40).pow(2) + (y as i32 - 35).pow(2) < 300 || y > 52 {
@@ -516,8 +527,9 @@ fn output_is_byte_identical_at_one_and_two_threads() {
 
 #[test]
 fn openfoam_case_and_extension_settings_are_checked() {
-    let d = scratch("foam-case");
-    box_png(&d);
+    let tmp = scratch("foam-case");
+    let d = tmp.path();
+    box_png(d);
     let out = d.join("out");
     let case = |name: &str, body: &str| {
         let p = d.join(name);
@@ -560,8 +572,9 @@ fn openfoam_case_and_extension_settings_are_checked() {
 
 #[test]
 fn the_runnable_case_has_fields_for_every_patch() {
-    let d = scratch("foam-fields");
-    box_png(&d);
+    let tmp = scratch("foam-fields");
+    let d = tmp.path();
+    box_png(d);
     let case = d.join("case.toml");
     std::fs::write(&case, "image = \"box.png\"\npixel_size = 0.1\n[openfoam]\ninlet_velocity = 4.0\nkinematic_viscosity = 1.5e-5\niterations = 250\n[extension]\n").unwrap();
     let out = d.join("out");
@@ -604,8 +617,9 @@ fn the_runnable_case_has_fields_for_every_patch() {
 
 #[test]
 fn a_run_estimated_too_large_is_refused_before_meshing() {
-    let d = scratch("max-cells");
-    let png = box_png(&d);
+    let tmp = scratch("max-cells");
+    let d = tmp.path();
+    let png = box_png(d);
     let out = d.join("out");
     assert_refused(
         &[
@@ -702,8 +716,9 @@ fn has_staging_file(dir: &Path) -> bool {
 
 #[test]
 fn killing_a_run_leaves_previous_or_complete_files_only() {
-    let d = scratch("crash");
-    let png = box_png(&d);
+    let tmp = scratch("crash");
+    let d = tmp.path();
+    let png = box_png(d);
     let args = |out: &Path, levels: &str| -> Vec<String> {
         [
             "mesh",

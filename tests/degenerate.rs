@@ -13,7 +13,7 @@ fn image(name: &str) -> PathBuf {
 }
 
 /// Meshes the image; returns report.json and the output folder.
-fn mesh(name: &str) -> (serde_json::Value, PathBuf) {
+fn mesh(name: &str) -> (serde_json::Value, tempfile::TempDir) {
     mesh_with(name, &[])
 }
 
@@ -35,9 +35,10 @@ fn archmesh_on(name: &str, extra: &[&str], out: &Path) -> std::process::Output {
         .expect("runs")
 }
 
-fn mesh_with(name: &str, extra: &[&str]) -> (serde_json::Value, PathBuf) {
-    let out =
-        std::env::temp_dir().join(format!("archmesh-degenerate-{}-{name}", std::process::id()));
+/// The run's report, and its directory (removed when dropped).
+fn mesh_with(name: &str, extra: &[&str]) -> (serde_json::Value, tempfile::TempDir) {
+    let tmp = scratch(name);
+    let out = tmp.path().join("out");
     let run = archmesh_on(name, extra, &out);
     let stderr = String::from_utf8_lossy(&run.stderr);
     assert!(run.status.success(), "{name}: {stderr}");
@@ -51,7 +52,15 @@ fn mesh_with(name: &str, extra: &[&str]) -> (serde_json::Value, PathBuf) {
     // hard; the fuzz-found one with 1-px fluid channels reaches 0.296.
     assert!(sj > 0.25, "{name}: min scaled Jacobian {sj}");
     check_mesh(name, &out);
-    (report, out)
+    (report, tmp)
+}
+
+/// A fresh directory for one run, removed when the guard is dropped.
+fn scratch(name: &str) -> tempfile::TempDir {
+    tempfile::Builder::new()
+        .prefix(&format!("archmesh-degenerate-{name}-"))
+        .tempdir()
+        .expect("scratch dir")
 }
 
 /// checkMesh on the OpenFOAM case when OpenFOAM's environment is loaded;
@@ -176,8 +185,8 @@ fn a_solid_reaching_a_side_refuses_that_sides_extension() {
     // corner and the extension left an untagged boundary point. Now the
     // drawing meshes as it is, and extending it is refused with where.
     mesh("fuzz_right_side_touch.bmp");
-    let out =
-        std::env::temp_dir().join(format!("archmesh-degenerate-{}-extend", std::process::id()));
+    let tmp = scratch("extend");
+    let out = tmp.path().join("out");
     let run = archmesh_on("fuzz_right_side_touch.bmp", &["--extend"], &out);
     let err = String::from_utf8_lossy(&run.stderr);
     assert!(!run.status.success());

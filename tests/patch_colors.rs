@@ -20,11 +20,12 @@ fn archmesh(args: &[&str]) -> (i32, String, String) {
     )
 }
 
-fn scratch(name: &str) -> std::path::PathBuf {
-    let d = std::env::temp_dir().join(format!("archmesh-colors-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).expect("scratch dir");
-    d
+/// A fresh directory for one test, removed when the test ends.
+fn scratch(name: &str) -> tempfile::TempDir {
+    tempfile::Builder::new()
+        .prefix(&format!("archmesh-colors-{name}-"))
+        .tempdir()
+        .expect("scratch dir")
 }
 
 /// 120 × 80 px at 0.1 m: a black block x 40–80 px, from the bottom up to
@@ -60,10 +61,11 @@ fn case(dir: &Path, colors: &str) -> std::path::PathBuf {
 
 #[test]
 fn a_red_stripe_names_the_roof_faces_under_it_and_only_those() {
-    let d = scratch("stripe-faces");
-    drawing(&d);
+    let tmp = scratch("stripe-faces");
+    let d = tmp.path();
+    drawing(d);
     let c = case(
-        &d,
+        d,
         "[[patches.by_color]]\ncolor = [220, 20, 20]\nname = \"heater\"\ntype = \"wall\"\n",
     );
     let s = from_case_file(&c, Overrides::default()).expect("settings");
@@ -103,10 +105,11 @@ fn a_red_stripe_names_the_roof_faces_under_it_and_only_those() {
 
 #[test]
 fn a_colour_not_in_the_drawing_is_refused() {
-    let d = scratch("missing");
-    drawing(&d);
+    let tmp = scratch("missing");
+    let d = tmp.path();
+    drawing(d);
     let c = case(
-        &d,
+        d,
         "[[patches.by_color]]\ncolor = [220, 20, 20]\nname = \"heater\"\ntype = \"wall\"\n[[patches.by_color]]\ncolor = [0, 200, 0]\nname = \"window\"\ntype = \"wall\"\n",
     );
     let out = d.join("out");
@@ -120,7 +123,7 @@ fn a_colour_not_in_the_drawing_is_refused() {
     assert!(!out.exists() || std::fs::read_dir(&out).unwrap().next().is_none());
     // A bad tolerance is named too.
     let c = case(
-        &d,
+        d,
         "[[patches.by_color]]\ncolor = [220, 20, 20]\nname = \"heater\"\ntype = \"wall\"\ntolerance = -1\n",
     );
     let (code, _, err) = archmesh(&["mesh", c.to_str().unwrap(), "--out", out.to_str().unwrap()]);
@@ -130,10 +133,11 @@ fn a_colour_not_in_the_drawing_is_refused() {
 
 #[test]
 fn a_colour_touching_no_wall_is_warned() {
-    let d = scratch("unused");
-    drawing(&d);
+    let tmp = scratch("unused");
+    let d = tmp.path();
+    drawing(d);
     let c = case(
-        &d,
+        d,
         "[[patches.by_color]]\ncolor = [20, 20, 220]\nname = \"window\"\ntype = \"wall\"\n",
     );
     let out = d.join("out");

@@ -49,8 +49,9 @@ fn check_mesh(case: &Path, n_cells: usize) -> String {
 }
 
 fn check_case(tag: &str, m: &archmesh_writers::Mesh2d) {
-    let dir = common::scratch_dir(tag);
-    common::write_all(m, &dir, DZ);
+    let scratch = common::scratch_dir(tag);
+    let dir = scratch.path();
+    common::write_all(m, dir, DZ);
     let n = m.cells.len();
     let log = check_mesh(&dir.join("openfoam"), n);
     for p in &m.patches {
@@ -82,7 +83,6 @@ fn check_case(tag: &str, m: &archmesh_writers::Mesh2d) {
             p.name
         );
     }
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]

@@ -218,10 +218,11 @@ pub fn write_all(m: &Mesh2d, dir: &std::path::Path, dz: f64) {
     std::fs::write(dir.join("openfoam/case.foam"), "").expect("case.foam");
 }
 
-/// A fresh scratch directory under the system temp dir.
-pub fn scratch_dir(tag: &str) -> std::path::PathBuf {
-    let d = std::env::temp_dir().join(format!("archmesh-writers-{}-{tag}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).expect("mkdir scratch");
-    d
+/// A fresh scratch directory under the system temp dir, removed when the
+/// returned guard is dropped.
+pub fn scratch_dir(tag: &str) -> tempfile::TempDir {
+    tempfile::Builder::new()
+        .prefix(&format!("archmesh-writers-{tag}-"))
+        .tempdir()
+        .expect("mkdir scratch")
 }
