@@ -10,6 +10,7 @@ use crate::ArchmeshError;
 use archmesh_writers::{
     fluent, foam, foam_case, vtk, BoundaryEdge, CellField, CellZone, Mesh2d, Patch,
 };
+use rayon::prelude::*;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
@@ -56,17 +57,19 @@ pub fn to_model(
     quality: &QualityReport,
     extra: &[CellField],
 ) -> Mesh2d {
+    // Parallel collects (in order, so the same bytes): at millions of cells
+    // these arrays are most of the model, and filling them is page faults.
     let mut cell_fields: Vec<CellField> = Metric::ALL
         .iter()
         .map(|m| CellField {
             name: m.array_name().into(),
-            values: quality.per_cell.iter().map(|q| m.of(q)).collect(),
+            values: quality.per_cell.par_iter().map(|q| m.of(q)).collect(),
         })
         .collect();
     cell_fields.extend(extra.iter().cloned());
     Mesh2d {
-        points: mesh.points.iter().map(|p| [p.x, p.y]).collect(),
-        cells: mesh.quads.clone(),
+        points: mesh.points.par_iter().map(|p| [p.x, p.y]).collect(),
+        cells: mesh.quads.par_iter().copied().collect(),
         cell_zone: vec![0; mesh.quads.len()],
         zones: vec![CellZone {
             name: "fluid".into(),
@@ -146,7 +149,6 @@ impl Staged {
         jobs: Vec<WriteJob<'_>>,
         run_order: &[usize],
     ) -> Result<(), ArchmeshError> {
-        use rayon::prelude::*;
         use std::sync::atomic::{AtomicUsize, Ordering};
         use std::sync::Mutex;
         let n = jobs.len();
