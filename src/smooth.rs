@@ -520,7 +520,8 @@ fn sweep(
 }
 
 /// True when the step from the star's point to `target` is shorter than
-/// 1e-9 m, or shorter than `fraction` of the shortest edge around it while
+/// 1e-9 (in the mesh's units: pixels in the core stages, metres behind the
+/// layers), or shorter than `fraction` of the shortest edge around it while
 /// its quads are all `good` or better (the hill climb's `optimise_below`):
 /// the point has converged, and moving it would only make its neighbours
 /// look again. A point beside a poor or folded quad keeps taking its small
@@ -538,7 +539,8 @@ fn has_converged(star: &Star, target: DVec2, fraction: f64, good: f64) -> bool {
 enum Outcome {
     /// Nothing around it moved since its last look: that look stands.
     Same,
-    /// No target, or the target is where it stands.
+    /// No target, the target is where it stands, or the point has
+    /// converged (`has_converged`).
     Stays,
     /// The move towards the target was refused at every step length.
     Refused,
@@ -548,7 +550,9 @@ enum Outcome {
 /// When each point was last looked at and last moved, in ticks (one tick
 /// per class of a sweep), so that a point whose quads saw no move since its
 /// last look is not looked at again: the look would come to the same, so
-/// skipping it changes no byte. Late sweeps are mostly such looks.
+/// skipping it changes no byte. In the core's own smoothing nearly every
+/// point's neighbours keep moving, so little is skipped; behind the layers,
+/// where converged points stay put, whole regions fall quiet.
 struct SweepMemo {
     /// False: every point is looked at in every sweep (the tests' reference).
     remembers: bool,
@@ -579,9 +583,10 @@ impl SweepMemo {
     }
 
     /// True when v was looked at before and neither v nor any point of its
-    /// quads moved since. A point of v's own class cannot have moved in
-    /// v's tick (classes share no quad), and v itself moving at its look
-    /// makes `moved == looked`, so `>=` catches both.
+    /// quads moved since, i.e. every such point last moved before v's last
+    /// look. A point of v's own class cannot have moved in v's tick
+    /// (classes share no quad), and v itself moving at its look makes
+    /// `moved == looked`, which is not before it: v is looked at again.
     fn unchanged_since_last_look(&self, mesh: &QuadMesh, around: &PointQuads, v: u32) -> bool {
         let last = self.looked[v as usize];
         self.remembers
