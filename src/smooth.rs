@@ -311,13 +311,7 @@ fn is_inverted(mesh: &QuadMesh, q: usize) -> bool {
 pub fn move_quality(p: [DVec2; 4]) -> f64 {
     // Edge k runs from corner k to k+1; its length serves the edge ratio
     // and the sines of both corners it touches (one square root each).
-    move_quality_of(&corner_areas(p), &edge_lengths(&p))
-}
-
-/// [`move_quality`] from the quad's corner areas and edge lengths (the
-/// smoother's star keeps those that a moving corner leaves alone).
-#[inline]
-pub(crate) fn move_quality_of(areas: &[f64; 4], edges: &[f64; 4]) -> f64 {
+    let edges = edge_lengths(&p);
     let longest = edges.iter().copied().fold(0.0, f64::max);
     let shortest = edges.iter().copied().fold(f64::INFINITY, f64::min);
     let ratio = if longest > 0.0 {
@@ -325,13 +319,13 @@ pub(crate) fn move_quality_of(areas: &[f64; 4], edges: &[f64; 4]) -> f64 {
     } else {
         0.0
     };
-    corner_sines_min(areas, edges).min(100.0 * ratio)
+    corner_sines_min(&corner_areas(p), &edges).min(100.0 * ratio)
 }
 
 /// Lengths of the edges k → k + 1 (spelt out: the array `map` did not
 /// inline in the smoother's inner loop).
 #[inline]
-pub(crate) fn edge_lengths(p: &[DVec2; 4]) -> [f64; 4] {
+fn edge_lengths(p: &[DVec2; 4]) -> [f64; 4] {
     [
         p[0].distance(p[1]),
         p[1].distance(p[2]),

@@ -6,8 +6,7 @@
 //! gathers once. Every function here computes exactly what the per-mesh
 //! version in `smooth` does, in the same order, so the bits do not change.
 
-use crate::mesh::{corner_areas, QuadMesh};
-use crate::smooth::{edge_lengths, move_quality_of};
+use crate::mesh::QuadMesh;
 use crate::topology::PointQuads;
 use glam::DVec2;
 use smallvec::SmallVec;
@@ -21,53 +20,22 @@ pub(crate) struct Star {
     quads: SmallVec<[[DVec2; 4]; INLINE_QUADS]>,
     /// Which corner of each quad is the point.
     slots: SmallVec<[u8; INLINE_QUADS]>,
-    /// Each quad's corner areas and edge lengths where the point stands. A
-    /// trial position changes the two edges at the point and three of the
-    /// corners; the opposite corner and the two far edges are read from here.
-    measures: SmallVec<[([f64; 4], [f64; 4]); INLINE_QUADS]>,
     /// Where the point stands.
     at: DVec2,
-}
-
-/// The quad `c` with its corner `k` at `at`: its corner areas and edge
-/// lengths, recomputing only those that corner touches, with the same
-/// operations as `corner_areas` and `edge_lengths` (so the same bits).
-#[inline]
-fn moved_measures(
-    c: &[DVec2; 4],
-    k: usize,
-    at: DVec2,
-    (areas, edges): &([f64; 4], [f64; 4]),
-) -> ([f64; 4], [f64; 4]) {
-    let mut c = *c;
-    c[k] = at;
-    let (before, after) = ((k + 3) % 4, (k + 1) % 4);
-    let mut edges = *edges;
-    edges[before] = c[before].distance(c[k]);
-    edges[k] = c[k].distance(c[after]);
-    let mut areas = *areas;
-    for j in [before, k, after] {
-        areas[j] = (c[j] - c[(j + 3) % 4]).perp_dot(c[(j + 1) % 4] - c[j]);
-    }
-    (areas, edges)
 }
 
 impl Star {
     pub(crate) fn gather(mesh: &QuadMesh, around: &PointQuads, v: u32) -> Star {
         let mut quads = SmallVec::new();
         let mut slots = SmallVec::new();
-        let mut measures = SmallVec::new();
         for &q in around.of(v) {
             let ids = mesh.quads[q as usize];
-            let c = mesh.corners(q as usize);
-            quads.push(c);
+            quads.push(mesh.corners(q as usize));
             slots.push(ids.iter().position(|&w| w == v).unwrap_or(0) as u8);
-            measures.push((corner_areas(c), edge_lengths(&c)));
         }
         Star {
             quads,
             slots,
-            measures,
             at: mesh.points[v as usize],
         }
     }
@@ -90,25 +58,25 @@ impl Star {
 
     /// Worst move quality of the quads if the point stood at `at`.
     pub(crate) fn quality_at(&self, at: DVec2) -> f64 {
-        (0..self.quads.len())
-            .map(|i| self.quad_quality_at(i, at))
+        self.quads
+            .iter()
+            .zip(&self.slots)
+            .map(|(c, &k)| {
+                let mut c = *c;
+                c[k as usize] = at;
+                crate::smooth::move_quality(c)
+            })
             .fold(f64::INFINITY, f64::min)
-    }
-
-    /// `move_quality` of quad i with the point at `at`.
-    #[inline]
-    fn quad_quality_at(&self, i: usize, at: DVec2) -> f64 {
-        let k = self.slots[i] as usize;
-        let (areas, edges) = moved_measures(&self.quads[i], k, at, &self.measures[i]);
-        move_quality_of(&areas, &edges)
     }
 
     /// Whether [`Star::quality_at`] would be above 0 and at or above
     /// `floor`, stopping at the first quad that is not. A NaN quality is
     /// passed over, as the minimum in `quality_at` passes over it.
     pub(crate) fn all_quads_reach(&self, at: DVec2, floor: f64) -> bool {
-        (0..self.quads.len()).all(|i| {
-            let q = self.quad_quality_at(i, at);
+        self.quads.iter().zip(&self.slots).all(|(c, &k)| {
+            let mut c = *c;
+            c[k as usize] = at;
+            let q = crate::smooth::move_quality(c);
             q.is_nan() || (q > 0.0 && q >= floor)
         })
     }
@@ -117,8 +85,10 @@ impl Star {
     /// the first quad that is not (NaN passed over, as there).
     pub(crate) fn quality_above(&self, at: DVec2, floor: f64) -> Option<f64> {
         let mut worst = f64::INFINITY;
-        for i in 0..self.quads.len() {
-            let q = self.quad_quality_at(i, at);
+        for (c, &k) in self.quads.iter().zip(&self.slots) {
+            let mut c = *c;
+            c[k as usize] = at;
+            let q = crate::smooth::move_quality(c);
             if q.is_nan() {
                 continue;
             }
@@ -130,12 +100,9 @@ impl Star {
         Some(worst)
     }
 
-    /// Worst move quality where the point stands (from the kept measures).
+    /// Worst move quality where the point stands.
     pub(crate) fn quality(&self) -> f64 {
-        self.measures
-            .iter()
-            .map(|(areas, edges)| move_quality_of(areas, edges))
-            .fold(f64::INFINITY, f64::min)
+        self.quality_at(self.at)
     }
 
     /// The centroid of the quads' centroids weighted by their areas; where
@@ -193,14 +160,9 @@ mod tests {
         let quads: SmallVec<[[DVec2; 4]; INLINE_QUADS]> = (0..4)
             .map(|q| [centre, ring[2 * q], ring[2 * q + 1], ring[(2 * q + 2) % 8]])
             .collect();
-        let measures = quads
-            .iter()
-            .map(|c| (corner_areas(*c), edge_lengths(c)))
-            .collect();
         Star {
             quads,
             slots: SmallVec::from_slice(&[0, 0, 0, 0]),
-            measures,
             at: centre,
         }
     }
@@ -216,19 +178,6 @@ mod tests {
             let s = star(&jitter);
             let at = DVec2::new(at.0, at.1);
             let q = s.quality_at(at);
-            // The kept measures give what the whole quads give.
-            let whole = |at: DVec2| {
-                s.quads
-                    .iter()
-                    .map(|c| {
-                        let mut c = *c;
-                        c[0] = at;
-                        crate::smooth::move_quality(c)
-                    })
-                    .fold(f64::INFINITY, f64::min)
-            };
-            prop_assert_eq!(q.to_bits(), whole(at).to_bits());
-            prop_assert_eq!(s.quality().to_bits(), whole(s.at).to_bits());
             prop_assert_eq!(s.all_quads_reach(at, floor), q > 0.0 && q >= floor);
             let above = s.quality_above(at, floor).map(f64::to_bits);
             prop_assert_eq!(above, (q > floor).then_some(q.to_bits()));
