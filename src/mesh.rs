@@ -4,6 +4,7 @@
 
 use glam::DVec2;
 use rayon::prelude::*;
+use std::borrow::Cow;
 
 /// A side of the image frame (or of the extended far-field box).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize)]
@@ -169,12 +170,8 @@ impl QuadMesh {
     /// Boundary edges in a deterministic order (by quad, then local edge).
     /// An edge a→b is on the boundary when no quad around `a` has b→a.
     pub fn boundary_edges(&self) -> Vec<BoundaryEdge> {
-        self.boundary_edges_with(&crate::topology::PointQuads::new(self))
-    }
-
-    /// `boundary_edges` with the point → quads map already at hand.
-    pub fn boundary_edges_with(&self, around: &crate::topology::PointQuads) -> Vec<BoundaryEdge> {
-        self.scan_edges(around).boundary
+        self.scan_edges(&crate::topology::PointQuads::new(self))
+            .boundary
     }
 
     /// One pass over the points, for the boundary edges and the repeated
@@ -257,6 +254,7 @@ impl QuadMesh {
         &self,
     ) -> Result<(SanityReport, Vec<BoundaryEdge>), MeshDefect> {
         self.check(true, None)
+            .map(|(report, scan)| (report, scan.into_owned().boundary))
     }
 
     /// `sanity_check` with the maps of these very quads at hand (a stage
@@ -322,11 +320,13 @@ impl QuadMesh {
         }
     }
 
-    fn check(
+    /// The checks, and the edge scan they used (borrowed when it was known,
+    /// so a caller that drops it copies nothing).
+    fn check<'a>(
         &self,
         strict: bool,
-        known: Option<(&crate::topology::PointQuads, &EdgeScan)>,
-    ) -> Result<(SanityReport, Vec<BoundaryEdge>), MeshDefect> {
+        known: Option<(&'a crate::topology::PointQuads, &'a EdgeScan)>,
+    ) -> Result<(SanityReport, Cow<'a, EdgeScan>), MeshDefect> {
         let n = self.points.len();
         if self.tags.len() != n {
             return Err(MeshDefect::TagCount {
@@ -369,8 +369,8 @@ impl QuadMesh {
         // quad read once per corner), and only then look for the first
         // defect in quad order.
         let scan = match known_scan {
-            Some(scan) => std::borrow::Cow::Borrowed(scan),
-            None => std::borrow::Cow::Owned(self.scan_edges(around)),
+            Some(scan) => Cow::Borrowed(scan),
+            None => Cow::Owned(self.scan_edges(around)),
         };
         let edge_defect = if !scan.repeated {
             None
@@ -395,16 +395,16 @@ impl QuadMesh {
         if let Some(defect) = edge_defect {
             return Err(defect);
         }
-        let boundary_edges = scan.into_owned().boundary;
+        let boundary_edges = &scan.boundary;
         let boundary = boundary_edges.len();
         let interior = 4 * self.quads.len() - boundary;
-        for e in &boundary_edges {
+        for e in boundary_edges {
             let a = e.nodes[0];
             if !self.tags[a as usize].is_boundary() {
                 return Err(MeshDefect::UntaggedBoundary { point: a });
             }
         }
-        let loops = boundary_loops(&boundary_edges)?;
+        let loops = boundary_loops(boundary_edges)?;
         let report = SanityReport {
             quads: self.quads.len(),
             points: n,
@@ -412,7 +412,7 @@ impl QuadMesh {
             boundary_edges: boundary,
             boundary_loops: loops,
         };
-        Ok((report, boundary_edges))
+        Ok((report, scan))
     }
 }
 

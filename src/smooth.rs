@@ -325,7 +325,7 @@ pub fn move_quality(p: [DVec2; 4]) -> f64 {
 /// Lengths of the edges k → k + 1 (spelt out: the array `map` did not
 /// inline in the smoother's inner loop).
 #[inline]
-fn edge_lengths(p: &[DVec2; 4]) -> [f64; 4] {
+pub(crate) fn edge_lengths(p: &[DVec2; 4]) -> [f64; 4] {
     [
         p[0].distance(p[1]),
         p[1].distance(p[2]),

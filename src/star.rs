@@ -3,10 +3,12 @@
 //! A look reads the same few quads several times: for the target, for the
 //! convergence test and for each trial step. Going through the index arrays
 //! each time cost a tenth of the smoothing stage in gathers alone; a star
-//! gathers once. Every function here computes exactly what the per-mesh
-//! version in `smooth` does, in the same order, so the bits do not change.
+//! gathers once. The measures are the smoother's own (`move_quality`,
+//! `edge_lengths`), applied to the copies in quad order, so the bits are
+//! those of reading the mesh.
 
 use crate::mesh::QuadMesh;
+use crate::smooth::{edge_lengths, move_quality};
 use crate::topology::PointQuads;
 use glam::DVec2;
 use smallvec::SmallVec;
@@ -48,56 +50,40 @@ impl Star {
     /// Mean length of the quads' edges (shared edges counted once per quad).
     pub(crate) fn mean_edge_length(&self) -> f64 {
         let (sum, count) = self.quads.iter().fold((0.0, 0usize), |(s, n), c| {
-            (
-                s + (0..4).map(|k| c[k].distance(c[(k + 1) % 4])).sum::<f64>(),
-                n + 4,
-            )
+            (s + edge_lengths(c).into_iter().sum::<f64>(), n + 4)
         });
         sum / count.max(1) as f64
     }
 
+    /// The move quality of each quad if the point stood at `at`, in quad
+    /// order (lazily, so the early-stopping tests measure only what they need).
+    fn qualities_at(&self, at: DVec2) -> impl Iterator<Item = f64> + '_ {
+        self.quads.iter().zip(&self.slots).map(move |(c, &k)| {
+            let mut c = *c;
+            c[k as usize] = at;
+            move_quality(c)
+        })
+    }
+
     /// Worst move quality of the quads if the point stood at `at`.
     pub(crate) fn quality_at(&self, at: DVec2) -> f64 {
-        self.quads
-            .iter()
-            .zip(&self.slots)
-            .map(|(c, &k)| {
-                let mut c = *c;
-                c[k as usize] = at;
-                crate::smooth::move_quality(c)
-            })
-            .fold(f64::INFINITY, f64::min)
+        self.qualities_at(at).fold(f64::INFINITY, f64::min)
     }
 
     /// Whether [`Star::quality_at`] would be above 0 and at or above
     /// `floor`, stopping at the first quad that is not. A NaN quality is
     /// passed over, as the minimum in `quality_at` passes over it.
     pub(crate) fn all_quads_reach(&self, at: DVec2, floor: f64) -> bool {
-        self.quads.iter().zip(&self.slots).all(|(c, &k)| {
-            let mut c = *c;
-            c[k as usize] = at;
-            let q = crate::smooth::move_quality(c);
-            q.is_nan() || (q > 0.0 && q >= floor)
-        })
+        self.qualities_at(at)
+            .all(|q| q.is_nan() || (q > 0.0 && q >= floor))
     }
 
     /// [`Star::quality_at`] if it is above `floor`, else None, stopping at
     /// the first quad that is not (NaN passed over, as there).
     pub(crate) fn quality_above(&self, at: DVec2, floor: f64) -> Option<f64> {
-        let mut worst = f64::INFINITY;
-        for (c, &k) in self.quads.iter().zip(&self.slots) {
-            let mut c = *c;
-            c[k as usize] = at;
-            let q = crate::smooth::move_quality(c);
-            if q.is_nan() {
-                continue;
-            }
-            if q <= floor {
-                return None;
-            }
-            worst = worst.min(q);
-        }
-        Some(worst)
+        self.qualities_at(at)
+            .filter(|q| !q.is_nan())
+            .try_fold(f64::INFINITY, |worst, q| (q > floor).then(|| worst.min(q)))
     }
 
     /// Worst move quality where the point stands.
