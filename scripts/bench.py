@@ -464,8 +464,8 @@ def bench_gmsh(ours: dict, variant: str, threads: int) -> dict:
 # ------------------------------------------------------------------ report
 def fmt_table(rows, gmsh_rows) -> str:
     lines = [
-        "| family | cell m | quads | " + " | ".join(MESHING) + " | write s | meshing q/s | end-to-end q/s | B/quad | fluent MB/s | vtu MB/s | foam MB/s | 2-thread speed-up | identical | inverted | min SJ (VTK) |",
-        "|" + "---|" * (len(MESHING) + 14),
+        "| family | cell m | quads | " + " | ".join(MESHING) + " | preview s | write s | meshing q/s | end-to-end q/s | B/quad | fluent MB/s | vtu MB/s | foam MB/s | 2-thread speed-up | identical | inverted | min SJ (VTK) |",
+        "|" + "---|" * (len(MESHING) + 15),
     ]
     for r in rows:
         if "error" in r:
@@ -477,7 +477,7 @@ def fmt_table(rows, gmsh_rows) -> str:
         lines.append(
             f"| {r['family']} | {r['cell_size_m']} | {r['quads']:,} | "
             + " | ".join(f"{st.get(s, 0.0):.3f}" for s in MESHING)
-            + f" | {st.get('write', 0.0):.3f} | {r['meshing_quads_per_s']:,.0f} | {r['end_to_end_quads_per_s']:,.0f}"
+            + f" | {st.get('preview', 0.0):.3f} | {st.get('write', 0.0):.3f} | {r['meshing_quads_per_s']:,.0f} | {r['end_to_end_quads_per_s']:,.0f}"
             + f" | {r['bytes_per_quad']:.0f} | {mbs('fluent')} | {mbs('vtu')} | {mbs('openfoam')}"
             + f" | {r['speedup_parallel_stages']:.2f} | {r['identical_1_vs_2_threads']}"
             + f" | {r['vtk']['inverted']} | {r['vtk']['min_scaled_jacobian']:.3f} |"

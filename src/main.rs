@@ -34,7 +34,7 @@ fn run(cli: Cli) -> Result<(), archmesh::ArchmeshError> {
             let settings = args.into_settings()?;
             let show = !cli.quiet && std::io::stderr().is_terminal();
             let mut progress = archmesh::progress::Spinner::new(show);
-            let outcome = archmesh::run::run_mesh(&settings, &mut progress)?;
+            let outcome = on_worker(|| archmesh::run::run_mesh(&settings, &mut progress))?;
             progress.finish();
             if !cli.quiet {
                 print_summary(&outcome, cli.verbose);
@@ -61,6 +61,18 @@ fn run(cli: Cli) -> Result<(), archmesh::ArchmeshError> {
             }
             Ok(())
         }
+    }
+}
+
+/// Runs `job` on a worker of a rayon pool sized as the global one would be
+/// (`RAYON_NUM_THREADS`, else the cores). A parallel loop started from
+/// outside the pool hands its work to a worker and sleeps until it is done,
+/// a futex wake-up per loop; the smoother starts one per colour class and
+/// sweep. Started on a worker, the loop runs in place.
+fn on_worker<T: Send>(job: impl FnOnce() -> T + Send) -> T {
+    match rayon::ThreadPoolBuilder::new().build() {
+        Ok(pool) => pool.install(job),
+        Err(_) => job(),
     }
 }
 

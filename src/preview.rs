@@ -24,6 +24,7 @@
 
 use glam::DVec2;
 use image::{GrayImage, Rgb, RgbImage};
+use rayon::prelude::*;
 use tiny_skia::{
     Color, FillRule, Paint, PathBuilder, Pixmap, PremultipliedColorU8, Stroke, Transform,
 };
@@ -130,7 +131,12 @@ pub fn render_preview(
 
     let mut canvas = RgbImage::from_pixel(layout.width, layout.height, Rgb(PAPER));
     // A view tiny-skia cannot allocate gives the blank picture, not a panic.
-    let Some(main) = scene.render_view(&layout.main) else {
+    // The two views are independent pictures: drawn side by side.
+    let (main, inset) = rayon::join(
+        || scene.render_view(&layout.main),
+        || scene.render_view(&layout.inset),
+    );
+    let Some(main) = main else {
         return blank(width);
     };
     blit(&mut canvas, &main, layout.main.left, layout.main.top);
@@ -143,7 +149,7 @@ pub fn render_preview(
         MARKER_PX,
         6.0,
     );
-    let Some(inset) = scene.render_view(&layout.inset) else {
+    let Some(inset) = inset else {
         return canvas;
     };
     blit(&mut canvas, &inset, layout.inset.left, layout.inset.top);
@@ -213,39 +219,76 @@ fn quad_thickness(c: &[DVec2; 4]) -> f64 {
     }
 }
 
-/// All distinct edges of the valid quads.
+/// All distinct edges of the valid quads, ordered by (a, b), each with the
+/// smallest thickness of its quads. The quad sides are bucketed by their
+/// lower point (a counting sort: two passes, no comparison sort of four
+/// keys per quad); each bucket holds a handful and is sorted on its own.
 fn unique_edges(points: &[DVec2], quads: &[[u32; 4]]) -> Vec<Edge> {
-    let mut keys: Vec<(u64, f32)> = Vec::with_capacity(quads.len() * 4);
-    for q in quads {
-        let Some(c) = quad_points(points, q) else {
+    let thickness: Vec<f32> = quads
+        .par_iter()
+        .map(|q| quad_points(points, q).map_or(f32::NAN, |c| quad_thickness(&c) as f32))
+        .collect();
+    let mut start = vec![0u32; points.len() + 1];
+    for_each_side(quads, &thickness, |lo, _, _| start[lo as usize + 1] += 1);
+    for i in 1..start.len() {
+        start[i] += start[i - 1];
+    }
+    let mut next = start.clone();
+    let mut slots = vec![(0u32, 0f32); start[points.len()] as usize];
+    for_each_side(quads, &thickness, |lo, hi, h| {
+        slots[next[lo as usize] as usize] = (hi, h);
+        next[lo as usize] += 1;
+    });
+    drop(next);
+    // Buckets in parallel chunks of points, concatenated in order.
+    const CHUNK: usize = 1 << 14;
+    let chunks: Vec<Vec<Edge>> = (0..points.len().div_ceil(CHUNK))
+        .into_par_iter()
+        .map(|c| {
+            let (first, last) = (c * CHUNK, ((c + 1) * CHUNK).min(points.len()));
+            let mut bucket: Vec<(u32, f32)> = Vec::new();
+            let mut out = Vec::new();
+            for lo in first..last {
+                bucket.clear();
+                bucket.extend_from_slice(&slots[start[lo] as usize..start[lo + 1] as usize]);
+                bucket.sort_unstable_by_key(|s| s.0);
+                push_deduplicated(&mut out, lo as u32, &bucket);
+            }
+            out
+        })
+        .collect();
+    chunks.concat()
+}
+
+/// Calls `f(lo, hi, thickness)` for every side of every valid quad
+/// (thickness not NaN) whose two points differ.
+fn for_each_side(quads: &[[u32; 4]], thickness: &[f32], mut f: impl FnMut(u32, u32, f32)) {
+    for (q, &h) in quads.iter().zip(thickness) {
+        if h.is_nan() {
             continue;
-        };
-        let h = quad_thickness(&c) as f32;
+        }
         for k in 0..4 {
             let (a, b) = (q[k], q[(k + 1) % 4]);
             if a != b {
-                keys.push(((u64::from(a.min(b)) << 32) | u64::from(a.max(b)), h));
+                f(a.min(b), a.max(b), h);
             }
         }
     }
-    rayon::slice::ParallelSliceMut::par_sort_unstable_by_key(keys.as_mut_slice(), |k| k.0);
-    let mut out: Vec<Edge> = Vec::with_capacity(keys.len() / 2 + 4);
-    let mut last = u64::MAX;
-    for (key, h) in keys {
-        if key == last {
-            if let Some(e) = out.last_mut() {
-                e.thickness = e.thickness.min(h);
-            }
-            continue;
+}
+
+/// Appends one edge per distinct `hi` of a sorted bucket, with the smallest
+/// thickness among its copies.
+fn push_deduplicated(out: &mut Vec<Edge>, lo: u32, bucket: &[(u32, f32)]) {
+    for &(hi, h) in bucket {
+        match out.last_mut() {
+            Some(e) if e.a == lo && e.b == hi => e.thickness = e.thickness.min(h),
+            _ => out.push(Edge {
+                a: lo,
+                b: hi,
+                thickness: h,
+            }),
         }
-        last = key;
-        out.push(Edge {
-            a: (key >> 32) as u32,
-            b: key as u32,
-            thickness: h,
-        });
     }
-    out
 }
 
 /// A view: a pixel rectangle of the canvas showing a world rectangle.
@@ -381,27 +424,54 @@ impl<'a> Background<'a> {
         ok.then_some(Self { img, extent })
     }
 
-    /// Bilinearly interpolated grey value at world point `(x, y)`, or
-    /// `None` outside the image.
-    fn sample(&self, x: f64, y: f64) -> Option<f64> {
-        let [x0, y0, x1, y1] = self.extent;
-        let (w, h) = (self.img.width(), self.img.height());
-        let u = (x - x0) / (x1 - x0) * f64::from(w);
-        let v = (y1 - y) / (y1 - y0) * f64::from(h);
-        if !(0.0..=f64::from(w)).contains(&u) || !(0.0..=f64::from(h)).contains(&v) {
+    /// The horizontal bilinear tap at world x, or `None` outside the image.
+    fn tap_x(&self, x: f64) -> Option<Tap> {
+        let [x0, _, x1, _] = self.extent;
+        let w = self.img.width();
+        Tap::at((x - x0) / (x1 - x0) * f64::from(w), w)
+    }
+
+    /// The vertical bilinear tap at world y (image rows run down).
+    fn tap_y(&self, y: f64) -> Option<Tap> {
+        let [_, y0, _, y1] = self.extent;
+        let h = self.img.height();
+        Tap::at((y1 - y) / (y1 - y0) * f64::from(h), h)
+    }
+
+    /// Bilinearly interpolated grey value where the two taps cross.
+    fn sample(&self, tx: &Tap, ty: &Tap) -> f64 {
+        let px = |i: u32, j: u32| f64::from(self.img.get_pixel(i, j)[0]);
+        let top = px(tx.lo, ty.lo) * (1.0 - tx.t) + px(tx.hi, ty.lo) * tx.t;
+        let bot = px(tx.lo, ty.hi) * (1.0 - tx.t) + px(tx.hi, ty.hi) * tx.t;
+        top * (1.0 - ty.t) + bot * ty.t
+    }
+}
+
+/// One axis of a bilinear lookup: the two pixel indices around a sample
+/// position and the weight of the second. Bilinear interpolation is
+/// separable, so a view computes one tap per column and one per row
+/// instead of one pair per pixel.
+struct Tap {
+    lo: u32,
+    hi: u32,
+    t: f64,
+}
+
+impl Tap {
+    /// The tap at `u` pixels (pixel centres at half-integers) along an axis
+    /// of `n` pixels; `None` outside `0..=n`.
+    fn at(u: f64, n: u32) -> Option<Tap> {
+        if !(0.0..=f64::from(n)).contains(&u) {
             return None;
         }
-        let (u, v) = (u - 0.5, v - 0.5);
-        let (iu, iv) = (u.floor(), v.floor());
-        let (fu, fv) = (u - iu, v - iv);
-        let px = |i: f64, j: f64| -> f64 {
-            let i = i.clamp(0.0, f64::from(w - 1)) as u32;
-            let j = j.clamp(0.0, f64::from(h - 1)) as u32;
-            f64::from(self.img.get_pixel(i, j)[0])
-        };
-        let top = px(iu, iv) * (1.0 - fu) + px(iu + 1.0, iv) * fu;
-        let bot = px(iu, iv + 1.0) * (1.0 - fu) + px(iu + 1.0, iv + 1.0) * fu;
-        Some(top * (1.0 - fv) + bot * fv)
+        let u = u - 0.5;
+        let iu = u.floor();
+        let index = |i: f64| i.clamp(0.0, f64::from(n - 1)) as u32;
+        Some(Tap {
+            lo: index(iu),
+            hi: index(iu + 1.0),
+            t: u - iu,
+        })
     }
 }
 
@@ -430,21 +500,35 @@ impl Scene<'_> {
         Some(pm)
     }
 
+    /// Row by row in parallel: at the default 1600 px width the background
+    /// is about a million bilinear samples, the preview's largest cost on
+    /// small meshes.
+    /// Row by row in parallel: at the default 1600 px width the background
+    /// is about a million bilinear samples, the preview's largest cost on
+    /// small meshes.
     fn draw_background(&self, pm: &mut Pixmap, view: &View, bg: &Background) {
         let w = view.w as usize;
-        for (k, px) in pm.pixels_mut().iter_mut().enumerate() {
-            let (i, j) = ((k % w) as f64, (k / w) as f64);
-            let x = view.wx0 + (i + 0.5) / view.scale;
-            let y = view.wy1 - (j + 0.5) / view.scale;
-            if let Some(g) = bg.sample(x, y) {
-                let v = (255.0 - (255.0 - g) * BACKGROUND_STRENGTH)
-                    .round()
-                    .clamp(0.0, 255.0) as u8;
-                if let Some(c) = PremultipliedColorU8::from_rgba(v, v, v, 255) {
-                    *px = c;
+        let columns: Vec<Option<Tap>> = (0..w)
+            .map(|i| bg.tap_x(view.wx0 + (i as f64 + 0.5) / view.scale))
+            .collect();
+        pm.pixels_mut()
+            .par_chunks_mut(w)
+            .enumerate()
+            .for_each(|(j, row)| {
+                let Some(ty) = bg.tap_y(view.wy1 - (j as f64 + 0.5) / view.scale) else {
+                    return;
+                };
+                for (px, tx) in row.iter_mut().zip(&columns) {
+                    let Some(tx) = tx else { continue };
+                    let g = bg.sample(tx, &ty);
+                    let v = (255.0 - (255.0 - g) * BACKGROUND_STRENGTH)
+                        .round()
+                        .clamp(0.0, 255.0) as u8;
+                    if let Some(c) = PremultipliedColorU8::from_rgba(v, v, v, 255) {
+                        *px = c;
+                    }
                 }
-            }
-        }
+            });
     }
 
     fn draw_tint(&self, pm: &mut Pixmap, view: &View, colour: &[f32]) {
@@ -953,6 +1037,46 @@ mod tests {
             assert_eq!(img.width(), 300);
             assert!(img.height() <= 600 + 20);
         }
+    }
+
+    #[test]
+    fn unique_edges_match_a_map_of_all_quad_sides() {
+        // Two quads sharing an edge, one with a repeated corner (a collapsed
+        // side is not an edge), one pointing past the points (skipped).
+        let points: Vec<DVec2> = [
+            (0.0, 0.0),
+            (1.0, 0.0),
+            (2.0, 0.0),
+            (0.0, 1.0),
+            (1.0, 1.0),
+            (2.0, 3.0),
+        ]
+        .map(|(x, y)| DVec2::new(x, y))
+        .to_vec();
+        let quads = vec![[0, 1, 4, 3], [1, 2, 5, 4], [4, 5, 5, 3], [0, 1, 9, 3]];
+        let mut want: std::collections::BTreeMap<(u32, u32), f32> = Default::default();
+        for q in quads
+            .iter()
+            .filter(|q| q.iter().all(|&i| (i as usize) < points.len()))
+        {
+            let h = quad_thickness(&q.map(|i| points[i as usize])) as f32;
+            for k in 0..4 {
+                let (a, b) = (q[k], q[(k + 1) % 4]);
+                if a != b {
+                    let e = want.entry((a.min(b), a.max(b))).or_insert(h);
+                    *e = e.min(h);
+                }
+            }
+        }
+        let got: Vec<((u32, u32), f32)> = unique_edges(&points, &quads)
+            .iter()
+            .map(|e| ((e.a, e.b), e.thickness))
+            .collect();
+        assert_eq!(got, want.into_iter().collect::<Vec<_>>());
+        assert!(
+            got.iter().any(|&(e, _)| e == (1, 4)),
+            "the shared edge is listed once"
+        );
     }
 
     #[test]

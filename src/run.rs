@@ -124,7 +124,12 @@ pub fn run_mesh(s: &RunSettings, progress: &mut dyn Progress) -> Result<RunOutco
     // The preview shows the drawing with its mesh; the far field is plain rectangles.
     // One ring of the drawn mesh serves the preview's focus and the extension.
     let ring = crate::topology::BoundaryRing::new(&drawn);
+    let t = Instant::now();
     let png = preview_png(&drawn, &ring, &img, s.field.pixel_size)?;
+    timings.push(StageTime {
+        stage: "preview",
+        seconds: t.elapsed().as_secs_f64(),
+    });
     drop(img);
     // The boundary edges the patches need: the extension's check finds them,
     // or the ring has them.
