@@ -20,7 +20,9 @@ For each run the bench records the time of every stage (``report.json``),
 quads per second for the meshing stages (input field to quality) and end to
 end (process wall time, all three writers included), the peak resident
 memory of the process (``/usr/bin/time``, its ``ru_maxrss``) per quad, each writer's
-throughput in MB/s (``report.json``'s ``writes``), the speed-up from 1 to 2
+throughput in MB/s (``report.json``'s ``writes``; from the 1-thread run, where
+each writer has the core to itself), all writers' MB/s together at 2 threads,
+the speed-up from 1 to 2
 threads per stage, and VTK's check of ``mesh.vtu`` (inverted cells, minimum
 scaled Jacobian, triangles).
 
@@ -273,6 +275,13 @@ def writer_throughput(report: dict) -> dict:
     }
 
 
+def all_writers_mb_per_s(report: dict) -> float | None:
+    """Every written byte over the write stage's wall time (2 threads)."""
+    total = sum(w["bytes"] for w in report["writes"])
+    seconds = stage_seconds(report).get("write", 0.0)
+    return total / MEGA / seconds if seconds > 0 else None
+
+
 def mesh_digest(out: Path) -> str:
     """SHA-256 over the mesh files (not report.json, which holds timings)."""
     h = hashlib.sha256()
@@ -336,6 +345,11 @@ def bench_archmesh(family: str, case: Path, cell: float) -> dict:
         peak_rss_bytes=r2["peak_rss_bytes"],
         bytes_per_quad=r2["peak_rss_bytes"] / quads,
         writers=writer_throughput(rep),
+        # At 1 thread the files are written one after another, each writer
+        # with the core to itself: its own throughput. At 2 threads three
+        # writers share two cores, and each one's MB/s is about halved.
+        writers_alone=writer_throughput(r1["report"]),
+        writers_all_mb_per_s=all_writers_mb_per_s(rep),
         one_thread_stage_s=st1,
         one_thread_wall_s=r1["wall_s"],
         speedup_parallel_stages=par1 / par2 if par2 > 0 else None,
@@ -464,21 +478,21 @@ def bench_gmsh(ours: dict, variant: str, threads: int) -> dict:
 # ------------------------------------------------------------------ report
 def fmt_table(rows, gmsh_rows) -> str:
     lines = [
-        "| family | cell m | quads | " + " | ".join(MESHING) + " | preview s | write s | meshing q/s | end-to-end q/s | B/quad | fluent MB/s | vtu MB/s | foam MB/s | 2-thread speed-up | identical | inverted | min SJ (VTK) |",
-        "|" + "---|" * (len(MESHING) + 15),
+        "| family | cell m | quads | " + " | ".join(MESHING) + " | preview s | write s | meshing q/s | end-to-end q/s | B/quad | fluent MB/s | vtu MB/s | foam MB/s | all writers MB/s | 2-thread speed-up | identical | inverted | min SJ (VTK) |",
+        "|" + "---|" * (len(MESHING) + 16),
     ]
     for r in rows:
         if "error" in r:
             lines.append(f"| {r['family']} | {r['cell_size_m']} | error: {r['error']} |")
             continue
         st = r["stage_s"]
-        w = r["writers"]
+        w = r["writers_alone"]
         mbs = lambda k: f"{w[k]['mb_per_s']:.0f}" if k in w and w[k]["mb_per_s"] else "-"
         lines.append(
             f"| {r['family']} | {r['cell_size_m']} | {r['quads']:,} | "
             + " | ".join(f"{st.get(s, 0.0):.3f}" for s in MESHING)
             + f" | {st.get('preview', 0.0):.3f} | {st.get('write', 0.0):.3f} | {r['meshing_quads_per_s']:,.0f} | {r['end_to_end_quads_per_s']:,.0f}"
-            + f" | {r['bytes_per_quad']:.0f} | {mbs('fluent')} | {mbs('vtu')} | {mbs('openfoam')}"
+            + f" | {r['bytes_per_quad']:.0f} | {mbs('fluent')} | {mbs('vtu')} | {mbs('openfoam')} | {r['writers_all_mb_per_s']:.0f}"
             + f" | {r['speedup_parallel_stages']:.2f} | {r['identical_1_vs_2_threads']}"
             + f" | {r['vtk']['inverted']} | {r['vtk']['min_scaled_jacobian']:.3f} |"
         )
