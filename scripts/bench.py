@@ -275,6 +275,26 @@ def writer_throughput(report: dict) -> dict:
     }
 
 
+def page_cache_write_speed(folder: Path, megabytes: int) -> dict:
+    """How fast this machine takes file data into its page cache: the same
+    zeros written twice to a new file, removed in between. On a virtual
+    machine the first pass can be several times slower than the second
+    (each guest page touched for the first time costs the host a fault),
+    and the writers' MB/s at large sizes are bounded by it."""
+    block = bytes(1 << 20)
+    speeds = []
+    for _ in range(2):
+        path = folder / "page_cache_probe.bin"
+        start = time.perf_counter()
+        with open(path, "wb") as f:
+            for _ in range(megabytes):
+                f.write(block)
+        seconds = time.perf_counter() - start
+        path.unlink()
+        speeds.append(megabytes * (1 << 20) / MEGA / seconds)
+    return {"megabytes": megabytes, "first_pass": speeds[0], "second_pass": speeds[1]}
+
+
 def all_writers_mb_per_s(report: dict) -> float | None:
     """Every written byte over the write stage's wall time (2 threads)."""
     total = sum(w["bytes"] for w in report["writes"])
@@ -561,6 +581,7 @@ def main() -> int:
 
     OUT.mkdir(parents=True, exist_ok=True)
     (OUT / "runs").mkdir(exist_ok=True)
+    disk = page_cache_write_speed(OUT / "runs", 256 if args.small else 2048)
     rows = [bench_archmesh(f, c, cell) for f, c, cell in prepare_inputs(args.small)]
     gmsh_rows = []
     previous = OUT / "bench.json"
@@ -585,13 +606,20 @@ def main() -> int:
                 g["ours"] = {k: r[k] for k in ("quads", "meshing_quads_per_s", "wall_s")}
                 gmsh_rows.append(g)
     result = {
-        "machine": {"cpus": os.cpu_count(), "note": "times with RAYON_NUM_THREADS=2 unless named one_thread"},
+        "machine": {
+            "cpus": os.cpu_count(),
+            "note": "times with RAYON_NUM_THREADS=2 unless named one_thread",
+            "page_cache_write_mb_per_s": disk,
+        },
         "small": args.small,
         "runs": rows,
         "gmsh": gmsh_rows,
     }
     (OUT / "bench.json").write_text(json.dumps(result, indent=1))
-    table = fmt_table(rows, gmsh_rows)
+    table = fmt_table(rows, gmsh_rows) + (
+        f"\nPage cache, {disk['megabytes']} MB of zeros to a new file before the runs: "
+        f"{disk['first_pass']:.0f} MB/s, then {disk['second_pass']:.0f} MB/s written again.\n"
+    )
     (OUT / "bench.md").write_text(table)
     plot(rows, OUT / "time_vs_quads.png")
     print(table)
