@@ -198,8 +198,12 @@ impl Field {
     fn cell_of(&self, p: DVec2) -> (usize, usize, f64, f64) {
         let fx = (p.x - 0.5).clamp(0.0, (self.width - 1) as f64);
         let fy = (p.y - 0.5).clamp(0.0, (self.height - 1) as f64);
-        let i0 = (fx.floor() as usize).min(self.width.saturating_sub(2));
-        let j0 = (fy.floor() as usize).min(self.height.saturating_sub(2));
+        // fx, fy ≥ 0 (or NaN, which casts to 0 either way): the cast's
+        // truncation is their floor, without the call into libm that
+        // `floor` costs on baseline x86-64 (no rounding instruction), once
+        // per field sample.
+        let i0 = (fx as usize).min(self.width.saturating_sub(2));
+        let j0 = (fy as usize).min(self.height.saturating_sub(2));
         let tx = if self.width > 1 { fx - i0 as f64 } else { 0.0 };
         let ty = if self.height > 1 { fy - j0 as f64 } else { 0.0 };
         (i0, j0, tx.clamp(0.0, 1.0), ty.clamp(0.0, 1.0))
