@@ -19,7 +19,8 @@ the mesh files of the two runs must be byte-identical or the bench fails.
 For each run the bench records the time of every stage (``report.json``),
 quads per second for the meshing stages (input field to quality) and end to
 end (process wall time, all three writers included), the peak resident
-memory of the process (``/usr/bin/time``, its ``ru_maxrss``) per quad, each writer's
+memory of the process (``/usr/bin/time``, its ``ru_maxrss``) per quad (also
+less the memory floor, the peak of a run of about a thousand quads), each writer's
 throughput in MB/s (``report.json``'s ``writes``; from the 1-thread run, where
 each writer has the core to itself), all writers' MB/s together at 2 threads,
 the speed-up from 1 to 2
@@ -335,7 +336,35 @@ def vtk_check(path: Path) -> dict:
     }
 
 
-def bench_archmesh(family: str, case: Path, cell: float) -> dict:
+def memory_floor() -> dict:
+    """Peak resident memory of the smallest run: one 20 x 10 m block on a
+    64 x 32 m ground (a few thousand quads), meshed with the skyline's
+    settings, all writers and the preview. It is the process's fixed share
+    (binary, thread pool, the 1600 px preview's canvases, the writers'
+    buffers), which no mesh size pays per quad."""
+    inputs = OUT / "inputs"
+    inputs.mkdir(parents=True, exist_ok=True)
+    grey = np.full((32, 64), 255, dtype=np.uint8)
+    grey[22:, 20:40] = 0
+    image = inputs / "floor.png"
+    Image.fromarray(grey, mode="L").save(image, format="PNG")
+    case = inputs / "floor.toml"
+    text = SKYLINE_CASE.format(
+        seed=SKYLINE_SEED, n=1, image=image.name, px=1.0, cell=4.0,
+        h1=SKYLINE_FIRST_HEIGHT_PER_CELL * 4.0, layers=SKYLINE_LAYERS, growth=SKYLINE_GROWTH,
+    )
+    lines = text.splitlines()
+    lines[:2] = ["# The benchmark's memory floor (scripts/bench.py): the smallest run.",
+                 'title = "One block, the memory floor"']
+    case.write_text("\n".join(lines) + "\n")
+    r = run_archmesh(case, 4.0, OUT / "runs" / "floor", threads=2)
+    if "error" in r:
+        raise SystemExit(f"the memory floor run failed: {r['error']}")
+    shutil.rmtree(OUT / "runs" / "floor")
+    return {"quads": r["report"]["cells"], "peak_rss_bytes": r["peak_rss_bytes"]}
+
+
+def bench_archmesh(family: str, case: Path, cell: float, floor: dict) -> dict:
     row: dict = {"family": family, "cell_size_m": cell, "case": str(case.relative_to(ROOT))}
     runs = {}
     for threads in (2, 1):
@@ -364,6 +393,7 @@ def bench_archmesh(family: str, case: Path, cell: float) -> dict:
         end_to_end_quads_per_s=quads / r2["wall_s"],
         peak_rss_bytes=r2["peak_rss_bytes"],
         bytes_per_quad=r2["peak_rss_bytes"] / quads,
+        bytes_per_quad_above_floor=(r2["peak_rss_bytes"] - floor["peak_rss_bytes"]) / quads,
         writers=writer_throughput(rep),
         # At 1 thread the files are written one after another, each writer
         # with the core to itself: its own throughput. At 2 threads three
@@ -498,8 +528,8 @@ def bench_gmsh(ours: dict, variant: str, threads: int) -> dict:
 # ------------------------------------------------------------------ report
 def fmt_table(rows, gmsh_rows) -> str:
     lines = [
-        "| family | cell m | quads | " + " | ".join(MESHING) + " | preview s | write s | meshing q/s | end-to-end q/s | B/quad | fluent MB/s | vtu MB/s | foam MB/s | all writers MB/s | 2-thread speed-up | identical | inverted | min SJ (VTK) |",
-        "|" + "---|" * (len(MESHING) + 16),
+        "| family | cell m | quads | " + " | ".join(MESHING) + " | preview s | write s | meshing q/s | end-to-end q/s | B/quad | B/quad above floor | fluent MB/s | vtu MB/s | foam MB/s | all writers MB/s | 2-thread speed-up | identical | inverted | min SJ (VTK) |",
+        "|" + "---|" * (len(MESHING) + 17),
     ]
     for r in rows:
         if "error" in r:
@@ -512,7 +542,7 @@ def fmt_table(rows, gmsh_rows) -> str:
             f"| {r['family']} | {r['cell_size_m']} | {r['quads']:,} | "
             + " | ".join(f"{st.get(s, 0.0):.3f}" for s in MESHING)
             + f" | {st.get('preview', 0.0):.3f} | {st.get('write', 0.0):.3f} | {r['meshing_quads_per_s']:,.0f} | {r['end_to_end_quads_per_s']:,.0f}"
-            + f" | {r['bytes_per_quad']:.0f} | {mbs('fluent')} | {mbs('vtu')} | {mbs('openfoam')} | {r['writers_all_mb_per_s']:.0f}"
+            + f" | {r['bytes_per_quad']:.0f} | {r['bytes_per_quad_above_floor']:.0f} | {mbs('fluent')} | {mbs('vtu')} | {mbs('openfoam')} | {r['writers_all_mb_per_s']:.0f}"
             + f" | {r['speedup_parallel_stages']:.2f} | {r['identical_1_vs_2_threads']}"
             + f" | {r['vtk']['inverted']} | {r['vtk']['min_scaled_jacobian']:.3f} |"
         )
@@ -582,7 +612,8 @@ def main() -> int:
     OUT.mkdir(parents=True, exist_ok=True)
     (OUT / "runs").mkdir(exist_ok=True)
     disk = page_cache_write_speed(OUT / "runs", 256 if args.small else 2048)
-    rows = [bench_archmesh(f, c, cell) for f, c, cell in prepare_inputs(args.small)]
+    floor = memory_floor()
+    rows = [bench_archmesh(f, c, cell, floor) for f, c, cell in prepare_inputs(args.small)]
     gmsh_rows = []
     previous = OUT / "bench.json"
     if args.reuse_gmsh and previous.exists():
@@ -610,6 +641,7 @@ def main() -> int:
             "cpus": os.cpu_count(),
             "note": "times with RAYON_NUM_THREADS=2 unless named one_thread",
             "page_cache_write_mb_per_s": disk,
+            "memory_floor": floor,
         },
         "small": args.small,
         "runs": rows,
@@ -619,6 +651,8 @@ def main() -> int:
     table = fmt_table(rows, gmsh_rows) + (
         f"\nPage cache, {disk['megabytes']} MB of zeros to a new file before the runs: "
         f"{disk['first_pass']:.0f} MB/s, then {disk['second_pass']:.0f} MB/s written again.\n"
+        f"Memory floor (the smallest run, {floor['quads']:,} quads): "
+        f"{floor['peak_rss_bytes'] / MEGA:.1f} MB peak resident; \"above floor\" is the peak less this.\n"
     )
     (OUT / "bench.md").write_text(table)
     plot(rows, OUT / "time_vs_quads.png")
