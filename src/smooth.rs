@@ -694,7 +694,7 @@ fn climb_directions() -> &'static [DVec2; 8] {
 
 /// The position the hill climb takes v to (the mesh is not touched).
 fn hill_climb(mesh: &QuadMesh, around: &PointQuads, v: u32) -> DVec2 {
-    let star = Star::gather(mesh, around, v);
+    let mut star = Star::gather(mesh, around, v);
     // Start from a quarter of the mean edge length around v: slivers have a
     // tiny shortest edge, and a step scaled by it could not travel far
     // enough to open them.

@@ -79,11 +79,28 @@ impl Star {
     }
 
     /// [`Star::quality_at`] if it is above `floor`, else None, stopping at
-    /// the first quad that is not (NaN passed over, as there).
-    pub(crate) fn quality_above(&self, at: DVec2, floor: f64) -> Option<f64> {
-        self.qualities_at(at)
-            .filter(|q| !q.is_nan())
-            .try_fold(f64::INFINITY, |worst, q| (q > floor).then(|| worst.min(q)))
+    /// the first quad that is not (NaN passed over, as there). That quad
+    /// moves to the front: the hill climb tries eight positions around one
+    /// point, and the quad that refused one is the likeliest to refuse the
+    /// next, so most refusals measure one quad. A minimum does not depend
+    /// on the order of its terms, so neither does the answer.
+    pub(crate) fn quality_above(&mut self, at: DVec2, floor: f64) -> Option<f64> {
+        let mut worst = f64::INFINITY;
+        for i in 0..self.quads.len() {
+            let mut c = self.quads[i];
+            c[self.slots[i] as usize] = at;
+            let q = move_quality(c);
+            if q.is_nan() {
+                continue;
+            }
+            if q <= floor || floor.is_nan() {
+                self.quads.swap(0, i);
+                self.slots.swap(0, i);
+                return None;
+            }
+            worst = worst.min(q);
+        }
+        Some(worst)
     }
 
     /// Worst move quality where the point stands.
@@ -165,8 +182,24 @@ mod tests {
             let at = DVec2::new(at.0, at.1);
             let q = s.quality_at(at);
             prop_assert_eq!(s.all_quads_reach(at, floor), q > 0.0 && q >= floor);
+            let mut s = s;
             let above = s.quality_above(at, floor).map(f64::to_bits);
             prop_assert_eq!(above, (q > floor).then_some(q.to_bits()));
+        }
+
+        /// Reordered by refusals, the star still answers as the full minimum.
+        #[test]
+        fn refusals_reorder_without_changing_answers(
+            jitter in proptest::collection::vec((-0.9f64..0.9, -0.9f64..0.9), 8),
+            trials in proptest::collection::vec(((-0.8f64..0.8, -0.8f64..0.8), -0.5f64..1.0), 1..12),
+        ) {
+            let fresh = star(&jitter);
+            let mut s = star(&jitter);
+            for ((x, y), floor) in trials {
+                let at = DVec2::new(x, y);
+                let q = fresh.quality_at(at);
+                prop_assert_eq!(s.quality_above(at, floor), (q > floor).then_some(q));
+            }
         }
     }
 }
