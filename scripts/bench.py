@@ -608,6 +608,11 @@ def main() -> int:
     if args.command == "gmsh-worker":
         gmsh_worker(args)
         return 0
+    if args.small:
+        # The test command runs the small bench: it must not overwrite the
+        # figures of a full run.
+        global OUT
+        OUT = ROOT / "out" / "bench-small"
 
     OUT.mkdir(parents=True, exist_ok=True)
     (OUT / "runs").mkdir(exist_ok=True)
