@@ -503,9 +503,6 @@ impl Scene<'_> {
     /// Row by row in parallel: at the default 1600 px width the background
     /// is about a million bilinear samples, the preview's largest cost on
     /// small meshes.
-    /// Row by row in parallel: at the default 1600 px width the background
-    /// is about a million bilinear samples, the preview's largest cost on
-    /// small meshes.
     fn draw_background(&self, pm: &mut Pixmap, view: &View, bg: &Background) {
         let w = view.w as usize;
         let columns: Vec<Option<Tap>> = (0..w)

@@ -414,21 +414,63 @@ fn tri_condition(p: &[DVec2; 4]) -> f64 {
 pub mod verdict {
     use super::*;
 
-    /// Corners moved to their centroid and divided by their bounding-box diagonal.
-    fn scaled_points(p: &[DVec2; 4]) -> [DVec2; 4] {
-        let (c, s) = elem_scaling(p);
+    /// What the four metrics share, computed once per quad: the element
+    /// scaling, the corners scaled by it, the edges and the centre-normal
+    /// signed corner areas over the size squared. Each metric does the same
+    /// arithmetic on these as it would on its own, so the bits are those of
+    /// computing them one by one.
+    pub(super) struct Shared {
+        p: [DVec2; 4],
+        size: f64,
+        scaled: [DVec2; 4],
+        e: [DVec2; 4],
+        areas: [f64; 4],
+    }
+
+    impl Shared {
+        pub(super) fn new(p: [DVec2; 4]) -> Self {
+            let (c, size) = elem_scaling(&p);
+            let scaled = [
+                (p[0] - c) / size,
+                (p[1] - c) / size,
+                (p[2] - c) / size,
+                (p[3] - c) / size,
+            ];
+            let e = edges(&p);
+            let mut areas = verdict_corner_areas(&e);
+            for ak in &mut areas {
+                *ak /= size * size;
+            }
+            Shared {
+                p,
+                size,
+                scaled,
+                e,
+                areas,
+            }
+        }
+    }
+
+    /// The four metrics of one quad: max edge ratio, skew, scaled Jacobian,
+    /// condition.
+    pub(super) fn all(p: [DVec2; 4]) -> [f64; 4] {
+        let s = Shared::new(p);
         [
-            (p[0] - c) / s,
-            (p[1] - c) / s,
-            (p[2] - c) / s,
-            (p[3] - c) / s,
+            max_edge_ratio_of(&s),
+            skew_of(&s),
+            scaled_jacobian_of(&s),
+            condition_of(&s),
         ]
     }
 
     /// `quad_max_edge_ratio`: `max(|X1|/|X2|, |X2|/|X1|)`; [`METRIC_MAX`] if an
     /// axis is shorter than [`VTK_DBL_MIN`] (relative to the quad's size).
     pub fn max_edge_ratio(p: [DVec2; 4]) -> f64 {
-        let [a1, a2] = principal_axes(&scaled_points(&p));
+        max_edge_ratio_of(&Shared::new(p))
+    }
+
+    fn max_edge_ratio_of(s: &Shared) -> f64 {
+        let [a1, a2] = principal_axes(&s.scaled);
         let (l1, l2) = (a1.length(), a2.length());
         if l1 < VTK_DBL_MIN || l2 < VTK_DBL_MIN {
             return METRIC_MAX;
@@ -439,7 +481,11 @@ pub mod verdict {
     /// `quad_skew`: `|X̂1 · X̂2|`; 0 if an axis (relative to the quad's size)
     /// is not longer than `2 · VTK_DBL_MIN`.
     pub fn skew(p: [DVec2; 4]) -> f64 {
-        let [a1, a2] = principal_axes(&scaled_points(&p));
+        skew_of(&Shared::new(p))
+    }
+
+    fn skew_of(s: &Shared) -> f64 {
+        let [a1, a2] = principal_axes(&s.scaled);
         let (u1, l1) = vnormalize(a1);
         if l1 < VTK_DBL_MIN {
             return 0.0;
@@ -456,16 +502,15 @@ pub mod verdict {
     /// edge is shorter than [`VTK_DBL_MIN`] relative to the quad's size; the
     /// triangle formula if `P3 == P2`.
     pub fn scaled_jacobian(p: [DVec2; 4]) -> f64 {
-        if is_collapsed(&p) {
-            return tri_scaled_jacobian(&p);
+        scaled_jacobian_of(&Shared::new(p))
+    }
+
+    fn scaled_jacobian_of(s: &Shared) -> f64 {
+        if is_collapsed(&s.p) {
+            return tri_scaled_jacobian(&s.p);
         }
-        let e = edges(&p);
-        let mut a = verdict_corner_areas(&e);
-        let (_, size) = elem_scaling(&p);
+        let (e, size, a) = (&s.e, s.size, &s.areas);
         let es = [e[0] / size, e[1] / size, e[2] / size, e[3] / size];
-        for ak in &mut a {
-            *ak /= size * size;
-        }
         let l = [
             es[0].length(),
             es[1].length(),
@@ -486,15 +531,14 @@ pub mod verdict {
     /// [`METRIC_MAX`] if a corner area is below [`VTK_DBL_MIN`] relative to the
     /// quad's size squared; the triangle formula if `P3 == P2`.
     pub fn condition(p: [DVec2; 4]) -> f64 {
-        if is_collapsed(&p) {
-            return tri_condition(&p);
+        condition_of(&Shared::new(p))
+    }
+
+    fn condition_of(s: &Shared) -> f64 {
+        if is_collapsed(&s.p) {
+            return tri_condition(&s.p);
         }
-        let e = edges(&p);
-        let mut a = verdict_corner_areas(&e);
-        let (_, size) = elem_scaling(&p);
-        for ak in &mut a {
-            *ak /= size * size;
-        }
+        let (p, size, a) = (&s.p, s.size, &s.areas);
         let mut m: f64 = 0.0;
         for k in 0..4 {
             let xxi = (p[k] - p[(k + 1) % 4]) / size;
@@ -558,15 +602,16 @@ pub fn quad_quality(p: [DVec2; 4]) -> QuadQuality {
         };
         condition_number = condition_number.max(k);
     }
+    let [max_edge_ratio, skew, verdict_scaled_jacobian, verdict_condition] = verdict::all(p);
     QuadQuality {
         aspect_ratio,
         skew_angle,
         scaled_jacobian,
         condition_number: condition_number.min(METRIC_MAX),
-        max_edge_ratio: verdict::max_edge_ratio(p),
-        skew: verdict::skew(p),
-        verdict_scaled_jacobian: verdict::scaled_jacobian(p),
-        verdict_condition: verdict::condition(p),
+        max_edge_ratio,
+        skew,
+        verdict_scaled_jacobian,
+        verdict_condition,
     }
 }
 
