@@ -202,11 +202,38 @@ pub fn parse_case(text: &str) -> Result<CaseFile, String> {
     toml::from_str(text).map_err(|e: toml::de::Error| {
         let line = e
             .span()
-            .map(|s| text[..s.start.min(text.len())].lines().count().max(1));
+            // Newlines before the span, plus one: `lines()` on the prefix
+            // missed the line when the span starts it (an unknown key).
+            .map(|s| text[..s.start.min(text.len())].matches('\n').count() + 1);
         let msg = e.message().replace('\n', " ");
         match line {
             Some(l) => format!("line {l}: {msg}"),
             None => msg,
         }
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::parse_case;
+
+    fn line_of(text: &str) -> String {
+        let e = parse_case(text).err().unwrap_or_default();
+        e.split(':').next().unwrap_or_default().to_string()
+    }
+
+    #[test]
+    fn errors_name_the_line_of_the_key_or_value() {
+        // An unknown key starts its line; a bad value sits mid-line.
+        assert_eq!(line_of("bogus = 3\n"), "line 1");
+        assert_eq!(
+            line_of("image = \"a.png\"\npixel_size = 1\nbogus = 3\n"),
+            "line 3"
+        );
+        assert_eq!(line_of("image = \"a.png\"\n[mesh]\nbogus = 3\n"), "line 3");
+        assert_eq!(
+            line_of("image = \"a.png\"\npixel_size = \"big\"\n"),
+            "line 2"
+        );
+    }
 }
