@@ -197,18 +197,30 @@ pub fn read_case(path: &Path) -> Result<CaseFile, ArchmeshError> {
     parse_case(&text).map_err(bad)
 }
 
-/// Parses case-file text; the error is one line with the line number.
+/// Parses case-file text; the error is one line with the line number and,
+/// for a value of the wrong type or range, the key that holds it (its path
+/// through the tables, tracked by `serde_path_to_error`).
 pub fn parse_case(text: &str) -> Result<CaseFile, String> {
-    toml::from_str(text).map_err(|e: toml::de::Error| {
+    let de = toml::Deserializer::new(text);
+    serde_path_to_error::deserialize(de).map_err(|e| {
+        let path = e.path().to_string();
+        let e = e.into_inner();
         let line = e
             .span()
             // Newlines before the span, plus one: `lines()` on the prefix
             // missed the line when the span starts it (an unknown key).
             .map(|s| text[..s.start.min(text.len())].matches('\n').count() + 1);
         let msg = e.message().replace('\n', " ");
+        // An unknown key is named by the message itself; its path ends at
+        // the table that refused it.
+        let key = if path != "." && !msg.starts_with("unknown field") {
+            format!("key `{path}`: ")
+        } else {
+            String::new()
+        };
         match line {
-            Some(l) => format!("line {l}: {msg}"),
-            None => msg,
+            Some(l) => format!("line {l}: {key}{msg}"),
+            None => format!("{key}{msg}"),
         }
     })
 }
@@ -235,5 +247,22 @@ mod tests {
             line_of("image = \"a.png\"\npixel_size = \"big\"\n"),
             "line 2"
         );
+    }
+
+    #[test]
+    fn a_value_of_the_wrong_type_names_its_key() {
+        let e = parse_case("image = \"a.png\"\n[mesh]\nrefine_levels = \"two\"\n")
+            .err()
+            .unwrap_or_default();
+        assert!(
+            e.starts_with("line 3: key `mesh.refine_levels`: invalid type"),
+            "{e}"
+        );
+        let e = parse_case("image = \"a.png\"\n[patches]\nleft = { name = \"inlet\", type = 5 }\n")
+            .err()
+            .unwrap_or_default();
+        assert!(e.contains("key `patches.left.type`"), "{e}");
+        let e = parse_case("bogus = 1\n").err().unwrap_or_default();
+        assert!(e.starts_with("line 1: unknown field `bogus`"), "{e}");
     }
 }
