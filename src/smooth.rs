@@ -494,7 +494,8 @@ fn sweep(
                         return Outcome::Same;
                     }
                     let star = Star::gather(mesh, around, v);
-                    let Some(target) = star_target(mesh, ring, &star, field, v) else {
+                    let centroid = || star.area_weighted_centroid();
+                    let Some(target) = target_of(mesh, ring, field, v, centroid) else {
                         return Outcome::Stays;
                     };
                     if has_converged(&star, target, opts.converged_step, opts.optimise_below) {
@@ -746,21 +747,25 @@ pub(crate) fn smoothing_target(
     field: Option<&Field>,
     v: u32,
 ) -> Option<DVec2> {
-    star_target(mesh, ring, &Star::gather(mesh, around, v), field, v)
+    target_of(mesh, ring, field, v, || {
+        Star::gather(mesh, around, v).area_weighted_centroid()
+    })
 }
 
-/// [`smoothing_target`] with the quads around v already gathered.
-fn star_target(
+/// [`smoothing_target`] with the interior target from `centroid`, called
+/// for interior points only (boundary targets need no quads around v).
+fn target_of(
     mesh: &QuadMesh,
     ring: &BoundaryRing,
-    star: &Star,
     field: Option<&Field>,
     v: u32,
+    centroid: impl FnOnce() -> DVec2,
 ) -> Option<DVec2> {
-    if !ring.is_boundary(v) {
-        return Some(star.area_weighted_centroid());
+    if ring.is_boundary(v) {
+        boundary_target(mesh, ring, field, v)
+    } else {
+        Some(centroid())
     }
-    boundary_target(mesh, ring, field, v)
 }
 
 fn boundary_target(

@@ -86,21 +86,23 @@ impl Star {
     /// on the order of its terms, so neither does the answer.
     pub(crate) fn quality_above(&mut self, at: DVec2, floor: f64) -> Option<f64> {
         let mut worst = f64::INFINITY;
-        for i in 0..self.quads.len() {
-            let mut c = self.quads[i];
-            c[self.slots[i] as usize] = at;
-            let q = move_quality(c);
-            if q.is_nan() {
-                continue;
-            }
-            if q <= floor || floor.is_nan() {
+        let refused = self
+            .qualities_at(at)
+            .enumerate()
+            .filter(|(_, q)| !q.is_nan())
+            .find_map(|(i, q)| {
+                let above = q > floor;
+                worst = worst.min(q);
+                (!above).then_some(i)
+            });
+        match refused {
+            Some(i) => {
                 self.quads.swap(0, i);
                 self.slots.swap(0, i);
-                return None;
+                None
             }
-            worst = worst.min(q);
+            None => Some(worst),
         }
-        Some(worst)
     }
 
     /// Worst move quality where the point stands.
