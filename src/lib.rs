@@ -30,6 +30,7 @@ pub mod settings;
 pub mod smooth;
 mod star;
 pub mod topology;
+pub mod wall_spacing;
 pub mod yplus;
 
 pub use error::ArchmeshError;

@@ -10,6 +10,7 @@ use crate::refine::{levels_for, refine, RefineOptions, RefineResult};
 use crate::smooth::{smooth, untangle, SmoothOptions, SmoothResult};
 use crate::topology::Topology;
 use crate::ArchmeshError;
+use glam::DVec2;
 use std::time::Instant;
 
 /// All options of the core mesher (stages 2–5; stage 1 is loaded separately).
@@ -25,6 +26,13 @@ pub struct CoreOptions {
     /// Runs whose estimated cell count exceeds this are refused before
     /// meshing. Default 20 million.
     pub max_cells: u64,
+    /// A grid's valid mesh whose worst scaled Jacobian is below this is
+    /// built again in the grid's other variants (see `Variant`), and the
+    /// best is kept: each variant repairs corners the others spoil, and
+    /// the worst quad swings with them (the Reichstag at 0.5 m cells: 0.25
+    /// without spreading chamfers, 0.56 with). 0 keeps the first valid
+    /// mesh. Default 0.4, issue 2's bound.
+    pub retry_below_quality: f64,
 }
 
 impl Default for CoreOptions {
@@ -36,6 +44,7 @@ impl Default for CoreOptions {
             smooth: SmoothOptions::default(),
             check_every_stage: false,
             max_cells: crate::estimate::DEFAULT_MAX_CELLS,
+            retry_below_quality: 0.4,
         }
     }
 }
@@ -117,42 +126,22 @@ pub fn mesh_field_keeping_topology(
     let mut attempts = GridAttempts::new(&field, &level);
     let mut retries = Vec::new();
     let mut cell_px = level.cell_px;
-    // Each grid is tried first as it is, then with the clean-up layer kept
-    // whole at convex corners (see `SmoothOptions::cleanup_keeps_corner_room`);
-    // grids of 3 px and finer start with it, because there the first try
-    // fails at pixel-aligned convex corners on grid vertices (seen at 1, 2
-    // and 2.4 px; 4 px grids work).
-    let first_keeps = |cell_px: f64| cell_px <= KEEP_CORNER_ROOM_FIRST_PX;
-    let mut keep_corner_room = first_keeps(cell_px);
-    let mut tried_both = false;
+    // Each grid is tried in up to four variants (see `Variant`), in order,
+    // until one gives a valid mesh whose worst quad reaches
+    // `retry_below_quality`; if none reaches it, the best valid one is
+    // kept, and if none is valid, the next grid is tried.
     let built = loop {
-        let mut o = opts.clone();
-        o.smooth.cleanup_keeps_corner_room = keep_corner_room;
-        match build(&field, cell_px, &o, progress, &mut timed) {
-            Err(ArchmeshError::Defect { stage, defect }) if !tried_both => {
-                let how = if keep_corner_room {
-                    "without keeping the clean-up layer whole at convex corners"
-                } else {
-                    "with the clean-up layer kept whole at convex corners"
-                };
-                retries.push(format!(
-                    "the {cell_px} px starting grid gave an invalid mesh after `{stage}` ({defect}); rebuilt {how}"
-                ));
-                keep_corner_room = !keep_corner_room;
-                tried_both = true;
-            }
-            Err(ArchmeshError::Defect { stage, defect }) => {
+        match best_variant(&field, cell_px, opts, progress, &mut timed, &mut retries)? {
+            Some(built) => break built,
+            None => {
                 let Some(next) = attempts.next() else {
-                    return Err(ArchmeshError::Defect { stage, defect });
+                    return Err(last_defect(&retries, cell_px));
                 };
                 retries.push(format!(
-                    "the {cell_px} px starting grid gave an invalid mesh after `{stage}` ({defect}) both with and without the clean-up layer kept whole at convex corners; rebuilt from a {next} px grid"
+                    "no variant of the {cell_px} px starting grid gave a valid mesh; rebuilt from a {next} px grid"
                 ));
                 cell_px = next;
-                keep_corner_room = first_keeps(cell_px);
-                tried_both = false;
             }
-            other => break other?,
         }
     };
     let Built {
@@ -258,6 +247,211 @@ impl Iterator for GridAttempts<'_> {
 }
 
 /// The mesh of stages 3–5 and their diagnostics.
+/// One way to build a grid's mesh: whether the clean-up layer is kept
+/// whole at convex corners (`SmoothOptions::cleanup_keeps_corner_room`),
+/// and whether chamfered corners are spread (`SmoothOptions::spread_chamfers`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Variant {
+    keep_corner_room: bool,
+    spread_chamfers: bool,
+}
+
+impl Variant {
+    fn describe(self) -> String {
+        format!(
+            "the clean-up layer {} at convex corners, chamfers {}",
+            if self.keep_corner_room {
+                "kept whole"
+            } else {
+                "not kept whole"
+            },
+            if self.spread_chamfers {
+                "spread"
+            } else {
+                "left"
+            }
+        )
+    }
+}
+
+/// The variants of a grid in the order they are tried. Grids of 3 px and
+/// finer start with the clean-up layer kept whole, because there the other
+/// way fails at pixel-aligned convex corners on grid vertices (seen at 1,
+/// 2 and 2.4 px; 4 px grids work). Spreading chamfers comes first: it
+/// lifted the worst quad of most grids it changed (the Reichstag at 0.5 m
+/// from 0.25 to 0.56), but at some pixel-aligned corners it leaves an
+/// invalid or poorer mesh that the grid without it does not.
+fn variants(cell_px: f64, opts: &CoreOptions) -> Vec<Variant> {
+    let first = cell_px <= KEEP_CORNER_ROOM_FIRST_PX;
+    let spread = [opts.smooth.spread_chamfers, false];
+    let spread = if opts.smooth.spread_chamfers {
+        &spread[..]
+    } else {
+        &spread[1..]
+    };
+    spread
+        .iter()
+        .flat_map(|&spread_chamfers| {
+            [first, !first].map(|keep_corner_room| Variant {
+                keep_corner_room,
+                spread_chamfers,
+            })
+        })
+        .collect()
+}
+
+/// Builds a grid's variants in order (see `variants`) and returns the
+/// first valid mesh whose worst quad reaches `opts.retry_below_quality`,
+/// else the best valid one (the earlier of equals), else None. A variant
+/// that cannot improve on one already built is skipped (see
+/// `cannot_help`). Every variant that is not kept is reported in
+/// `retries`.
+fn best_variant(
+    field: &Field,
+    cell_px: f64,
+    opts: &CoreOptions,
+    progress: &mut dyn Progress,
+    timed: &mut dyn FnMut(&'static str, Instant),
+    retries: &mut Vec<String>,
+) -> Result<Option<Built>, ArchmeshError> {
+    let mut best: Option<(f64, Variant, Built)> = None;
+    let mut built: Vec<BuiltVariant> = Vec::new();
+    for variant in variants(cell_px, opts) {
+        if cannot_help(variant, &built, cell_px) {
+            continue;
+        }
+        let mut o = opts.clone();
+        o.smooth.cleanup_keeps_corner_room = variant.keep_corner_room;
+        o.smooth.spread_chamfers = variant.spread_chamfers;
+        let mut untangled = None;
+        let mut worst_at = None;
+        match build(field, cell_px, &o, progress, timed, &mut untangled) {
+            Err(ArchmeshError::Defect { stage, defect }) => retries.push(format!(
+                "the {cell_px} px starting grid, {}: invalid mesh after `{stage}` ({defect})",
+                variant.describe()
+            )),
+            Err(e) => return Err(e),
+            Ok(mesh) => {
+                let (worst, at) = worst_quad(&mesh.mesh);
+                worst_at = Some(at / field.pixel_size);
+                if worst >= opts.retry_below_quality {
+                    if let Some((w, v, _)) = &best {
+                        retries.push(kept_note(cell_px, *v, *w, variant, worst));
+                    }
+                    return Ok(Some(mesh));
+                }
+                retries.push(format!(
+                    "the {cell_px} px starting grid, {}: worst scaled Jacobian {worst:.3}, below {}",
+                    variant.describe(),
+                    opts.retry_below_quality
+                ));
+                if best.as_ref().is_none_or(|(w, _, _)| worst > *w) {
+                    best = Some((worst, variant, mesh));
+                }
+            }
+        }
+        if let Some(untangle) = untangled {
+            built.push(BuiltVariant {
+                variant,
+                untangle,
+                worst_at,
+            });
+        }
+    }
+    Ok(best.map(|(worst, variant, built)| {
+        retries.push(format!(
+            "kept the {cell_px} px starting grid's mesh with {} (worst scaled Jacobian {worst:.3})",
+            variant.describe()
+        ));
+        built
+    }))
+}
+
+/// True if `variant` cannot improve on a variant already built: it would
+/// build the same mesh (no chamfers to spread or leave; no quads inverted
+/// at convex corners to keep the layer whole over), or it differs from the
+/// built one only near sites farther than `VARIANT_REACH` starting cells
+/// from that one's worst quad, which it would then keep.
+fn cannot_help(variant: Variant, built: &[BuiltVariant], cell_px: f64) -> bool {
+    let far = |worst_at: Option<DVec2>, sites: &[DVec2]| {
+        worst_at.is_some_and(|p| far_from_sites(p, sites, cell_px))
+    };
+    built.iter().any(|b| {
+        let u = &b.untangle;
+        let same_spread = b.variant.spread_chamfers == variant.spread_chamfers
+            || u.spread.chamfers == 0
+            || far(b.worst_at, &u.spread.chamfer_sites);
+        let same_keep = b.variant.keep_corner_room == variant.keep_corner_room
+            || (b.variant.spread_chamfers == variant.spread_chamfers
+                && (u.corner_quads_inverted == 0 || far(b.worst_at, &u.corner_sites)));
+        same_spread && same_keep
+    })
+}
+
+/// True if `p` lies farther than `VARIANT_REACH` starting cells of
+/// `cell_px` from every site (all in pixels).
+pub fn far_from_sites(p: DVec2, sites: &[DVec2], cell_px: f64) -> bool {
+    let reach = VARIANT_REACH * cell_px;
+    sites.iter().all(|s| s.distance(p) > reach)
+}
+
+/// Variants differ only this many starting cells around their sites.
+const VARIANT_REACH: f64 = 3.0;
+
+/// A variant built on a grid: its untangling report and, if its mesh was
+/// valid, where its worst quad is (pixels).
+struct BuiltVariant {
+    variant: Variant,
+    untangle: SmoothResult,
+    worst_at: Option<DVec2>,
+}
+
+/// The smallest corner sine over all quads (Verdict's quad scaled
+/// Jacobian) and the centre of the first quad that has it.
+pub fn worst_quad(mesh: &QuadMesh) -> (f64, DVec2) {
+    use rayon::prelude::*;
+    let (worst, q) = (0..mesh.quads.len())
+        .into_par_iter()
+        .map(|q| (crate::smooth::min_corner_sine(mesh.corners(q)), q))
+        .reduce(
+            || (f64::INFINITY, usize::MAX),
+            |a, b| {
+                if b.0 < a.0 || (b.0 == a.0 && b.1 < a.1) {
+                    b
+                } else {
+                    a
+                }
+            },
+        );
+    let centre = if q == usize::MAX {
+        DVec2::ZERO
+    } else {
+        mesh.corners(q).iter().sum::<DVec2>() / 4.0
+    };
+    (worst, centre)
+}
+
+fn kept_note(cell_px: f64, poor: Variant, poor_worst: f64, kept: Variant, worst: f64) -> String {
+    format!(
+        "kept the {cell_px} px starting grid's mesh with {} (worst scaled Jacobian {worst:.3}, against {poor_worst:.3} with {})",
+        kept.describe(),
+        poor.describe()
+    )
+}
+
+/// The error of a run whose every grid failed: the last defect reported.
+fn last_defect(retries: &[String], cell_px: f64) -> ArchmeshError {
+    ArchmeshError::Geometry(format!(
+        "no starting grid down to {cell_px} px gave a valid mesh (last: {}); set a smaller cell_size or level, or smooth the drawing",
+        retries.last().map(String::as_str).unwrap_or("no attempt")
+    ))
+}
+
+/// The smallest corner sine over all quads: Verdict's quad scaled Jacobian.
+pub fn worst_scaled_jacobian(mesh: &QuadMesh) -> f64 {
+    worst_quad(mesh).0
+}
+
 struct Built {
     mesh: QuadMesh,
     topology: Topology,
@@ -274,6 +468,7 @@ fn build(
     opts: &CoreOptions,
     progress: &mut dyn Progress,
     timed: &mut dyn FnMut(&'static str, Instant),
+    untangled: &mut Option<SmoothResult>,
 ) -> Result<Built, ArchmeshError> {
     refuse_oversized(field, cell_px, opts)?;
     progress.stage("contour");
@@ -286,6 +481,7 @@ fn build(
     let t = Instant::now();
     let (mesh, untangle_res, untangled_topo) = untangle(mesh, field, &opts.smooth);
     timed("untangle", t);
+    *untangled = Some(untangle_res.clone());
     if mesh.quads.is_empty() {
         return Err(ArchmeshError::Geometry(format!(
             "the fluid region is thinner than one {cell_px} px starting cell everywhere, so no quad can be made; set a smaller cell_size or level"

@@ -65,13 +65,167 @@ pub struct RunOutcome {
     pub report: RunReport,
 }
 
-pub fn run_mesh(s: &RunSettings, progress: &mut dyn Progress) -> Result<RunOutcome, ArchmeshError> {
-    let (core, _, img) = mesh_image(&s.image, &s.field, &s.core, progress)?;
+/// A layered mesh's per-cell layer numbers, first-layer quads and result.
+type LayerParts = (Vec<u32>, Vec<(u32, [u32; 2])>, crate::layers::LayerResult);
+
+/// The drawn mesh (the core, with its boundary layers if any) before the
+/// preview and the extension.
+struct Drawn {
+    core: CoreReport,
+    mesh: QuadMesh,
+    layers: Option<LayerParts>,
+    timings: Vec<StageTime>,
+}
+
+/// Adds the boundary layers (if the settings ask for them) to a core mesh.
+fn with_layers(
+    s: &RunSettings,
+    core: Core,
+    progress: &mut dyn Progress,
+) -> Result<Drawn, ArchmeshError> {
     let Core {
         mesh: core_mesh,
         topology: core_topology,
         report: core,
     } = core;
+    let mut timings = core.timings.clone();
+    // Each mesh copy is dropped as soon as the next stage's exists: the
+    // peak memory is the largest two copies, not all of them.
+    let paper = !s.layers.paper_steps.is_empty();
+    if !paper && s.layers.first_height.is_none() {
+        drop(core_topology);
+        return Ok(Drawn {
+            core,
+            mesh: core_mesh,
+            layers: None,
+            timings,
+        });
+    }
+    progress.stage("layers");
+    let t = Instant::now();
+    let Layered {
+        mesh,
+        layer,
+        first_layer,
+        result,
+    } = match s.layers.first_height {
+        Some(first) if !paper => {
+            crate::layers::add_layers_with(&core_mesh, core_topology, first, &s.layers)?
+        }
+        target => {
+            // The paper's mode rebuilds its maps at every pillow.
+            drop(core_topology);
+            crate::paper_layers::add_paper_layers(
+                &core_mesh,
+                &s.layers.paper_steps,
+                target,
+                s.core.smooth.feature_angle_deg,
+            )?
+        }
+    };
+    drop(core_mesh);
+    timings.push(StageTime {
+        stage: "layers",
+        seconds: t.elapsed().as_secs_f64(),
+    });
+    Ok(Drawn {
+        core,
+        mesh,
+        layers: Some((layer, first_layer, result)),
+        timings,
+    })
+}
+
+/// The boundary layers failed (`failure`) on a core whose corners were
+/// repaired (see `SmoothResult::repaired`): core and layers are built again
+/// without the repairs, as the untangling was before them, so that no run
+/// that meshed before them fails now (the Reichstag case on 1.2 m cells:
+/// its roof–dome hook, once spread, left the layers an inverted cell). If
+/// that fails too, the first failure is the run's error.
+fn without_corner_repairs(
+    s: &RunSettings,
+    field: crate::field::Field,
+    failure: ArchmeshError,
+    first_timings: Vec<StageTime>,
+    progress: &mut dyn Progress,
+) -> Result<Drawn, ArchmeshError> {
+    let mut opts = s.core.clone();
+    opts.smooth.corner_repairs = false;
+    opts.smooth.spread_chamfers = false;
+    let Ok((core, _)) = crate::pipeline::mesh_field_keeping_topology(field, &opts, progress) else {
+        return Err(failure);
+    };
+    let Ok(mut drawn) = with_layers(s, core, progress) else {
+        return Err(failure);
+    };
+    let note = format!(
+        "the boundary layers failed on the core with its corners repaired ({failure}); core and layers were built again without the repairs"
+    );
+    drawn.core.retries.push(note.clone());
+    drawn.core.warnings.push(note);
+    let mut timings = first_timings;
+    timings.append(&mut drawn.timings);
+    drawn.timings = timings;
+    Ok(drawn)
+}
+
+/// The core's variants are judged before the boundary layers (see
+/// `CoreOptions::retry_below_quality`), but the layers can spoil a corner
+/// whose chamfer was spread (a skyline at 2.8 m cells: worst scaled
+/// Jacobian 0.03 with layers, 0.34 when the chamfers are left). So when
+/// the layered mesh's worst quad is below that bound and chamfers were
+/// spread, core and layers are built again without spreading them, and the
+/// better layered mesh is kept (the first of equals). Not when that worst
+/// quad is far from every spread chamfer (see `pipeline::far_from_sites`).
+/// The second run's times are added to the first's.
+fn without_chamfer_spreading_if_better(
+    s: &RunSettings,
+    field: crate::field::Field,
+    first: Drawn,
+    progress: &mut dyn Progress,
+) -> Result<Drawn, ArchmeshError> {
+    let bound = s.core.retry_below_quality;
+    let spread = first.core.untangle.spread.chamfer_points;
+    if first.layers.is_none() || spread == 0 || bound <= 0.0 {
+        return Ok(first);
+    }
+    let (first_worst, at) = crate::pipeline::worst_quad(&first.mesh);
+    if first_worst >= bound
+        || crate::pipeline::far_from_sites(
+            at / s.field.pixel_size,
+            &first.core.untangle.spread.chamfer_sites,
+            first.core.start_cell_px,
+        )
+    {
+        return Ok(first);
+    }
+    let mut opts = s.core.clone();
+    opts.smooth.spread_chamfers = false;
+    let second = crate::pipeline::mesh_field_keeping_topology(field, &opts, progress)
+        .and_then(|(core, _)| with_layers(s, core, progress));
+    let (mut kept, note) = match second {
+        Ok(second) => {
+            let worst = crate::pipeline::worst_scaled_jacobian(&second.mesh);
+            let mut timings = first.timings.clone();
+            timings.extend(second.timings.iter().cloned());
+            let better = worst > first_worst;
+            let note = format!(
+                "the layered mesh's worst scaled Jacobian was {first_worst:.3} (below {bound}) with {spread} chamfer points spread; without spreading them it is {worst:.3}: {}",
+                if better { "kept that" } else { "kept the first" }
+            );
+            let mut kept = if better { second } else { first };
+            kept.timings = timings;
+            (kept, note)
+        }
+        Err(e) => (first, format!("the layered mesh's worst scaled Jacobian was {first_worst:.3} (below {bound}); building it without spreading chamfers failed ({e}), so the first is kept")),
+    };
+    kept.core.retries.push(note.clone());
+    kept.core.warnings.push(note);
+    Ok(kept)
+}
+
+pub fn run_mesh(s: &RunSettings, progress: &mut dyn Progress) -> Result<RunOutcome, ArchmeshError> {
+    let (core, field, img) = mesh_image(&s.image, &s.field, &s.core, progress)?;
     // The colour labels outlive the image (dropped after the preview).
     let colors = if s.patches.by_color.is_empty() {
         None
@@ -83,43 +237,19 @@ pub fn run_mesh(s: &RunSettings, progress: &mut dyn Progress) -> Result<RunOutco
             &s.image,
         )?)
     };
-    let mut timings = core.timings.clone();
-    // Each mesh copy is dropped as soon as the next stage's exists: the
-    // peak memory is the largest two copies, not all of them.
-    let paper = !s.layers.paper_steps.is_empty();
-    let (drawn, layers) = if paper || s.layers.first_height.is_some() {
-        progress.stage("layers");
-        let t = Instant::now();
-        let Layered {
-            mesh,
-            layer,
-            first_layer,
-            result,
-        } = match s.layers.first_height {
-            Some(first) if !paper => {
-                crate::layers::add_layers_with(&core_mesh, core_topology, first, &s.layers)?
-            }
-            target => {
-                // The paper's mode rebuilds its maps at every pillow.
-                drop(core_topology);
-                crate::paper_layers::add_paper_layers(
-                    &core_mesh,
-                    &s.layers.paper_steps,
-                    target,
-                    s.core.smooth.feature_angle_deg,
-                )?
-            }
-        };
-        drop(core_mesh);
-        timings.push(StageTime {
-            stage: "layers",
-            seconds: t.elapsed().as_secs_f64(),
-        });
-        (mesh, Some((layer, first_layer, result)))
-    } else {
-        drop(core_topology);
-        (core_mesh, None)
+    let repaired = core.report.untangle.repaired();
+    let core_timings = core.report.timings.clone();
+    let drawn = match with_layers(s, core, progress) {
+        Ok(first) => without_chamfer_spreading_if_better(s, field, first, progress)?,
+        Err(e) if repaired => without_corner_repairs(s, field, e, core_timings, progress)?,
+        Err(e) => return Err(e),
     };
+    let Drawn {
+        core,
+        mesh: drawn,
+        layers,
+        mut timings,
+    } = drawn;
     progress.stage("preview");
     // The preview shows the drawing with its mesh; the far field is plain rectangles.
     // One ring of the drawn mesh serves the preview's focus and the extension.

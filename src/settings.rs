@@ -134,6 +134,8 @@ pub fn resolve(
         .unwrap_or(core.smooth.iterations);
     core.smooth.feature_angle_deg = m.feature_angle.unwrap_or(core.smooth.feature_angle_deg);
     core.smooth.cleanup_layer = m.cleanup_layer.unwrap_or(core.smooth.cleanup_layer);
+    core.smooth.spread_chamfers = m.spread_chamfers.unwrap_or(core.smooth.spread_chamfers);
+    core.retry_below_quality = m.retry_below_quality.unwrap_or(core.retry_below_quality);
     core.max_cells = o.max_cells.or(m.max_cells).unwrap_or(core.max_cells);
     check_core(&core)?;
     let p = case.patches;
@@ -219,6 +221,15 @@ fn check_core(core: &CoreOptions) -> Result<(), ArchmeshError> {
         return bad(
             "smoothing_iterations",
             format!("{} is too many; use at most 1000", core.smooth.iterations),
+        );
+    }
+    if !(core.retry_below_quality.is_finite() && (0.0..=1.0).contains(&core.retry_below_quality)) {
+        return bad(
+            "retry_below_quality",
+            format!(
+                "{} must be a scaled Jacobian between 0 and 1 (0 keeps the first valid mesh)",
+                core.retry_below_quality
+            ),
         );
     }
     if !(core.smooth.feature_angle_deg.is_finite()

@@ -18,6 +18,7 @@ use crate::mesh::{corner_areas, QuadMesh};
 use crate::pillow::{is_wall_edge, left_normal, pillow, restack, wall_offsets};
 use crate::star::Star;
 use crate::topology::{BoundaryRing, PointQuads, Topology};
+use crate::wall_spacing::{spread_bunched_corners, Spread};
 use glam::DVec2;
 use rayon::prelude::*;
 
@@ -31,13 +32,25 @@ pub struct SmoothOptions {
     pub cleanup_layer: bool,
     /// Height of that layer as a fraction of the local wall edge length. Default 0.4.
     pub cleanup_fraction: f64,
-    /// The clean-up layer halves itself under the quads it inverts; with
-    /// this set, not under quads that were inverted before it (the dual
-    /// quad at a convex corner's vertex, reflex there by construction), so
-    /// that the layer keeps giving that corner room. The pipeline tries each
-    /// grid both ways before it tries another grid (grids of 3 px and finer
-    /// with this set first). Default false.
+    /// The clean-up layer halves itself under the quads it inverts, except
+    /// those reflex at a point of a smooth wall before it (see
+    /// `reflex_at_smooth_wall`); with this set, not under any quad that was
+    /// inverted before it (also the dual quad at a convex corner's vertex,
+    /// reflex there by construction), so that the layer keeps giving that
+    /// corner room. The pipeline tries each grid both ways (grids of 3 px
+    /// and finer with this set first). Default false.
     pub cleanup_keeps_corner_room: bool,
+    /// Spread hooks (see `wall_spacing`), and let the clean-up layer keep
+    /// its height over quads reflex at a point of a smooth wall (see
+    /// `reflex_at_smooth_wall`). Off, with `spread_chamfers` off too, the
+    /// untangling is as it was before these repairs; a run falls back to
+    /// that when the boundary layers fail on a repaired core. Default true.
+    pub corner_repairs: bool,
+    /// Spread chamfered corners' bunched wall points along their walls
+    /// before the clean-up layer (hooks are always spread; see
+    /// `wall_spacing`). The pipeline tries each grid with it first, then
+    /// without. Default true.
+    pub spread_chamfers: bool,
     /// Smoothing sweeps. Default 10.
     pub iterations: u32,
     /// A point whose smoothing step is shorter than this fraction of its
@@ -66,6 +79,8 @@ impl Default for SmoothOptions {
             cleanup_layer: true,
             cleanup_fraction: 0.4,
             cleanup_keeps_corner_room: false,
+            corner_repairs: true,
+            spread_chamfers: true,
             iterations: 10,
             converged_step: 0.0,
             feature_angle_deg: 30.0,
@@ -84,6 +99,21 @@ pub struct SmoothResult {
     /// Quads still below `optimise_below` after the bounded optimisation:
     /// the smoothing did not converge there (0 when it did).
     pub poor_quads_left: usize,
+    /// Wall points moved out of bunches at corners (see `wall_spacing`);
+    /// none after refinement.
+    #[serde(flatten)]
+    pub spread: Spread,
+    /// Quads inverted before the clean-up layer that only
+    /// `cleanup_keeps_corner_room` spares (the dual quads at convex
+    /// corners' vertices): with none, both settings build the same mesh.
+    pub corner_quads_inverted: usize,
+    /// Their centres (mesh units): keeping the layer whole there or not
+    /// changes the mesh near these points only.
+    #[serde(skip)]
+    pub corner_sites: Vec<DVec2>,
+    /// Quads reflex at a point of a smooth wall that the clean-up layer
+    /// kept its height over (see `reflex_at_smooth_wall`).
+    pub smooth_reflex_spared: usize,
 }
 
 /// Right after dual contouring: projection, the clean-up layer and a first
@@ -126,13 +156,15 @@ fn project_and_relax(
     } else {
         0
     };
+    let mut spread = Spread::default();
+    let mut corner_sites = Vec::new();
+    let mut smooth_reflex_spared = 0;
     if cleanup {
-        mesh = cleanup_layer(
-            &mesh,
-            &topo.ring,
-            opts.cleanup_fraction,
-            opts.cleanup_keeps_corner_room,
-        );
+        spread = spread_bunched_corners(&mut mesh, &topo, field, opts);
+        let layer = cleanup_layer(&mesh, &topo.ring, opts);
+        mesh = layer.mesh;
+        corner_sites = layer.corner_sites;
+        smooth_reflex_spared = layer.smooth_reflex_spared;
         topo = Topology::new(&mesh);
     }
     let frozen = vec![false; mesh.points.len()];
@@ -141,10 +173,22 @@ fn project_and_relax(
         mesh,
         SmoothResult {
             projected,
+            spread,
+            corner_quads_inverted: corner_sites.len(),
+            corner_sites,
+            smooth_reflex_spared,
             ..s.into()
         },
         topo,
     )
+}
+
+impl SmoothResult {
+    /// The untangling repaired a corner: spread a hook or a chamfer, or
+    /// kept the clean-up layer's height over a quad reflex on a smooth wall.
+    pub fn repaired(&self) -> bool {
+        self.spread.hook_points + self.spread.chamfer_points + self.smooth_reflex_spared > 0
+    }
 }
 
 impl From<RelaxStats> for SmoothResult {
@@ -155,6 +199,10 @@ impl From<RelaxStats> for SmoothResult {
             moves_accepted: s.moves_accepted,
             moves_rejected: s.moves_rejected,
             poor_quads_left: s.poor_quads_left,
+            spread: Spread::default(),
+            corner_quads_inverted: 0,
+            corner_sites: Vec::new(),
+            smooth_reflex_spared: 0,
         }
     }
 }
@@ -221,12 +269,8 @@ pub fn contour_along(field: &Field, p: DVec2, n: DVec2, reach: f64) -> Option<DV
     None
 }
 
-fn cleanup_layer(
-    mesh: &QuadMesh,
-    ring: &BoundaryRing,
-    fraction: f64,
-    keep_corner_room: bool,
-) -> QuadMesh {
+fn cleanup_layer(mesh: &QuadMesh, ring: &BoundaryRing, opts: &SmoothOptions) -> CleanupLayer {
+    let fraction = opts.cleanup_fraction;
     let offsets = wall_offsets(mesh, ring);
     let mut scale: Vec<f64> = (0..mesh.points.len())
         .map(|v| {
@@ -244,19 +288,30 @@ fn cleanup_layer(
     // Halve the layer where it would invert an old quad; after the last try
     // the smoothing that follows untangles what is left.
     const TRIES: usize = 7;
-    // With `keep_corner_room`, a quad that is already inverted before the
-    // pillow (the one quad around a convex corner's vertex, with its reflex
-    // angle there) is the smoothing's to repair: halving the layer under it
-    // would only shrink the two layer quads that give the corner its room.
-    // Without it (the first try: better quality where it works), the layer
-    // halves under every inverted quad.
-    let inverted_before: Vec<bool> = if keep_corner_room {
-        (0..mesh.quads.len())
-            .into_par_iter()
-            .map(|q| is_inverted(mesh, q))
-            .collect()
-    } else {
-        vec![false; mesh.quads.len()]
+    // Quads already inverted before the pillow that the layer leaves to the
+    // smoothing instead of halving under them. Always those reflex at a
+    // point of a smooth wall (see `reflex_at_smooth_wall`). With
+    // `cleanup_keeps_corner_room`, also the one quad around a convex
+    // corner's vertex, with its reflex angle there: halving the layer under
+    // it would only shrink the two layer quads that give the corner its
+    // room. Without it (the first try: better quality where it works), the
+    // layer halves under that quad.
+    let (smooth_reflex, corner_reflex): (Vec<bool>, Vec<bool>) = (0..mesh.quads.len())
+        .into_par_iter()
+        .map(|q| {
+            let smooth =
+                opts.corner_repairs && reflex_at_smooth_wall(mesh, ring, q, opts.feature_angle_deg);
+            (smooth, !smooth && is_inverted(mesh, q))
+        })
+        .unzip();
+    let smooth_reflex_spared = smooth_reflex.iter().filter(|&&r| r).count();
+    let corner_sites: Vec<DVec2> = (0..mesh.quads.len())
+        .filter(|&q| corner_reflex[q])
+        .map(|q| mesh.corners(q).iter().sum::<DVec2>() / 4.0)
+        .collect();
+    let spared = |q: usize| {
+        smooth_reflex.get(q).copied().unwrap_or(false)
+            || (opts.cleanup_keeps_corner_room && corner_reflex.get(q).copied().unwrap_or(false))
     };
     let mut out = pillow(mesh, ring, &[fraction], &scale, &offsets);
     // Only the quads the layer touches can change from try to try: the old
@@ -272,7 +327,7 @@ fn cleanup_layer(
             .par_iter()
             .copied()
             .filter(|&q| is_inverted(&out.mesh, q))
-            .filter(|&q| !inverted_before.get(q).copied().unwrap_or(false))
+            .filter(|&q| !spared(q))
             .collect();
         if bad.is_empty() {
             break;
@@ -294,7 +349,41 @@ fn cleanup_layer(
             out = pillow(mesh, ring, &[fraction], &scale, &offsets);
         }
     }
-    out.mesh
+    CleanupLayer {
+        mesh: out.mesh,
+        corner_sites,
+        smooth_reflex_spared,
+    }
+}
+
+/// The mesh with its clean-up layer, and the centres of the quads
+/// inverted before it at convex corners (see `SmoothResult::corner_sites`).
+struct CleanupLayer {
+    mesh: QuadMesh,
+    corner_sites: Vec<DVec2>,
+    smooth_reflex_spared: usize,
+}
+
+/// True if quad q has a corner of area ≤ 0 at a wall point whose wall turns
+/// by less than `feature_deg`: a dual quad on three points of a convex
+/// curved wall (the Reichstag's dome), reflex at the middle one. The
+/// layer's offsets keep that corner reflex at any height, so halving the
+/// layer under the quad cannot mend it; it only pinches the layer to a
+/// sliver, and the templates split a sliver into a fan that no smoothing
+/// opens (the dome at 0.8 m cells: worst scaled Jacobian 0.09 in the core).
+pub(crate) fn reflex_at_smooth_wall(
+    mesh: &QuadMesh,
+    ring: &BoundaryRing,
+    q: usize,
+    feature_deg: f64,
+) -> bool {
+    let areas = corner_areas(mesh.corners(q));
+    mesh.quads[q].iter().zip(areas).any(|(&v, area)| {
+        area <= 0.0
+            && ring.is_boundary(v)
+            && mesh.tags[v as usize].wall
+            && crate::topology::turn_deg(mesh, ring, v) < feature_deg
+    })
 }
 
 fn is_inverted(mesh: &QuadMesh, q: usize) -> bool {
@@ -903,5 +992,40 @@ mod tests {
             .map(|q| min_corner_sine(mesh.corners(q)))
             .fold(f64::INFINITY, f64::min);
         assert!(worst > 0.9, "worst corner sine {worst}");
+    }
+
+    /// One dual quad [a, b, c, d] whose first three points lie on a wall
+    /// below it, with b at `b`; d is in the fluid above.
+    fn quad_on_wall(b: DVec2) -> (QuadMesh, Topology) {
+        let wall = PointTag {
+            frame: 0,
+            wall: true,
+        };
+        let mesh = QuadMesh {
+            points: vec![
+                DVec2::new(0.0, 0.0),
+                b,
+                DVec2::new(2.0, 0.0),
+                DVec2::new(1.0, 1.0),
+            ],
+            tags: vec![wall, wall, wall, PointTag::INTERIOR],
+            quads: vec![[0, 1, 2, 3]],
+        };
+        let topo = Topology::new(&mesh);
+        (mesh, topo)
+    }
+
+    #[test]
+    fn reflex_at_smooth_wall_sees_a_bulging_wall_only() {
+        let reflex = |b: DVec2| {
+            let (mesh, topo) = quad_on_wall(b);
+            reflex_at_smooth_wall(&mesh, &topo.ring, 0, 30.0)
+        };
+        // A wall bulging 0.1 into the fluid turns by 11.4° at b: reflex there.
+        assert!(reflex(DVec2::new(1.0, 0.1)));
+        // Bulging 0.8, it turns by 77°: a sharp corner, not a smooth wall.
+        assert!(!reflex(DVec2::new(1.0, 0.8)));
+        // Sagging away from the fluid, the corner at b is convex.
+        assert!(!reflex(DVec2::new(1.0, -0.1)));
     }
 }

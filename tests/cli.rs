@@ -163,32 +163,26 @@ fn case_file_errors_name_the_key() {
     box_png(d);
     let out = d.join("out");
     let case = d.join("case.toml");
-    std::fs::write(
-        &case,
-        "image = \"box.png\"\npixel_size = 0.1\n[mesh]\nrefine_levles = 2\n",
-    )
-    .unwrap();
-    assert_refused(
-        &[
+    let refused = |text: &str, needle: &str| {
+        std::fs::write(&case, text).unwrap();
+        let args = [
             "mesh",
             case.to_str().unwrap(),
             "--out",
             out.to_str().unwrap(),
-        ],
-        &out,
+        ];
+        assert_refused(&args, &out, needle);
+    };
+    let box_case = "image = \"box.png\"\npixel_size = 0.1\n";
+    refused(
+        &format!("{box_case}[mesh]\nrefine_levles = 2\n"),
         "refine_levles",
     );
-    std::fs::write(&case, "image = \"box.png\"\npixel_size = \"big\"\n").unwrap();
-    assert_refused(
-        &[
-            "mesh",
-            case.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ],
-        &out,
-        "line 2",
+    refused(
+        &format!("{box_case}[mesh]\nretry_below_quality = 1.5\n"),
+        "retry_below_quality",
     );
+    refused("image = \"box.png\"\npixel_size = \"big\"\n", "line 2");
 }
 
 #[test]
