@@ -146,7 +146,7 @@ pub struct MeshTable {
     pub cleanup_layer: Option<bool>,
     /// Spread chamfered corners' bunched wall points first. Default true.
     pub spread_chamfers: Option<bool>,
-    /// Try a grid's other variants below this worst scaled Jacobian. Default 0.4.
+    /// Try a grid's other variants below this worst scaled Jacobian. Default 0.3.
     pub retry_below_quality: Option<f64>,
     /// Refuse runs estimated above this many cells. Default 20 million.
     pub max_cells: Option<u64>,

@@ -29,9 +29,13 @@ pub struct CoreOptions {
     /// A grid's valid mesh whose worst scaled Jacobian is below this is
     /// built again in the grid's other variants (see `Variant`), and the
     /// best is kept: each variant repairs corners the others spoil, and
-    /// the worst quad swings with them (the Reichstag at 0.5 m cells: 0.25
-    /// without spreading chamfers, 0.56 with). 0 keeps the first valid
-    /// mesh. Default 0.4, issue 2's bound.
+    /// the worst quad swings with them (a skyline on 3 m cells: 0.17 in the
+    /// first variant, 0.32 in another; 0.42 once layered). 0 keeps the
+    /// first valid mesh. Default 0.3: in 75 runs across both cases, the
+    /// skyline and a domed block at many cell sizes, every variant that
+    /// improved the worst quad started below 0.3, while the runs between
+    /// 0.3 and 0.4 paid a second build for nothing (an 8.2M-quad skyline:
+    /// 0.399 one way, invalid the other, 6 s).
     pub retry_below_quality: f64,
 }
 
@@ -44,7 +48,7 @@ impl Default for CoreOptions {
             smooth: SmoothOptions::default(),
             check_every_stage: false,
             max_cells: crate::estimate::DEFAULT_MAX_CELLS,
-            retry_below_quality: 0.4,
+            retry_below_quality: 0.3,
         }
     }
 }
@@ -278,9 +282,10 @@ impl Variant {
 /// finer start with the clean-up layer kept whole, because there the other
 /// way fails at pixel-aligned convex corners on grid vertices (seen at 1,
 /// 2 and 2.4 px; 4 px grids work). Spreading chamfers comes first: it
-/// lifted the worst quad of most grids it changed (the Reichstag at 0.5 m
-/// from 0.25 to 0.56), but at some pixel-aligned corners it leaves an
-/// invalid or poorer mesh that the grid without it does not.
+/// lifts the worst quad where a cut corner pinches the refined band (the
+/// Reichstag drawn at 0.05 m per pixel, on 1.2 m cells: 0.30 left, 0.59
+/// spread), but at some pixel-aligned corners it leaves an invalid or
+/// poorer mesh that the grid without it does not.
 fn variants(cell_px: f64, opts: &CoreOptions) -> Vec<Variant> {
     let first = cell_px <= KEEP_CORNER_ROOM_FIRST_PX;
     let spread = [opts.smooth.spread_chamfers, false];
