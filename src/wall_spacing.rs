@@ -20,9 +20,9 @@
 //! A run of consecutive wall edges, each shorter than [`TINY`] times the
 //! longer of the wall edges on either side of the run, is a bunch. Its
 //! point that turns most stays: it is the corner. The others move onto the
-//! two walls leading away from it, evenly between the corner and the first
-//! point beyond the bunch, in their order along the ring, and then onto the
-//! isocontour. A bunch that holds a frame point is left alone, and a point
+//! two walls leading away from it, in their order along the ring: on each
+//! side the farthest half way to the first point beyond the bunch, the
+//! others evenly between it and the corner; then onto the isocontour. A bunch that holds a frame point is left alone, and a point
 //! stays where its move would fold a quad around it that was not folded
 //! before (it then tries half and a quarter of the way).
 
@@ -36,6 +36,9 @@ use glam::DVec2;
 /// A wall edge shorter than this share of the wall edges beside its bunch
 /// is part of the bunch.
 pub const TINY: f64 = 0.1;
+
+/// How far along the wall edge beyond the bunch its farthest point goes.
+const SPREAD_REACH: f64 = 0.5;
 
 /// Which bunches to spread, and how many points moved.
 #[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
@@ -162,16 +165,19 @@ fn spread_run(mesh: &mut QuadMesh, topo: &Topology, field: &Field, run: &[u32]) 
         contour_along(field, on_chord, normal, reach).unwrap_or(on_chord)
     };
     let mut targets: Vec<(u32, DVec2)> = Vec::new();
-    // Before the corner: evenly from `before` to the corner.
+    // On each side the farthest point goes half way along the wall edge to
+    // the first point beyond the bunch, the others evenly between it and the
+    // corner. (Spreading them evenly over the whole edge moved the
+    // Reichstag's roof-dome hook points 6 and 12 px along an 18 px edge on
+    // 1.2 m cells, which folded their quads at every step tried.)
     let m = corner as f64;
     for (k, &v) in run[..corner].iter().enumerate() {
-        let t = (k + 1) as f64 / (m + 1.0);
+        let t = 1.0 - SPREAD_REACH * (m - k as f64) / m;
         targets.push((v, onto(before.lerp(c, t), left_normal(before, c))));
     }
-    // After it: evenly from the corner to `after`.
     let m = (run.len() - 1 - corner) as f64;
     for (k, &v) in run[corner + 1..].iter().enumerate() {
-        let t = (k + 1) as f64 / (m + 1.0);
+        let t = SPREAD_REACH * (k + 1) as f64 / m;
         targets.push((v, onto(c.lerp(after, t), left_normal(c, after))));
     }
     targets
