@@ -250,7 +250,6 @@ impl Iterator for GridAttempts<'_> {
     }
 }
 
-/// The mesh of stages 3–5 and their diagnostics.
 /// One way to build a grid's mesh: whether the clean-up layer is kept
 /// whole at convex corners (`SmoothOptions::cleanup_keeps_corner_room`),
 /// and whether chamfered corners are spread (`SmoothOptions::spread_chamfers`).
@@ -447,7 +446,7 @@ fn kept_note(cell_px: f64, poor: Variant, poor_worst: f64, kept: Variant, worst:
 /// The error of a run whose every grid failed: the last defect reported.
 fn last_defect(retries: &[String], cell_px: f64) -> ArchmeshError {
     ArchmeshError::Geometry(format!(
-        "no starting grid down to {cell_px} px gave a valid mesh (last: {}); set a smaller cell_size or level, or smooth the drawing",
+        "no starting grid gave a valid mesh (the last tried was {cell_px} px: {}); set another cell_size or level, or smooth the drawing",
         retries.last().map(String::as_str).unwrap_or("no attempt")
     ))
 }
@@ -457,6 +456,7 @@ pub fn worst_scaled_jacobian(mesh: &QuadMesh) -> f64 {
     worst_quad(mesh).0
 }
 
+/// The mesh of stages 3–5 and their diagnostics.
 struct Built {
     mesh: QuadMesh,
     topology: Topology,
