@@ -385,9 +385,11 @@ fn cannot_help(variant: Variant, built: &[BuiltVariant], cell_px: f64) -> bool {
         let same_spread = b.variant.spread_chamfers == variant.spread_chamfers
             || u.spread.chamfers == 0
             || far(b.worst_at, &u.spread.chamfer_sites);
+        // The corner quads were found with the built variant's spreading;
+        // where spreading is irrelevant here, so is that difference.
         let same_keep = b.variant.keep_corner_room == variant.keep_corner_room
-            || (b.variant.spread_chamfers == variant.spread_chamfers
-                && (u.corner_quads_inverted == 0 || far(b.worst_at, &u.corner_sites)));
+            || u.corner_quads_inverted == 0
+            || far(b.worst_at, &u.corner_sites);
         same_spread && same_keep
     })
 }
