@@ -139,7 +139,7 @@ pub fn mesh_field_keeping_topology(
             Some(built) => break built,
             None => {
                 let Some(next) = attempts.next() else {
-                    return Err(last_defect(&retries, cell_px));
+                    return Err(no_valid_grid(&retries, cell_px));
                 };
                 retries.push(format!(
                     "no variant of the {cell_px} px starting grid gave a valid mesh; rebuilt from a {next} px grid"
@@ -287,11 +287,10 @@ impl Variant {
 /// poorer mesh that the grid without it does not.
 fn variants(cell_px: f64, opts: &CoreOptions) -> Vec<Variant> {
     let first = cell_px <= KEEP_CORNER_ROOM_FIRST_PX;
-    let spread = [opts.smooth.spread_chamfers, false];
-    let spread = if opts.smooth.spread_chamfers {
-        &spread[..]
+    let spread: &[bool] = if opts.smooth.spread_chamfers {
+        &[true, false]
     } else {
-        &spread[1..]
+        &[false]
     };
     spread
         .iter()
@@ -383,12 +382,12 @@ fn cannot_help(variant: Variant, built: &[BuiltVariant], cell_px: f64) -> bool {
     built.iter().any(|b| {
         let u = &b.untangle;
         let same_spread = b.variant.spread_chamfers == variant.spread_chamfers
-            || u.spread.chamfers == 0
+            || u.spread.chamfer_sites.is_empty()
             || far(b.worst_at, &u.spread.chamfer_sites);
         // The corner quads were found with the built variant's spreading;
         // where spreading is irrelevant here, so is that difference.
         let same_keep = b.variant.keep_corner_room == variant.keep_corner_room
-            || u.corner_quads_inverted == 0
+            || u.corner_sites.is_empty()
             || far(b.worst_at, &u.corner_sites);
         same_spread && same_keep
     })
@@ -445,17 +444,12 @@ fn kept_note(cell_px: f64, poor: Variant, poor_worst: f64, kept: Variant, worst:
     )
 }
 
-/// The error of a run whose every grid failed: the last defect reported.
-fn last_defect(retries: &[String], cell_px: f64) -> ArchmeshError {
+/// The error of a run whose every grid failed, with the last defect reported.
+fn no_valid_grid(retries: &[String], cell_px: f64) -> ArchmeshError {
     ArchmeshError::Geometry(format!(
         "no starting grid gave a valid mesh (the last tried was {cell_px} px: {}); set another cell_size or level, or smooth the drawing",
         retries.last().map(String::as_str).unwrap_or("no attempt")
     ))
-}
-
-/// The smallest corner sine over all quads: Verdict's quad scaled Jacobian.
-pub fn worst_scaled_jacobian(mesh: &QuadMesh) -> f64 {
-    worst_quad(mesh).0
 }
 
 /// The mesh of stages 3–5 and their diagnostics.

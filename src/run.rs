@@ -205,7 +205,7 @@ fn without_chamfer_spreading_if_better(
         .and_then(|(core, _)| with_layers(s, core, progress));
     let (mut kept, note) = match second {
         Ok(second) => {
-            let worst = crate::pipeline::worst_scaled_jacobian(&second.mesh);
+            let (worst, _) = crate::pipeline::worst_quad(&second.mesh);
             let mut timings = first.timings.clone();
             timings.extend(second.timings.iter().cloned());
             let better = worst > first_worst;
@@ -237,12 +237,16 @@ pub fn run_mesh(s: &RunSettings, progress: &mut dyn Progress) -> Result<RunOutco
             &s.image,
         )?)
     };
-    let repaired = core.report.untangle.repaired();
+    // Both rebuilds below need the field and a repaired core with layers;
+    // otherwise the field (4 bytes a pixel) goes now, not after the layers.
+    let layered = !s.layers.paper_steps.is_empty() || s.layers.first_height.is_some();
+    let field = (layered && core.report.untangle.repaired()).then_some(field);
     let core_timings = core.report.timings.clone();
-    let drawn = match with_layers(s, core, progress) {
-        Ok(first) => without_chamfer_spreading_if_better(s, field, first, progress)?,
-        Err(e) if repaired => without_corner_repairs(s, field, e, core_timings, progress)?,
-        Err(e) => return Err(e),
+    let drawn = match (with_layers(s, core, progress), field) {
+        (Ok(first), Some(field)) => without_chamfer_spreading_if_better(s, field, first, progress)?,
+        (Ok(first), None) => first,
+        (Err(e), Some(field)) => without_corner_repairs(s, field, e, core_timings, progress)?,
+        (Err(e), None) => return Err(e),
     };
     let Drawn {
         core,

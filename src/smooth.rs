@@ -18,7 +18,7 @@ use crate::mesh::{corner_areas, QuadMesh};
 use crate::pillow::{is_wall_edge, left_normal, pillow, restack, wall_offsets};
 use crate::star::Star;
 use crate::topology::{BoundaryRing, PointQuads, Topology};
-use crate::wall_spacing::{spread_bunched_corners, Spread};
+use crate::wall_spacing::{count_of, spread_bunched_corners, Spread};
 use glam::DVec2;
 use rayon::prelude::*;
 
@@ -103,13 +103,12 @@ pub struct SmoothResult {
     /// none after refinement.
     #[serde(flatten)]
     pub spread: Spread,
-    /// Quads inverted before the clean-up layer that only
-    /// `cleanup_keeps_corner_room` spares (the dual quads at convex
-    /// corners' vertices): with none, both settings build the same mesh.
-    pub corner_quads_inverted: usize,
-    /// Their centres (mesh units): keeping the layer whole there or not
-    /// changes the mesh near these points only.
-    #[serde(skip)]
+    /// The centres (mesh units) of the quads inverted before the clean-up
+    /// layer that only `cleanup_keeps_corner_room` spares (the dual quads
+    /// at convex corners' vertices): keeping the layer whole there or not
+    /// changes the mesh near these points only, and with none it changes
+    /// nothing. The report gives their count.
+    #[serde(rename = "corner_quads_inverted", serialize_with = "count_of")]
     pub corner_sites: Vec<DVec2>,
     /// Quads reflex at a point of a smooth wall that the clean-up layer
     /// kept its height over (see `reflex_at_smooth_wall`).
@@ -174,7 +173,6 @@ fn project_and_relax(
         SmoothResult {
             projected,
             spread,
-            corner_quads_inverted: corner_sites.len(),
             corner_sites,
             smooth_reflex_spared,
             ..s.into()
@@ -200,7 +198,6 @@ impl From<RelaxStats> for SmoothResult {
             moves_rejected: s.moves_rejected,
             poor_quads_left: s.poor_quads_left,
             spread: Spread::default(),
-            corner_quads_inverted: 0,
             corner_sites: Vec::new(),
             smooth_reflex_spared: 0,
         }
@@ -299,9 +296,10 @@ fn cleanup_layer(mesh: &QuadMesh, ring: &BoundaryRing, opts: &SmoothOptions) -> 
     let (smooth_reflex, corner_reflex): (Vec<bool>, Vec<bool>) = (0..mesh.quads.len())
         .into_par_iter()
         .map(|q| {
-            let smooth =
-                opts.corner_repairs && reflex_at_smooth_wall(mesh, ring, q, opts.feature_angle_deg);
-            (smooth, !smooth && is_inverted(mesh, q))
+            let areas = corner_areas(mesh.corners(q));
+            let smooth = opts.corner_repairs
+                && reflex_at_smooth_wall(mesh, ring, q, &areas, opts.feature_angle_deg);
+            (smooth, !smooth && areas.iter().any(|a| *a <= 0.0))
         })
         .unzip();
     let smooth_reflex_spared = smooth_reflex.iter().filter(|&&r| r).count();
@@ -371,14 +369,15 @@ struct CleanupLayer {
 /// layer under the quad cannot mend it; it only pinches the layer to a
 /// sliver, and the templates split a sliver into a fan that no smoothing
 /// opens (the dome at 0.8 m cells: worst scaled Jacobian 0.09 in the core).
-pub(crate) fn reflex_at_smooth_wall(
+/// `areas`: quad q's corner areas (the caller has them).
+fn reflex_at_smooth_wall(
     mesh: &QuadMesh,
     ring: &BoundaryRing,
     q: usize,
+    areas: &[f64; 4],
     feature_deg: f64,
 ) -> bool {
-    let areas = corner_areas(mesh.corners(q));
-    mesh.quads[q].iter().zip(areas).any(|(&v, area)| {
+    mesh.quads[q].iter().zip(areas).any(|(&v, &area)| {
         area <= 0.0
             && ring.is_boundary(v)
             && mesh.tags[v as usize].wall
@@ -1019,7 +1018,8 @@ mod tests {
     fn reflex_at_smooth_wall_sees_a_bulging_wall_only() {
         let reflex = |b: DVec2| {
             let (mesh, topo) = quad_on_wall(b);
-            reflex_at_smooth_wall(&mesh, &topo.ring, 0, 30.0)
+            let areas = corner_areas(mesh.corners(0));
+            reflex_at_smooth_wall(&mesh, &topo.ring, 0, &areas, 30.0)
         };
         // A wall bulging 0.1 into the fluid turns by 11.4° at b: reflex there.
         assert!(reflex(DVec2::new(1.0, 0.1)));

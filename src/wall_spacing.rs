@@ -47,13 +47,23 @@ pub struct Spread {
     pub hook_points: usize,
     /// Points moved out of chamfers.
     pub chamfer_points: usize,
-    /// Chamfers found (spread or not): with none, spreading them or not
-    /// builds the same mesh.
-    pub chamfers: usize,
-    /// Where the chamfers are (their corner points, mesh units): spreading
-    /// them or not changes the mesh near these points only.
-    #[serde(skip)]
+    /// Where the chamfers are, spread or not (their first points, mesh
+    /// units): spreading them or not changes the mesh near these points
+    /// only, and with none it changes nothing. The report gives their count.
+    #[serde(rename = "chamfers", serialize_with = "count_of")]
     pub chamfer_sites: Vec<DVec2>,
+}
+
+impl Spread {
+    /// Chamfers found, spread or not.
+    pub fn chamfers(&self) -> usize {
+        self.chamfer_sites.len()
+    }
+}
+
+/// Serializes a list as its length (the reports count sites, not list them).
+pub(crate) fn count_of<T, S: serde::Serializer>(items: &[T], s: S) -> Result<S::Ok, S::Error> {
+    s.serialize_u64(items.len() as u64)
 }
 
 /// Spreads every hook if `opts.corner_repairs`, and every chamfer if
@@ -74,7 +84,6 @@ pub fn spread_bunched_corners(
                 spread.hook_points += spread_run(mesh, topo, field, &run);
             }
         } else {
-            spread.chamfers += 1;
             spread.chamfer_sites.push(mesh.points[run[0] as usize]);
             if opts.spread_chamfers {
                 spread.chamfer_points += spread_run(mesh, topo, field, &run);
@@ -274,7 +283,7 @@ mod tests {
         let (mut mesh, topo, field) = strip(&wall);
         let spread = spread_bunched_corners(&mut mesh, &topo, &field, &chamfers(false));
         assert_eq!(spread.hook_points, 2, "{spread:?}");
-        assert_eq!(spread.chamfers, 0);
+        assert_eq!(spread.chamfers(), 0);
         let corner = DVec2::new(4.985, 0.02);
         assert_eq!(mesh.points[3], corner, "the sharpest point stays");
         let before = DVec2::new(4.0, 0.0).lerp(corner, 0.5);
@@ -298,7 +307,7 @@ mod tests {
         let (mut left, topo, field) = strip(&wall);
         let spread = spread_bunched_corners(&mut left, &topo, &field, &chamfers(false));
         assert_eq!(
-            (spread.chamfers, spread.chamfer_points),
+            (spread.chamfers(), spread.chamfer_points),
             (1, 0),
             "{spread:?}"
         );
