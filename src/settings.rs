@@ -128,10 +128,11 @@ pub fn resolve(
         .or(m.refine_levels)
         .unwrap_or(core.refine.levels);
     core.refine.wall_cell_size = o.wall_cell_size.or(m.wall_cell_size);
-    core.smooth.iterations = o
-        .smoothing_iterations
-        .or(m.smoothing_iterations)
-        .unwrap_or(core.smooth.iterations);
+    let sweeps = o.smoothing_iterations.or(m.smoothing_iterations);
+    if let Some(n) = sweeps {
+        core.smooth.iterations = n;
+        core.smooth.refined_iterations = n;
+    }
     core.smooth.feature_angle_deg = m.feature_angle.unwrap_or(core.smooth.feature_angle_deg);
     core.smooth.cleanup_layer = m.cleanup_layer.unwrap_or(core.smooth.cleanup_layer);
     core.smooth.spread_chamfers = m.spread_chamfers.unwrap_or(core.smooth.spread_chamfers);
@@ -163,6 +164,13 @@ pub fn resolve(
         )?);
     }
     let (layers, yplus) = layer_options(case.boundary_layer.as_ref(), &o)?;
+    if sweeps.is_none() && !layers.paper_steps.is_empty() {
+        // The paper's layer mode keeps the core its Table 1 bounds were
+        // checked on: its worst cells swing with the smallest change of the
+        // core, and 6 sweeps after refinement instead of 10 moved the
+        // Reichstag's max skew from 149.8° to 156.4°, past the paper's 150°.
+        core.smooth.refined_iterations = core.smooth.iterations;
+    }
     if let Some(first) = layers
         .first_height
         .filter(|_| layers.paper_steps.is_empty())

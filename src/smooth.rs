@@ -51,8 +51,17 @@ pub struct SmoothOptions {
     /// `wall_spacing`). The pipeline tries each grid with it first, then
     /// without. Default true.
     pub spread_chamfers: bool,
-    /// Smoothing sweeps. Default 10.
+    /// Smoothing sweeps of the untangling, before refinement (its quads
+    /// must all be convex before the templates split them). Default 10.
     pub iterations: u32,
+    /// Smoothing sweeps after refinement. Default 6: over 65 runs of both
+    /// cases, the skyline, a domed block and pixel blocks at many cell
+    /// sizes, 6 sweeps left the worst scaled Jacobians as 10 did (worst
+    /// 0.299 and 0.278 against 0.250 and 0.261; the rest within ±0.05 either
+    /// way, the swing of any change of the core), in 40 % less time (a
+    /// 3.5M-quad skyline: 2.0 → 1.2 s). The paper's layer mode keeps 10
+    /// (see `settings`).
+    pub refined_iterations: u32,
     /// A point whose smoothing step is shorter than this fraction of its
     /// distance to the nearest point of its quads stays where it is: it has
     /// converged. Late sweeps are mostly such steps, and each one that moves
@@ -82,6 +91,7 @@ impl Default for SmoothOptions {
             corner_repairs: true,
             spread_chamfers: true,
             iterations: 10,
+            refined_iterations: 6,
             converged_step: 0.0,
             feature_angle_deg: 30.0,
             accept_quality: 0.7,
@@ -126,8 +136,8 @@ pub fn untangle(
     project_and_relax(mesh, field, opts, opts.cleanup_layer, None)
 }
 
-/// After refinement: projection onto the contour, then smoothing (mesh in
-/// pixel units). Also hands back the maps of the mesh's quads (smoothing
+/// After refinement: projection onto the contour, then
+/// `refined_iterations` smoothing sweeps (mesh in pixel units). Also hands back the maps of the mesh's quads (smoothing
 /// moves points only), for the checks that follow. `known`: the maps of
 /// these very quads when the caller has them (no refinement since the
 /// untangling), so they are not built again.
@@ -137,7 +147,11 @@ pub fn smooth(
     opts: &SmoothOptions,
     known: Option<Topology>,
 ) -> (QuadMesh, SmoothResult, Topology) {
-    project_and_relax(mesh, field, opts, false, known)
+    let opts = SmoothOptions {
+        iterations: opts.refined_iterations,
+        ..opts.clone()
+    };
+    project_and_relax(mesh, field, &opts, false, known)
 }
 
 /// Projection, an optional clean-up layer, then smoothing. The adjacency is

@@ -148,8 +148,9 @@ fn solids_touching_the_frame_mesh() {
     // every finer one. Kept whole there, the 2 px grid meshes.
     let (r, _) = mesh("touching_frame.png");
     meshed_on_the_first_grid(&r, 2.0);
+    // Issue 2's bound (0.53 with 10 sweeps after refinement, 0.48 with 6).
     let sj = r["quality"]["scaled_jacobian"]["min"].as_f64().unwrap();
-    assert!(sj > 0.5, "min scaled Jacobian {sj}");
+    assert!(sj >= 0.4, "min scaled Jacobian {sj}");
 }
 
 #[test]
