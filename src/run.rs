@@ -507,14 +507,9 @@ pub fn worst_quads(
     quality: &QualityReport,
     n: usize,
 ) -> Vec<(usize, f64, glam::DVec2)> {
-    let mut idx: Vec<usize> = (0..mesh.quads.len()).collect();
-    idx.sort_by(|&a, &b| {
-        quality.per_cell[a]
-            .scaled_jacobian
-            .total_cmp(&quality.per_cell[b].scaled_jacobian)
-    });
+    let values: Vec<f64> = quality.per_cell.iter().map(|c| c.scaled_jacobian).collect();
+    let idx = lowest(&values, n);
     idx.into_iter()
-        .take(n)
         .map(|q| {
             let c = mesh.corners(q);
             (
@@ -524,4 +519,39 @@ pub fn worst_quads(
             )
         })
         .collect()
+}
+
+/// The indices of the `n` lowest values, lowest first, ties to the lower
+/// index (a full stable sort's first n). Only the n are sorted: sorting
+/// every quad cost 0.4 s of a 3.5M-quad run.
+fn lowest(values: &[f64], n: usize) -> Vec<usize> {
+    let by_value = |a: &usize, b: &usize| values[*a].total_cmp(&values[*b]).then(a.cmp(b));
+    let mut idx: Vec<usize> = (0..values.len()).collect();
+    let n = n.min(idx.len());
+    if n > 0 && n < idx.len() {
+        idx.select_nth_unstable_by(n - 1, by_value);
+    }
+    idx.truncate(n);
+    idx.sort_unstable_by(by_value);
+    idx
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        /// The n lowest are a stable full sort's first n, ties included.
+        #[test]
+        fn lowest_takes_a_stable_sorts_first_n(
+            values in proptest::collection::vec(prop_oneof![Just(0.5), -1.0f64..1.0], 0..60),
+            n in 0usize..70,
+        ) {
+            let mut all: Vec<usize> = (0..values.len()).collect();
+            all.sort_by(|&a, &b| values[a].total_cmp(&values[b]));
+            all.truncate(n);
+            prop_assert_eq!(lowest(&values, n), all);
+        }
+    }
 }
