@@ -92,17 +92,29 @@ pub fn make_room(
     moved
 }
 
-/// Wall points binned on a square grid of `size`, so a point finds the
-/// walls within reach in its 3×3 neighbourhood of bins.
+/// Wall segments binned by midpoint on a square grid of `size`, so a point
+/// finds the walls within reach in its 3×3 neighbourhood of bins. The grid
+/// is stored in blocks of `BLOCK`×`BLOCK` bins, and only the blocks that
+/// hold a segment get their bins: bins as small as the reach cover a
+/// large domain in tens of millions of mostly empty bins (a 3.5M-quad
+/// skyline: 30M bins, 240 MB and 0.13 s to build, for 120k segments).
 struct Buckets {
     size: f64,
     origin: DVec2,
     nx: usize,
     ny: usize,
-    /// CSR: start[b]..start[b+1] index `items`.
+    /// Blocks across.
+    bx: usize,
+    /// Per block, its rank among the occupied blocks, or `u32::MAX`.
+    block: Vec<u32>,
+    /// Per occupied block, `BLOCK²` + 1 offsets into `items` (CSR over the
+    /// block's bins in row-major order).
     start: Vec<u32>,
     items: Vec<u32>,
 }
+
+/// Bins per block side.
+const BLOCK: usize = 16;
 
 fn midpoint(w: &WallSegment) -> DVec2 {
     0.5 * (w.a + w.b)
@@ -118,25 +130,52 @@ impl Buckets {
         }
         let nx = (((hi.x - lo.x) / size).floor() as usize).min(1 << 15) + 1;
         let ny = (((hi.y - lo.y) / size).floor() as usize).min(1 << 15) + 1;
+        let (bx, by) = (nx.div_ceil(BLOCK), ny.div_ceil(BLOCK));
         let mut b = Buckets {
             size,
             origin: lo,
             nx,
             ny,
-            start: vec![0; nx * ny + 1],
+            bx,
+            block: vec![u32::MAX; bx * by],
+            start: Vec::new(),
             items: vec![0; walls.len()],
         };
-        let bins: Vec<usize> = walls.iter().map(|w| b.bin(midpoint(w))).collect();
-        for &k in &bins {
-            b.start[k + 1] += 1;
+        let cells: Vec<(usize, usize)> = walls.iter().map(|w| b.clamped(midpoint(w))).collect();
+        let mut occupied = 0u32;
+        for &(i, j) in &cells {
+            let k = b.block_of(i, j);
+            if b.block[k] == u32::MAX {
+                b.block[k] = occupied;
+                occupied += 1;
+            }
         }
-        for k in 0..nx * ny {
-            b.start[k + 1] += b.start[k];
+        let per = BLOCK * BLOCK + 1;
+        b.start = vec![0; occupied as usize * per];
+        let slots: Vec<usize> = cells
+            .iter()
+            .map(|&(i, j)| {
+                b.block[b.block_of(i, j)] as usize * per + (j % BLOCK) * BLOCK + i % BLOCK
+            })
+            .collect();
+        for &s in &slots {
+            b.start[s + 1] += 1;
         }
-        let mut fill = b.start.clone();
-        for (i, &k) in bins.iter().enumerate() {
-            b.items[fill[k] as usize] = i as u32;
-            fill[k] += 1;
+        // One running sum over all blocks: each block's offsets continue
+        // the last one's, so a bin's range is start[s]..start[s + 1].
+        let mut sum = 0;
+        for block in b.start.chunks_mut(per) {
+            block[0] = sum;
+            for offset in &mut block[1..] {
+                sum += *offset;
+                *offset = sum;
+            }
+        }
+        // Segments in index order, so each bin lists them ascending.
+        let mut next = b.start.clone();
+        for (w, &s) in slots.iter().enumerate() {
+            b.items[next[s] as usize] = w as u32;
+            next[s] += 1;
         }
         b
     }
@@ -146,11 +185,27 @@ impl Buckets {
         (q.x.floor() as i64, q.y.floor() as i64)
     }
 
-    fn bin(&self, p: DVec2) -> usize {
+    /// The bin of p, clamped onto the grid.
+    fn clamped(&self, p: DVec2) -> (usize, usize) {
         let (i, j) = self.cell(p);
-        let i = i.clamp(0, self.nx as i64 - 1) as usize;
-        let j = j.clamp(0, self.ny as i64 - 1) as usize;
-        j * self.nx + i
+        (
+            i.clamp(0, self.nx as i64 - 1) as usize,
+            j.clamp(0, self.ny as i64 - 1) as usize,
+        )
+    }
+
+    fn block_of(&self, i: usize, j: usize) -> usize {
+        (j / BLOCK) * self.bx + i / BLOCK
+    }
+
+    /// The segments whose midpoints lie in bin (i, j), ascending.
+    fn bin(&self, i: usize, j: usize) -> &[u32] {
+        let rank = self.block[self.block_of(i, j)];
+        if rank == u32::MAX {
+            return &[];
+        }
+        let s = rank as usize * (BLOCK * BLOCK + 1) + (j % BLOCK) * BLOCK + i % BLOCK;
+        &self.items[self.start[s] as usize..self.start[s + 1] as usize]
     }
 
     /// The nearest wall segment's stack vector, scaled by the linear
@@ -163,8 +218,7 @@ impl Buckets {
                 if i < 0 || j < 0 || i >= self.nx as i64 || j >= self.ny as i64 {
                     continue;
                 }
-                let k = j as usize * self.nx + i as usize;
-                for &w in &self.items[self.start[k] as usize..self.start[k + 1] as usize] {
+                for &w in self.bin(i as usize, j as usize) {
                     let (d, s) = walls[w as usize].nearest(p);
                     // Ties go to the lower index, so the result does not
                     // depend on the bin order.
@@ -184,6 +238,65 @@ impl Buckets {
 mod tests {
     use super::*;
     use crate::mesh::PointTag;
+    use proptest::prelude::*;
+
+    /// The nearest of all segments, ties to the lower index, with the
+    /// fall-off of `Buckets::displacement`: what the bins must find.
+    fn brute_force(p: DVec2, walls: &[WallSegment]) -> Option<DVec2> {
+        let (d2, s) = walls.iter().map(|w| w.nearest(p)).fold(
+            None,
+            |best: Option<(f64, DVec2)>, (d, s)| match best {
+                Some((bd, _)) if bd <= d => best,
+                _ => Some((d, s)),
+            },
+        )?;
+        let fall = 1.0 - d2.sqrt() / (REACH * s.length());
+        (fall > 0.0).then(|| s * fall)
+    }
+
+    proptest! {
+        /// Walls scattered over a domain wide enough for many blocks of
+        /// bins: the binned search finds what a search of every wall finds.
+        #[test]
+        fn bins_find_the_nearest_wall_within_reach(
+            segs in proptest::collection::vec(
+                ((0.0f64..200.0, 0.0f64..40.0), (-0.5f64..0.5, -0.5f64..0.5), 0.01f64..0.2),
+                1..80),
+            // Points near a wall (an index into segs, wrapped) or anywhere.
+            near in proptest::collection::vec((0usize..80, -1.5f64..1.5, -1.5f64..1.5), 1..100),
+            anywhere in proptest::collection::vec((-5.0f64..205.0, -5.0f64..45.0), 1..50),
+        ) {
+            let walls: Vec<WallSegment> = segs
+                .iter()
+                .map(|&((x, y), (dx, dy), h)| WallSegment {
+                    a: DVec2::new(x, y),
+                    b: DVec2::new(x + dx, y + dy),
+                    stack_a: DVec2::new(0.0, h),
+                    stack_b: DVec2::new(h, 0.0),
+                })
+                .collect();
+            let longest = walls
+                .iter()
+                .map(|w| w.stack_a.length().max(w.stack_b.length()))
+                .fold(0.0, f64::max);
+            let edge = walls.iter().map(|w| w.a.distance(w.b)).fold(0.0, f64::max);
+            let grid = Buckets::new(&walls, REACH * longest + edge);
+            let near = near.iter().map(|&(k, dx, dy)| {
+                let w = &walls[k % walls.len()];
+                0.5 * (w.a + w.b) + DVec2::new(dx, dy)
+            });
+            let anywhere = anywhere.iter().map(|&(x, y)| DVec2::new(x, y));
+            // A wall's midpoint moves by its own stack at least.
+            let on_wall = std::iter::once(0.5 * (walls[0].a + walls[0].b));
+            let mut moved = 0;
+            for p in near.chain(anywhere).chain(on_wall) {
+                let found = grid.displacement(p, &walls);
+                prop_assert_eq!(found, brute_force(p, &walls));
+                moved += found.is_some() as usize;
+            }
+            prop_assert!(moved > 0);
+        }
+    }
 
     #[test]
     fn points_move_with_the_nearest_stack_and_fall_off_linearly() {
