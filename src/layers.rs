@@ -15,7 +15,7 @@ use crate::pillow::{
 use crate::quality::{paper_stats, skew_within, PaperStats, QuadQuality};
 use crate::room::{make_room, WallSegment};
 use crate::smooth::{min_corner_sine, move_quality, relax, SmoothOptions};
-use crate::topology::Topology;
+use crate::topology::{BoundaryRing, Topology};
 use crate::ArchmeshError;
 use glam::DVec2;
 use rayon::prelude::*;
@@ -133,6 +133,9 @@ pub struct Layered {
     /// (quad, wall edge) of every first-layer quad.
     pub first_layer: Vec<(u32, [u32; 2])>,
     pub result: LayerResult,
+    /// The boundary ring of `mesh`, when the insertion built it (its last
+    /// check did), so the stages after need not build it again.
+    pub ring: Option<BoundaryRing>,
 }
 
 /// Inserts the layers into a core mesh (metres).
@@ -295,6 +298,7 @@ fn insert(
         layer: out.layer,
         first_layer,
         result,
+        ring: topo_l.map(|(_, t)| t.ring),
     })
 }
 

@@ -6,6 +6,7 @@ use crate::output::{stage_mesh_files, to_model, Staged};
 use crate::pipeline::{mesh_image, Core, CoreReport, Progress, StageTime};
 use crate::quality::{mesh_quality_with, QualityOptions, QualityReport};
 use crate::settings::RunSettings;
+use crate::topology::BoundaryRing;
 use crate::ArchmeshError;
 use archmesh_writers::CellField;
 use std::path::PathBuf;
@@ -73,6 +74,8 @@ type LayerParts = (Vec<u32>, Vec<(u32, [u32; 2])>, crate::layers::LayerResult);
 struct Drawn {
     core: CoreReport,
     mesh: QuadMesh,
+    /// The boundary ring of `mesh`, when a stage before built it.
+    ring: Option<BoundaryRing>,
     layers: Option<LayerParts>,
     timings: Vec<StageTime>,
 }
@@ -93,10 +96,10 @@ fn with_layers(
     // peak memory is the largest two copies, not all of them.
     let paper = !s.layers.paper_steps.is_empty();
     if !paper && s.layers.first_height.is_none() {
-        drop(core_topology);
         return Ok(Drawn {
             core,
             mesh: core_mesh,
+            ring: Some(core_topology.ring),
             layers: None,
             timings,
         });
@@ -108,6 +111,7 @@ fn with_layers(
         layer,
         first_layer,
         result,
+        ring,
     } = match s.layers.first_height {
         Some(first) if !paper => {
             crate::layers::add_layers_with(&core_mesh, core_topology, first, &s.layers)?
@@ -131,6 +135,7 @@ fn with_layers(
     Ok(Drawn {
         core,
         mesh,
+        ring,
         layers: Some((layer, first_layer, result)),
         timings,
     })
@@ -251,13 +256,14 @@ pub fn run_mesh(s: &RunSettings, progress: &mut dyn Progress) -> Result<RunOutco
     let Drawn {
         core,
         mesh: drawn,
+        ring,
         layers,
         mut timings,
     } = drawn;
     progress.stage("preview");
     // The preview shows the drawing with its mesh; the far field is plain rectangles.
     // One ring of the drawn mesh serves the preview's focus and the extension.
-    let ring = crate::topology::BoundaryRing::new(&drawn);
+    let ring = ring.unwrap_or_else(|| BoundaryRing::new(&drawn));
     let t = Instant::now();
     let png = preview_png(&drawn, &ring, &img, s.field.pixel_size)?;
     timings.push(StageTime {
@@ -309,6 +315,7 @@ pub fn run_mesh(s: &RunSettings, progress: &mut dyn Progress) -> Result<RunOutco
             layer,
             first_layer,
             result,
+            ring: None,
         };
         let estimate = s
             .yplus

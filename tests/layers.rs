@@ -222,6 +222,11 @@ proptest! {
             Ok(l) => {
                 l.mesh.sanity_check().map_err(|e| TestCaseError::fail(e.to_string()))?;
                 prop_assert!(l.result.cells > 0);
+                // The ring handed on is the layered mesh's own.
+                let ring = l.ring.as_ref().expect("the insertion's ring");
+                let fresh = archmesh::topology::BoundaryRing::new(&l.mesh);
+                prop_assert!(ring.edges().eq(fresh.edges()));
+                prop_assert_eq!(&ring.prev, &fresh.prev);
             }
             Err(archmesh::ArchmeshError::Option { .. }) => {}
             Err(e) => prop_assert!(false, "unexpected: {e}"),
