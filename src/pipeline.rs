@@ -155,6 +155,7 @@ pub fn mesh_field_keeping_topology(
         untangle: untangle_res,
         refine: refine_res,
         smooth: smooth_res,
+        worst: _,
     } = built;
 
     let mut warnings = level.warnings.clone();
@@ -335,7 +336,7 @@ fn best_variant(
             )),
             Err(e) => return Err(e),
             Ok(mesh) => {
-                let (worst, at) = worst_quad(&mesh.mesh);
+                let (worst, at) = mesh.worst;
                 worst_at = Some(at / field.pixel_size);
                 if worst >= opts.retry_below_quality {
                     if let Some((w, v, _)) = &best {
@@ -460,6 +461,9 @@ struct Built {
     untangle: SmoothResult,
     refine: RefineResult,
     smooth: SmoothResult,
+    /// The mesh's worst quad by corner sine and its centre (metres), for
+    /// choosing among the variants.
+    worst: (f64, DVec2),
 }
 
 /// Stages 3–5 from a starting cell size; the mesh comes back in metres.
@@ -504,13 +508,16 @@ fn build(
     let t = Instant::now();
     let (mut mesh, smooth_res, topo) = smooth(mesh, field, &opts.smooth, known);
     to_metres(&mut mesh, field.pixel_size);
+    // The check and the worst quad are part of the stage's time.
+    let checked = mesh.sanity_check_with(&topo);
+    let worst = worst_quad(&mesh);
     timed("smooth", t);
-    mesh.sanity_check_with(&topo)
-        .map_err(|defect| ArchmeshError::Defect {
-            stage: "smooth",
-            defect,
-        })?;
+    checked.map_err(|defect| ArchmeshError::Defect {
+        stage: "smooth",
+        defect,
+    })?;
     Ok(Built {
+        worst,
         mesh,
         topology: topo,
         contour,
