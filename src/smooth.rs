@@ -559,9 +559,7 @@ pub fn relax(
     let active = active_points(mesh, around);
     // Every other quad is square and none of its points moves: the poor
     // quads are found among these.
-    let mut near: Vec<u32> = active.iter().flat_map(|&v| around.of(v)).copied().collect();
-    near.par_sort_unstable();
-    near.dedup();
+    let near = quads_around(mesh, around, &active);
     let movable: Vec<u32> = active
         .into_iter()
         .filter(|&v| !frozen[v as usize] && !pin[v as usize])
@@ -820,6 +818,21 @@ fn hill_climb(mesh: &QuadMesh, around: &PointQuads, v: u32) -> DVec2 {
         }
     }
     at
+}
+
+/// The quads around `points`, ascending, each once (marked, then read off
+/// in order: sorting the list of every point's quads took 3 % of a run).
+fn quads_around(mesh: &QuadMesh, around: &PointQuads, points: &[u32]) -> Vec<u32> {
+    let mut marked = vec![false; mesh.quads.len()];
+    for &v in points {
+        for &q in around.of(v) {
+            marked[q as usize] = true;
+        }
+    }
+    (0..mesh.quads.len() as u32)
+        .into_par_iter()
+        .filter(|&q| marked[q as usize])
+        .collect()
 }
 
 /// Points of non-square quads and two rings around them, ascending.

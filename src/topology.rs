@@ -102,35 +102,30 @@ impl Topology {
 }
 
 /// Marks the points within `rings` quad rings of `seeds` (the seeds included).
+/// Each ring's front spreads in parallel; the marks are a set, so the
+/// order in which a front is found does not change them.
 pub fn points_within_rings(
     mesh: &QuadMesh,
     around: &PointQuads,
     seeds: &[u32],
     rings: usize,
 ) -> Vec<bool> {
-    let mut on = vec![false; mesh.points.len()];
-    let mut front = Vec::new();
-    for &v in seeds {
-        if !on[v as usize] {
-            on[v as usize] = true;
-            front.push(v);
-        }
-    }
+    use rayon::prelude::*;
+    use std::sync::atomic::{AtomicBool, Ordering};
+    let on: Vec<AtomicBool> = (0..mesh.points.len())
+        .map(|_| AtomicBool::new(false))
+        .collect();
+    // A point joins the front once: the first to set its mark takes it.
+    let join = |v: u32| !on[v as usize].swap(true, Ordering::Relaxed);
+    let mut front: Vec<u32> = seeds.par_iter().copied().filter(|&v| join(v)).collect();
     for _ in 0..rings {
-        let mut next = Vec::new();
-        for &v in &front {
-            for &q in around.of(v) {
-                for &w in &mesh.quads[q as usize] {
-                    if !on[w as usize] {
-                        on[w as usize] = true;
-                        next.push(w);
-                    }
-                }
-            }
-        }
-        front = next;
+        front = front
+            .par_iter()
+            .flat_map_iter(|&v| around.of(v).iter().flat_map(|&q| mesh.quads[q as usize]))
+            .filter(|&w| join(w))
+            .collect();
     }
-    on
+    on.into_iter().map(AtomicBool::into_inner).collect()
 }
 
 /// How far the boundary turns at boundary point v, degrees (0 on a straight
@@ -141,4 +136,49 @@ pub fn turn_deg(mesh: &QuadMesh, ring: &BoundaryRing, v: u32) -> f64 {
     let w = mesh.points[ring.next[v as usize] as usize];
     let (a, b) = ((q - p).normalize_or_zero(), (w - q).normalize_or_zero());
     a.perp_dot(b).atan2(a.dot(b)).to_degrees().abs()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mesh::PointTag;
+    use proptest::prelude::*;
+
+    /// An n×n grid of unit quads, points numbered row by row.
+    fn grid(n: usize) -> QuadMesh {
+        let id = |i: usize, j: usize| (j * (n + 1) + i) as u32;
+        let mut m = QuadMesh::default();
+        for j in 0..=n {
+            for i in 0..=n {
+                m.points.push(glam::DVec2::new(i as f64, j as f64));
+                m.tags.push(PointTag::INTERIOR);
+            }
+        }
+        for j in 0..n {
+            for i in 0..n {
+                m.quads
+                    .push([id(i, j), id(i + 1, j), id(i + 1, j + 1), id(i, j + 1)]);
+            }
+        }
+        m
+    }
+
+    proptest! {
+        /// On a grid, k quad rings around a point are the points within
+        /// Chebyshev distance k of it.
+        #[test]
+        fn rings_reach_the_chebyshev_ball(
+            seeds in proptest::collection::vec((0usize..13, 0usize..13), 0..6),
+            rings in 0usize..5,
+        ) {
+            let m = grid(12);
+            let ids: Vec<u32> = seeds.iter().map(|&(i, j)| (j * 13 + i) as u32).collect();
+            let on = points_within_rings(&m, &PointQuads::new(&m), &ids, rings);
+            for (v, &marked) in on.iter().enumerate() {
+                let (i, j) = (v % 13, v / 13);
+                let near = seeds.iter().any(|&(a, b)| i.abs_diff(a).max(j.abs_diff(b)) <= rings);
+                prop_assert_eq!(marked, near, "point ({}, {})", i, j);
+            }
+        }
+    }
 }
