@@ -197,9 +197,11 @@ impl QuadMesh {
                         preds.push(pred);
                         succs.push((q, k, succ));
                     }
+                    // Whole folds, not short-circuits: where the match
+                    // lies varies, and a branch on it mispredicts.
                     for (i, &(q, k, b)) in succs.iter().enumerate() {
-                        repeated |= succs[..i].iter().any(|s| s.2 == b);
-                        if !preds.contains(&b) {
+                        repeated |= succs[..i].iter().fold(false, |r, s| r | (s.2 == b));
+                        if !preds.iter().fold(false, |r, &p| r | (p == b)) {
                             found.push((q, k, a, b));
                         }
                     }
@@ -230,9 +232,21 @@ impl QuadMesh {
     ) -> impl Iterator<Item = (u32, u8, u32, u32)> + 'a {
         around.of(a).iter().flat_map(move |&q| {
             let c = self.quads[q as usize];
-            (0..4)
-                .filter(move |&k| c[k] == a)
-                .map(move |k| (q, k as u8, c[(k + 3) % 4], c[(k + 1) % 4]))
+            // The corners equal to a as a bit mask, read lowest first: no
+            // branch per corner (which one it is varies from quad to quad,
+            // and mispredicting it was most of the scan's time).
+            let mut mask = (c[0] == a) as u8
+                | ((c[1] == a) as u8) << 1
+                | ((c[2] == a) as u8) << 2
+                | ((c[3] == a) as u8) << 3;
+            std::iter::from_fn(move || {
+                if mask == 0 {
+                    return None;
+                }
+                let k = mask.trailing_zeros() as usize;
+                mask &= mask - 1;
+                Some((q, k as u8, c[(k + 3) % 4], c[(k + 1) % 4]))
+            })
         })
     }
 

@@ -26,6 +26,19 @@ pub(crate) struct Star {
     at: DVec2,
 }
 
+/// Which corner of `ids` is v (the first if several, 0 if none), without
+/// a branch per corner: which one it is varies from quad to quad, and a
+/// search that stops at it mispredicts.
+#[inline]
+fn slot_of(ids: [u32; 4], v: u32) -> u8 {
+    let mask = (ids[0] == v) as u32
+        | ((ids[1] == v) as u32) << 1
+        | ((ids[2] == v) as u32) << 2
+        | ((ids[3] == v) as u32) << 3;
+    // With no match the sentinel bit gives 4, and & 3 gives 0.
+    ((mask | 16).trailing_zeros() & 3) as u8
+}
+
 impl Star {
     pub(crate) fn gather(mesh: &QuadMesh, around: &PointQuads, v: u32) -> Star {
         let mut quads = SmallVec::new();
@@ -33,7 +46,7 @@ impl Star {
         for &q in around.of(v) {
             let ids = mesh.quads[q as usize];
             quads.push(mesh.corners(q as usize));
-            slots.push(ids.iter().position(|&w| w == v).unwrap_or(0) as u8);
+            slots.push(slot_of(ids, v));
         }
         Star {
             quads,
@@ -170,6 +183,15 @@ mod tests {
             slots: SmallVec::from_slice(&[0, 0, 0, 0]),
             at: centre,
         }
+    }
+
+    #[test]
+    fn slot_of_finds_the_first_matching_corner() {
+        assert_eq!(slot_of([5, 6, 7, 8], 7), 2);
+        assert_eq!(slot_of([5, 6, 7, 8], 5), 0);
+        assert_eq!(slot_of([5, 6, 7, 8], 8), 3);
+        assert_eq!(slot_of([5, 6, 7, 8], 9), 0, "none: 0, as before");
+        assert_eq!(slot_of([1, 4, 4, 2], 4), 1, "several: the first");
     }
 
     proptest! {
