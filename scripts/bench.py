@@ -14,8 +14,10 @@ quads:
   random widths, heights and gaps on the ground (fixed seed), five boundary
   layers from a 0.01 m first height with growth 1.2, no extension.
 
-Each size is meshed twice, with 1 and with 2 threads (``RAYON_NUM_THREADS``);
-the mesh files of the two runs must be byte-identical or the bench fails.
+Each size is meshed with 1 and with 2 threads (``RAYON_NUM_THREADS``),
+``--repeats`` times each (default 2), keeping the faster run of each: other
+work on the machine only adds time. The mesh files of every run must be
+byte-identical or the bench fails.
 For each run the bench records the time of every stage (``report.json``),
 quads per second for the meshing stages (input field to quality) and end to
 end (process wall time, all three writers included), the peak resident
@@ -364,18 +366,29 @@ def memory_floor() -> dict:
     return {"quads": r["report"]["cells"], "peak_rss_bytes": r["peak_rss_bytes"]}
 
 
-def bench_archmesh(family: str, case: Path, cell: float, floor: dict) -> dict:
+def bench_archmesh(family: str, case: Path, cell: float, floor: dict, repeats: int) -> dict:
     row: dict = {"family": family, "cell_size_m": cell, "case": str(case.relative_to(ROOT))}
     runs = {}
+    digests = set()
+    walls: dict[int, list[float]] = {}
     for threads in (2, 1):
         out = OUT / "runs" / f"{family}_{cell}_t{threads}"
-        print(f"archmesh {family} cell {cell} m, {threads} thread(s)", flush=True)
-        r = run_archmesh(case, cell, out, threads)
-        if "error" in r:
-            row["error"] = r["error"]
-            return row
-        r["digest"] = mesh_digest(out)
-        runs[threads] = (r, out)
+        # The faster of `repeats` runs, as timing tools take the minimum:
+        # other work on the machine only ever adds time. Every run's mesh
+        # files must be the same bytes.
+        best = None
+        for k in range(repeats):
+            print(f"archmesh {family} cell {cell} m, {threads} thread(s), run {k + 1}/{repeats}",
+                  flush=True)
+            r = run_archmesh(case, cell, out, threads)
+            if "error" in r:
+                row["error"] = r["error"]
+                return row
+            digests.add(mesh_digest(out))
+            walls.setdefault(threads, []).append(r["wall_s"])
+            if best is None or r["wall_s"] < best["wall_s"]:
+                best = r
+        runs[threads] = (best, out)
     (r2, out2), (r1, _) = runs[2], runs[1]
     rep = r2["report"]
     quads = rep["cells"]
@@ -407,7 +420,8 @@ def bench_archmesh(family: str, case: Path, cell: float, floor: dict) -> dict:
             s: st1[s] / st2[s] for s in PARALLEL + ["layers"] if st2.get(s, 0) > 0 and s in st1
         },
         speedup_end_to_end=r1["wall_s"] / r2["wall_s"],
-        identical_1_vs_2_threads=r1["digest"] == r2["digest"],
+        identical_1_vs_2_threads=len(digests) == 1,
+        wall_s_of_every_run={str(t): w for t, w in walls.items()},
         vtk=vtk_check(out2 / "mesh.vtu"),
     )
     shutil.rmtree(OUT / "runs" / f"{family}_{cell}_t1")
@@ -599,6 +613,8 @@ def main() -> int:
     w.add_argument("--variant", choices=GMSH_VARIANTS, required=True)
     ap.add_argument("--small", action="store_true", help="one tiny size per family (CI)")
     ap.add_argument("--no-gmsh", action="store_true", help="skip the Gmsh side")
+    ap.add_argument("--repeats", type=int, default=None,
+                    help="runs per size and thread count; the faster is kept (default 2, 1 with --small)")
     ap.add_argument(
         "--reuse-gmsh",
         action="store_true",
@@ -618,7 +634,8 @@ def main() -> int:
     (OUT / "runs").mkdir(exist_ok=True)
     disk = page_cache_write_speed(OUT / "runs", 256 if args.small else 2048)
     floor = memory_floor()
-    rows = [bench_archmesh(f, c, cell, floor) for f, c, cell in prepare_inputs(args.small)]
+    repeats = args.repeats if args.repeats is not None else (1 if args.small else 2)
+    rows = [bench_archmesh(f, c, cell, floor, repeats) for f, c, cell in prepare_inputs(args.small)]
     gmsh_rows = []
     previous = OUT / "bench.json"
     if args.reuse_gmsh and previous.exists():
