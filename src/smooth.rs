@@ -57,8 +57,8 @@ pub struct SmoothOptions {
     /// Smoothing sweeps after refinement. Default 6: over 65 runs of both
     /// cases, the skyline, a domed block and pixel blocks at many cell
     /// sizes, 6 sweeps left the worst scaled Jacobians as 10 did (worst
-    /// 0.299 and 0.278 against 0.250 and 0.261; the rest within ±0.05 either
-    /// way, the swing of any change of the core), in 40 % less time (a
+    /// 0.299 and 0.278 against 0.250 and 0.261; single runs moved either way
+    /// by up to 0.1, the swing of any change of the core), in 40 % less time (a
     /// 3.5M-quad skyline: 2.0 → 1.2 s). The paper's layer mode keeps 10
     /// (see `settings`).
     pub refined_iterations: u32,
