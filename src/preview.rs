@@ -223,7 +223,10 @@ fn quad_thickness(c: &[DVec2; 4]) -> f64 {
 /// smallest thickness of its quads. The quad sides are bucketed by their
 /// lower point (a counting sort: two passes, no comparison sort of four
 /// keys per quad); each bucket holds a handful and is sorted on its own.
-fn unique_edges(points: &[DVec2], quads: &[[u32; 4]]) -> Vec<Edge> {
+/// The edges come in consecutive runs (one per chunk of points, read in
+/// order): joining them into one list copied 84 MB for 7M edges, a quarter
+/// of the preview's time.
+fn unique_edges(points: &[DVec2], quads: &[[u32; 4]]) -> Vec<Vec<Edge>> {
     let thickness: Vec<f32> = quads
         .par_iter()
         .map(|q| quad_points(points, q).map_or(f32::NAN, |c| quad_thickness(&c) as f32))
@@ -257,7 +260,7 @@ fn unique_edges(points: &[DVec2], quads: &[[u32; 4]]) -> Vec<Edge> {
             out
         })
         .collect();
-    chunks.concat()
+    chunks
 }
 
 /// Calls `f(lo, hi, thickness)` for every side of every valid quad
@@ -481,7 +484,8 @@ struct Scene<'a> {
     points: &'a [DVec2],
     quads: &'a [[u32; 4]],
     cell_colour: Option<&'a [f32]>,
-    edges: &'a [Edge],
+    /// Runs of edges, in (a, b) order across runs.
+    edges: &'a [Vec<Edge>],
 }
 
 impl Scene<'_> {
@@ -613,7 +617,7 @@ impl Scene<'_> {
             EDGE_ALPHA_MIN * (EDGE_ALPHA_MAX / EDGE_ALPHA_MIN).powf(f)
         };
         let log_ratio = (EDGE_ALPHA_MAX / EDGE_ALPHA_MIN).ln();
-        for e in self.edges {
+        for e in self.edges.iter().flatten() {
             let (pa, pb) = (self.points[e.a as usize], self.points[e.b as usize]);
             let (p, q) = (view.px_of(pa), view.px_of(pb));
             let alpha = (EDGE_INK * f64::from(e.thickness) * view.scale)
@@ -1067,6 +1071,7 @@ mod tests {
         }
         let got: Vec<((u32, u32), f32)> = unique_edges(&points, &quads)
             .iter()
+            .flatten()
             .map(|e| ((e.a, e.b), e.thickness))
             .collect();
         assert_eq!(got, want.into_iter().collect::<Vec<_>>());
