@@ -117,6 +117,42 @@ pub struct SanityReport {
     pub boundary_loops: usize,
 }
 
+/// Bit k set where corner k of the quad is point v. Built without a branch
+/// per corner: which corner v is varies from quad to quad, and a search
+/// that stops at the match mispredicts in the hot loops that ask.
+#[inline]
+pub(crate) fn corner_mask(c: [u32; 4], v: u32) -> u8 {
+    (c[0] == v) as u8
+        | ((c[1] == v) as u8) << 1
+        | ((c[2] == v) as u8) << 2
+        | ((c[3] == v) as u8) << 3
+}
+
+/// An n×n grid of unit squares for tests: frame points tagged as on a
+/// frame side, walls where `wall(i, j)` says.
+#[cfg(test)]
+pub(crate) fn unit_grid(n: usize, wall: impl Fn(usize, usize) -> bool) -> QuadMesh {
+    let id = |i: usize, j: usize| (j * (n + 1) + i) as u32;
+    let mut m = QuadMesh::default();
+    for j in 0..=n {
+        for i in 0..=n {
+            m.points.push(DVec2::new(i as f64, j as f64));
+            let frame = i == 0 || j == 0 || i == n || j == n;
+            m.tags.push(PointTag {
+                frame: if frame { 1 } else { 0 },
+                wall: wall(i, j),
+            });
+        }
+    }
+    for j in 0..n {
+        for i in 0..n {
+            m.quads
+                .push([id(i, j), id(i + 1, j), id(i + 1, j + 1), id(i, j + 1)]);
+        }
+    }
+    m
+}
+
 /// Signed area of corner k of a quad: (L_{k-1} × L_k), with L_k = P_{k+1}−P_k.
 #[inline]
 pub fn corner_areas(p: [DVec2; 4]) -> [f64; 4] {
@@ -232,13 +268,9 @@ impl QuadMesh {
     ) -> impl Iterator<Item = (u32, u8, u32, u32)> + 'a {
         around.of(a).iter().flat_map(move |&q| {
             let c = self.quads[q as usize];
-            // The corners equal to a as a bit mask, read lowest first: no
-            // branch per corner (which one it is varies from quad to quad,
-            // and mispredicting it was most of the scan's time).
-            let mut mask = (c[0] == a) as u8
-                | ((c[1] == a) as u8) << 1
-                | ((c[2] == a) as u8) << 2
-                | ((c[3] == a) as u8) << 3;
+            // Read lowest first (see `corner_mask`: mispredicting a search
+            // for a's corner was most of the scan's time).
+            let mut mask = corner_mask(c, a);
             std::iter::from_fn(move || {
                 if mask == 0 {
                     return None;

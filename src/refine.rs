@@ -393,35 +393,12 @@ fn boundary_tag(a: PointTag, b: PointTag) -> PointTag {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::mesh::PointTag;
-
-    /// An n×n grid of unit squares, walls (marks) where `wall(i, j)` says.
-    fn grid(n: usize, wall: impl Fn(usize, usize) -> bool) -> QuadMesh {
-        let id = |i: usize, j: usize| (j * (n + 1) + i) as u32;
-        let mut m = QuadMesh::default();
-        for j in 0..=n {
-            for i in 0..=n {
-                m.points.push(glam::DVec2::new(i as f64, j as f64));
-                let frame = i == 0 || j == 0 || i == n || j == n;
-                m.tags.push(PointTag {
-                    frame: if frame { 1 } else { 0 },
-                    wall: wall(i, j),
-                });
-            }
-        }
-        for j in 0..n {
-            for i in 0..n {
-                m.quads
-                    .push([id(i, j), id(i + 1, j), id(i + 1, j + 1), id(i, j + 1)]);
-            }
-        }
-        m
-    }
+    use crate::mesh::unit_grid;
 
     #[test]
     fn every_pattern_conforms_and_keeps_the_area() {
         // Marks on an L-shaped staircase give 1-, 2-adjacent-, 3- and 4-mark quads.
-        let m = grid(4, |i, j| (i <= 2 && j <= 1) || (i <= 1 && j <= 2));
+        let m = unit_grid(4, |i, j| (i <= 2 && j <= 1) || (i <= 1 && j <= 2));
         let mut marks: Vec<bool> = m.tags.iter().map(|t| t.wall).collect();
         let added = close_marks(&m, &mut marks);
         assert_eq!(added, 0, "no diagonal pattern, so closure adds nothing");
@@ -433,7 +410,7 @@ mod tests {
 
     #[test]
     fn three_marks_give_eight_quads() {
-        let mut m = grid(1, |_, _| false);
+        let mut m = unit_grid(1, |_, _| false);
         // The quad is [0, 1, 3, 2]: points 0, 1, 3 are its v0, v1, v2.
         let marks = vec![true, true, false, true];
         assert_eq!(pattern(&m.quads[0], &marks), Pattern::Three(0));
@@ -446,7 +423,7 @@ mod tests {
 
     #[test]
     fn diagonal_marks_are_closed() {
-        let m = grid(1, |_, _| false);
+        let m = unit_grid(1, |_, _| false);
         let mut marks = vec![true, false, false, true]; // v0 and v2 of the quad (points 0 and 3)
         assert_eq!(pattern(&m.quads[0], &marks), Pattern::Open);
         assert_eq!(close_marks(&m, &mut marks), 2);

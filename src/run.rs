@@ -514,8 +514,11 @@ pub fn worst_quads(
     quality: &QualityReport,
     n: usize,
 ) -> Vec<(usize, f64, glam::DVec2)> {
-    let values: Vec<f64> = quality.per_cell.iter().map(|c| c.scaled_jacobian).collect();
-    let idx = lowest(&values, n);
+    let idx = lowest(
+        quality.per_cell.len(),
+        |q| quality.per_cell[q].scaled_jacobian,
+        n,
+    );
     idx.into_iter()
         .map(|q| {
             let c = mesh.corners(q);
@@ -528,12 +531,12 @@ pub fn worst_quads(
         .collect()
 }
 
-/// The indices of the `n` lowest values, lowest first, ties to the lower
+/// The indices of the `n` lowest of `len` values, lowest first, ties to the lower
 /// index (a full stable sort's first n). Only the n are sorted: sorting
 /// every quad cost 0.4 s of a 3.5M-quad run.
-fn lowest(values: &[f64], n: usize) -> Vec<usize> {
-    let by_value = |a: &usize, b: &usize| values[*a].total_cmp(&values[*b]).then(a.cmp(b));
-    let mut idx: Vec<usize> = (0..values.len()).collect();
+fn lowest(len: usize, value: impl Fn(usize) -> f64, n: usize) -> Vec<usize> {
+    let by_value = |a: &usize, b: &usize| value(*a).total_cmp(&value(*b)).then(a.cmp(b));
+    let mut idx: Vec<usize> = (0..len).collect();
     let n = n.min(idx.len());
     if n > 0 && n < idx.len() {
         idx.select_nth_unstable_by(n - 1, by_value);
@@ -558,7 +561,7 @@ mod tests {
             let mut all: Vec<usize> = (0..values.len()).collect();
             all.sort_by(|&a, &b| values[a].total_cmp(&values[b]));
             all.truncate(n);
-            prop_assert_eq!(lowest(&values, n), all);
+            prop_assert_eq!(lowest(values.len(), |i| values[i], n), all);
         }
     }
 }

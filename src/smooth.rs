@@ -137,8 +137,9 @@ pub fn untangle(
 }
 
 /// After refinement: projection onto the contour, then
-/// `refined_iterations` smoothing sweeps (mesh in pixel units). Also hands back the maps of the mesh's quads (smoothing
-/// moves points only), for the checks that follow. `known`: the maps of
+/// `refined_iterations` smoothing sweeps (mesh in pixel units). Also hands
+/// back the maps of the mesh's quads (smoothing moves points only), for
+/// the checks that follow. `known`: the maps of
 /// these very quads when the caller has them (no refinement since the
 /// untangling), so they are not built again.
 pub fn smooth(

@@ -7,7 +7,7 @@
 //! `edge_lengths`), applied to the copies in quad order, so the bits are
 //! those of reading the mesh.
 
-use crate::mesh::QuadMesh;
+use crate::mesh::{corner_mask, QuadMesh};
 use crate::smooth::{edge_lengths, move_quality};
 use crate::topology::PointQuads;
 use glam::DVec2;
@@ -26,17 +26,12 @@ pub(crate) struct Star {
     at: DVec2,
 }
 
-/// Which corner of `ids` is v (the first if several, 0 if none), without
-/// a branch per corner: which one it is varies from quad to quad, and a
-/// search that stops at it mispredicts.
+/// Which corner of `ids` is v (the first if several, 0 if none), from
+/// [`corner_mask`] (no branch per corner).
 #[inline]
 fn slot_of(ids: [u32; 4], v: u32) -> u8 {
-    let mask = (ids[0] == v) as u32
-        | ((ids[1] == v) as u32) << 1
-        | ((ids[2] == v) as u32) << 2
-        | ((ids[3] == v) as u32) << 3;
     // With no match the sentinel bit gives 4, and & 3 gives 0.
-    ((mask | 16).trailing_zeros() & 3) as u8
+    ((corner_mask(ids, v) | 16).trailing_zeros() & 3) as u8
 }
 
 impl Star {

@@ -141,27 +141,7 @@ pub fn turn_deg(mesh: &QuadMesh, ring: &BoundaryRing, v: u32) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::mesh::PointTag;
     use proptest::prelude::*;
-
-    /// An n×n grid of unit quads, points numbered row by row.
-    fn grid(n: usize) -> QuadMesh {
-        let id = |i: usize, j: usize| (j * (n + 1) + i) as u32;
-        let mut m = QuadMesh::default();
-        for j in 0..=n {
-            for i in 0..=n {
-                m.points.push(glam::DVec2::new(i as f64, j as f64));
-                m.tags.push(PointTag::INTERIOR);
-            }
-        }
-        for j in 0..n {
-            for i in 0..n {
-                m.quads
-                    .push([id(i, j), id(i + 1, j), id(i + 1, j + 1), id(i, j + 1)]);
-            }
-        }
-        m
-    }
 
     proptest! {
         /// On a grid, k quad rings around a point are the points within
@@ -171,7 +151,7 @@ mod tests {
             seeds in proptest::collection::vec((0usize..13, 0usize..13), 0..6),
             rings in 0usize..5,
         ) {
-            let m = grid(12);
+            let m = crate::mesh::unit_grid(12, |_, _| false);
             let ids: Vec<u32> = seeds.iter().map(|&(i, j)| (j * 13 + i) as u32).collect();
             let on = points_within_rings(&m, &PointQuads::new(&m), &ids, rings);
             for (v, &marked) in on.iter().enumerate() {
