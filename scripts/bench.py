@@ -16,8 +16,8 @@ quads:
 
 Each size is meshed with 1 and with 2 threads (``RAYON_NUM_THREADS``),
 ``--repeats`` times each (default 2), keeping the faster run of each: other
-work on the machine only adds time. The mesh files of every run must be
-byte-identical or the bench fails.
+work on the machine only adds time. The mesh files and preview of every
+run must be byte-identical or the bench fails.
 For each run the bench records the time of every stage (``report.json``),
 quads per second for the meshing stages (input field to quality) and end to
 end (process wall time, all three writers included), the peak resident
@@ -306,9 +306,10 @@ def all_writers_mb_per_s(report: dict) -> float | None:
 
 
 def mesh_digest(out: Path) -> str:
-    """SHA-256 over the mesh files (not report.json, which holds timings)."""
+    """SHA-256 over the mesh files and the preview (not report.json, which
+    holds timings)."""
     h = hashlib.sha256()
-    files = [out / "mesh.msh", out / "mesh.vtu", out / "boundary.vtu"]
+    files = [out / "mesh.msh", out / "mesh.vtu", out / "boundary.vtu", out / "preview.png"]
     files += sorted((out / "openfoam/constant/polyMesh").iterdir())
     for f in files:
         h.update(f.name.encode())

@@ -19,14 +19,19 @@
 //! per-pixel accumulators instead of being rasterised one by one.
 //!
 //! Mesh coordinates are metres with y up; picture row 0 is the top.
-//! Everything is clipped to each view before it is handed to `tiny-skia`,
-//! so only geometry inside a view costs rasterisation time.
+//! Everything is clipped to each view before it is rasterised, so only
+//! geometry inside a view costs time. Cells are filled by `tiny-skia`; edges
+//! are Xiaolin Wu lines (`line_drawing`) blended straight into the pixels,
+//! in horizontal strips drawn in parallel: `tiny-skia`'s anti-aliased
+//! hairlines cost about ten times as much per edge, and were most of the
+//! preview's time (a quarter of a whole 0.2M-quad run).
 
 use glam::DVec2;
 use image::{GrayImage, Rgb, RgbImage};
+use line_drawing::XiaolinWu;
 use rayon::prelude::*;
 use tiny_skia::{
-    Color, FillRule, Paint, PathBuilder, Pixmap, PremultipliedColorU8, Stroke, Transform,
+    Color, FillRule, Paint, PathBuilder, Pixmap, PixmapMut, PremultipliedColorU8, Transform,
 };
 
 /// Options for [`render_preview`].
@@ -80,8 +85,6 @@ const EDGE_INK: f64 = 0.22;
 const EDGE_ALPHA_MAX: f64 = 0.92;
 /// Lowest edge opacity.
 const EDGE_ALPHA_MIN: f64 = 0.004;
-/// Number of opacity levels edges are grouped into (one path each).
-const EDGE_BINS: usize = 24;
 
 /// Render a preview picture of a quad mesh.
 ///
@@ -441,11 +444,20 @@ impl<'a> Background<'a> {
         Tap::at((y1 - y) / (y1 - y0) * f64::from(h), h)
     }
 
-    /// Bilinearly interpolated grey value where the two taps cross.
-    fn sample(&self, tx: &Tap, ty: &Tap) -> f64 {
-        let px = |i: u32, j: u32| f64::from(self.img.get_pixel(i, j)[0]);
-        let top = px(tx.lo, ty.lo) * (1.0 - tx.t) + px(tx.hi, ty.lo) * tx.t;
-        let bot = px(tx.lo, ty.hi) * (1.0 - tx.t) + px(tx.hi, ty.hi) * tx.t;
+    /// The two image rows a vertical tap blends, read once per view row.
+    fn rows(&self, ty: &Tap) -> [&[u8]; 2] {
+        let w = self.img.width() as usize;
+        let raw: &[u8] = self.img.as_raw();
+        [ty.lo, ty.hi].map(|j| &raw[j as usize * w..(j as usize + 1) * w])
+    }
+
+    /// Bilinearly interpolated grey value where the two taps cross, `rows`
+    /// being those of `ty`.
+    fn sample(rows: [&[u8]; 2], tx: &Tap, ty: &Tap) -> f64 {
+        let px = |row: &[u8], i: u32| f64::from(row[i as usize]);
+        let [lo, hi] = rows;
+        let top = px(lo, tx.lo) * (1.0 - tx.t) + px(lo, tx.hi) * tx.t;
+        let bot = px(hi, tx.lo) * (1.0 - tx.t) + px(hi, tx.hi) * tx.t;
         top * (1.0 - ty.t) + bot * ty.t
     }
 }
@@ -519,12 +531,11 @@ impl Scene<'_> {
                 let Some(ty) = bg.tap_y(view.wy1 - (j as f64 + 0.5) / view.scale) else {
                     return;
                 };
+                let rows = bg.rows(&ty);
                 for (px, tx) in row.iter_mut().zip(&columns) {
                     let Some(tx) = tx else { continue };
-                    let g = bg.sample(tx, &ty);
-                    let v = (255.0 - (255.0 - g) * BACKGROUND_STRENGTH)
-                        .round()
-                        .clamp(0.0, 255.0) as u8;
+                    let g = Background::sample(rows, tx, &ty);
+                    let v = to_u8(255.0 - (255.0 - g) * BACKGROUND_STRENGTH);
                     if let Some(c) = PremultipliedColorU8::from_rgba(v, v, v, 255) {
                         *px = c;
                     }
@@ -607,55 +618,147 @@ impl Scene<'_> {
         }
     }
 
+    /// The edges a pixel or longer are drawn in horizontal strips of
+    /// `STRIP_ROWS` rows, in parallel; the shorter ones are splatted as ink
+    /// (alpha × length) and blended after the lines.
     fn draw_edges(&self, pm: &mut Pixmap, view: &View) {
         let clip = ClipRect::for_view(view);
-        let mut builders: Vec<PathBuilder> = (0..EDGE_BINS).map(|_| PathBuilder::new()).collect();
-        // Edges shorter than a pixel are splatted as ink (alpha × length).
-        let mut ink = Splat::new(view.w, view.h, 1);
-        let alpha_of_bin = |bin: usize| {
-            let f = bin as f64 / (EDGE_BINS - 1) as f64;
-            EDGE_ALPHA_MIN * (EDGE_ALPHA_MAX / EDGE_ALPHA_MIN).powf(f)
-        };
-        let log_ratio = (EDGE_ALPHA_MAX / EDGE_ALPHA_MIN).ln();
-        for e in self.edges.iter().flatten() {
-            let (pa, pb) = (self.points[e.a as usize], self.points[e.b as usize]);
-            let (p, q) = (view.px_of(pa), view.px_of(pb));
-            let alpha = (EDGE_INK * f64::from(e.thickness) * view.scale)
-                .clamp(EDGE_ALPHA_MIN, EDGE_ALPHA_MAX);
-            let len = p.distance(q);
-            if len < 1.0 {
-                ink.add(0.5 * (p + q), [alpha * len]);
-                continue;
+        let runs: Vec<RunEdges> = self
+            .edges
+            .par_iter()
+            .map(|run| view_edges(self.points, run, view, &clip))
+            .collect();
+        let (w, h) = (view.w as usize, view.h as usize);
+        // Ink summed in edge order, whatever the thread count.
+        let mut ink: Option<Vec<f64>> = None;
+        for run in &runs {
+            for &(k, v) in &run.drops {
+                ink.get_or_insert_with(|| vec![0.0; w * h])[k] += v;
             }
-            let Some((p0, p1)) = clip.clip_segment(p, q) else {
-                continue;
-            };
-            let f = (alpha / EDGE_ALPHA_MIN).ln() / log_ratio;
-            let bin = ((f * (EDGE_BINS - 1) as f64).round() as usize).min(EDGE_BINS - 1);
-            let builder = &mut builders[bin];
-            builder.move_to(p0.x as f32, p0.y as f32);
-            builder.line_to(p1.x as f32, p1.y as f32);
         }
-        let stroke = Stroke {
-            width: 1.0,
-            ..Stroke::default()
-        };
-        for (bin, pb) in builders.into_iter().enumerate() {
-            let Some(path) = pb.finish() else {
-                continue;
-            };
-            let mut paint = Paint::default();
-            let a = (alpha_of_bin(bin) * 255.0).round().clamp(1.0, 255.0) as u8;
-            paint.set_color_rgba8(EDGE_COLOUR[0], EDGE_COLOUR[1], EDGE_COLOUR[2], a);
-            paint.anti_alias = true;
-            pm.stroke_path(&path, &paint, &stroke, Transform::identity(), None);
-        }
-        if ink.used {
-            let c = EDGE_COLOUR.map(f64::from);
-            for (px, s) in pm.pixels_mut().iter_mut().zip(&ink.acc) {
-                if *s > 0.0 {
-                    blend(px, c, 1.0 - (-s).exp());
+        let strips = segments_by_strip(&runs, h);
+        pm.data_mut()
+            .par_chunks_mut(w * 4 * STRIP_ROWS)
+            .zip(strips.par_iter())
+            .enumerate()
+            .for_each(|(s, (bytes, segments))| {
+                let rows = bytes.len() / (w * 4);
+                let Some(mut strip) = PixmapMut::from_bytes(bytes, w as u32, rows as u32) else {
+                    return;
+                };
+                draw_strip(&mut strip, segments, s * STRIP_ROWS);
+                if let Some(ink) = &ink {
+                    let first = s * STRIP_ROWS * w;
+                    let c = EDGE_COLOUR.map(f64::from);
+                    for (px, s) in strip.pixels_mut().iter_mut().zip(&ink[first..]) {
+                        if *s > 0.0 {
+                            blend(px, c, 1.0 - (-s).exp());
+                        }
+                    }
                 }
+            });
+    }
+}
+
+/// Rows of a strip of a view: its edges are drawn strip by strip, in
+/// parallel. Fixed, so the picture does not depend on the thread count.
+const STRIP_ROWS: usize = 32;
+
+/// An edge to draw: its end points in view pixels, clipped to the view,
+/// and its opacity.
+#[derive(Debug, Clone, Copy)]
+struct Segment {
+    p0: [f32; 2],
+    p1: [f32; 2],
+    alpha: f32,
+}
+
+/// The edges of one run as one view sees them.
+#[derive(Debug, Clone, Default)]
+struct RunEdges {
+    /// The edges a pixel or longer, to draw.
+    segments: Vec<Segment>,
+    /// Ink drops (view pixel index, alpha × length) of the shorter ones.
+    drops: Vec<(usize, f64)>,
+}
+
+fn view_edges(points: &[DVec2], run: &[Edge], view: &View, clip: &ClipRect) -> RunEdges {
+    let (mut segments, mut drops) = (Vec::new(), Vec::new());
+    for e in run {
+        let (p, q) = (
+            view.px_of(points[e.a as usize]),
+            view.px_of(points[e.b as usize]),
+        );
+        let alpha =
+            (EDGE_INK * f64::from(e.thickness) * view.scale).clamp(EDGE_ALPHA_MIN, EDGE_ALPHA_MAX);
+        let len = p.distance(q);
+        if len < 1.0 {
+            if let Some(k) = pixel_index(view, 0.5 * (p + q)) {
+                drops.push((k, alpha * len));
+            }
+            continue;
+        }
+        let Some((p0, p1)) = clip.clip_segment(p, q) else {
+            continue;
+        };
+        segments.push(Segment {
+            p0: [p0.x as f32, p0.y as f32],
+            p1: [p1.x as f32, p1.y as f32],
+            alpha: alpha as f32,
+        });
+    }
+    RunEdges { segments, drops }
+}
+
+/// Index of the view pixel holding `p` (view pixels), None outside.
+fn pixel_index(view: &View, p: DVec2) -> Option<usize> {
+    if !(p.x >= 0.0 && p.y >= 0.0) {
+        return None;
+    }
+    let (i, j) = (p.x as usize, p.y as usize);
+    (i < view.w as usize && j < view.h as usize).then(|| j * view.w as usize + i)
+}
+
+/// The segments each strip of a view of `h` rows must draw, in edge
+/// order: those whose rows, grown by 2 for the anti-aliasing, meet it.
+fn segments_by_strip(runs: &[RunEdges], h: usize) -> Vec<Vec<Segment>> {
+    let count = h.div_ceil(STRIP_ROWS).max(1);
+    let mut strips = vec![Vec::new(); count];
+    let strip_of = |y: f32| ((y.max(0.0) as usize) / STRIP_ROWS).min(count - 1);
+    for seg in runs.iter().flat_map(|run| &run.segments) {
+        let (y0, y1) = (seg.p0[1].min(seg.p1[1]), seg.p0[1].max(seg.p1[1]));
+        for strip in &mut strips[strip_of(y0 - 2.0)..=strip_of(y1 + 2.0)] {
+            strip.push(*seg);
+        }
+    }
+    strips
+}
+
+/// Draws a strip's segments as 1 px anti-aliased lines (Xiaolin Wu's), in
+/// edge order, each blended over what is drawn; `top` is the strip's first
+/// view row. Only the strip's own rows are touched.
+fn draw_strip(strip: &mut PixmapMut, segments: &[Segment], top: usize) {
+    let (w, rows) = (strip.width() as i64, strip.height() as i64);
+    let top = top as i64;
+    let pixels = strip.pixels_mut();
+    let colour = EDGE_COLOUR.map(f64::from);
+    for seg in segments {
+        // Wu's lines put pixel centres on whole numbers; ours are at +0.5.
+        let centre = |p: [f32; 2]| (p[0] - 0.5, p[1] - 0.5);
+        let (a, b) = (centre(seg.p0), centre(seg.p1));
+        // The end columns (rows, for steep lines) are shared with the next
+        // edges: half ink each, so an edge leaves ink in proportion to its
+        // length and mesh vertices do not show as dots.
+        let steep = (b.1 - a.1).abs() > (b.0 - a.0).abs();
+        let major = |p: (f32, f32)| if steep { p.1 } else { p.0 };
+        let ends = [major(a).round() as i64, major(b).round() as i64];
+        for ((x, y), cover) in XiaolinWu::<f32, i64>::new(a, b) {
+            let row = y - top;
+            if (0..w).contains(&x) && (0..rows).contains(&row) {
+                let at_end = ends.contains(&if steep { y } else { x });
+                let cover = if at_end { 0.5 * cover } else { cover };
+                let px = &mut pixels[(row * w + x) as usize];
+                blend(px, colour, f64::from(seg.alpha * cover));
             }
         }
     }
@@ -701,11 +804,19 @@ impl Splat {
     }
 }
 
+/// A channel value rounded half up and clamped to 0..=255: `round()` is a
+/// libm call on baseline x86-64, and the preview rounds a few million
+/// times.
+#[inline]
+fn to_u8(v: f64) -> u8 {
+    (v.clamp(0.0, 255.0) + 0.5) as u8
+}
+
 /// Source-over blend of colour `c` (0..255 per channel) with opacity `a`
 /// (0..1) onto an opaque pixel.
 fn blend(px: &mut PremultipliedColorU8, c: [f64; 3], a: f64) {
     let a = a.clamp(0.0, 1.0);
-    let mix = |d: u8, s: f64| (f64::from(d) * (1.0 - a) + s * a).round().clamp(0.0, 255.0) as u8;
+    let mix = |d: u8, s: f64| to_u8(f64::from(d) * (1.0 - a) + s * a);
     let (r, g, b) = (
         mix(px.red(), c[0]),
         mix(px.green(), c[1]),
@@ -851,14 +962,23 @@ fn viridis(t: f64) -> [u8; 3] {
 
 /// Copy an opaque pixmap onto the canvas at `(left, top)`, clipped.
 fn blit(canvas: &mut RgbImage, pm: &Pixmap, left: u32, top: u32) {
-    let w = pm.width();
-    for (k, px) in pm.pixels().iter().enumerate() {
-        let (i, j) = (left + k as u32 % w, top + k as u32 / w);
-        if i < canvas.width() && j < canvas.height() {
-            let c = px.demultiply();
-            canvas.put_pixel(i, j, Rgb([c.red(), c.green(), c.blue()]));
-        }
+    let (cw, ch) = (canvas.width() as usize, canvas.height() as usize);
+    let (left, top, w) = (left as usize, top as usize, pm.width() as usize);
+    if left >= cw || top >= ch || w == 0 {
+        return;
     }
+    let n = w.min(cw - left);
+    let rows = pm.pixels().chunks_exact(w);
+    canvas
+        .par_chunks_mut(3 * cw)
+        .skip(top)
+        .zip(rows.collect::<Vec<_>>())
+        .for_each(|(dst, src)| {
+            for (d, px) in dst[3 * left..3 * (left + n)].chunks_exact_mut(3).zip(src) {
+                let c = px.demultiply();
+                d.copy_from_slice(&[c.red(), c.green(), c.blue()]);
+            }
+        });
 }
 
 /// Draw an axis-aligned rectangular outline `[x0, y0, x1, y1]` (canvas
@@ -897,6 +1017,39 @@ fn draw_frame(canvas: &mut RgbImage, rect: [f64; 4], thickness: u32, min_size: f
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    proptest::proptest! {
+        /// Drawing strip by strip gives the very pixels of one strip the
+        /// height of the view: no segment is missed at a strip's border, and
+        /// each pixel sees its lines in the same order.
+        #[test]
+        fn strips_draw_what_one_strip_draws(
+            ends in proptest::collection::vec((0f32..120.0, 0f32..100.0, 0f32..120.0, 0f32..100.0, 0.01f32..1.0), 1..60),
+        ) {
+            let (w, h) = (120u32, 100u32);
+            let segments: Vec<Segment> = ends
+                .iter()
+                .map(|&(x0, y0, x1, y1, alpha)| Segment { p0: [x0, y0], p1: [x1, y1], alpha })
+                .collect();
+            let paper = |pm: &mut Pixmap| pm.fill(Color::from_rgba8(200, 200, 200, 255));
+            let mut whole = Pixmap::new(w, h).unwrap();
+            paper(&mut whole);
+            let mut striped = whole.clone();
+            draw_strip(&mut whole.as_mut(), &segments, 0);
+            let run = RunEdges { segments: segments.clone(), drops: Vec::new() };
+            let strips = segments_by_strip(&[run], h as usize);
+            let row_bytes = w as usize * 4;
+            for (s, (chunk, list)) in striped.data_mut().chunks_mut(row_bytes * STRIP_ROWS).zip(&strips).enumerate() {
+                let rows = (chunk.len() / row_bytes) as u32;
+                let mut pm = PixmapMut::from_bytes(chunk, w, rows).unwrap();
+                draw_strip(&mut pm, list, s * STRIP_ROWS);
+            }
+            let mut blank = Pixmap::new(w, h).unwrap();
+            paper(&mut blank);
+            proptest::prop_assert!(whole.data() == striped.data());
+            proptest::prop_assert!(whole.data() != blank.data(), "nothing was drawn");
+        }
+    }
 
     /// `n × n` unit-square grid on `[0, n]²`.
     fn grid(n: u32) -> (Vec<DVec2>, Vec<[u32; 4]>) {
