@@ -650,9 +650,9 @@ impl Scene<'_> {
                 if let Some(ink) = &ink {
                     let first = s * STRIP_ROWS * w;
                     let c = EDGE_COLOUR.map(f64::from);
-                    for (px, s) in strip.pixels_mut().iter_mut().zip(&ink[first..]) {
-                        if *s > 0.0 {
-                            blend(px, c, 1.0 - (-s).exp());
+                    for (px, &amount) in strip.pixels_mut().iter_mut().zip(&ink[first..]) {
+                        if amount > 0.0 {
+                            blend(px, c, 1.0 - (-amount).exp());
                         }
                     }
                 }
