@@ -693,7 +693,7 @@ fn view_edges(points: &[DVec2], run: &[Edge], view: &View, clip: &ClipRect) -> R
             (EDGE_INK * f64::from(e.thickness) * view.scale).clamp(EDGE_ALPHA_MIN, EDGE_ALPHA_MAX);
         let len = p.distance(q);
         if len < 1.0 {
-            if let Some(k) = pixel_index(view, 0.5 * (p + q)) {
+            if let Some(k) = pixel_index(view.w as usize, view.h as usize, 0.5 * (p + q)) {
                 drops.push((k, alpha * len));
             }
             continue;
@@ -710,13 +710,14 @@ fn view_edges(points: &[DVec2], run: &[Edge], view: &View, clip: &ClipRect) -> R
     RunEdges { segments, drops }
 }
 
-/// Index of the view pixel holding `p` (view pixels), None outside.
-fn pixel_index(view: &View, p: DVec2) -> Option<usize> {
+/// Row-major index of the pixel holding `p` (view pixels) in a `w × h`
+/// picture; None outside it.
+fn pixel_index(w: usize, h: usize, p: DVec2) -> Option<usize> {
     if !(p.x >= 0.0 && p.y >= 0.0) {
         return None;
     }
     let (i, j) = (p.x as usize, p.y as usize);
-    (i < view.w as usize && j < view.h as usize).then(|| j * view.w as usize + i)
+    (i < w && j < h).then(|| j * w + i)
 }
 
 /// The segments each strip of a view of `h` rows must draw, in edge
@@ -786,18 +787,14 @@ impl Splat {
 
     /// Add `v` to the pixel containing view-pixel point `p` (ignored outside).
     fn add(&mut self, p: DVec2, v: impl AsRef<[f64]>) {
-        if !(p.x >= 0.0 && p.y >= 0.0) {
+        let Some(pixel) = pixel_index(self.w, self.h, p) else {
             return;
-        }
-        let (i, j) = (p.x as usize, p.y as usize);
-        if i >= self.w || j >= self.h {
-            return;
-        }
+        };
         if !self.used {
             self.acc = vec![0.0; self.w * self.h * self.n];
             self.used = true;
         }
-        let k = (j * self.w + i) * self.n;
+        let k = pixel * self.n;
         for (a, b) in self.acc[k..k + self.n].iter_mut().zip(v.as_ref()) {
             *a += b;
         }
@@ -968,11 +965,10 @@ fn blit(canvas: &mut RgbImage, pm: &Pixmap, left: u32, top: u32) {
         return;
     }
     let n = w.min(cw - left);
-    let rows = pm.pixels().chunks_exact(w);
     canvas
         .par_chunks_mut(3 * cw)
         .skip(top)
-        .zip(rows.collect::<Vec<_>>())
+        .zip(pm.pixels().par_chunks_exact(w))
         .for_each(|(dst, src)| {
             for (d, px) in dst[3 * left..3 * (left + n)].chunks_exact_mut(3).zip(src) {
                 let c = px.demultiply();

@@ -1,6 +1,7 @@
 //! Fast text output: a chunked byte buffer with integer (decimal, hex) and
-//! shortest-round-trip float formatting (zmij). `write!`/`format_args!` go through
-//! the `fmt` machinery per number, which is several times slower than this.
+//! shortest-round-trip float formatting (zmij). `write!`/`format_args!` go
+//! through the `fmt` machinery per number, which is several times slower
+//! than this.
 
 use std::io::{self, Write};
 
