@@ -629,34 +629,56 @@ impl Scene<'_> {
             .map(|run| view_edges(self.points, run, view, &clip))
             .collect();
         let (w, h) = (view.w as usize, view.h as usize);
-        // Ink summed in edge order, whatever the thread count.
-        let mut ink: Option<Vec<f64>> = None;
-        for run in &runs {
-            for &(k, v) in &run.drops {
-                ink.get_or_insert_with(|| vec![0.0; w * h])[k] += v;
-            }
-        }
         let strips = segments_by_strip(&runs, h);
+        let inks = drops_by_strip(runs, w, h);
         pm.data_mut()
             .par_chunks_mut(w * 4 * STRIP_ROWS)
-            .zip(strips.par_iter())
+            .zip(strips.par_iter().zip(inks.par_iter()))
             .enumerate()
-            .for_each(|(s, (bytes, segments))| {
+            .for_each(|(s, (bytes, (segments, drops)))| {
                 let rows = bytes.len() / (w * 4);
                 let Some(mut strip) = PixmapMut::from_bytes(bytes, w as u32, rows as u32) else {
                     return;
                 };
                 draw_strip(&mut strip, segments, s * STRIP_ROWS);
-                if let Some(ink) = &ink {
-                    let first = s * STRIP_ROWS * w;
-                    let c = EDGE_COLOUR.map(f64::from);
-                    for (px, &amount) in strip.pixels_mut().iter_mut().zip(&ink[first..]) {
-                        if amount > 0.0 {
-                            blend(px, c, 1.0 - (-amount).exp());
-                        }
-                    }
-                }
+                blend_ink(&mut strip, drops, s * STRIP_ROWS * w);
             });
+    }
+}
+
+/// The ink drops of each strip of a `w × h` view, in edge order (so each
+/// pixel sums its drops in the same order whatever the thread count). The
+/// runs are consumed one by one: the drops are held once, and the ink is
+/// summed strip by strip rather than in a buffer of the whole view (7 MB
+/// at the default width, most of a small run's peak memory).
+fn drops_by_strip(runs: Vec<RunEdges>, w: usize, h: usize) -> Vec<Vec<(usize, f64)>> {
+    let count = h.div_ceil(STRIP_ROWS).max(1);
+    let mut strips = vec![Vec::new(); count];
+    for run in runs {
+        for (k, v) in run.drops {
+            strips[(k / (w * STRIP_ROWS)).min(count - 1)].push((k, v));
+        }
+    }
+    strips
+}
+
+/// Sums a strip's ink drops (view pixel indices, `first` the strip's first
+/// pixel) per pixel and blends [`EDGE_COLOUR`] over it, at opacity
+/// 1 − e^(−ink).
+fn blend_ink(strip: &mut PixmapMut, drops: &[(usize, f64)], first: usize) {
+    if drops.is_empty() {
+        return;
+    }
+    let pixels = strip.pixels_mut();
+    let mut ink = vec![0.0; pixels.len()];
+    for &(k, v) in drops {
+        ink[k - first] += v;
+    }
+    let c = EDGE_COLOUR.map(f64::from);
+    for (px, &amount) in pixels.iter_mut().zip(&ink) {
+        if amount > 0.0 {
+            blend(px, c, 1.0 - (-amount).exp());
+        }
     }
 }
 
@@ -1044,6 +1066,35 @@ mod tests {
             paper(&mut blank);
             proptest::prop_assert!(whole.data() == striped.data());
             proptest::prop_assert!(whole.data() != blank.data(), "nothing was drawn");
+        }
+
+        /// Ink summed strip by strip, from several runs, gives the pixels of
+        /// ink summed over the whole view in one piece.
+        #[test]
+        fn strips_ink_what_one_strip_inks(
+            runs in proptest::collection::vec(
+                proptest::collection::vec((0usize..120 * 100, 0.01f64..2.0), 0..40), 1..5),
+        ) {
+            let (w, h) = (120usize, 100usize);
+            let runs: Vec<RunEdges> = runs
+                .into_iter()
+                .map(|drops| RunEdges { segments: Vec::new(), drops })
+                .collect();
+            let all: Vec<(usize, f64)> = runs.iter().flat_map(|r| r.drops.clone()).collect();
+            let paper = |pm: &mut Pixmap| pm.fill(Color::from_rgba8(200, 200, 200, 255));
+            let mut whole = Pixmap::new(w as u32, h as u32).unwrap();
+            paper(&mut whole);
+            let mut striped = whole.clone();
+            blend_ink(&mut whole.as_mut(), &all, 0);
+            let inks = drops_by_strip(runs, w, h);
+            proptest::prop_assert_eq!(inks.iter().map(Vec::len).sum::<usize>(), all.len());
+            let row_bytes = w * 4;
+            for (s, (chunk, drops)) in striped.data_mut().chunks_mut(row_bytes * STRIP_ROWS).zip(&inks).enumerate() {
+                let rows = (chunk.len() / row_bytes) as u32;
+                let mut pm = PixmapMut::from_bytes(chunk, w as u32, rows).unwrap();
+                blend_ink(&mut pm, drops, s * STRIP_ROWS * w);
+            }
+            proptest::prop_assert!(whole.data() == striped.data());
         }
     }
 
