@@ -5,7 +5,7 @@
 
 use crate::mesh::QuadMesh;
 use crate::patches::Assignment;
-use crate::quality::{Metric, QualityReport};
+use crate::quality::{Metric, QuadQuality};
 use crate::ArchmeshError;
 use archmesh_writers::{
     fluent, foam, foam_case, vtk, BoundaryEdge, CellField, CellZone, Mesh2d, Patch,
@@ -50,12 +50,14 @@ impl Default for OutputOptions {
 }
 
 /// Builds the writers' model: quads, patches, one fluid zone, the quality
-/// metrics and any extra per-cell fields as cell data.
+/// metrics (`per_cell`, in quad order) and any extra per-cell fields as cell
+/// data. Takes the mesh and the metrics over: each goes as soon as it is
+/// converted, so the run does not hold them beside the whole model.
 pub fn to_model(
-    mesh: &QuadMesh,
+    mesh: QuadMesh,
     patches: &Assignment,
-    quality: &QualityReport,
-    extra: &[CellField],
+    per_cell: Vec<QuadQuality>,
+    extra: Vec<CellField>,
 ) -> Mesh2d {
     // Parallel collects (in order, so the same bytes): at millions of cells
     // these arrays are most of the model, and filling them is page faults.
@@ -63,14 +65,17 @@ pub fn to_model(
         .iter()
         .map(|m| CellField {
             name: m.array_name().into(),
-            values: quality.per_cell.par_iter().map(|q| m.of(q)).collect(),
+            values: per_cell.par_iter().map(|q| m.of(q)).collect(),
         })
         .collect();
-    cell_fields.extend(extra.iter().cloned());
+    drop(per_cell);
+    cell_fields.extend(extra);
+    let QuadMesh { points, quads, .. } = mesh;
+    let points = points.par_iter().map(|p| [p.x, p.y]).collect();
     Mesh2d {
-        points: mesh.points.par_iter().map(|p| [p.x, p.y]).collect(),
-        cells: mesh.quads.par_iter().copied().collect(),
-        cell_zone: vec![0; mesh.quads.len()],
+        points,
+        cell_zone: vec![0; quads.len()],
+        cells: quads,
         zones: vec![CellZone {
             name: "fluid".into(),
         }],

@@ -149,7 +149,7 @@ fn with_layers(
 /// that fails too, the first failure is the run's error.
 fn without_corner_repairs(
     s: &RunSettings,
-    field: crate::field::Field,
+    img: &image::DynamicImage,
     failure: ArchmeshError,
     first_timings: Vec<StageTime>,
     progress: &mut dyn Progress,
@@ -157,7 +157,9 @@ fn without_corner_repairs(
     let mut opts = s.core.clone();
     opts.smooth.corner_repairs = false;
     opts.smooth.spread_chamfers = false;
-    let Ok((core, _)) = crate::pipeline::mesh_field_keeping_topology(field, &opts, progress) else {
+    let rebuilt = field_again(s, img)
+        .and_then(|field| crate::pipeline::mesh_field_keeping_topology(field, &opts, progress));
+    let Ok((core, _)) = rebuilt else {
         return Err(failure);
     };
     let Ok(mut drawn) = with_layers(s, core, progress) else {
@@ -185,7 +187,7 @@ fn without_corner_repairs(
 /// The second run's times are added to the first's.
 fn without_chamfer_spreading_if_better(
     s: &RunSettings,
-    field: crate::field::Field,
+    img: &image::DynamicImage,
     first: Drawn,
     progress: &mut dyn Progress,
 ) -> Result<Drawn, ArchmeshError> {
@@ -206,7 +208,8 @@ fn without_chamfer_spreading_if_better(
     }
     let mut opts = s.core.clone();
     opts.smooth.spread_chamfers = false;
-    let second = crate::pipeline::mesh_field_keeping_topology(field, &opts, progress)
+    let second = field_again(s, img)
+        .and_then(|field| crate::pipeline::mesh_field_keeping_topology(field, &opts, progress))
         .and_then(|(core, _)| with_layers(s, core, progress));
     let (mut kept, note) = match second {
         Ok(second) => {
@@ -229,8 +232,22 @@ fn without_chamfer_spreading_if_better(
     Ok(kept)
 }
 
+/// The field once more, for a rebuild of the core after the layers: derived
+/// again from the decoded image, which the preview keeps anyway, rather
+/// than held through the layers. The rebuild's level stage then cleans it
+/// as the first core's did, so both cores start from the same pixels.
+/// Held, its 4 bytes a pixel were a third of the peak heap (60 of 195 MB
+/// on the Reichstag at 0.1 m cells, a 6280 × 2400 px drawing).
+fn field_again(
+    s: &RunSettings,
+    img: &image::DynamicImage,
+) -> Result<crate::field::Field, ArchmeshError> {
+    crate::field::field_from_image(img, &s.field, &s.image)
+}
+
 pub fn run_mesh(s: &RunSettings, progress: &mut dyn Progress) -> Result<RunOutcome, ArchmeshError> {
     let (core, field, img) = mesh_image(&s.image, &s.field, &s.core, progress)?;
+    drop(field);
     // The colour labels outlive the image (dropped after the preview).
     let colors = if s.patches.by_color.is_empty() {
         None
@@ -242,16 +259,15 @@ pub fn run_mesh(s: &RunSettings, progress: &mut dyn Progress) -> Result<RunOutco
             &s.image,
         )?)
     };
-    // Both rebuilds below need the field and a repaired core with layers;
-    // otherwise the field (4 bytes a pixel) goes now, not after the layers.
+    // Both rebuilds below are for a repaired core with layers.
     let layered = !s.layers.paper_steps.is_empty() || s.layers.first_height.is_some();
-    let field = (layered && core.report.untangle.repaired()).then_some(field);
+    let rebuildable = layered && core.report.untangle.repaired();
     let core_timings = core.report.timings.clone();
-    let drawn = match (with_layers(s, core, progress), field) {
-        (Ok(first), Some(field)) => without_chamfer_spreading_if_better(s, field, first, progress)?,
-        (Ok(first), None) => first,
-        (Err(e), Some(field)) => without_corner_repairs(s, field, e, core_timings, progress)?,
-        (Err(e), None) => return Err(e),
+    let drawn = match (with_layers(s, core, progress), rebuildable) {
+        (Ok(first), true) => without_chamfer_spreading_if_better(s, &img, first, progress)?,
+        (Ok(first), false) => first,
+        (Err(e), true) => without_corner_repairs(s, &img, e, core_timings, progress)?,
+        (Err(e), false) => return Err(e),
     };
     let Drawn {
         core,
@@ -344,21 +360,22 @@ pub fn run_mesh(s: &RunSettings, progress: &mut dyn Progress) -> Result<RunOutco
         unresolved_points = l.result.unresolved_points;
         mesh = l.mesh;
     }
+    let mut report = build_report(s, &mesh, &patches, quality, core, timings);
+    // From here on the model holds the mesh, its patches and the per-cell
+    // metrics; report.json needs only the statistics. The model takes the
+    // mesh and the metrics over, dropping each as it is converted, so that
+    // they and the model are not all held at once (at 0.6M quads they were
+    // 55 and 50 MB beside its 110 MB: the run's peak).
+    report.quality.vertex_scaled_jacobian = Vec::new();
+    let per_cell = std::mem::take(&mut report.quality.per_cell);
     let t = Instant::now();
-    let model = to_model(&mesh, &patches, &quality, &extra);
-    drop(extra);
-    timings.push(StageTime {
+    let model = to_model(mesh, &patches, per_cell, extra);
+    report.timings.push(StageTime {
         stage: "model",
         seconds: t.elapsed().as_secs_f64(),
     });
-    let mut report = build_report(s, &mesh, &patches, quality, core, timings);
-    // From here on the model holds the mesh, its patches and the per-cell
-    // metrics; report.json needs only the statistics.
-    drop(mesh);
     let patches_unused = patches.unused_colors.clone();
     drop(patches);
-    report.quality.per_cell = Vec::new();
-    report.quality.vertex_scaled_jacobian = Vec::new();
     if unresolved_points > 0 {
         report.warnings.push(format!(
             "the boundary layer's insertion did not converge at {unresolved_points} wall points (their cells stay below a corner sine of 0.3); see worst_cells"
@@ -464,7 +481,15 @@ fn preview_png(
     img: &image::DynamicImage,
     pixel_size: f64,
 ) -> Result<Vec<u8>, ArchmeshError> {
-    let grey = img.to_luma8();
+    // A grey drawing is drawn from its own pixels, not from a copy.
+    let converted;
+    let grey = match img.as_luma8() {
+        Some(grey) => grey,
+        None => {
+            converted = img.to_luma8();
+            &converted
+        }
+    };
     let extent = [
         0.0,
         0.0,
@@ -474,7 +499,7 @@ fn preview_png(
     let focus = sharpest_wall_point(mesh, ring)
         .unwrap_or(glam::DVec2::new(0.5 * extent[2], 0.5 * extent[3]));
     let pic = crate::preview::render_preview(
-        Some(&grey),
+        Some(grey),
         extent,
         &mesh.points,
         &mesh.quads,

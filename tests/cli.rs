@@ -14,6 +14,11 @@ fn archmesh(args: &[&str]) -> (i32, String) {
     )
 }
 
+/// The run's report.json in output directory `out`.
+fn report_in(out: &Path) -> serde_json::Value {
+    serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap()
+}
+
 /// A fresh directory for one test, removed when the test ends.
 fn scratch(name: &str) -> tempfile::TempDir {
     tempfile::Builder::new()
@@ -212,8 +217,7 @@ fn all_fluid_image_meshes_and_writes_everything() {
     ] {
         assert!(out.join(f).is_file(), "{f} written");
     }
-    let report: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    let report = report_in(&out);
     assert!(report["cells"].as_u64().unwrap() > 0);
     assert!(
         report["quality_verdict"]["scaled_jacobian"]["min"]
@@ -391,8 +395,7 @@ fn a_case_with_layers_reports_them() {
         "vtu",
     ]);
     assert_eq!(code, 0, "{err}");
-    let r: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    let r = report_in(&out);
     let bl = &r["boundary_layer"];
     assert_eq!(bl["layers"], 3);
     assert!((bl["first_height"]["target"].as_f64().unwrap() - 0.01).abs() < 1e-15);
@@ -403,6 +406,48 @@ fn a_case_with_layers_reports_them() {
     );
     // Layer tops at 0.01, 0.022, 0.0364 m.
     assert!((bl["total_thickness"].as_f64().unwrap() - 0.0364).abs() < 1e-12);
+}
+
+/// The rebuild without spread chamfers (the layered mesh's worst quad below
+/// `retry_below_quality`, near a spread chamfer) derives the field again
+/// from the drawing: with the bound raised to 0.95 the Reichstag at 0.8 m
+/// cells takes that path, and the rebuilt mesh must come out.
+#[test]
+fn the_rebuild_without_spread_chamfers_runs_and_is_reported() {
+    let tmp = scratch("chamfer-rebuild");
+    let d = tmp.path();
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/reichstag");
+    let text = std::fs::read_to_string(root.join("case.toml")).unwrap();
+    let drawing = root.join("drawing.png");
+    let text = text
+        .replace(
+            "image = \"drawing.png\"",
+            &format!("image = {:?}", drawing.to_str().unwrap()),
+        )
+        .replace("[mesh]\n", "[mesh]\nretry_below_quality = 0.95\n");
+    assert!(text.contains("retry_below_quality") && text.contains(drawing.to_str().unwrap()));
+    let case = d.join("case.toml");
+    std::fs::write(&case, text).unwrap();
+    let out = d.join("out");
+    let (code, err) = archmesh(&[
+        "mesh",
+        case.to_str().unwrap(),
+        "--cell-size",
+        "0.8",
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+        "--formats",
+        "vtu",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let r = report_in(&out);
+    let retries = r["stages"]["retries"].to_string();
+    assert!(
+        retries.contains("without spreading them it is"),
+        "the rebuild did not run or failed: {retries}"
+    );
+    assert_eq!(r["inverted_cells"], 0);
 }
 
 #[test]
@@ -426,8 +471,7 @@ fn the_paper_mode_runs_from_the_case_file_and_the_flag() {
         args.extend_from_slice(extra);
         let (code, err) = archmesh(&args);
         assert_eq!(code, 0, "{err}");
-        let r: serde_json::Value =
-            serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+        let r = report_in(&out);
         r["boundary_layer"].clone()
     };
     let bl = run(&[]);
@@ -600,8 +644,7 @@ fn the_runnable_case_has_fields_for_every_patch() {
     // k = 1.5 (4 · 0.2)² = 0.96 at the inlet; the wall has its function.
     assert!(k.contains("type fixedValue; value uniform 0.96"), "{k}");
     assert!(k.contains("kqRWallFunction"), "{k}");
-    let r: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    let r = report_in(&out);
     assert!(
         r["extension"]["domain"][0].as_f64().unwrap() < 0.0,
         "{}",
@@ -659,8 +702,7 @@ fn a_run_estimated_too_large_is_refused_before_meshing() {
         out.to_str().unwrap(),
     ]);
     assert_eq!(code, 0, "{err}");
-    let r: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    let r = report_in(&out);
     let cells = r["cells"].as_f64().unwrap();
     assert!(
         (estimate - cells).abs() <= 0.1 * cells,

@@ -64,8 +64,8 @@ fuzz_target!(|data: &[u8]| {
         &mesh.quads,
         &archmesh::quality::QualityOptions::default(),
     );
-    let patches = archmesh::patches::assign(&mesh, &Default::default());
-    let model = archmesh::output::to_model(&mesh, &patches, &quality, &[]);
+    let patches = archmesh::patches::assign(&mesh, &Default::default(), None);
+    let model = archmesh::output::to_model(mesh, &patches, quality.per_cell, Vec::new());
     let faces = model.validate().expect("a valid mesh gives a valid writer model");
     let mut sink = Vec::new();
     let fluent = archmesh_writers::fluent::FluentOptions {
