@@ -50,16 +50,47 @@ impl Default for FieldOptions {
     }
 }
 
-/// The scalar field F, α already subtracted: `values` hold F − α so that the
-/// fluid is where the value is ≥ 0.
+/// The scalar field F, α already subtracted: its values are F − α, so that
+/// the fluid is where the value is ≥ 0.
 #[derive(Debug, Clone)]
 pub struct Field {
     pub width: usize,
     pub height: usize,
     /// F − α per pixel, bottom row first.
-    pub values: Vec<f32>,
+    values: Values,
     /// Metres per pixel.
     pub pixel_size: f64,
+}
+
+/// How a field holds its values.
+#[derive(Debug, Clone)]
+enum Values {
+    /// F − α itself.
+    Float(Vec<f32>),
+    /// An 8-bit grey drawing read as it is (luminance, no pre-smoothing):
+    /// each pixel's grey level, 1 byte, and F − α of each level, computed
+    /// as `Float` computes it, so the values are the same bits at a quarter
+    /// of the memory (a 15 Mpx drawing: 15 MB instead of 60, which was the
+    /// largest item of a run's peak).
+    Grey {
+        levels: Vec<u8>,
+        of_level: Box<[f32; 256]>,
+    },
+}
+
+impl Values {
+    #[inline]
+    fn get(&self, k: usize) -> f32 {
+        match self {
+            Values::Float(v) => v[k],
+            Values::Grey { levels, of_level } => of_level[levels[k] as usize],
+        }
+    }
+}
+
+/// F − α of a grey level, as the float path computes it from the level.
+fn grey_minus_alpha(level: u8, alpha: f64) -> f32 {
+    (level as f32 as f64 - alpha) as f32
 }
 
 impl Field {
@@ -70,14 +101,48 @@ impl Field {
         Field {
             width,
             height,
-            values,
+            values: Values::Float(values),
             pixel_size,
         }
     }
 
     #[inline]
     pub fn at(&self, col: usize, row_from_bottom: usize) -> f32 {
-        self.values[row_from_bottom * self.width + col]
+        self.values.get(row_from_bottom * self.width + col)
+    }
+
+    /// Per pixel (row-major, bottom row first), whether it is fluid (F ≥ α).
+    pub fn fluid_mask(&self) -> Vec<bool> {
+        use rayon::prelude::*;
+        match &self.values {
+            Values::Float(v) => v.par_iter().map(|v| *v >= 0.0).collect(),
+            Values::Grey { levels, of_level } => {
+                let fluid = of_level.map(|v| v >= 0.0);
+                levels.par_iter().map(|&l| fluid[l as usize]).collect()
+            }
+        }
+    }
+
+    /// Sets the pixels `range` (row-major indices, bottom row first) to
+    /// `value`. A grey field keeps its bytes when some level has exactly
+    /// that value (with α = 128, ±127 are levels 255 and 1), and holds
+    /// floats from then on otherwise.
+    pub fn fill(&mut self, range: std::ops::Range<usize>, value: f32) {
+        if let Values::Grey { levels, of_level } = &mut self.values {
+            match of_level.iter().position(|v| v.to_bits() == value.to_bits()) {
+                Some(level) => {
+                    levels[range].fill(level as u8);
+                    return;
+                }
+                None => {
+                    let floats = levels.iter().map(|&l| of_level[l as usize]).collect();
+                    self.values = Values::Float(floats);
+                }
+            }
+        }
+        if let Values::Float(v) = &mut self.values {
+            v[range].fill(value);
+        }
     }
 
     #[inline]
@@ -232,7 +297,13 @@ impl Field {
     }
 
     pub fn fluid_pixel_count(&self) -> usize {
-        self.values.iter().filter(|v| **v >= 0.0).count()
+        match &self.values {
+            Values::Float(v) => v.iter().filter(|v| **v >= 0.0).count(),
+            Values::Grey { levels, of_level } => levels
+                .iter()
+                .filter(|&&l| of_level[l as usize] >= 0.0)
+                .count(),
+        }
     }
 }
 
@@ -286,26 +357,31 @@ pub fn field_from_image(
             why: format!("it is {w}×{h} pixels; at least 2×2 are needed"),
         });
     }
-    let mut f = raw_values(img, &opts.selection);
-    if opts.smoothing_sigma > 0.0 {
-        f = gaussian(f, w, h, opts.smoothing_sigma as f32);
-    }
-    let (lo, hi) = f
-        .iter()
-        .fold((f32::MAX, f32::MIN), |(lo, hi), v| (lo.min(*v), hi.max(*v)));
     let alpha = opts.isovalue;
-    if !(0.0..=255.0).contains(&alpha) {
-        return Err(ArchmeshError::Option {
-            key: "isovalue".into(),
-            why: format!("{alpha} is outside the image's value range [{lo}, {hi}] (0–255 scale); choose an α inside it"),
-        });
-    }
-    // In place: one image-sized buffer, bottom row first.
-    let mut values = f;
-    flip_rows(&mut values, w, h);
-    for v in &mut values {
-        *v = (*v as f64 - alpha) as f32;
-    }
+    let grey = opts.selection == Selection::Luminance
+        && opts.smoothing_sigma == 0.0
+        && img.color().bytes_per_pixel() == img.color().channel_count();
+    let values = if grey {
+        let mut levels = img.to_luma8().into_raw();
+        check_isovalue(alpha, &levels, |l| f32::from(*l))?;
+        flip_rows(&mut levels, w, h);
+        Values::Grey {
+            levels,
+            of_level: Box::new(std::array::from_fn(|l| grey_minus_alpha(l as u8, alpha))),
+        }
+    } else {
+        let mut f = raw_values(img, &opts.selection);
+        if opts.smoothing_sigma > 0.0 {
+            f = gaussian(f, w, h, opts.smoothing_sigma as f32);
+        }
+        check_isovalue(alpha, &f, |v| *v)?;
+        // In place: one image-sized buffer, bottom row first.
+        flip_rows(&mut f, w, h);
+        for v in &mut f {
+            *v = (*v as f64 - alpha) as f32;
+        }
+        Values::Float(f)
+    };
     let field = Field {
         width: w,
         height: h,
@@ -316,6 +392,24 @@ pub fn field_from_image(
         return Err(ArchmeshError::Image { path: path.to_path_buf(), why: format!("no pixel has F ≥ α = {alpha}, so there is no fluid to mesh; lower the isovalue or invert the drawing") });
     }
     Ok(field)
+}
+
+/// α must lie on the 0–255 scale; the error gives the image's range.
+fn check_isovalue<T>(
+    alpha: f64,
+    data: &[T],
+    value: impl Fn(&T) -> f32,
+) -> Result<(), ArchmeshError> {
+    if (0.0..=255.0).contains(&alpha) {
+        return Ok(());
+    }
+    let (lo, hi) = data.iter().fold((f32::MAX, f32::MIN), |(lo, hi), v| {
+        (lo.min(value(v)), hi.max(value(v)))
+    });
+    Err(ArchmeshError::Option {
+        key: "isovalue".into(),
+        why: format!("{alpha} is outside the image's value range [{lo}, {hi}] (0–255 scale); choose an α inside it"),
+    })
 }
 
 fn check_options(opts: &FieldOptions) -> Result<(), ArchmeshError> {
@@ -402,7 +496,7 @@ fn colour_values(img: &image::DynamicImage, rgb: [u8; 3], tol: f64, solid: bool)
         .collect()
 }
 
-fn flip_rows(f: &mut [f32], w: usize, h: usize) {
+fn flip_rows<T>(f: &mut [T], w: usize, h: usize) {
     for row in 0..h / 2 {
         let (top, bottom) = f.split_at_mut((h - 1 - row) * w);
         top[row * w..(row + 1) * w].swap_with_slice(&mut bottom[..w]);
@@ -414,5 +508,104 @@ fn gaussian(f: Vec<f32>, w: usize, h: usize, sigma: f32) -> Vec<f32> {
     {
         Some(buf) => image::imageops::blur(&buf, sigma).into_raw(),
         None => f,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn grey_image(w: u32, h: u32, levels: &[u8]) -> image::DynamicImage {
+        image::DynamicImage::ImageLuma8(
+            image::GrayImage::from_raw(w, h, levels.to_vec()).expect("w × h levels"),
+        )
+    }
+
+    fn opts(alpha: f64) -> FieldOptions {
+        FieldOptions {
+            isovalue: alpha,
+            ..Default::default()
+        }
+    }
+
+    proptest! {
+        /// A grey drawing's field, held as levels, reads the very f32 bits
+        /// the float path computes: F − α per pixel, bottom row first.
+        #[test]
+        fn grey_levels_read_as_the_float_path(
+            (w, h, levels) in (2u32..9, 2u32..9).prop_flat_map(|(w, h)| {
+                (Just(w), Just(h), proptest::collection::vec(any::<u8>(), (w * h) as usize))
+            }),
+            alpha in 0.0f64..255.0,
+        ) {
+            let mut levels = levels;
+            levels[0] = 255; // some fluid, whatever α
+            let img = grey_image(w, h, &levels);
+            let field = field_from_image(&img, &opts(alpha), Path::new("t.png")).unwrap();
+            let grey = matches!(field.values, Values::Grey { .. });
+            prop_assert!(grey, "levels held as floats");
+            let (w, h) = (w as usize, h as usize);
+            for row in 0..h {
+                for col in 0..w {
+                    let level = levels[row * w + col];
+                    let float = (level as f32 as f64 - alpha) as f32;
+                    prop_assert_eq!(field.at(col, h - 1 - row).to_bits(), float.to_bits());
+                }
+            }
+            let fluid = levels.iter().filter(|&&l| (l as f32 as f64 - alpha) as f32 >= 0.0).count();
+            prop_assert_eq!(field.fluid_pixel_count(), fluid);
+            prop_assert_eq!(field.fluid_mask().iter().filter(|f| **f).count(), fluid);
+        }
+    }
+
+    #[test]
+    fn fills_keep_levels_when_a_level_has_the_value_and_floats_otherwise() {
+        let levels: Vec<u8> = (0..16).map(|k| (k * 17) as u8).collect();
+        let img = grey_image(4, 4, &levels);
+        let mut field = field_from_image(&img, &opts(128.0), Path::new("t.png")).unwrap();
+        field.fill(0..3, -127.0);
+        field.fill(5..6, 127.0);
+        assert!(
+            matches!(field.values, Values::Grey { .. }),
+            "±127 are levels 1 and 255"
+        );
+        assert_eq!(
+            [field.at(0, 0), field.at(2, 0), field.at(1, 1)],
+            [-127.0, -127.0, 127.0]
+        );
+
+        let mut field = field_from_image(&img, &opts(100.5), Path::new("t.png")).unwrap();
+        let before: Vec<f32> = (0..16).map(|k| field.at(k % 4, k / 4)).collect();
+        field.fill(4..6, -127.0);
+        assert!(
+            matches!(field.values, Values::Float(_)),
+            "no level is −127 with α = 100.5"
+        );
+        for (k, &was) in before.iter().enumerate() {
+            let want = if (4..6).contains(&k) { -127.0 } else { was };
+            assert_eq!(field.at(k % 4, k / 4), want, "pixel {k}");
+        }
+    }
+
+    #[test]
+    fn smoothed_and_colour_fields_hold_floats() {
+        let levels: Vec<u8> = (0..16).map(|k| (k * 17) as u8).collect();
+        let img = grey_image(4, 4, &levels);
+        let smoothed = FieldOptions {
+            smoothing_sigma: 1.0,
+            ..opts(128.0)
+        };
+        let f = field_from_image(&img, &smoothed, Path::new("t.png")).unwrap();
+        assert!(matches!(f.values, Values::Float(_)));
+        let colour = FieldOptions {
+            selection: Selection::FluidColor {
+                rgb: [255, 255, 255],
+                tolerance: 100.0,
+            },
+            ..opts(128.0)
+        };
+        let f = field_from_image(&img, &colour, Path::new("t.png")).unwrap();
+        assert!(matches!(f.values, Values::Float(_)));
     }
 }

@@ -467,7 +467,7 @@ fn remove_specks(
     ] {
         for (r, &l) in labels.runs.iter().zip(&labels.label) {
             if drop[l as usize] {
-                field.values[r.y * w + r.start..r.y * w + r.end].fill(value);
+                field.fill(r.y * w + r.start..r.y * w + r.end, value);
                 changed += r.end - r.start;
             }
         }
@@ -477,7 +477,7 @@ fn remove_specks(
 
 /// Per pixel, whether it is fluid (F ≥ α).
 fn fluid_cells(field: &Field) -> Vec<bool> {
-    field.values.par_iter().map(|v| *v >= 0.0).collect()
+    field.fluid_mask()
 }
 
 fn note(warnings: &mut Vec<String>, what: &str, c: &ComponentInfo, px: f64, h: usize) {
