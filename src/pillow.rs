@@ -253,9 +253,19 @@ pub fn pillow(
     offsets: &WallOffsets,
 ) -> Pillowed {
     let n_layers = distances.len();
-    let mut points = mesh.points.clone();
-    let mut tags = mesh.tags.clone();
-    let mut owner = Vec::new();
+    // Every list is sized for what it will hold before it is filled: grown
+    // by doubling, the mesh's arrays held up to twice their size, with the
+    // copies they were moved out of, at the run's peak.
+    let stacked = offsets.iter().count() * n_layers;
+    let first_block_point = (mesh.points.len() + stacked) as u32;
+    let blocks = corner_blocks(mesh, ring, distances, scale, offsets, first_block_point);
+    let block_points: usize = blocks.iter().map(|b| b.points.len()).sum();
+    let new_points = stacked + block_points;
+    let mut points = Vec::with_capacity(mesh.points.len() + new_points);
+    points.extend_from_slice(&mesh.points);
+    let mut tags = Vec::with_capacity(mesh.tags.len() + new_points);
+    tags.extend_from_slice(&mesh.tags);
+    let mut owner = Vec::with_capacity(new_points);
     // dup[v] = index of v¹ (layers follow consecutively); u32::MAX if none.
     let mut dup = vec![u32::MAX; mesh.points.len()];
     for (v, off) in offsets.iter() {
@@ -272,7 +282,7 @@ pub fn pillow(
             owner.push(v as u32);
         }
     }
-    let blocks = corner_blocks(mesh, ring, distances, scale, offsets, points.len() as u32);
+    debug_assert_eq!(points.len() as u32, first_block_point);
     let block_of = |v: u32| {
         blocks
             .binary_search_by_key(&v, |b| b.corner)
@@ -286,9 +296,16 @@ pub fn pillow(
             dup[v as usize] + n_layers as u32 - 1
         }
     };
-    let mut quads: Vec<[u32; 4]> = mesh.quads.iter().map(|c| c.map(outer)).collect();
-    let mut layer = vec![0u32; quads.len()];
-    let mut wall_edge = Vec::new();
+    let wall_edges = ring
+        .edges()
+        .filter(|&[a, b]| is_wall_edge(&mesh.tags, a, b))
+        .count();
+    let new_quads = (wall_edges + blocks.len() * n_layers) * n_layers;
+    let mut quads = Vec::with_capacity(mesh.quads.len() + new_quads);
+    quads.extend(mesh.quads.iter().map(|c| c.map(outer)));
+    let mut layer = Vec::with_capacity(quads.capacity());
+    layer.resize(mesh.quads.len(), 0u32);
+    let mut wall_edge = Vec::with_capacity(new_quads);
     let at = |v: u32, k: usize| {
         if k == 0 {
             v
