@@ -86,6 +86,31 @@ impl Values {
             Values::Grey { levels, of_level } => of_level[levels[k] as usize],
         }
     }
+
+    /// Four values at once: one look at the storage for a bilinear sample
+    /// or a central difference, not one per value (the field is read
+    /// hundreds of millions of times a run).
+    #[inline]
+    fn get4(&self, k: [usize; 4]) -> [f32; 4] {
+        match self {
+            Values::Float(v) => k.map(|k| v[k]),
+            Values::Grey { levels, of_level } => k.map(|k| of_level[levels[k] as usize]),
+        }
+    }
+}
+
+/// Whether `fluid` says the same of every pixel of columns × rows (row-major
+/// indices, `w` a row).
+#[inline]
+fn share_sign(
+    cols: std::ops::RangeInclusive<usize>,
+    rows: std::ops::RangeInclusive<usize>,
+    w: usize,
+    fluid: impl Fn(usize) -> bool,
+) -> bool {
+    let first = fluid(rows.start() * w + cols.start());
+    rows.into_iter()
+        .all(|j| cols.clone().all(|i| fluid(j * w + i) == first))
 }
 
 /// F − α of a grey level, as the float path computes it from the level.
@@ -109,6 +134,21 @@ impl Field {
     #[inline]
     pub fn at(&self, col: usize, row_from_bottom: usize) -> f32 {
         self.values.get(row_from_bottom * self.width + col)
+    }
+
+    /// Whether the pixels of columns × rows all share one sign of F − α.
+    pub fn pixels_share_sign(
+        &self,
+        cols: std::ops::RangeInclusive<usize>,
+        rows: std::ops::RangeInclusive<usize>,
+    ) -> bool {
+        let w = self.width;
+        match &self.values {
+            Values::Float(v) => share_sign(cols, rows, w, |k| v[k] >= 0.0),
+            Values::Grey { levels, of_level } => {
+                share_sign(cols, rows, w, |k| of_level[levels[k] as usize] >= 0.0)
+            }
+        }
     }
 
     /// Per pixel (row-major, bottom row first), whether it is fluid (F ≥ α).
@@ -155,10 +195,11 @@ impl Field {
         let (i0, j0, tx, ty) = self.cell_of(p);
         let i1 = (i0 + 1).min(self.width - 1);
         let j1 = (j0 + 1).min(self.height - 1);
-        let a = self.at(i0, j0) as f64;
-        let b = self.at(i1, j0) as f64;
-        let c = self.at(i0, j1) as f64;
-        let d = self.at(i1, j1) as f64;
+        let w = self.width;
+        let [a, b, c, d] = self
+            .values
+            .get4([j0 * w + i0, j0 * w + i1, j1 * w + i0, j1 * w + i1])
+            .map(f64::from);
         let bottom = a + (b - a) * tx;
         let top = c + (d - c) * tx;
         bottom + (top - bottom) * ty
@@ -234,8 +275,12 @@ impl Field {
         let ir = (i + 1).min(self.width - 1);
         let jd = j.saturating_sub(1);
         let ju = (j + 1).min(self.height - 1);
-        let dx = (self.at(ir, j) - self.at(il, j)) as f64 / (ir - il).max(1) as f64;
-        let dy = (self.at(i, ju) - self.at(i, jd)) as f64 / (ju - jd).max(1) as f64;
+        let w = self.width;
+        let [r, l, u, d] = self
+            .values
+            .get4([j * w + ir, j * w + il, ju * w + i, jd * w + i]);
+        let dx = (r - l) as f64 / (ir - il).max(1) as f64;
+        let dy = (u - d) as f64 / (ju - jd).max(1) as f64;
         DVec2::new(dx, dy)
     }
 

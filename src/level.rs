@@ -227,9 +227,7 @@ fn edges_cross_twice(field: &Field, g: &GridSigns) -> bool {
     let steps = g.h.ceil().max(1.0) as usize;
     let one_sign = |a: glam::DVec2, b: glam::DVec2| {
         let (cols, rows) = field.footprint(a.min(b), a.max(b));
-        let first = field.at(*cols.start(), *rows.start()) >= 0.0;
-        rows.into_iter()
-            .all(|j| cols.clone().all(|i| (field.at(i, j) >= 0.0) == first))
+        field.pixels_share_sign(cols, rows)
     };
     let crosses_twice = |a: glam::DVec2, b: glam::DVec2| {
         // Most edges lie in one material: a few sign reads settle them.
