@@ -558,18 +558,20 @@ pub fn to_metres(mesh: &mut QuadMesh, pixel_size: f64) {
     }
 }
 
-/// Stage 1 plus the core, from an image file.
+/// Stage 1 plus the core, from an image file. The field goes once the
+/// core is built (no later stage reads it; a rebuild derives it again from
+/// the image, see `run.rs`); the decoded image is handed back.
 pub fn mesh_image(
     path: &std::path::Path,
     field_opts: &FieldOptions,
     opts: &CoreOptions,
     progress: &mut dyn Progress,
-) -> Result<(Core, Field, image::DynamicImage), ArchmeshError> {
+) -> Result<(Core, image::DynamicImage), ArchmeshError> {
     progress.stage("field");
     let t = Instant::now();
     let (field, img) = crate::field::load_field(path, field_opts)?;
     let field_time = t.elapsed().as_secs_f64();
-    let (mut core, field) = mesh_field_keeping_topology(field, opts, progress)?;
+    let (mut core, _) = mesh_field_keeping_topology(field, opts, progress)?;
     core.report.timings.insert(
         0,
         StageTime {
@@ -577,5 +579,5 @@ pub fn mesh_image(
             seconds: field_time,
         },
     );
-    Ok((core, field, img))
+    Ok((core, img))
 }

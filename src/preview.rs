@@ -629,37 +629,20 @@ impl Scene<'_> {
             .map(|run| view_edges(self.points, run, view, &clip))
             .collect();
         let (w, h) = (view.w as usize, view.h as usize);
-        let strips = segments_by_strip(&runs, h);
-        let inks = drops_by_strip(runs, w, h);
+        let strips = by_strip(runs, w, h);
         pm.data_mut()
             .par_chunks_mut(w * 4 * STRIP_ROWS)
-            .zip(strips.par_iter().zip(inks.par_iter()))
+            .zip(strips.par_iter())
             .enumerate()
-            .for_each(|(s, (bytes, (segments, drops)))| {
+            .for_each(|(s, (bytes, work))| {
                 let rows = bytes.len() / (w * 4);
                 let Some(mut strip) = PixmapMut::from_bytes(bytes, w as u32, rows as u32) else {
                     return;
                 };
-                draw_strip(&mut strip, segments, s * STRIP_ROWS);
-                blend_ink(&mut strip, drops, s * STRIP_ROWS * w);
+                draw_strip(&mut strip, &work.segments, s * STRIP_ROWS);
+                blend_ink(&mut strip, &work.drops, s * STRIP_ROWS * w);
             });
     }
-}
-
-/// The ink drops of each strip of a `w × h` view, in edge order (so each
-/// pixel sums its drops in the same order whatever the thread count). The
-/// runs are consumed one by one: the drops are held once, and the ink is
-/// summed strip by strip rather than in a buffer of the whole view (7 MB
-/// at the default width, most of a small run's peak memory).
-fn drops_by_strip(runs: Vec<RunEdges>, w: usize, h: usize) -> Vec<Vec<(usize, f64)>> {
-    let count = h.div_ceil(STRIP_ROWS).max(1);
-    let mut strips = vec![Vec::new(); count];
-    for run in runs {
-        for (k, v) in run.drops {
-            strips[(k / (w * STRIP_ROWS)).min(count - 1)].push((k, v));
-        }
-    }
-    strips
 }
 
 /// Sums a strip's ink drops (view pixel indices, `first` the strip's first
@@ -695,7 +678,7 @@ struct Segment {
     alpha: f32,
 }
 
-/// The edges of one run as one view sees them.
+/// Edges as one view sees them: those of one run, or what one strip draws.
 #[derive(Debug, Clone, Default)]
 struct RunEdges {
     /// The edges a pixel or longer, to draw.
@@ -742,16 +725,28 @@ fn pixel_index(w: usize, h: usize, p: DVec2) -> Option<usize> {
     (i < w && j < h).then(|| j * w + i)
 }
 
-/// The segments each strip of a view of `h` rows must draw, in edge
-/// order: those whose rows, grown by 2 for the anti-aliasing, meet it.
-fn segments_by_strip(runs: &[RunEdges], h: usize) -> Vec<Vec<Segment>> {
+/// What each strip of a `w × h` view must draw, in edge order (so each
+/// pixel sees its lines and sums its ink drops in the same order whatever
+/// the thread count): the segments whose rows, grown by 2 for the
+/// anti-aliasing, meet it, and the drops in its pixels. The runs are
+/// consumed one by one, so their drops are held once; the ink is then
+/// summed strip by strip rather than in a buffer of the whole view (7 MB at
+/// the default width, most of a small run's peak memory).
+fn by_strip(runs: Vec<RunEdges>, w: usize, h: usize) -> Vec<RunEdges> {
     let count = h.div_ceil(STRIP_ROWS).max(1);
-    let mut strips = vec![Vec::new(); count];
+    let mut strips = vec![RunEdges::default(); count];
     let strip_of = |y: f32| ((y.max(0.0) as usize) / STRIP_ROWS).min(count - 1);
-    for seg in runs.iter().flat_map(|run| &run.segments) {
-        let (y0, y1) = (seg.p0[1].min(seg.p1[1]), seg.p0[1].max(seg.p1[1]));
-        for strip in &mut strips[strip_of(y0 - 2.0)..=strip_of(y1 + 2.0)] {
-            strip.push(*seg);
+    for run in runs {
+        for seg in run.segments {
+            let (y0, y1) = (seg.p0[1].min(seg.p1[1]), seg.p0[1].max(seg.p1[1]));
+            for strip in &mut strips[strip_of(y0 - 2.0)..=strip_of(y1 + 2.0)] {
+                strip.segments.push(seg);
+            }
+        }
+        for (k, v) in run.drops {
+            strips[(k / (w * STRIP_ROWS)).min(count - 1)]
+                .drops
+                .push((k, v));
         }
     }
     strips
@@ -1055,12 +1050,12 @@ mod tests {
             let mut striped = whole.clone();
             draw_strip(&mut whole.as_mut(), &segments, 0);
             let run = RunEdges { segments: segments.clone(), drops: Vec::new() };
-            let strips = segments_by_strip(&[run], h as usize);
+            let strips = by_strip(vec![run], w as usize, h as usize);
             let row_bytes = w as usize * 4;
-            for (s, (chunk, list)) in striped.data_mut().chunks_mut(row_bytes * STRIP_ROWS).zip(&strips).enumerate() {
+            for (s, (chunk, work)) in striped.data_mut().chunks_mut(row_bytes * STRIP_ROWS).zip(&strips).enumerate() {
                 let rows = (chunk.len() / row_bytes) as u32;
                 let mut pm = PixmapMut::from_bytes(chunk, w, rows).unwrap();
-                draw_strip(&mut pm, list, s * STRIP_ROWS);
+                draw_strip(&mut pm, &work.segments, s * STRIP_ROWS);
             }
             let mut blank = Pixmap::new(w, h).unwrap();
             paper(&mut blank);
@@ -1086,13 +1081,13 @@ mod tests {
             paper(&mut whole);
             let mut striped = whole.clone();
             blend_ink(&mut whole.as_mut(), &all, 0);
-            let inks = drops_by_strip(runs, w, h);
-            proptest::prop_assert_eq!(inks.iter().map(Vec::len).sum::<usize>(), all.len());
+            let strips = by_strip(runs, w, h);
+            proptest::prop_assert_eq!(strips.iter().map(|s| s.drops.len()).sum::<usize>(), all.len());
             let row_bytes = w * 4;
-            for (s, (chunk, drops)) in striped.data_mut().chunks_mut(row_bytes * STRIP_ROWS).zip(&inks).enumerate() {
+            for (s, (chunk, work)) in striped.data_mut().chunks_mut(row_bytes * STRIP_ROWS).zip(&strips).enumerate() {
                 let rows = (chunk.len() / row_bytes) as u32;
                 let mut pm = PixmapMut::from_bytes(chunk, w as u32, rows).unwrap();
-                blend_ink(&mut pm, drops, s * STRIP_ROWS * w);
+                blend_ink(&mut pm, &work.drops, s * STRIP_ROWS * w);
             }
             proptest::prop_assert!(whole.data() == striped.data());
         }

@@ -246,8 +246,7 @@ fn field_again(
 }
 
 pub fn run_mesh(s: &RunSettings, progress: &mut dyn Progress) -> Result<RunOutcome, ArchmeshError> {
-    let (core, field, img) = mesh_image(&s.image, &s.field, &s.core, progress)?;
-    drop(field);
+    let (core, img) = mesh_image(&s.image, &s.field, &s.core, progress)?;
     // The colour labels outlive the image (dropped after the preview).
     let colors = if s.patches.by_color.is_empty() {
         None

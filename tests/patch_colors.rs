@@ -69,7 +69,7 @@ fn a_red_stripe_names_the_roof_faces_under_it_and_only_those() {
         "[[patches.by_color]]\ncolor = [220, 20, 20]\nname = \"heater\"\ntype = \"wall\"\n",
     );
     let s = from_case_file(&c, Overrides::default()).expect("settings");
-    let (core, _, img) = mesh_image(&s.image, &s.field, &s.core, &mut ()).expect("core mesh");
+    let (core, img) = mesh_image(&s.image, &s.field, &s.core, &mut ()).expect("core mesh");
     let mesh = core.mesh;
     let labels =
         label_pixels(&img, &s.patches.by_color, s.field.pixel_size, &s.image).expect("labels");
