@@ -796,7 +796,19 @@ fn climb_directions() -> &'static [DVec2; 8] {
 
 /// The position the hill climb takes v to (the mesh is not touched).
 fn hill_climb(mesh: &QuadMesh, around: &PointQuads, v: u32) -> DVec2 {
-    let mut star = Star::gather(mesh, around, v);
+    let star = Star::gather(mesh, around, v);
+    // A trial is taken only above the best so far by 1e-9. Once that is at
+    // or above what the corners opposite v allow, no trial can be (a
+    // quarter of the climbs start there, next to a poor corner v cannot
+    // reach), so the climb stops where all 192 trials would leave it.
+    let ceiling = star.opposite_corners_floor();
+    climb(star, ceiling)
+}
+
+/// Eight directions at a shrinking step, 24 rounds, keeping each trial that
+/// raises the star's worst quality by more than 1e-9; stops early once
+/// `ceiling` (a bound on that quality) leaves no room for such a trial.
+fn climb(mut star: Star, ceiling: f64) -> DVec2 {
     // Start from a quarter of the mean edge length around v: slivers have a
     // tiny shortest edge, and a step scaled by it could not travel far
     // enough to open them.
@@ -805,6 +817,9 @@ fn hill_climb(mesh: &QuadMesh, around: &PointQuads, v: u32) -> DVec2 {
     let mut at = star.at();
     let dirs = climb_directions();
     for _ in 0..24 {
+        if ceiling <= best + 1e-9 {
+            break;
+        }
         let mut improved = false;
         for dir in dirs {
             let cand = at + *dir * step;
@@ -973,6 +988,54 @@ mod tests {
             &mut mesh, &topo, None, &classes, opts, &mut memo, &mut stats,
         );
         (mesh, stats)
+    }
+
+    /// The climb of every interior point of a grid shaken by `jitter` (up
+    /// to almost half a cell, so that some quads are poor or folded), with
+    /// the opposite corners' ceiling and without: (with, without, climbs
+    /// that stopped early).
+    fn climbs_both_ways(jitter: &[(f64, f64)]) -> (Vec<DVec2>, Vec<DVec2>, usize) {
+        let mut mesh = shaken_grid(4);
+        for (v, d) in (0..mesh.points.len())
+            .filter(|&v| mesh.tags[v].frame == 0)
+            .zip(jitter)
+        {
+            mesh.points[v] += DVec2::new(d.0, d.1);
+        }
+        let topo = Topology::new(&mesh);
+        let interior = (0..mesh.points.len() as u32).filter(|&v| !topo.ring.is_boundary(v));
+        let (mut with, mut without, mut early) = (Vec::new(), Vec::new(), 0);
+        for v in interior {
+            let star = Star::gather(&mesh, &topo.around, v);
+            early += (star.opposite_corners_floor() <= star.quality() + 1e-9) as usize;
+            with.push(hill_climb(&mesh, &topo.around, v));
+            without.push(climb(Star::gather(&mesh, &topo.around, v), f64::INFINITY));
+        }
+        (with, without, early)
+    }
+
+    proptest::proptest! {
+        /// Stopping at the opposite corners' ceiling leaves every climb
+        /// where the full 24 rounds leave it, to the bit.
+        #[test]
+        fn the_climbs_ceiling_changes_no_bit(
+            jitter in proptest::collection::vec((-0.45f64..0.45, -0.45f64..0.45), 9),
+        ) {
+            let (with, without, _) = climbs_both_ways(&jitter);
+            proptest::prop_assert_eq!(with, without);
+        }
+    }
+
+    #[test]
+    fn a_poor_corner_opposite_the_point_ends_the_climb_at_once() {
+        // The first interior point pushed 0.4 cells along the diagonal
+        // leaves the quad between it and the grid's centre a nearly flat
+        // corner there, which the point across that quad cannot change.
+        let mut jitter = vec![(0.0, 0.0); 9];
+        jitter[0] = (0.4, 0.4);
+        let (with, without, early) = climbs_both_ways(&jitter);
+        assert!(early > 0, "some climb must start at its ceiling");
+        assert_eq!(with, without);
     }
 
     #[test]

@@ -113,6 +113,28 @@ impl Star {
         }
     }
 
+    /// The smallest corner sine of the quads at their corners opposite the
+    /// point, which no move of the point changes: a quad's move quality is
+    /// at most its worst corner sine, so no position of the point lifts
+    /// the star's quality above this. Computed as [`move_quality`] computes
+    /// those corners, to the bit.
+    pub(crate) fn opposite_corners_floor(&self) -> f64 {
+        self.quads
+            .iter()
+            .zip(&self.slots)
+            .map(|(c, &k)| {
+                let o = (k as usize + 2) % 4;
+                let (before, at, after) = (c[(o + 3) % 4], c[o], c[(o + 1) % 4]);
+                let d = before.distance(at) * at.distance(after);
+                if d > 0.0 {
+                    (at - before).perp_dot(after - at) / d
+                } else {
+                    -1.0
+                }
+            })
+            .fold(f64::INFINITY, f64::min)
+    }
+
     /// Worst move quality where the point stands.
     pub(crate) fn quality(&self) -> f64 {
         self.quality_at(self.at)
