@@ -116,7 +116,13 @@ pub fn points_within_rings(
         .map(|_| AtomicBool::new(false))
         .collect();
     // A point joins the front once: the first to set its mark takes it.
-    let join = |v: u32| !on[v as usize].swap(true, Ordering::Relaxed);
+    // Most visits find the mark set (each point is reached through every
+    // quad around it), and a plain load answers those without the atomic
+    // read-modify-write's exclusive hold on the cache line.
+    let join = |v: u32| {
+        let mark = &on[v as usize];
+        !mark.load(Ordering::Relaxed) && !mark.swap(true, Ordering::Relaxed)
+    };
     let mut front: Vec<u32> = seeds.par_iter().copied().filter(|&v| join(v)).collect();
     for _ in 0..rings {
         front = front
