@@ -102,8 +102,11 @@ impl Topology {
 }
 
 /// Marks the points within `rings` quad rings of `seeds` (the seeds included).
-/// Each ring's front spreads in parallel; the marks are a set, so the
-/// order in which a front is found does not change them.
+/// Each ring spreads in parallel, one of two ways with the same marks: from
+/// a small front through the quads around each of its points, or, once the
+/// front is large, by one scan over all quads for those with corners on
+/// both sides of the marks. The marks are a set, so neither the way nor
+/// the order in which a front is found changes them.
 pub fn points_within_rings(
     mesh: &QuadMesh,
     around: &PointQuads,
@@ -123,16 +126,43 @@ pub fn points_within_rings(
         let mark = &on[v as usize];
         !mark.load(Ordering::Relaxed) && !mark.swap(true, Ordering::Relaxed)
     };
+    let marked = |v: u32| on[v as usize].load(Ordering::Relaxed);
     let mut front: Vec<u32> = seeds.par_iter().copied().filter(|&v| join(v)).collect();
     for _ in 0..rings {
-        front = front
-            .par_iter()
-            .flat_map_iter(|&v| around.of(v).iter().flat_map(|&q| mesh.quads[q as usize]))
-            .filter(|&w| join(w))
-            .collect();
+        if front.len() * FRONT_PER_SCAN < mesh.quads.len() {
+            front = front
+                .par_iter()
+                .flat_map_iter(|&v| around.of(v).iter().flat_map(|&q| mesh.quads[q as usize]))
+                .filter(|&w| join(w))
+                .collect();
+        } else {
+            // The quads to grow through are found before any point joins,
+            // so the scan adds one ring, not more.
+            let rim: Vec<u32> = (0..mesh.quads.len() as u32)
+                .into_par_iter()
+                .filter(|&q| {
+                    let c = mesh.quads[q as usize];
+                    c.iter().any(|&w| marked(w)) && !c.iter().all(|&w| marked(w))
+                })
+                .collect();
+            front = rim
+                .par_iter()
+                .flat_map_iter(|&q| mesh.quads[q as usize])
+                .filter(|&w| join(w))
+                .collect();
+        }
     }
     on.into_iter().map(AtomicBool::into_inner).collect()
 }
+
+/// A front spreads through the quads around its points, about sixteen
+/// corner visits a point; a scan reads four marks a quad. Counted in
+/// instructions (callgrind, the skyline at 2 m cells), the scan is the
+/// cheaper from about a sixteenth as many front points as quads on: the
+/// smoother's dense fronts (two rings around every non-square quad) went
+/// from 286M to 48M instructions, the layer insertion's eleven rings around
+/// the walls from 154M to 103M.
+const FRONT_PER_SCAN: usize = 16;
 
 /// How far the boundary turns at boundary point v, degrees (0 on a straight
 /// run, 90 at a right-angled corner either way).
@@ -154,7 +184,9 @@ mod tests {
         /// Chebyshev distance k of it.
         #[test]
         fn rings_reach_the_chebyshev_ball(
-            seeds in proptest::collection::vec((0usize..13, 0usize..13), 0..6),
+            // Up to 60 seeds on 144 quads: fronts small and large, so both
+            // ways of spreading are taken.
+            seeds in proptest::collection::vec((0usize..13, 0usize..13), 0..60),
             rings in 0usize..5,
         ) {
             let m = crate::mesh::unit_grid(12, |_, _| false);
