@@ -89,8 +89,10 @@ impl Values {
 
     /// Four values at once: one look at the storage for a bilinear sample
     /// or a central difference, not one per value (the field is read
-    /// hundreds of millions of times a run).
-    #[inline]
+    /// hundreds of millions of times a run). Always inlined: when the
+    /// compiler left it out of `Field::sample`, the Reichstag at 0.2 m ran
+    /// 52M instructions more.
+    #[inline(always)]
     fn get4(&self, k: [usize; 4]) -> [f32; 4] {
         match self {
             Values::Float(v) => k.map(|k| v[k]),
