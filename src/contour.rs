@@ -41,9 +41,14 @@ pub struct ContourResult {
     pub warnings: Vec<String>,
 }
 
-/// Builds the uniform dual-contouring mesh with cell size `h` pixels.
-pub fn dual_contour(field: &Field, h: f64, opts: &ContourOptions) -> (QuadMesh, ContourResult) {
-    let mut g = GridSigns::new(field, h);
+/// Builds the uniform dual-contouring mesh on the grid `g` (its signs
+/// sampled from `field`; cell size `g.h` pixels).
+pub fn dual_contour(
+    field: &Field,
+    mut g: GridSigns,
+    opts: &ContourOptions,
+) -> (QuadMesh, ContourResult) {
+    let h = g.h;
     let mut res = ContourResult {
         cells: [g.nx, g.ny],
         ..Default::default()

@@ -11,7 +11,6 @@
 //! 9,951 against 9,855 at 2 levels; the 0.05 m scale run 2.38 million
 //! against 2.38 million.
 
-use crate::field::Field;
 use crate::level::GridSigns;
 
 /// Runs estimated above this many cells are refused unless raised
@@ -21,10 +20,9 @@ pub const DEFAULT_MAX_CELLS: u64 = 20_000_000;
 /// Cells per wall crossing added by the first refinement level.
 const FIRST_LEVEL_PER_CROSSING: f64 = 13.5;
 
-/// Estimated quads of a run from a `cell_px` starting grid refined
-/// `levels` times.
-pub fn estimate_cells(field: &Field, cell_px: f64, levels: u32) -> u64 {
-    let g = GridSigns::new(field, cell_px);
+/// Estimated quads of a run from the starting grid `g` refined `levels`
+/// times.
+pub fn estimate_cells(g: &GridSigns, levels: u32) -> u64 {
     let (mut fluid, mut crossed) = (0u64, 0u64);
     for j in 0..g.ny {
         for i in 0..g.nx {

@@ -55,8 +55,13 @@ pub struct LevelResult {
     pub warnings: Vec<String>,
 }
 
-/// Runs the clean-up (modifying `field`) and picks the cell size.
-pub fn choose_level(field: &mut Field, opts: &LevelOptions) -> Result<LevelResult, ArchmeshError> {
+/// Runs the clean-up (modifying `field`) and picks the cell size. The
+/// signs of the chosen grid come back too: the topology check sampled the
+/// whole field on them, and the contouring starts from the same signs.
+pub fn choose_level(
+    field: &mut Field,
+    opts: &LevelOptions,
+) -> Result<(LevelResult, GridSigns), ArchmeshError> {
     check(opts, field)?;
     let mut warnings = Vec::new();
     let (pixels_changed, fluid_before, solid_before) =
@@ -73,13 +78,15 @@ pub fn choose_level(field: &mut Field, opts: &LevelOptions) -> Result<LevelResul
         )
     };
     let forced = forced_cell(opts, field);
-    let (cell_px, topology_preserved) = match forced {
-        Some(c) => (
-            c,
-            grid_keeps_topology(field, c, fluid_components, solid_components),
-        ),
+    let (grid, topology_preserved) = match forced {
+        Some(c) => {
+            let grid = GridSigns::new(field, c);
+            let keeps = signs_keep_topology(field, &grid, fluid_components, solid_components);
+            (grid, keeps)
+        }
         None => auto_cell(field, opts.max_cell_px, fluid_components, solid_components),
     };
+    let cell_px = grid.h;
     if !topology_preserved {
         warnings.push(format!(
             "the {cell_px} px starting grid does not keep the drawing's topology ({fluid_components} fluid / {solid_components} solid regions); thin features or pinches will be simplified"
@@ -87,7 +94,7 @@ pub fn choose_level(field: &mut Field, opts: &LevelOptions) -> Result<LevelResul
     }
     let level = (cell_px.fract() == 0.0 && (cell_px as u64).is_power_of_two())
         .then(|| cell_px.log2().round() as u32);
-    Ok(LevelResult {
+    let result = LevelResult {
         cell_px,
         level,
         topology_preserved,
@@ -95,7 +102,8 @@ pub fn choose_level(field: &mut Field, opts: &LevelOptions) -> Result<LevelResul
         solid_components,
         pixels_changed,
         warnings,
-    })
+    };
+    Ok((result, grid))
 }
 
 fn check(opts: &LevelOptions, field: &Field) -> Result<(), ArchmeshError> {
@@ -146,7 +154,9 @@ fn forced_cell(opts: &LevelOptions, field: &Field) -> Option<f64> {
     opts.level.map(|l| ((1u64 << l) as f64).min(limit))
 }
 
-fn auto_cell(field: &Field, max_cell: f64, fluid: usize, solid: usize) -> (f64, bool) {
+/// The coarsest power-of-two grid that keeps the topology, with its signs;
+/// the 1 px grid (and whether it keeps it) if none does.
+fn auto_cell(field: &Field, max_cell: f64, fluid: usize, solid: usize) -> (GridSigns, bool) {
     // At least 24 cells across the smaller image side, so that the walls are
     // resolved geometrically, not only topologically.
     let limit = (field.width.min(field.height) as f64 / 24.0)
@@ -154,16 +164,19 @@ fn auto_cell(field: &Field, max_cell: f64, fluid: usize, solid: usize) -> (f64, 
         .max(1.0);
     let mut level = limit.log2().floor() as i32;
     while level > 0 {
-        let c = (1u64 << level) as f64;
-        if grid_keeps_topology(field, c, fluid, solid) {
-            return (c, true);
+        let grid = GridSigns::new(field, (1u64 << level) as f64);
+        if signs_keep_topology(field, &grid, fluid, solid) {
+            return (grid, true);
         }
         level -= 1;
     }
-    (1.0, grid_keeps_topology(field, 1.0, fluid, solid))
+    let grid = GridSigns::new(field, 1.0);
+    let keeps = signs_keep_topology(field, &grid, fluid, solid);
+    (grid, keeps)
 }
 
 /// The sign of F − α at the grid points (i·h, j·h), i ∈ 0..=nx, j ∈ 0..=ny.
+#[derive(Debug, Clone)]
 pub struct GridSigns {
     pub nx: usize,
     pub ny: usize,
@@ -198,9 +211,13 @@ pub fn point(i: usize, j: usize, h: f64) -> glam::DVec2 {
 }
 
 pub fn grid_keeps_topology(field: &Field, h: f64, fluid: usize, solid: usize) -> bool {
-    let g = GridSigns::new(field, h);
+    signs_keep_topology(field, &GridSigns::new(field, h), fluid, solid)
+}
+
+/// [`grid_keeps_topology`] on signs already sampled.
+fn signs_keep_topology(field: &Field, g: &GridSigns, fluid: usize, solid: usize) -> bool {
     let (gw, gh) = (g.nx + 1, g.ny + 1);
-    if has_saddle(&g) || edges_cross_twice(field, &g) {
+    if has_saddle(g) || edges_cross_twice(field, g) {
         return false;
     }
     count_components(&g.fluid, gw, gh, true) == fluid

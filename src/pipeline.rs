@@ -4,7 +4,7 @@
 
 use crate::contour::{dual_contour, ContourOptions, ContourResult};
 use crate::field::{Field, FieldOptions};
-use crate::level::{choose_level, LevelOptions, LevelResult};
+use crate::level::{choose_level, GridSigns, LevelOptions, LevelResult};
 use crate::mesh::QuadMesh;
 use crate::refine::{levels_for, refine, RefineOptions, RefineResult};
 use crate::smooth::{smooth, untangle, SmoothOptions, SmoothResult};
@@ -117,8 +117,10 @@ pub fn mesh_field_keeping_topology(
 
     progress.stage("level");
     let t = Instant::now();
-    let level = choose_level(&mut field, &opts.level)?;
+    let (level, level_grid) = choose_level(&mut field, &opts.level)?;
     timed("level", t);
+    // The first grid tried is the level's: its signs are not sampled again.
+    let mut known_grid = Some(level_grid);
 
     // A starting grid can keep the topology and still be too coarse for a
     // valid mesh (a fluid wedge narrower than a cell, spikes at a near
@@ -135,7 +137,16 @@ pub fn mesh_field_keeping_topology(
     // `retry_below_quality`; if none reaches it, the best valid one is
     // kept, and if none is valid, the next grid is tried.
     let built = loop {
-        match best_variant(&field, cell_px, opts, progress, &mut timed, &mut retries)? {
+        let grid = match known_grid.take() {
+            Some(grid) => grid,
+            None => {
+                let t = Instant::now();
+                let grid = GridSigns::new(&field, cell_px);
+                timed("contour", t);
+                grid
+            }
+        };
+        match best_variant(&field, &grid, opts, progress, &mut timed, &mut retries)? {
             Some(built) => break built,
             None => {
                 let Some(next) = attempts.next() else {
@@ -312,12 +323,13 @@ fn variants(cell_px: f64, opts: &CoreOptions) -> Vec<Variant> {
 /// `retries`.
 fn best_variant(
     field: &Field,
-    cell_px: f64,
+    grid: &GridSigns,
     opts: &CoreOptions,
     progress: &mut dyn Progress,
     timed: &mut dyn FnMut(&'static str, Instant),
     retries: &mut Vec<String>,
 ) -> Result<Option<Built>, ArchmeshError> {
+    let cell_px = grid.h;
     let mut best: Option<(f64, Variant, Built)> = None;
     let mut built: Vec<BuiltVariant> = Vec::new();
     for variant in variants(cell_px, opts) {
@@ -329,7 +341,7 @@ fn best_variant(
         o.smooth.spread_chamfers = variant.spread_chamfers;
         let mut untangled = None;
         let mut worst_at = None;
-        match build(field, cell_px, &o, progress, timed, &mut untangled) {
+        match build(field, grid, &o, progress, timed, &mut untangled) {
             Err(ArchmeshError::Defect { stage, defect }) => retries.push(format!(
                 "the {cell_px} px starting grid, {}: invalid mesh after `{stage}` ({defect})",
                 variant.describe()
@@ -466,19 +478,21 @@ struct Built {
     worst: (f64, DVec2),
 }
 
-/// Stages 3–5 from a starting cell size; the mesh comes back in metres.
+/// Stages 3–5 from a starting grid; the mesh comes back in metres.
 fn build(
     field: &Field,
-    cell_px: f64,
+    grid: &GridSigns,
     opts: &CoreOptions,
     progress: &mut dyn Progress,
     timed: &mut dyn FnMut(&'static str, Instant),
     untangled: &mut Option<SmoothResult>,
 ) -> Result<Built, ArchmeshError> {
-    refuse_oversized(field, cell_px, opts)?;
+    let cell_px = grid.h;
+    refuse_oversized(field, grid, opts)?;
     progress.stage("contour");
     let t = Instant::now();
-    let (mesh, contour) = dual_contour(field, cell_px, &opts.contour);
+    // The contouring edits its copy of the signs (pinches, detached regions).
+    let (mesh, contour) = dual_contour(field, grid.clone(), &opts.contour);
     timed("contour", t);
     check(opts, "contour", &mesh)?;
 
@@ -528,9 +542,14 @@ fn build(
 }
 
 /// Refuses a run whose estimated cell count exceeds `max_cells`.
-fn refuse_oversized(field: &Field, cell_px: f64, opts: &CoreOptions) -> Result<(), ArchmeshError> {
+fn refuse_oversized(
+    field: &Field,
+    grid: &GridSigns,
+    opts: &CoreOptions,
+) -> Result<(), ArchmeshError> {
+    let cell_px = grid.h;
     let levels = levels_for(&opts.refine, cell_px * field.pixel_size);
-    let estimate = crate::estimate::estimate_cells(field, cell_px, levels);
+    let estimate = crate::estimate::estimate_cells(grid, levels);
     if estimate <= opts.max_cells {
         return Ok(());
     }
