@@ -216,17 +216,50 @@ impl QuadMesh {
     /// whether two of its quads leave a towards the same point. Each quad's
     /// corners are read once per point, not once per edge and neighbour.
     pub(crate) fn scan_edges(&self, around: &crate::topology::PointQuads) -> EdgeScan {
-        const CHUNK: u32 = 4096;
-        let n = self.points.len() as u32;
+        let (repeated, boundary) = self.scan_points(around, self.points.len(), |i| i as u32);
+        EdgeScan {
+            repeated: Some(repeated),
+            boundary,
+        }
+    }
+
+    /// The boundary edges of [`QuadMesh::scan_edges`], from the points
+    /// tagged boundary alone: a boundary edge's points lie on the boundary,
+    /// and every stage's check asserts that they are tagged so. The
+    /// repeated-edge flag is left unknown, so a check given this scan scans
+    /// again. The boundary is a small share of the points, so this costs a
+    /// small share of the full scan.
+    pub(crate) fn scan_tagged_boundary(&self, around: &crate::topology::PointQuads) -> EdgeScan {
+        let tagged: Vec<u32> = (0..self.points.len() as u32)
+            .into_par_iter()
+            .filter(|&v| self.tags[v as usize].is_boundary())
+            .collect();
+        let (_, boundary) = self.scan_points(around, tagged.len(), |i| tagged[i]);
+        EdgeScan {
+            repeated: None,
+            boundary,
+        }
+    }
+
+    /// The scan of `scan_edges` over the points `point(0..count)`, in
+    /// parallel chunks: whether a repeated edge was seen, and the boundary
+    /// edges found, by quad and local edge.
+    fn scan_points(
+        &self,
+        around: &crate::topology::PointQuads,
+        count: usize,
+        point: impl Fn(usize) -> u32 + Sync,
+    ) -> (bool, Vec<BoundaryEdge>) {
+        const CHUNK: usize = 4096;
         // Per chunk: a repeated edge seen, and (quad, local edge, a, b).
         type Found = Vec<(u32, u8, u32, u32)>;
-        let per_chunk: Vec<(bool, Found)> = (0..n.div_ceil(CHUNK))
+        let per_chunk: Vec<(bool, Found)> = (0..count.div_ceil(CHUNK))
             .into_par_iter()
             .map(|c| {
                 let mut found = Vec::new();
                 let mut repeated = false;
                 let (mut preds, mut succs) = (Vec::new(), Vec::new());
-                for a in c * CHUNK..((c + 1) * CHUNK).min(n) {
+                for a in (c * CHUNK..((c + 1) * CHUNK).min(count)).map(&point) {
                     preds.clear();
                     succs.clear();
                     for (q, k, pred, succ) in self.corners_of(around, a) {
@@ -256,7 +289,7 @@ impl QuadMesh {
                 quad: q,
             })
             .collect();
-        EdgeScan { repeated, boundary }
+        (repeated, boundary)
     }
 
     /// The corners at point a of the quads around it: (quad, local index,
@@ -414,11 +447,13 @@ impl QuadMesh {
         // Almost always there is none: find that out per point first (each
         // quad read once per corner), and only then look for the first
         // defect in quad order.
-        let scan = match known_scan {
+        // A scan of the tagged points alone does not know about repeated
+        // edges, nor can it vouch for the tags: scan again.
+        let scan = match known_scan.filter(|s| s.repeated.is_some()) {
             Some(scan) => Cow::Borrowed(scan),
             None => Cow::Owned(self.scan_edges(around)),
         };
-        let edge_defect = if !scan.repeated {
+        let edge_defect = if scan.repeated == Some(false) {
             None
         } else {
             (0..self.quads.len()).into_par_iter().find_map_first(|q| {
@@ -466,8 +501,9 @@ impl QuadMesh {
 /// a stage that moves points only can keep it (`Topology` does).
 #[derive(Debug, Clone)]
 pub(crate) struct EdgeScan {
-    /// Some directed edge is used by two quads.
-    pub repeated: bool,
+    /// Some directed edge is used by two quads; None when only the
+    /// boundary-tagged points were scanned.
+    pub repeated: Option<bool>,
     /// By quad, then local edge.
     pub boundary: Vec<BoundaryEdge>,
 }
@@ -572,14 +608,55 @@ mod tests {
         let mut untagged = two_quads();
         untagged.tags[4] = PointTag::INTERIOR;
         for m in [valid, repeated, untagged] {
-            let topo = crate::topology::Topology::new(&m);
-            let kept = m.sanity_check_with(&topo);
             let full = m.sanity_check();
-            assert_eq!(format!("{kept:?}"), format!("{full:?}"));
+            // Maps whose ring came from the tags alone know nothing of
+            // repeated edges and trust the tags: the check scans again.
+            for topo in [
+                crate::topology::Topology::new(&m),
+                crate::topology::Topology::from_tags(&m),
+            ] {
+                let kept = m.sanity_check_with(&topo);
+                assert_eq!(format!("{kept:?}"), format!("{full:?}"));
+            }
         }
         let (report, edges) = two_quads().sanity_check_keeping_boundary().expect("valid");
         assert_eq!(edges, two_quads().boundary_edges());
         assert_eq!(report.boundary_edges, edges.len());
+    }
+
+    #[test]
+    fn the_tagged_points_hold_the_boundary_of_a_well_tagged_mesh() {
+        // Three by two quads of a grid: the two middle points are interior.
+        let mut m = QuadMesh::default();
+        for j in 0..3 {
+            for i in 0..4 {
+                m.points.push(DVec2::new(i as f64, j as f64));
+                let interior = (1..3).contains(&i) && j == 1;
+                m.tags.push(if interior {
+                    PointTag::INTERIOR
+                } else {
+                    PointTag::INTERIOR.with_side(Side::Left)
+                });
+            }
+        }
+        for j in 0..2u32 {
+            for i in 0..3u32 {
+                let v = j * 4 + i;
+                m.quads.push([v, v + 1, v + 5, v + 4]);
+            }
+        }
+        let around = crate::topology::PointQuads::new(&m);
+        let full = m.scan_edges(&around);
+        let tagged = m.scan_tagged_boundary(&around);
+        assert_eq!(full.boundary.len(), 10);
+        assert_eq!(tagged.boundary, full.boundary);
+        assert_eq!((full.repeated, tagged.repeated), (Some(false), None));
+        // An interior point tagged boundary changes nothing; a boundary
+        // point tagged interior hides its edges (the check catches that).
+        m.tags[5] = PointTag::INTERIOR.with_side(Side::Left);
+        assert_eq!(m.scan_tagged_boundary(&around).boundary, full.boundary);
+        m.tags[0] = PointTag::INTERIOR;
+        assert_eq!(m.scan_tagged_boundary(&around).boundary.len(), 9);
     }
 
     #[test]

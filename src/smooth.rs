@@ -156,7 +156,10 @@ pub fn smooth(
 }
 
 /// Projection, an optional clean-up layer, then smoothing. The adjacency is
-/// built once per connectivity: projection moves points only.
+/// built once per connectivity: projection moves points only. The
+/// untangling (`cleanup`) finds its rings from the boundary tags: no check
+/// reads its maps' edge scan (refinement follows, or, without it, the check
+/// after smoothing scans again), so the full scan would only be repeated.
 fn project_and_relax(
     mut mesh: QuadMesh,
     field: &Field,
@@ -164,7 +167,14 @@ fn project_and_relax(
     cleanup: bool,
     known: Option<Topology>,
 ) -> (QuadMesh, SmoothResult, Topology) {
-    let mut topo = known.unwrap_or_else(|| Topology::new(&mesh));
+    let maps = |mesh: &QuadMesh| {
+        if cleanup {
+            Topology::from_tags(mesh)
+        } else {
+            Topology::new(mesh)
+        }
+    };
+    let mut topo = known.unwrap_or_else(|| maps(&mesh));
     let projected = if opts.project {
         project_walls(&mut mesh, &topo, field, opts.feature_angle_deg)
     } else {
@@ -179,7 +189,7 @@ fn project_and_relax(
         mesh = layer.mesh;
         corner_sites = layer.corner_sites;
         smooth_reflex_spared = layer.smooth_reflex_spared;
-        topo = Topology::new(&mesh);
+        topo = maps(&mesh);
     }
     let frozen = vec![false; mesh.points.len()];
     let s = relax(&mut mesh, &topo, Some(field), &frozen, opts);

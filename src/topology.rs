@@ -55,10 +55,20 @@ impl BoundaryRing {
 
     /// The ring, reusing a point → quads map of the same mesh.
     pub fn with(mesh: &QuadMesh, around: &PointQuads) -> Self {
+        Self::of_scan(mesh, mesh.scan_edges(around))
+    }
+
+    /// The ring, found among the boundary-tagged points alone (see
+    /// `QuadMesh::scan_tagged_boundary`): for a mesh whose tags hold, the
+    /// same ring. A check handed it scans the whole mesh again.
+    pub fn with_tagged(mesh: &QuadMesh, around: &PointQuads) -> Self {
+        Self::of_scan(mesh, mesh.scan_tagged_boundary(around))
+    }
+
+    fn of_scan(mesh: &QuadMesh, scan: EdgeScan) -> Self {
         let n = mesh.points.len();
         let mut prev = vec![u32::MAX; n];
         let mut next = vec![u32::MAX; n];
-        let scan = mesh.scan_edges(around);
         for e in &scan.boundary {
             let [a, b] = e.nodes;
             next[a as usize] = b;
@@ -97,6 +107,14 @@ impl Topology {
     pub fn new(mesh: &QuadMesh) -> Self {
         let around = PointQuads::new(mesh);
         let ring = BoundaryRing::with(mesh, &around);
+        Topology { around, ring }
+    }
+
+    /// The maps, with the ring of [`BoundaryRing::with_tagged`]: for a stage
+    /// whose mesh is checked afresh later, not through these maps.
+    pub fn from_tags(mesh: &QuadMesh) -> Self {
+        let around = PointQuads::new(mesh);
+        let ring = BoundaryRing::with_tagged(mesh, &around);
         Topology { around, ring }
     }
 }
