@@ -115,4 +115,33 @@ mod tests {
             "0 9 a ff 1234abcd 1234567 0.0 1.0 -2.5 1e-7 3e+20 "
         );
     }
+
+    #[test]
+    fn an_item_longer_than_a_chunk_grows_the_buffer() {
+        let long = "x".repeat(3 * super::CHUNK + 7);
+        let mut v = Vec::new();
+        let mut o = Out::new(&mut v);
+        o.dec(42);
+        o.str(&long);
+        o.maybe_flush().unwrap();
+        o.dec(7);
+        o.finish().unwrap();
+        assert_eq!(v, format!("42{long}7").into_bytes());
+    }
+
+    proptest::proptest! {
+        /// Integers read as the standard library's formatting writes them,
+        /// at every width (an independent reference for both formatters).
+        #[test]
+        fn integers_match_std_formatting(v in proptest::num::u64::ANY, shift in 0u32..64) {
+            let v = v >> shift;
+            let mut out = Vec::new();
+            let mut o = Out::new(&mut out);
+            o.dec(v);
+            o.byte(b' ');
+            o.hex(v);
+            o.finish().unwrap();
+            proptest::prop_assert_eq!(String::from_utf8(out).unwrap(), format!("{v} {v:x}"));
+        }
+    }
 }
