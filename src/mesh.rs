@@ -182,7 +182,10 @@ fn collapsed_edge_ratio(p: [DVec2; 4]) -> Option<f64> {
 }
 
 impl QuadMesh {
-    #[inline]
+    /// Always inlined: out of line, each call returned its 64 bytes through
+    /// memory, and the smoother, the checks and the metrics call it for
+    /// every quad they read.
+    #[inline(always)]
     pub fn corners(&self, q: usize) -> [DVec2; 4] {
         let c = self.quads[q];
         [
