@@ -600,19 +600,20 @@ fn sweep(
             let tick = memo.next_tick();
             let moves: Vec<Outcome> = class
                 .par_iter()
-                .map(|&v| {
+                .map_init(Star::empty, |star, &v| {
                     if memo.unchanged_since_last_look(mesh, around, v) {
                         return Outcome::Same;
                     }
-                    let star = Star::gather(mesh, around, v);
+                    star.refill(mesh, around, v);
+                    let star = &*star;
                     let centroid = || star.area_weighted_centroid();
                     let Some(target) = target_of(mesh, ring, field, v, centroid) else {
                         return Outcome::Stays;
                     };
-                    if has_converged(&star, target, opts.converged_step, opts.optimise_below) {
+                    if has_converged(star, target, opts.converged_step, opts.optimise_below) {
                         return Outcome::Stays;
                     }
-                    match accepted_move(&star, target, opts.accept_quality) {
+                    match accepted_move(star, target, opts.accept_quality) {
                         Some(p) => Outcome::Moves(p),
                         None => Outcome::Refused,
                     }

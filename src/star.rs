@@ -36,19 +36,33 @@ fn slot_of(ids: [u32; 4], v: u32) -> u8 {
 
 impl Star {
     pub(crate) fn gather(mesh: &QuadMesh, around: &PointQuads, v: u32) -> Star {
-        // Filled in place rather than assembled from its parts at the end
-        // (0.2 % fewer instructions on the skyline at 4 m).
-        let mut star = Star {
+        let mut star = Star::empty();
+        star.refill(mesh, around, v);
+        star
+    }
+
+    /// A star of no quads, to be refilled.
+    pub(crate) fn empty() -> Star {
+        Star {
             quads: SmallVec::new(),
             slots: SmallVec::new(),
-            at: mesh.points[v as usize],
-        };
+            at: DVec2::ZERO,
+        }
+    }
+
+    /// [`Star::gather`] into this star: a sweep keeps one star per piece
+    /// of work and refills it, because a star returned by value is a
+    /// 560-byte copy per look.
+    #[inline]
+    pub(crate) fn refill(&mut self, mesh: &QuadMesh, around: &PointQuads, v: u32) {
+        self.quads.clear();
+        self.slots.clear();
+        self.at = mesh.points[v as usize];
         for &q in around.of(v) {
             let ids = mesh.quads[q as usize];
-            star.quads.push(mesh.corners(q as usize));
-            star.slots.push(slot_of(ids, v));
+            self.quads.push(mesh.corners(q as usize));
+            self.slots.push(slot_of(ids, v));
         }
-        star
     }
 
     /// Where the point stands.
@@ -210,6 +224,35 @@ mod tests {
         assert_eq!(slot_of([5, 6, 7, 8], 8), 3);
         assert_eq!(slot_of([5, 6, 7, 8], 9), 0, "none: 0, as before");
         assert_eq!(slot_of([1, 4, 4, 2], 4), 1, "several: the first");
+    }
+
+    #[test]
+    fn a_refilled_star_is_the_gathered_one() {
+        // A 3 × 3 grid of unit quads: the middle points have four quads,
+        // the corners one, so a refill after a larger star must shrink.
+        let mut mesh = QuadMesh::default();
+        for j in 0..4 {
+            for i in 0..4 {
+                mesh.points
+                    .push(DVec2::new(i as f64, j as f64 + 0.1 * i as f64));
+                mesh.tags.push(crate::mesh::PointTag::INTERIOR);
+            }
+        }
+        for j in 0..3u32 {
+            for i in 0..3u32 {
+                let v = j * 4 + i;
+                mesh.quads.push([v, v + 1, v + 5, v + 4]);
+            }
+        }
+        let around = PointQuads::new(&mesh);
+        let mut kept = Star::empty();
+        for v in [5, 0, 6, 15, 9] {
+            kept.refill(&mesh, &around, v);
+            let fresh = Star::gather(&mesh, &around, v);
+            assert_eq!(kept.quads.as_slice(), fresh.quads.as_slice(), "point {v}");
+            assert_eq!(kept.slots.as_slice(), fresh.slots.as_slice(), "point {v}");
+            assert_eq!(kept.at(), fresh.at());
+        }
     }
 
     proptest! {
