@@ -453,17 +453,29 @@ pub fn min_corner_sine(p: [DVec2; 4]) -> f64 {
 }
 
 /// The smallest of area_k / (|edge k−1|·|edge k|); −1 at a zero-length edge.
+/// All four quotients are formed and then chosen, with no branch, so that
+/// the compiler can pair them in vector registers (the values are those of
+/// dividing only where the product is positive).
+#[inline]
 fn corner_sines_min(areas: &[f64; 4], edges: &[f64; 4]) -> f64 {
-    (0..4)
-        .map(|k| {
-            let d = edges[(k + 3) % 4] * edges[k];
-            if d > 0.0 {
-                areas[k] / d
-            } else {
-                -1.0
-            }
-        })
-        .fold(f64::INFINITY, f64::min)
+    let d = [
+        edges[3] * edges[0],
+        edges[0] * edges[1],
+        edges[1] * edges[2],
+        edges[2] * edges[3],
+    ];
+    let q = [
+        areas[0] / d[0],
+        areas[1] / d[1],
+        areas[2] / d[2],
+        areas[3] / d[3],
+    ];
+    let pick = |k: usize| if d[k] > 0.0 { q[k] } else { -1.0 };
+    f64::INFINITY
+        .min(pick(0))
+        .min(pick(1))
+        .min(pick(2))
+        .min(pick(3))
 }
 
 /// Where the star's point may move towards `target` (the full step, else a
