@@ -101,18 +101,54 @@ impl Values {
     }
 }
 
-/// Whether `fluid` says the same of every pixel of columns × rows (row-major
-/// indices, `w` a row).
-#[inline]
-fn share_sign(
-    cols: std::ops::RangeInclusive<usize>,
-    rows: std::ops::RangeInclusive<usize>,
-    w: usize,
-    fluid: impl Fn(usize) -> bool,
-) -> bool {
-    let first = fluid(rows.start() * w + cols.start());
-    rows.into_iter()
-        .all(|j| cols.clone().all(|i| fluid(j * w + i) == first))
+/// Sets bit i of `row` (64 to a word) where `fluid(&pixels[i])`.
+fn set_bits<T>(row: &mut [u64], pixels: &[T], fluid: impl Fn(&T) -> bool) {
+    for (word, chunk) in row.iter_mut().zip(pixels.chunks(64)) {
+        *word = chunk
+            .iter()
+            .enumerate()
+            .fold(0, |acc, (b, p)| acc | u64::from(fluid(p)) << b);
+    }
+}
+
+/// The field's signs, one bit a pixel: bit `i % 64` of word `i / 64` of
+/// row `j` says whether pixel (i, j) is fluid (F ≥ α). A block of pixels
+/// shares one sign when each of its rows does, a word at a time: the
+/// topology check asks this of every grid edge's footprint, and reading
+/// the pixels one by one was 6 % of a run.
+pub struct SignBits {
+    words_per_row: usize,
+    words: Vec<u64>,
+}
+
+impl SignBits {
+    /// Whether every pixel of columns × rows has the sign of the first.
+    /// Both ranges must lie inside the field.
+    pub fn share_sign(
+        &self,
+        cols: std::ops::RangeInclusive<usize>,
+        rows: std::ops::RangeInclusive<usize>,
+    ) -> bool {
+        let (c0, c1, r0, r1) = (*cols.start(), *cols.end(), *rows.start(), *rows.end());
+        let (w0, w1) = (c0 / 64, c1 / 64);
+        let first = self.words[r0 * self.words_per_row + w0] >> (c0 % 64) & 1;
+        // All ones where the first pixel is fluid, all zeros where solid.
+        let want = 0u64.wrapping_sub(first);
+        let lo = u64::MAX << (c0 % 64);
+        let hi = u64::MAX >> (63 - c1 % 64);
+        let n = self.words_per_row;
+        if w0 == w1 {
+            // The usual case: one word a row.
+            let mask = lo & hi;
+            return (r0..r1 + 1).all(|j| (self.words[j * n + w0] ^ want) & mask == 0);
+        }
+        (r0..r1 + 1).all(|j| {
+            let words = &self.words[j * n + w0..=j * n + w1];
+            (words[0] ^ want) & lo == 0
+                && words[1..words.len() - 1].iter().all(|&x| x == want)
+                && (words[words.len() - 1] ^ want) & hi == 0
+        })
+    }
 }
 
 /// F − α of a grey level, as the float path computes it from the level.
@@ -138,18 +174,27 @@ impl Field {
         self.values.get(row_from_bottom * self.width + col)
     }
 
-    /// Whether the pixels of columns × rows all share one sign of F − α.
-    pub fn pixels_share_sign(
-        &self,
-        cols: std::ops::RangeInclusive<usize>,
-        rows: std::ops::RangeInclusive<usize>,
-    ) -> bool {
-        let w = self.width;
-        match &self.values {
-            Values::Float(v) => share_sign(cols, rows, w, |k| v[k] >= 0.0),
-            Values::Grey { levels, of_level } => {
-                share_sign(cols, rows, w, |k| of_level[levels[k] as usize] >= 0.0)
-            }
+    /// The signs of F − α as bits, a row at a time (see [`SignBits`]).
+    pub fn sign_bits(&self) -> SignBits {
+        use rayon::prelude::*;
+        let (w, words_per_row) = (self.width, self.width.div_ceil(64));
+        let mut words = vec![0u64; words_per_row * self.height];
+        words
+            .par_chunks_mut(words_per_row.max(1))
+            .enumerate()
+            .for_each(|(j, row)| {
+                let pixels = j * w..(j + 1) * w;
+                match &self.values {
+                    Values::Float(v) => set_bits(row, &v[pixels], |v| *v >= 0.0),
+                    Values::Grey { levels, of_level } => {
+                        let fluid = of_level.map(|v| v >= 0.0);
+                        set_bits(row, &levels[pixels], |l| fluid[*l as usize])
+                    }
+                }
+            });
+        SignBits {
+            words_per_row,
+            words,
         }
     }
 
@@ -603,6 +648,41 @@ mod tests {
             let fluid = levels.iter().filter(|&&l| (l as f32 as f64 - alpha) as f32 >= 0.0).count();
             prop_assert_eq!(field.fluid_pixel_count(), fluid);
             prop_assert_eq!(field.fluid_mask().iter().filter(|f| **f).count(), fluid);
+        }
+    }
+
+    proptest! {
+        /// The bits say of a block of pixels what reading each pixel says,
+        /// for blocks inside one word and across words, on float and grey
+        /// fields.
+        #[test]
+        fn sign_bits_share_sign_as_the_pixels_do(
+            (w, h, levels) in (2usize..150, 2usize..6).prop_flat_map(|(w, h)| {
+                (Just(w), Just(h), proptest::collection::vec(prop_oneof![Just(0u8), Just(255u8), any::<u8>()], w * h))
+            }),
+            corners in proptest::collection::vec((0.0f64..1.0, 0.0f64..1.0, 0.0f64..1.0, 0.0f64..1.0), 20),
+            grey in any::<bool>(),
+        ) {
+            let mut levels = levels;
+            levels[0] = 255; // some fluid, as a drawing needs
+            let field = if grey {
+                let img = grey_image(w as u32, h as u32, &levels);
+                field_from_image(&img, &opts(128.0), Path::new("t.png")).unwrap()
+            } else {
+                let values = levels.iter().map(|&l| l as f32 - 128.0).collect();
+                Field::from_values(w, h, values, 1.0)
+            };
+            let bits = field.sign_bits();
+            for (a, b, c, d) in corners {
+                let (c0, c1) = ((a * w as f64) as usize, (b * w as f64) as usize);
+                let (r0, r1) = ((c * h as f64) as usize, (d * h as f64) as usize);
+                let (cols, rows) = (c0.min(c1)..=c0.max(c1), r0.min(r1)..=r0.max(r1));
+                let first = field.at(*cols.start(), *rows.start()) >= 0.0;
+                let same = rows
+                    .clone()
+                    .all(|j| cols.clone().all(|i| (field.at(i, j) >= 0.0) == first));
+                prop_assert_eq!(bits.share_sign(cols, rows), same);
+            }
         }
     }
 

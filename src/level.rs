@@ -10,7 +10,7 @@
 //! (4-connected) and solid (8-connected) components, no saddle cell and no
 //! cell edge crossed by the contour more than once.
 
-use crate::field::Field;
+use crate::field::{Field, SignBits};
 use crate::ArchmeshError;
 use rayon::prelude::*;
 
@@ -78,14 +78,17 @@ pub fn choose_level(
         )
     };
     let forced = forced_cell(opts, field);
+    let bits = field.sign_bits();
+    let regions = (fluid_components, solid_components);
     let (grid, topology_preserved) = match forced {
         Some(c) => {
             let grid = GridSigns::new(field, c);
-            let keeps = signs_keep_topology(field, &grid, fluid_components, solid_components);
+            let keeps = signs_keep_topology(field, &bits, &grid, regions);
             (grid, keeps)
         }
-        None => auto_cell(field, opts.max_cell_px, fluid_components, solid_components),
+        None => auto_cell(field, &bits, opts.max_cell_px, regions),
     };
+    drop(bits);
     let cell_px = grid.h;
     if !topology_preserved {
         warnings.push(format!(
@@ -156,7 +159,12 @@ fn forced_cell(opts: &LevelOptions, field: &Field) -> Option<f64> {
 
 /// The coarsest power-of-two grid that keeps the topology, with its signs;
 /// the 1 px grid (and whether it keeps it) if none does.
-fn auto_cell(field: &Field, max_cell: f64, fluid: usize, solid: usize) -> (GridSigns, bool) {
+fn auto_cell(
+    field: &Field,
+    bits: &SignBits,
+    max_cell: f64,
+    regions: (usize, usize),
+) -> (GridSigns, bool) {
     // At least 24 cells across the smaller image side, so that the walls are
     // resolved geometrically, not only topologically.
     let limit = (field.width.min(field.height) as f64 / 24.0)
@@ -165,13 +173,13 @@ fn auto_cell(field: &Field, max_cell: f64, fluid: usize, solid: usize) -> (GridS
     let mut level = limit.log2().floor() as i32;
     while level > 0 {
         let grid = GridSigns::new(field, (1u64 << level) as f64);
-        if signs_keep_topology(field, &grid, fluid, solid) {
+        if signs_keep_topology(field, bits, &grid, regions) {
             return (grid, true);
         }
         level -= 1;
     }
     let grid = GridSigns::new(field, 1.0);
-    let keeps = signs_keep_topology(field, &grid, fluid, solid);
+    let keeps = signs_keep_topology(field, bits, &grid, regions);
     (grid, keeps)
 }
 
@@ -211,13 +219,20 @@ pub fn point(i: usize, j: usize, h: f64) -> glam::DVec2 {
 }
 
 pub fn grid_keeps_topology(field: &Field, h: f64, fluid: usize, solid: usize) -> bool {
-    signs_keep_topology(field, &GridSigns::new(field, h), fluid, solid)
+    let grid = GridSigns::new(field, h);
+    signs_keep_topology(field, &field.sign_bits(), &grid, (fluid, solid))
 }
 
-/// [`grid_keeps_topology`] on signs already sampled.
-fn signs_keep_topology(field: &Field, g: &GridSigns, fluid: usize, solid: usize) -> bool {
+/// [`grid_keeps_topology`] on grid signs already sampled, with the pixels'
+/// signs as bits; `regions` are the drawing's fluid and solid components.
+fn signs_keep_topology(
+    field: &Field,
+    bits: &SignBits,
+    g: &GridSigns,
+    (fluid, solid): (usize, usize),
+) -> bool {
     let (gw, gh) = (g.nx + 1, g.ny + 1);
-    if has_saddle(g) || edges_cross_twice(field, g) {
+    if has_saddle(g) || edges_cross_twice(field, bits, g) {
         return false;
     }
     count_components(&g.fluid, gw, gh, true) == fluid
@@ -240,11 +255,11 @@ fn has_saddle(g: &GridSigns) -> bool {
 
 /// True if some grid edge changes sign more than once when F is sampled at
 /// pixel spacing along it (a feature thinner than the cell crosses it).
-fn edges_cross_twice(field: &Field, g: &GridSigns) -> bool {
+fn edges_cross_twice(field: &Field, bits: &SignBits, g: &GridSigns) -> bool {
     let steps = g.h.ceil().max(1.0) as usize;
     let one_sign = |a: glam::DVec2, b: glam::DVec2| {
         let (cols, rows) = field.footprint(a.min(b), a.max(b));
-        field.pixels_share_sign(cols, rows)
+        bits.share_sign(cols, rows)
     };
     let crosses_twice = |a: glam::DVec2, b: glam::DVec2| {
         // Most edges lie in one material: a few sign reads settle them.
