@@ -324,6 +324,9 @@ fn vertex_scaled_jacobian_is_min_of_incident_corners() {
     assert_close!(vsj[0], 1.0, 1e-15);
     let r = mesh_quality(&pts, &quads);
     assert_eq!(r.vertex_scaled_jacobian_min, r.paper.scaled_jacobian.min);
+    // The report's per-vertex values come from the metrics' own pass.
+    let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    assert_eq!(bits(&r.vertex_scaled_jacobian), bits(&vsj));
     // An unused point is NaN and does not affect the minimum.
     let mut pts2 = pts.clone();
     pts2.push(v(100.0, 100.0));

@@ -582,6 +582,13 @@ pub fn corner_sines(p: [DVec2; 4]) -> [f64; 4] {
 
 /// All metrics of one quad (corners counter-clockwise).
 pub fn quad_quality(p: [DVec2; 4]) -> QuadQuality {
+    quality_and_sines(p).0
+}
+
+/// [`quad_quality`] and the corner sines it was made from, which the
+/// per-vertex scaled Jacobian takes its minima of.
+#[inline]
+fn quality_and_sines(p: [DVec2; 4]) -> (QuadQuality, [f64; 4]) {
     let [a1, a2] = principal_axes(&p);
     let (l1, l2) = (a1.length(), a2.length());
     let (aspect_ratio, skew_angle) = if l1 < METRIC_MIN || l2 < METRIC_MIN {
@@ -603,7 +610,7 @@ pub fn quad_quality(p: [DVec2; 4]) -> QuadQuality {
         condition_number = condition_number.max(k);
     }
     let [max_edge_ratio, skew, verdict_scaled_jacobian, verdict_condition] = verdict::all(p);
-    QuadQuality {
+    let quality = QuadQuality {
         aspect_ratio,
         skew_angle,
         scaled_jacobian,
@@ -612,7 +619,8 @@ pub fn quad_quality(p: [DVec2; 4]) -> QuadQuality {
         skew,
         verdict_scaled_jacobian,
         verdict_condition,
-    }
+    };
+    (quality, s)
 }
 
 // ---------------------------------------------------------------------------
@@ -633,31 +641,50 @@ pub fn quad_quality(p: [DVec2; 4]) -> QuadQuality {
 /// Returns one value per point; a point used by no quad gets `NaN`.
 /// Quads referring to a point out of range are skipped.
 pub fn vertex_scaled_jacobian(points: &[DVec2], quads: &[[u32; 4]]) -> Vec<f64> {
-    use std::sync::atomic::{AtomicU64, Ordering};
-    // A minimum is exact whatever the order, so the quads can be visited
-    // in parallel: each point's slot holds its minimum so far as an
-    // order-preserving integer key (u64::MAX: no quad yet).
-    let slots: Vec<AtomicU64> = (0..points.len())
-        .map(|_| AtomicU64::new(u64::MAX))
-        .collect();
+    let minima = VertexMinima::new(points.len());
     quads.par_iter().for_each(|q| {
-        let Some(p) = gather(points, q) else {
-            return;
-        };
-        let s = corner_sines(p);
-        for k in 0..4 {
-            if !s[k].is_nan() {
-                slots[q[k] as usize].fetch_min(order_key(s[k]), Ordering::Relaxed);
-            }
+        if let Some(p) = gather(points, q) {
+            minima.add(q, corner_sines(p));
         }
     });
-    slots
-        .into_iter()
-        .map(|a| match a.into_inner() {
-            u64::MAX => f64::NAN,
-            key => from_order_key(key),
-        })
-        .collect()
+    minima.into_values()
+}
+
+/// Each point's smallest corner sine so far. A minimum is exact whatever
+/// the order, so quads can add theirs in parallel: each slot holds an
+/// order-preserving integer key (u64::MAX: no quad yet).
+struct VertexMinima(Vec<std::sync::atomic::AtomicU64>);
+
+impl VertexMinima {
+    fn new(points: usize) -> Self {
+        VertexMinima(
+            (0..points)
+                .map(|_| std::sync::atomic::AtomicU64::new(u64::MAX))
+                .collect(),
+        )
+    }
+
+    /// Corner k of quad `q` has sine `s[k]` (NaN passed over).
+    #[inline]
+    fn add(&self, q: &[u32; 4], s: [f64; 4]) {
+        for k in 0..4 {
+            if !s[k].is_nan() {
+                self.0[q[k] as usize]
+                    .fetch_min(order_key(s[k]), std::sync::atomic::Ordering::Relaxed);
+            }
+        }
+    }
+
+    /// The minima, NaN where no quad added one.
+    fn into_values(self) -> Vec<f64> {
+        self.0
+            .into_iter()
+            .map(|a| match a.into_inner() {
+                u64::MAX => f64::NAN,
+                key => from_order_key(key),
+            })
+            .collect()
+    }
 }
 
 /// An integer that orders as the (non-NaN) float does: negative floats have
@@ -948,18 +975,22 @@ pub fn try_mesh_quality(
             points: points.len(),
         });
     }
+    // The per-vertex minima take the corner sines of the same pass.
+    let minima = VertexMinima::new(points.len());
     let per_cell: Vec<QuadQuality> = quads
         .par_iter()
         .map(|q| {
-            quad_quality([
+            let (quality, sines) = quality_and_sines([
                 points[q[0] as usize],
                 points[q[1] as usize],
                 points[q[2] as usize],
                 points[q[3] as usize],
-            ])
+            ]);
+            minima.add(q, sines);
+            quality
         })
         .collect();
-    let vsj = vertex_scaled_jacobian(points, quads);
+    let vsj = minima.into_values();
     let vertex_scaled_jacobian_min = vsj
         .iter()
         .copied()
