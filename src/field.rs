@@ -179,19 +179,18 @@ impl Field {
         use rayon::prelude::*;
         let (w, words_per_row) = (self.width, self.width.div_ceil(64));
         let mut words = vec![0u64; words_per_row * self.height];
-        words
-            .par_chunks_mut(words_per_row.max(1))
-            .enumerate()
-            .for_each(|(j, row)| {
-                let pixels = j * w..(j + 1) * w;
-                match &self.values {
-                    Values::Float(v) => set_bits(row, &v[pixels], |v| *v >= 0.0),
-                    Values::Grey { levels, of_level } => {
-                        let fluid = of_level.map(|v| v >= 0.0);
-                        set_bits(row, &levels[pixels], |l| fluid[*l as usize])
-                    }
-                }
-            });
+        let rows = words.par_chunks_mut(words_per_row.max(1)).enumerate();
+        match &self.values {
+            Values::Float(v) => {
+                rows.for_each(|(j, row)| set_bits(row, &v[j * w..][..w], |v| *v >= 0.0))
+            }
+            Values::Grey { levels, of_level } => {
+                let fluid = of_level.map(|v| v >= 0.0);
+                rows.for_each(|(j, row)| {
+                    set_bits(row, &levels[j * w..][..w], |l| fluid[*l as usize])
+                })
+            }
+        }
         SignBits {
             words_per_row,
             words,

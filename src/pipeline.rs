@@ -330,6 +330,8 @@ fn best_variant(
     retries: &mut Vec<String>,
 ) -> Result<Option<Built>, ArchmeshError> {
     let cell_px = grid.h;
+    // The variants differ in their smoothing only: one estimate serves all.
+    refuse_oversized(field, grid, opts)?;
     let mut best: Option<(f64, Variant, Built)> = None;
     let mut built: Vec<BuiltVariant> = Vec::new();
     for variant in variants(cell_px, opts) {
@@ -488,7 +490,6 @@ fn build(
     untangled: &mut Option<SmoothResult>,
 ) -> Result<Built, ArchmeshError> {
     let cell_px = grid.h;
-    refuse_oversized(field, grid, opts)?;
     progress.stage("contour");
     let t = Instant::now();
     // The contouring edits its copy of the signs (pinches, detached regions).
