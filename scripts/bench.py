@@ -27,7 +27,9 @@ throughput in MB/s (``report.json``'s ``writes``; from the 1-thread run, where
 each writer has the core to itself), all writers' MB/s together at 2 threads,
 the speed-up from 1 to 2
 threads per stage, and VTK's check of ``mesh.vtu`` (inverted cells, minimum
-scaled Jacobian, triangles).
+scaled Jacobian, triangles). The polyMesh is written binary, the default;
+one more 1-thread run per family, at the size nearest a million quads,
+writes it as ASCII (``--foam-format ascii``) for that writer's MB/s.
 
 Gmsh meshes the skyline's polygon (the same one that draws the image) with
 its best all-quad route with a boundary layer: the BoundaryLayer field with
@@ -50,6 +52,7 @@ from __future__ import annotations
 
 import argparse
 import hashlib
+import math
 import json
 import os
 import random
@@ -222,7 +225,7 @@ def prepare_inputs(small: bool):
 
 
 # ------------------------------------------------------------ archmesh runs
-def run_archmesh(case: Path, cell: float, out: Path, threads: int) -> dict:
+def run_archmesh(case: Path, cell: float, out: Path, threads: int, extra: tuple = ()) -> dict:
     """One release-binary run; wall time and peak RSS of the process.
 
     The peak comes from /usr/bin/time (its child's wait4 ru_maxrss), not
@@ -234,7 +237,7 @@ def run_archmesh(case: Path, cell: float, out: Path, threads: int) -> dict:
         shutil.rmtree(out)
     rss_file = out.parent / f"{out.name}.rss"
     cmd = ["/usr/bin/time", "-f", "%M", "-o", str(rss_file), str(BIN), "mesh", str(case),
-           "--out", str(out), "--quiet", "--max-cells", "40000000"]
+           "--out", str(out), "--quiet", "--max-cells", "40000000", *extra]
     if "reichstag" in case.name:
         cmd += ["--cell-size", str(cell)]
     env = dict(os.environ, RAYON_NUM_THREADS=str(threads))
@@ -365,6 +368,44 @@ def memory_floor() -> dict:
         raise SystemExit(f"the memory floor run failed: {r['error']}")
     shutil.rmtree(OUT / "runs" / "floor")
     return {"quads": r["report"]["cells"], "peak_rss_bytes": r["peak_rss_bytes"]}
+
+
+def ascii_polymesh_run(rows: list, family: str):
+    """The polyMesh is binary by default; the ASCII writer's own throughput
+    comes from one more 1-thread run, of the family's size nearest a
+    million quads, with --foam-format ascii."""
+    done = [r for r in rows if r["family"] == family and "error" not in r]
+    if not done:
+        return None
+    r = min(done, key=lambda r: abs(math.log(r["quads"] / 1e6)))
+    out = OUT / "runs" / f"{family}_{r['cell_size_m']}_ascii"
+    print(f"archmesh {family} cell {r['cell_size_m']} m, 1 thread, --foam-format ascii", flush=True)
+    run = run_archmesh(ROOT / r["case"], r["cell_size_m"], out, 1, ("--foam-format", "ascii"))
+    if "error" in run:
+        return {"family": family, "cell_size_m": r["cell_size_m"], "error": run["error"]}
+    shutil.rmtree(out)
+    return {
+        "family": family,
+        "cell_size_m": r["cell_size_m"],
+        "quads": run["report"]["cells"],
+        "wall_s": run["wall_s"],
+        "writers": writer_throughput(run["report"]),
+    }
+
+
+def fmt_ascii(ascii_rows: list) -> str:
+    lines = ["", "ASCII polyMesh (--foam-format ascii), 1 thread, each writer alone:", ""]
+    for a in ascii_rows:
+        if "error" in a:
+            lines.append(f"- {a['family']} at {a['cell_size_m']} m: failed ({a['error']})")
+            continue
+        w = a["writers"].get("openfoam", {})
+        lines.append(
+            f"- {a['family']} at {a['cell_size_m']} m, {a['quads']:,} quads: polyMesh "
+            f"{w.get('bytes', 0) / MEGA:.0f} MB at {w.get('mb_per_s') or 0:.0f} MB/s; "
+            f"Fluent ASCII {a['writers'].get('fluent', {}).get('mb_per_s') or 0:.0f} MB/s"
+        )
+    return "\n".join(lines) + "\n"
 
 
 def bench_archmesh(family: str, case: Path, cell: float, floor: dict, repeats: int) -> dict:
@@ -637,6 +678,8 @@ def main() -> int:
     floor = memory_floor()
     repeats = args.repeats if args.repeats is not None else (1 if args.small else 2)
     rows = [bench_archmesh(f, c, cell, floor, repeats) for f, c, cell in prepare_inputs(args.small)]
+    ascii_rows = [ascii_polymesh_run(rows, family) for family in ("reichstag", "skyline")]
+    ascii_rows = [a for a in ascii_rows if a is not None]
     gmsh_rows = []
     previous = OUT / "bench.json"
     if args.reuse_gmsh and previous.exists():
@@ -668,10 +711,11 @@ def main() -> int:
         },
         "small": args.small,
         "runs": rows,
+        "ascii_polymesh": ascii_rows,
         "gmsh": gmsh_rows,
     }
     (OUT / "bench.json").write_text(json.dumps(result, indent=1))
-    table = fmt_table(rows, gmsh_rows) + (
+    table = fmt_table(rows, gmsh_rows) + fmt_ascii(ascii_rows) + (
         f"\nPage cache, {disk['megabytes']} MB of zeros to a new file before the runs: "
         f"{disk['first_pass']:.0f} MB/s, then {disk['second_pass']:.0f} MB/s written again.\n"
         f"Memory floor (the smallest run, {floor['quads']:,} quads): "

@@ -185,6 +185,8 @@ pub struct OutputTable {
     pub formats: Option<Vec<String>>,
     /// Also write a binary Fluent file.
     pub fluent_binary: Option<bool>,
+    /// The polyMesh's encoding: "binary" (default) or "ascii".
+    pub foam_format: Option<String>,
     /// OpenFOAM extrusion thickness, metres.
     pub extrusion: Option<f64>,
     /// Write the runnable OpenFOAM case (see `[openfoam]`).

@@ -5,7 +5,8 @@ use crate::case::CaseFile;
 use crate::paper_layers::PaperStep;
 use crate::settings::{from_case_file, resolve, Overrides, RunSettings};
 use crate::ArchmeshError;
-use clap::{Args, Parser, Subcommand};
+use archmesh_writers::foam::FoamFormat;
+use clap::{Args, Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
 
 #[derive(Debug, Parser)]
@@ -144,6 +145,9 @@ pub struct MeshArgs {
     /// Also write mesh_binary.msh (Fluent binary sections 3010/2013).
     #[arg(long)]
     pub fluent_binary: bool,
+    /// Encoding of the OpenFOAM polyMesh lists. Default binary.
+    #[arg(long, value_enum)]
+    pub foam_format: Option<FoamFormatArg>,
     /// Boundary layers: first-layer height in metres (overrides the case's y+ sizing).
     #[arg(long)]
     pub first_height: Option<f64>,
@@ -192,6 +196,7 @@ impl MeshArgs {
             smoothing_iterations: self.smoothing_iterations,
             formats: self.formats,
             fluent_binary: self.fluent_binary,
+            foam_format: self.foam_format.map(FoamFormatArg::format),
             out_dir: self.out,
             first_height: self.first_height,
             yplus: self.yplus,
@@ -231,4 +236,20 @@ fn parse_paper_step(s: &str) -> Result<PaperStep, String> {
             .parse()
             .map_err(|_| format!("`{size}` in `{s}` is not a step size"))?,
     })
+}
+
+/// `--foam-format`: the polyMesh's encoding.
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub enum FoamFormatArg {
+    Ascii,
+    Binary,
+}
+
+impl FoamFormatArg {
+    fn format(self) -> FoamFormat {
+        match self {
+            FoamFormatArg::Ascii => FoamFormat::Ascii,
+            FoamFormatArg::Binary => FoamFormat::Binary,
+        }
+    }
 }

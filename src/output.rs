@@ -23,6 +23,8 @@ pub struct OutputOptions {
     pub fluent_binary: bool,
     /// OpenFOAM case `openfoam/` with `constant/polyMesh` and `system/`. Default true.
     pub foam: bool,
+    /// Encoding of the polyMesh's lists. Default binary.
+    pub foam_format: foam::FoamFormat,
     /// `mesh.vtu` and `boundary.vtu`. Default true.
     pub vtu: bool,
     /// Also a legacy `mesh.vtk`. Default false.
@@ -41,6 +43,7 @@ impl Default for OutputOptions {
             msh: true,
             fluent_binary: false,
             foam: true,
+            foam_format: foam::FoamFormat::Binary,
             vtu: true,
             legacy_vtk: false,
             extrusion: None,
@@ -381,10 +384,11 @@ pub fn stage_mesh_files(
     let case = dir.join("openfoam");
     if opts.foam {
         let dz = opts.extrusion.unwrap_or_else(|| default_extrusion(model));
+        let format = opts.foam_format;
         for name in foam::POLYMESH_FILES {
             jobs.push((
                 case.join("constant/polyMesh").join(name),
-                Box::new(move |w| foam::write_polymesh_file(faces, name, dz, w)),
+                Box::new(move |w| foam::write_polymesh_file_as(faces, name, dz, format, w)),
             ));
         }
     }

@@ -606,6 +606,68 @@ fn openfoam_case_and_extension_settings_are_checked() {
     run(&extent, &[], "extension.upstream");
     let ground = case("f.toml", "[extension]\nbelow = 10.0\n");
     run(&ground, &[], "extension.below");
+    let encoding = case("g.toml", "[output]\nfoam_format = \"hex\"\n");
+    run(&encoding, &[], "output.foam_format");
+}
+
+/// The `format` entry of a polyMesh file's header.
+fn foam_format_of(file: &Path) -> String {
+    let bytes = std::fs::read(file).unwrap();
+    let head = String::from_utf8_lossy(&bytes[..bytes.len().min(600)]).into_owned();
+    head.lines()
+        .find_map(|l| l.trim().strip_prefix("format"))
+        .map(|v| v.trim().trim_end_matches(';').to_string())
+        .unwrap_or_default()
+}
+
+#[test]
+fn the_polymesh_is_binary_unless_ascii_is_asked_for() {
+    let tmp = scratch("foam-format");
+    let d = tmp.path();
+    let png = box_png(d);
+    let poly = |out: &Path, name: &str| out.join("openfoam/constant/polyMesh").join(name);
+    let mesh = |out: &Path, extra: &[&str]| {
+        let mut args = vec![
+            "mesh",
+            png.to_str().unwrap(),
+            "--pixel-size",
+            "0.1",
+            "--out",
+            out.to_str().unwrap(),
+            "--quiet",
+        ];
+        args.extend_from_slice(extra);
+        let (code, err) = archmesh(&args);
+        assert_eq!(code, 0, "{err}");
+    };
+    let (binary, ascii) = (d.join("binary"), d.join("ascii"));
+    mesh(&binary, &[]);
+    mesh(&ascii, &["--foam-format", "ascii"]);
+    for name in ["points", "faces", "owner", "neighbour"] {
+        assert_eq!(foam_format_of(&poly(&binary, name)), "binary", "{name}");
+        assert_eq!(foam_format_of(&poly(&ascii, name)), "ascii", "{name}");
+    }
+    // The dictionary is text either way, and the same.
+    assert_eq!(
+        std::fs::read(poly(&binary, "boundary")).unwrap(),
+        std::fs::read(poly(&ascii, "boundary")).unwrap()
+    );
+    let case = d.join("ascii.toml");
+    std::fs::write(
+        &case,
+        "image = \"box.png\"\npixel_size = 0.1\n[output]\nfoam_format = \"ascii\"\n",
+    )
+    .unwrap();
+    let from_case = d.join("from_case");
+    let (code, err) = archmesh(&[
+        "mesh",
+        case.to_str().unwrap(),
+        "--out",
+        from_case.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(foam_format_of(&poly(&from_case, "faces")), "ascii");
 }
 
 #[test]

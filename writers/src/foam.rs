@@ -10,6 +10,13 @@
 //! each patch's faces, then `frontAndBack` (all back faces, then all front
 //! faces, by cell). One function per file, each writing to `impl Write`; the
 //! caller places them in `constant/polyMesh/`.
+//!
+//! Two encodings ([`FoamFormat`]): ASCII, and OpenFOAM's binary, in which
+//! each list is its length, then `(`, the raw little-endian values (32-bit
+//! labels, 64-bit scalars, as the header's `arch` entry says) and `)`. In
+//! binary the faces are a `faceCompactList`: the offsets of the faces'
+//! first nodes (one more than there are faces), then all nodes. Both
+//! encodings list the same values in the same order (the iterators below).
 
 use crate::facemesh::FaceMesh;
 use crate::model::PatchKind;
@@ -35,16 +42,71 @@ pub fn patch_type(kind: PatchKind) -> &'static str {
     }
 }
 
+/// How the polyMesh's `points`, `faces`, `owner` and `neighbour` are
+/// encoded; `boundary` is a dictionary and always text.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum FoamFormat {
+    /// Text, one value or tuple a line.
+    Ascii,
+    /// OpenFOAM's binary lists: a third of the text's size for the faces
+    /// and no number formatting. OpenFOAM reads it on any machine of the
+    /// same byte order (the header names it). The default.
+    #[default]
+    Binary,
+}
+
+impl FoamFormat {
+    fn word(self) -> &'static str {
+        match self {
+            FoamFormat::Ascii => "ascii",
+            FoamFormat::Binary => "binary",
+        }
+    }
+}
+
+/// The binary header's `arch` entry: what the raw values are.
+const ARCH: &str = "LSB;label=32;scalar=64";
+
 /// Total face count of the extruded mesh: 2D faces + front + back.
 pub fn n_faces(mesh: &FaceMesh<'_>) -> usize {
     mesh.faces().len() + 2 * mesh.n_cells()
 }
 
+/// The file's banner and `FoamFile` dictionary.
+struct Header<'a> {
+    format: FoamFormat,
+    class: &'a str,
+    object: &'a str,
+    note: Option<&'a str>,
+}
+
 fn header<W: Write + ?Sized>(o: &mut Out<'_, W>, class: &str, object: &str, note: Option<&str>) {
+    write_header(
+        o,
+        &Header {
+            format: FoamFormat::Ascii,
+            class,
+            object,
+            note,
+        },
+    );
+}
+
+fn write_header<W: Write + ?Sized>(o: &mut Out<'_, W>, h: &Header<'_>) {
+    let (class, object, note) = (h.class, h.object, h.note);
     o.str("/*--------------------------------*- C++ -*----------------------------------*\\\n");
     o.str("  Written by archmesh-writers\n");
     o.str("\\*---------------------------------------------------------------------------*/\n");
-    o.str("FoamFile\n{\n    version     2.0;\n    format      ascii;\n    class       ");
+    o.str("FoamFile\n{\n    version     2.0;\n    format      ");
+    o.str(h.format.word());
+    o.str(";\n");
+    if h.format == FoamFormat::Binary {
+        o.str("    arch        \"");
+        o.str(ARCH);
+        o.str("\";\n");
+    }
+    o.str("    class       ");
     o.str(class);
     o.str(";\n");
     if let Some(note) = note {
@@ -73,27 +135,67 @@ fn footer<W: Write + ?Sized>(o: &mut Out<'_, W>) {
     o.str(")\n\n// ************************************************************************* //\n");
 }
 
+/// The 3D points: the 2D points at z = 0, then at z = `dz`.
+fn points_3d<'m>(mesh: &'m FaceMesh<'_>, dz: f64) -> impl Iterator<Item = [f64; 3]> + 'm {
+    [0.0, dz]
+        .into_iter()
+        .flat_map(move |z| mesh.mesh().points.iter().map(move |p| [p[0], p[1], z]))
+}
+
+/// The faces' nodes in polyMesh face order: the 2D faces extruded, the back
+/// faces, the front faces.
+fn face_nodes<'m>(mesh: &'m FaceMesh<'_>) -> impl Iterator<Item = [u32; 4]> + 'm {
+    let n = mesh.n_points() as u32;
+    let cells = 0..mesh.n_cells() as u32;
+    let sides = mesh.faces().iter().map(move |f| {
+        let [a, b] = f.nodes;
+        [a, b, b + n, a + n]
+    });
+    let back = cells.clone().map(|c| {
+        let [v0, v1, v2, v3] = mesh.cell(c);
+        [v0, v3, v2, v1]
+    });
+    let front = cells.map(move |c| mesh.cell(c).map(|x| x + n));
+    sides.chain(back).chain(front)
+}
+
+/// The owner cell of every face (front and back faces: their cell).
+fn owners<'m>(mesh: &'m FaceMesh<'_>) -> impl Iterator<Item = u32> + 'm {
+    let cells = 0..mesh.n_cells() as u32;
+    mesh.faces()
+        .iter()
+        .map(|f| f.owner)
+        .chain(cells.clone())
+        .chain(cells)
+}
+
+/// The neighbour cell of every internal face.
+fn neighbours<'m>(mesh: &'m FaceMesh<'_>) -> impl Iterator<Item = u32> + 'm {
+    // Internal faces always have a neighbour; 0 is unreachable filler.
+    mesh.internal_faces()
+        .iter()
+        .map(|f| f.neighbour.unwrap_or(0))
+}
+
 /// `points`: 2N points, the 2D points at z = 0 then at z = `dz` (metres).
 pub fn write_points<W: Write + ?Sized>(mesh: &FaceMesh<'_>, dz: f64, w: &mut W) -> io::Result<()> {
     let mut o = Out::new(w);
     header(&mut o, "vectorField", "points", None);
     o.dec(2 * mesh.n_points() as u64);
     o.str("\n(\n");
-    for z in [0.0, dz] {
-        for p in &mesh.mesh().points {
-            o.byte(b'(');
-            o.f64(p[0]);
-            o.byte(b' ');
-            o.f64(p[1]);
-            o.byte(b' ');
-            if z == 0.0 {
-                o.byte(b'0');
-            } else {
-                o.f64(z);
-            }
-            o.str(")\n");
-            o.maybe_flush()?;
+    for [x, y, z] in points_3d(mesh, dz) {
+        o.byte(b'(');
+        o.f64(x);
+        o.byte(b' ');
+        o.f64(y);
+        o.byte(b' ');
+        if z == 0.0 {
+            o.byte(b'0');
+        } else {
+            o.f64(z);
         }
+        o.str(")\n");
+        o.maybe_flush()?;
     }
     footer(&mut o);
     o.finish()
@@ -111,49 +213,40 @@ fn quad<W: Write + ?Sized>(o: &mut Out<'_, W>, v: [u32; 4]) {
 
 /// `faces`: every face as `4(a b c d)`, in polyMesh face order.
 pub fn write_faces<W: Write + ?Sized>(mesh: &FaceMesh<'_>, w: &mut W) -> io::Result<()> {
-    let n = mesh.n_points() as u32;
     let mut o = Out::new(w);
     header(&mut o, "faceList", "faces", None);
     o.dec(n_faces(mesh) as u64);
     o.str("\n(\n");
-    for f in mesh.faces() {
-        let [a, b] = f.nodes;
-        quad(&mut o, [a, b, b + n, a + n]);
-        o.maybe_flush()?;
-    }
-    for c in 0..mesh.n_cells() as u32 {
-        let [v0, v1, v2, v3] = mesh.cell(c);
-        quad(&mut o, [v0, v3, v2, v1]);
-        o.maybe_flush()?;
-    }
-    for c in 0..mesh.n_cells() as u32 {
-        let v = mesh.cell(c);
-        quad(&mut o, v.map(|x| x + n));
+    for f in face_nodes(mesh) {
+        quad(&mut o, f);
         o.maybe_flush()?;
     }
     footer(&mut o);
     o.finish()
 }
 
+/// A list of labels, one a line.
+fn write_labels<W: Write + ?Sized>(
+    o: &mut Out<'_, W>,
+    len: usize,
+    labels: impl Iterator<Item = u32>,
+) -> io::Result<()> {
+    o.dec(len as u64);
+    o.str("\n(\n");
+    for l in labels {
+        o.dec(l as u64);
+        o.byte(b'\n');
+        o.maybe_flush()?;
+    }
+    footer(o);
+    Ok(())
+}
+
 /// `owner`: owner cell of every face (front and back faces: their cell).
 pub fn write_owner<W: Write + ?Sized>(mesh: &FaceMesh<'_>, w: &mut W) -> io::Result<()> {
     let mut o = Out::new(w);
     header(&mut o, "labelList", "owner", Some(&size_note(mesh)));
-    o.dec(n_faces(mesh) as u64);
-    o.str("\n(\n");
-    for f in mesh.faces() {
-        o.dec(f.owner as u64);
-        o.byte(b'\n');
-        o.maybe_flush()?;
-    }
-    for _ in 0..2 {
-        for c in 0..mesh.n_cells() as u64 {
-            o.dec(c);
-            o.byte(b'\n');
-            o.maybe_flush()?;
-        }
-    }
-    footer(&mut o);
+    write_labels(&mut o, n_faces(mesh), owners(mesh))?;
     o.finish()
 }
 
@@ -161,16 +254,133 @@ pub fn write_owner<W: Write + ?Sized>(mesh: &FaceMesh<'_>, w: &mut W) -> io::Res
 pub fn write_neighbour<W: Write + ?Sized>(mesh: &FaceMesh<'_>, w: &mut W) -> io::Result<()> {
     let mut o = Out::new(w);
     header(&mut o, "labelList", "neighbour", Some(&size_note(mesh)));
-    o.dec(mesh.n_internal() as u64);
-    o.str("\n(\n");
-    for f in mesh.internal_faces() {
-        // Internal faces always have a neighbour; 0 is unreachable filler.
-        o.dec(f.neighbour.unwrap_or(0) as u64);
-        o.byte(b'\n');
-        o.maybe_flush()?;
-    }
-    footer(&mut o);
+    write_labels(&mut o, mesh.n_internal(), neighbours(mesh))?;
     o.finish()
+}
+
+/// The binary encoding: each writer lists the same values as its ASCII
+/// twin above, raw.
+mod binary {
+    use super::*;
+
+    /// The largest label a 32-bit label file can hold.
+    const LABEL_MAX: u64 = i32::MAX as u64;
+
+    fn too_large(what: &str, value: u64) -> io::Error {
+        io::Error::new(
+            io::ErrorKind::InvalidInput,
+            format!(
+                "the mesh's {what} ({value}) exceed OpenFOAM's 32-bit labels; write fewer cells"
+            ),
+        )
+    }
+
+    /// The header, then a raw list's opening: its length and `(`.
+    fn open<W: Write + ?Sized>(o: &mut Out<'_, W>, h: &Header<'_>, len: usize) {
+        write_header(o, h);
+        open_list(o, len);
+    }
+
+    fn open_list<W: Write + ?Sized>(o: &mut Out<'_, W>, len: usize) {
+        o.dec(len as u64);
+        o.str("\n(");
+    }
+
+    fn close_list<W: Write + ?Sized>(o: &mut Out<'_, W>) {
+        o.str(")\n");
+    }
+
+    fn end<W: Write + ?Sized>(mut o: Out<'_, W>) -> io::Result<()> {
+        o.str(
+            "\n// ************************************************************************* //\n",
+        );
+        o.finish()
+    }
+
+    fn head<'a>(class: &'a str, object: &'a str, note: Option<&'a str>) -> Header<'a> {
+        Header {
+            format: FoamFormat::Binary,
+            class,
+            object,
+            note,
+        }
+    }
+
+    fn labels<W: Write + ?Sized>(
+        o: &mut Out<'_, W>,
+        values: impl Iterator<Item = u32>,
+    ) -> io::Result<()> {
+        for v in values {
+            o.bytes(&(v as i32).to_le_bytes());
+            o.maybe_flush()?;
+        }
+        Ok(())
+    }
+
+    pub(super) fn points<W: Write + ?Sized>(
+        mesh: &FaceMesh<'_>,
+        dz: f64,
+        w: &mut W,
+    ) -> io::Result<()> {
+        let mut o = Out::new(w);
+        open(
+            &mut o,
+            &head("vectorField", "points", None),
+            2 * mesh.n_points(),
+        );
+        for p in points_3d(mesh, dz) {
+            for x in p {
+                o.bytes(&x.to_le_bytes());
+            }
+            o.maybe_flush()?;
+        }
+        close_list(&mut o);
+        end(o)
+    }
+
+    pub(super) fn faces<W: Write + ?Sized>(mesh: &FaceMesh<'_>, w: &mut W) -> io::Result<()> {
+        let n = n_faces(mesh);
+        let nodes = 4 * n as u64;
+        if nodes > LABEL_MAX {
+            return Err(too_large("face nodes", nodes));
+        }
+        let mut o = Out::new(w);
+        open(&mut o, &head("faceCompactList", "faces", None), n + 1);
+        labels(&mut o, (0..=n as u32).map(|f| 4 * f))?;
+        close_list(&mut o);
+        o.byte(b'\n');
+        open_list(&mut o, 4 * n);
+        labels(&mut o, face_nodes(mesh).flatten())?;
+        close_list(&mut o);
+        end(o)
+    }
+
+    fn label_file<W: Write + ?Sized>(
+        mesh: &FaceMesh<'_>,
+        object: &str,
+        len: usize,
+        values: impl Iterator<Item = u32>,
+        w: &mut W,
+    ) -> io::Result<()> {
+        let points = 2 * mesh.n_points() as u64;
+        if points > LABEL_MAX {
+            return Err(too_large("points", points));
+        }
+        let note = size_note(mesh);
+        let mut o = Out::new(w);
+        open(&mut o, &head("labelList", object, Some(&note)), len);
+        labels(&mut o, values)?;
+        close_list(&mut o);
+        end(o)
+    }
+
+    pub(super) fn owner<W: Write + ?Sized>(mesh: &FaceMesh<'_>, w: &mut W) -> io::Result<()> {
+        label_file(mesh, "owner", n_faces(mesh), owners(mesh), w)
+    }
+
+    pub(super) fn neighbour<W: Write + ?Sized>(mesh: &FaceMesh<'_>, w: &mut W) -> io::Result<()> {
+        label_file(mesh, "neighbour", mesh.n_internal(), neighbours(mesh), w)
+    }
 }
 
 fn patch_entry<W: Write + ?Sized>(
@@ -221,14 +431,35 @@ pub fn write_boundary<W: Write + ?Sized>(mesh: &FaceMesh<'_>, w: &mut W) -> io::
     o.finish()
 }
 
-/// Writes polyMesh file `name` (one of [`POLYMESH_FILES`]); `dz` in metres is
-/// used only by `points`. Unknown names are an `InvalidInput` error.
+/// Writes polyMesh file `name` (one of [`POLYMESH_FILES`]) as ASCII; `dz`
+/// in metres is used only by `points`. Unknown names are an `InvalidInput`
+/// error.
 pub fn write_polymesh_file<W: Write + ?Sized>(
     mesh: &FaceMesh<'_>,
     name: &str,
     dz: f64,
     w: &mut W,
 ) -> io::Result<()> {
+    write_polymesh_file_as(mesh, name, dz, FoamFormat::Ascii, w)
+}
+
+/// [`write_polymesh_file`] in either encoding (`boundary` is text in both).
+pub fn write_polymesh_file_as<W: Write + ?Sized>(
+    mesh: &FaceMesh<'_>,
+    name: &str,
+    dz: f64,
+    format: FoamFormat,
+    w: &mut W,
+) -> io::Result<()> {
+    if format == FoamFormat::Binary {
+        match name {
+            "points" => return binary::points(mesh, dz, w),
+            "faces" => return binary::faces(mesh, w),
+            "owner" => return binary::owner(mesh, w),
+            "neighbour" => return binary::neighbour(mesh, w),
+            _ => {}
+        }
+    }
     match name {
         "points" => write_points(mesh, dz, w),
         "faces" => write_faces(mesh, w),

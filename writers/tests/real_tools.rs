@@ -1,5 +1,6 @@
 //! Runs OpenFOAM's own tools on what we write, when they are on PATH:
-//! `checkMesh` on our polyMesh, and `fluentMeshToFoam` + `checkMesh` on our
+//! `checkMesh` on our polyMesh (ASCII, and binary with the same figures),
+//! and `fluentMeshToFoam` + `checkMesh` on our
 //! ASCII Fluent file. Without them the test prints "SKIPPED: checkMesh not
 //! found", unless ARCHMESH_REQUIRE_TOOLS=1, when it fails instead.
 //!
@@ -48,12 +49,48 @@ fn check_mesh(case: &Path, n_cells: usize) -> String {
     log
 }
 
+/// A case whose polyMesh is written in OpenFOAM's binary encoding.
+fn write_binary_case(m: &archmesh_writers::Mesh2d, case: &Path) {
+    use archmesh_writers::foam::{self, FoamFormat};
+    let fm = m.validate().expect("test mesh is valid");
+    let poly = case.join("constant/polyMesh");
+    std::fs::create_dir_all(&poly).expect("mkdir");
+    std::fs::create_dir_all(case.join("system")).expect("mkdir");
+    for name in foam::POLYMESH_FILES {
+        let mut bytes = Vec::new();
+        foam::write_polymesh_file_as(&fm, name, DZ, FoamFormat::Binary, &mut bytes).expect("foam");
+        std::fs::write(poly.join(name), bytes).expect("polyMesh file");
+    }
+    for (rel, text) in foam::system_files() {
+        std::fs::write(case.join(rel), text).expect("system file");
+    }
+}
+
+/// checkMesh's figures from its mesh statistics on: counts, bounding box,
+/// aspect ratio, areas, volumes, non-orthogonality, skewness (the lines
+/// naming the case or the time left out).
+fn mesh_figures(log: &str) -> Vec<&str> {
+    log.lines()
+        .skip_while(|l| !l.contains("Mesh stats"))
+        .filter(|l| l.chars().any(|c| c.is_ascii_digit()))
+        .filter(|l| !l.contains("Time") && !l.contains("time") && !l.contains("Case"))
+        .collect()
+}
+
 fn check_case(tag: &str, m: &archmesh_writers::Mesh2d) {
     let scratch = common::scratch_dir(tag);
     let dir = scratch.path();
     common::write_all(m, dir, DZ);
     let n = m.cells.len();
     let log = check_mesh(&dir.join("openfoam"), n);
+    // The binary encoding of the same polyMesh: OpenFOAM must read the
+    // same mesh from it, to the last digit of every figure checkMesh prints.
+    let binary = dir.join("openfoam_binary");
+    write_binary_case(m, &binary);
+    let binary_log = check_mesh(&binary, n);
+    let figures = mesh_figures(&log);
+    assert!(figures.len() >= 10, "checkMesh printed its figures:\n{log}");
+    assert_eq!(mesh_figures(&binary_log), figures);
     for p in &m.patches {
         assert!(
             log.contains(&format!("    {}", p.name)),
