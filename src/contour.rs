@@ -159,10 +159,10 @@ struct Builder<'a> {
 impl Builder<'_> {
     fn build(&self) -> QuadMesh {
         let (nx, ny) = (self.g.nx, self.g.ny);
-        // Active cells: some corner produces a quad.
-        let active: Vec<bool> = (0..nx * ny)
+        // Active cells, ascending: some corner produces a quad.
+        let active_cells: Vec<usize> = (0..nx * ny)
             .into_par_iter()
-            .map(|k| {
+            .filter(|&k| {
                 let (i, j) = (k % nx, k / nx);
                 [(i, j), (i + 1, j), (i, j + 1), (i + 1, j + 1)]
                     .iter()
@@ -170,18 +170,15 @@ impl Builder<'_> {
             })
             .collect();
         let mut index = vec![u32::MAX; nx * ny];
-        let mut active_cells = Vec::new();
-        for (k, &a) in active.iter().enumerate() {
-            if a {
-                index[k] = active_cells.len() as u32;
-                active_cells.push(k);
-            }
+        for (n, &k) in active_cells.iter().enumerate() {
+            index[k] = n as u32;
         }
-        let placed: Vec<(DVec2, PointTag)> = active_cells
+        // Unzipped by rayon, in order: a serial unzip of the placed
+        // vertices was a twelfth of the stage.
+        let (points, tags) = active_cells
             .par_iter()
             .map(|&k| self.vertex(k % nx, k / nx))
-            .collect();
-        let (points, tags) = placed.into_iter().unzip();
+            .unzip();
         let quads = self.quads(&index);
         QuadMesh {
             points,
