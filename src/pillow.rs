@@ -19,6 +19,7 @@
 use crate::mesh::{PointTag, QuadMesh};
 use crate::topology::BoundaryRing;
 use glam::DVec2;
+use rayon::prelude::*;
 
 /// A boundary edge lies on a wall unless both ends share a frame side.
 pub fn is_wall_edge(tags: &[PointTag], a: u32, b: u32) -> bool {
@@ -261,13 +262,20 @@ pub fn pillow(
     let blocks = corner_blocks(mesh, ring, distances, scale, offsets, first_block_point);
     let block_points: usize = blocks.iter().map(|b| b.points.len()).sum();
     let new_points = stacked + block_points;
+    // The copies of the old mesh are made by rayon, in order: most of
+    // their time is the first touch of the new pages, which two threads
+    // share (serial, the copies and the quads' renumbering below were half
+    // the clean-up layer's time at 4.6M quads).
     let mut points = Vec::with_capacity(mesh.points.len() + new_points);
-    points.extend_from_slice(&mesh.points);
+    points.par_extend(mesh.points.par_iter().copied());
     let mut tags = Vec::with_capacity(mesh.tags.len() + new_points);
-    tags.extend_from_slice(&mesh.tags);
+    tags.par_extend(mesh.tags.par_iter().copied());
     let mut owner = Vec::with_capacity(new_points);
     // dup[v] = index of v¹ (layers follow consecutively); u32::MAX if none.
-    let mut dup = vec![u32::MAX; mesh.points.len()];
+    let mut dup: Vec<u32> = (0..mesh.points.len())
+        .into_par_iter()
+        .map(|_| u32::MAX)
+        .collect();
     for (v, off) in offsets.iter() {
         dup[v] = points.len() as u32;
         for p in stack(mesh.points[v], off, distances, scale[v]) {
@@ -302,9 +310,9 @@ pub fn pillow(
         .count();
     let new_quads = (wall_edges + blocks.len() * n_layers) * n_layers;
     let mut quads = Vec::with_capacity(mesh.quads.len() + new_quads);
-    quads.extend(mesh.quads.iter().map(|c| c.map(outer)));
+    quads.par_extend(mesh.quads.par_iter().map(|c| c.map(outer)));
     let mut layer = Vec::with_capacity(quads.capacity());
-    layer.resize(mesh.quads.len(), 0u32);
+    layer.par_extend((0..mesh.quads.len()).into_par_iter().map(|_| 0u32));
     let mut wall_edge = Vec::with_capacity(new_quads);
     let at = |v: u32, k: usize| {
         if k == 0 {

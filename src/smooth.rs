@@ -295,6 +295,7 @@ fn cleanup_layer(mesh: &QuadMesh, ring: &BoundaryRing, opts: &SmoothOptions) -> 
     let fraction = opts.cleanup_fraction;
     let offsets = wall_offsets(mesh, ring);
     let mut scale: Vec<f64> = (0..mesh.points.len())
+        .into_par_iter()
         .map(|v| {
             let (p, w) = (ring.prev[v], ring.next[v]);
             if p == u32::MAX {
