@@ -10,25 +10,64 @@ pub struct PointQuads {
 }
 
 impl PointQuads {
+    /// The map, built in parallel over ranges of points: each range counts
+    /// and then fills its own rows from one pass over all quads in order,
+    /// so every row lists its quads ascending (a quad with a point twice,
+    /// twice), whatever the number of ranges. Serial, the build was the
+    /// run's longest stretch on one core (0.3 s at 4.6M quads over its
+    /// builds); each range reads all the quads but writes only its rows.
     pub fn new(mesh: &QuadMesh) -> Self {
+        use rayon::prelude::*;
         let n = mesh.points.len();
+        let ranges = rayon::current_num_threads().clamp(1, 64);
+        let rows = n.div_ceil(ranges).max(1);
         let mut offsets = vec![0u32; n + 1];
-        for c in &mesh.quads {
-            for &v in c {
-                offsets[v as usize + 1] += 1;
-            }
-        }
+        // Counts, each range into its own rows (shifted by one: offsets[v + 1]).
+        offsets[1..]
+            .par_chunks_mut(rows)
+            .enumerate()
+            .for_each(|(r, counts)| {
+                let first = r * rows;
+                for c in &mesh.quads {
+                    for &v in c {
+                        if let Some(k) = (v as usize).checked_sub(first) {
+                            if let Some(count) = counts.get_mut(k) {
+                                *count += 1;
+                            }
+                        }
+                    }
+                }
+            });
         for i in 0..n {
             offsets[i + 1] += offsets[i];
         }
-        let mut fill = offsets.clone();
         let mut quads = vec![0u32; offsets[n] as usize];
-        for (q, c) in mesh.quads.iter().enumerate() {
-            for &v in c {
-                quads[fill[v as usize] as usize] = q as u32;
-                fill[v as usize] += 1;
-            }
+        // Each range's rows are one contiguous run of `quads`.
+        let mut runs: Vec<(usize, &mut [u32])> = Vec::with_capacity(ranges);
+        let mut rest: &mut [u32] = &mut quads;
+        for r in 0..n.div_ceil(rows) {
+            let (first, last) = (r * rows, ((r + 1) * rows).min(n));
+            let len = (offsets[last] - offsets[first]) as usize;
+            let (run, tail) = rest.split_at_mut(len);
+            runs.push((first, run));
+            rest = tail;
         }
+        let offsets_ref = &offsets;
+        runs.into_par_iter().for_each(|(first, run)| {
+            let last = (first + rows).min(n);
+            let base = offsets_ref[first];
+            let mut fill: Vec<u32> = offsets_ref[first..last].iter().map(|&o| o - base).collect();
+            for (q, c) in mesh.quads.iter().enumerate() {
+                for &v in c {
+                    if let Some(k) = (v as usize).checked_sub(first) {
+                        if let Some(slot) = fill.get_mut(k) {
+                            run[*slot as usize] = q as u32;
+                            *slot += 1;
+                        }
+                    }
+                }
+            }
+        });
         PointQuads { offsets, quads }
     }
 
@@ -214,6 +253,39 @@ mod tests {
                 let (i, j) = (v % 13, v / 13);
                 let near = seeds.iter().any(|&(a, b)| i.abs_diff(a).max(j.abs_diff(b)) <= rings);
                 prop_assert_eq!(marked, near, "point ({}, {})", i, j);
+            }
+        }
+
+        /// The parallel build lists, for every point, the quads that have
+        /// it as a corner, ascending and once per corner, as one serial
+        /// pass over the quads does; on 1, 2, 3 and 5 threads (ranges of
+        /// every size, the last one short or empty).
+        #[test]
+        fn the_point_quads_are_those_of_a_serial_pass(
+            points in 1usize..40,
+            corners in proptest::collection::vec(0u32..40, 0..160),
+        ) {
+            let quads: Vec<[u32; 4]> = corners
+                .chunks_exact(4)
+                .map(|c| [c[0], c[1], c[2], c[3]].map(|v| v % points as u32))
+                .collect();
+            let mesh = QuadMesh {
+                points: vec![glam::DVec2::ZERO; points],
+                tags: vec![crate::mesh::PointTag::INTERIOR; points],
+                quads,
+            };
+            let mut expected = vec![Vec::new(); points];
+            for (q, c) in mesh.quads.iter().enumerate() {
+                for &v in c {
+                    expected[v as usize].push(q as u32);
+                }
+            }
+            for threads in [1, 2, 3, 5] {
+                let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+                let around = pool.install(|| PointQuads::new(&mesh));
+                for (v, want) in expected.iter().enumerate() {
+                    prop_assert_eq!(around.of(v as u32), want.as_slice(), "point {} on {} threads", v, threads);
+                }
             }
         }
     }
