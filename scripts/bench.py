@@ -602,7 +602,7 @@ def fmt_table(rows, gmsh_rows) -> str:
             + f" | {r['speedup_parallel_stages']:.2f} | {r['identical_1_vs_2_threads']}"
             + f" | {r['vtk']['inverted']} | {r['vtk']['min_scaled_jacobian']:.3f} |"
         )
-    lines += ["", "| Gmsh route | cell m | archmesh quads | archmesh q/s | Gmsh status | Gmsh elements | Gmsh s | Gmsh el/s | Gmsh triangles | Gmsh inverted | Gmsh min SJ | ratio |", "|" + "---|" * 11]
+    lines += ["", "| Gmsh route | cell m | archmesh quads | archmesh q/s | Gmsh status | Gmsh elements | Gmsh s | Gmsh el/s | Gmsh triangles | Gmsh inverted | Gmsh min SJ | ratio |", "|" + "---|" * 12]
     for g in gmsh_rows:
         ours = g["ours"]
         if g.get("status") != "ok":
