@@ -122,6 +122,23 @@ fn check_case(tag: &str, m: &archmesh_writers::Mesh2d) {
     }
 }
 
+/// The two-quad mesh's left cell alone: no internal face, so `neighbour`
+/// is an empty list (in binary, its length and no parentheses).
+fn one_quad() -> archmesh_writers::Mesh2d {
+    let mut m = common::two_quads();
+    m.points.truncate(5);
+    m.points.remove(2);
+    m.cells = vec![[0, 1, 3, 2]];
+    m.cell_zone = vec![0];
+    let e = |a, b, patch| archmesh_writers::BoundaryEdge {
+        nodes: [a, b],
+        patch,
+    };
+    m.boundary = vec![e(0, 1, 0), e(3, 2, 0), e(2, 0, 1), e(1, 3, 2)];
+    m.cell_fields[0].values = vec![1.0];
+    m
+}
+
 #[test]
 fn openfoam_accepts_our_meshes() {
     let missing = if on_path("checkMesh").is_none() || on_path("fluentMeshToFoam").is_none() {
@@ -137,6 +154,7 @@ fn openfoam_accepts_our_meshes() {
         println!("{why}");
         return;
     }
+    check_case("one_quad", &one_quad());
     check_case("two_quads", &common::two_quads());
     check_case("grid", &common::jittered_grid());
 }
