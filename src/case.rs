@@ -186,7 +186,7 @@ pub struct OutputTable {
     /// Also write a binary Fluent file.
     pub fluent_binary: Option<bool>,
     /// The polyMesh's encoding: "binary" (default) or "ascii".
-    pub foam_format: Option<String>,
+    pub foam_format: Option<archmesh_writers::foam::FoamFormat>,
     /// OpenFOAM extrusion thickness, metres.
     pub extrusion: Option<f64>,
     /// Write the runnable OpenFOAM case (see `[openfoam]`).

@@ -256,29 +256,13 @@ fn check_core(core: &CoreOptions) -> Result<(), ArchmeshError> {
     Ok(())
 }
 
-/// The case's `output.foam_format`: "binary" (the default) or "ascii".
-fn foam_format_of(word: Option<&str>) -> Result<archmesh_writers::foam::FoamFormat, ArchmeshError> {
-    use archmesh_writers::foam::FoamFormat;
-    match word {
-        None | Some("binary") => Ok(FoamFormat::Binary),
-        Some("ascii") => Ok(FoamFormat::Ascii),
-        Some(other) => Err(ArchmeshError::Option {
-            key: "output.foam_format".into(),
-            why: format!("`{other}` is not an encoding; use \"binary\" or \"ascii\""),
-        }),
-    }
-}
-
 fn output_options(
     t: &crate::case::OutputTable,
     o: &Overrides,
 ) -> Result<OutputOptions, ArchmeshError> {
     let mut out = OutputOptions {
         fluent_binary: o.fluent_binary || t.fluent_binary.unwrap_or(false),
-        foam_format: match o.foam_format {
-            Some(f) => f,
-            None => foam_format_of(t.foam_format.as_deref())?,
-        },
+        foam_format: o.foam_format.or(t.foam_format).unwrap_or_default(),
         extrusion: t.extrusion,
         ..Default::default()
     };

@@ -44,7 +44,7 @@ pub fn patch_type(kind: PatchKind) -> &'static str {
 
 /// How the polyMesh's `points`, `faces`, `owner` and `neighbour` are
 /// encoded; `boundary` is a dictionary and always text.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum FoamFormat {
     /// Text, one value or tuple a line.
@@ -73,35 +73,22 @@ pub fn n_faces(mesh: &FaceMesh<'_>) -> usize {
     mesh.faces().len() + 2 * mesh.n_cells()
 }
 
-/// The file's banner and `FoamFile` dictionary.
-struct Header<'a> {
+/// The file's banner and `FoamFile` dictionary; binary files name what
+/// their raw values are (`arch`).
+fn header<W: Write + ?Sized>(
+    o: &mut Out<'_, W>,
     format: FoamFormat,
-    class: &'a str,
-    object: &'a str,
-    note: Option<&'a str>,
-}
-
-fn header<W: Write + ?Sized>(o: &mut Out<'_, W>, class: &str, object: &str, note: Option<&str>) {
-    write_header(
-        o,
-        &Header {
-            format: FoamFormat::Ascii,
-            class,
-            object,
-            note,
-        },
-    );
-}
-
-fn write_header<W: Write + ?Sized>(o: &mut Out<'_, W>, h: &Header<'_>) {
-    let (class, object, note) = (h.class, h.object, h.note);
+    class: &str,
+    object: &str,
+    note: Option<&str>,
+) {
     o.str("/*--------------------------------*- C++ -*----------------------------------*\\\n");
     o.str("  Written by archmesh-writers\n");
     o.str("\\*---------------------------------------------------------------------------*/\n");
     o.str("FoamFile\n{\n    version     2.0;\n    format      ");
-    o.str(h.format.word());
+    o.str(format.word());
     o.str(";\n");
-    if h.format == FoamFormat::Binary {
+    if format == FoamFormat::Binary {
         o.str("    arch        \"");
         o.str(ARCH);
         o.str("\";\n");
@@ -180,7 +167,7 @@ fn neighbours<'m>(mesh: &'m FaceMesh<'_>) -> impl Iterator<Item = u32> + 'm {
 /// `points`: 2N points, the 2D points at z = 0 then at z = `dz` (metres).
 pub fn write_points<W: Write + ?Sized>(mesh: &FaceMesh<'_>, dz: f64, w: &mut W) -> io::Result<()> {
     let mut o = Out::new(w);
-    header(&mut o, "vectorField", "points", None);
+    header(&mut o, FoamFormat::Ascii, "vectorField", "points", None);
     o.dec(2 * mesh.n_points() as u64);
     o.str("\n(\n");
     for [x, y, z] in points_3d(mesh, dz) {
@@ -214,7 +201,7 @@ fn quad<W: Write + ?Sized>(o: &mut Out<'_, W>, v: [u32; 4]) {
 /// `faces`: every face as `4(a b c d)`, in polyMesh face order.
 pub fn write_faces<W: Write + ?Sized>(mesh: &FaceMesh<'_>, w: &mut W) -> io::Result<()> {
     let mut o = Out::new(w);
-    header(&mut o, "faceList", "faces", None);
+    header(&mut o, FoamFormat::Ascii, "faceList", "faces", None);
     o.dec(n_faces(mesh) as u64);
     o.str("\n(\n");
     for f in face_nodes(mesh) {
@@ -245,7 +232,13 @@ fn write_labels<W: Write + ?Sized>(
 /// `owner`: owner cell of every face (front and back faces: their cell).
 pub fn write_owner<W: Write + ?Sized>(mesh: &FaceMesh<'_>, w: &mut W) -> io::Result<()> {
     let mut o = Out::new(w);
-    header(&mut o, "labelList", "owner", Some(&size_note(mesh)));
+    header(
+        &mut o,
+        FoamFormat::Ascii,
+        "labelList",
+        "owner",
+        Some(&size_note(mesh)),
+    );
     write_labels(&mut o, n_faces(mesh), owners(mesh))?;
     o.finish()
 }
@@ -253,7 +246,13 @@ pub fn write_owner<W: Write + ?Sized>(mesh: &FaceMesh<'_>, w: &mut W) -> io::Res
 /// `neighbour`: neighbour cell of every internal face.
 pub fn write_neighbour<W: Write + ?Sized>(mesh: &FaceMesh<'_>, w: &mut W) -> io::Result<()> {
     let mut o = Out::new(w);
-    header(&mut o, "labelList", "neighbour", Some(&size_note(mesh)));
+    header(
+        &mut o,
+        FoamFormat::Ascii,
+        "labelList",
+        "neighbour",
+        Some(&size_note(mesh)),
+    );
     write_labels(&mut o, mesh.n_internal(), neighbours(mesh))?;
     o.finish()
 }
@@ -263,53 +262,17 @@ pub fn write_neighbour<W: Write + ?Sized>(mesh: &FaceMesh<'_>, w: &mut W) -> io:
 mod binary {
     use super::*;
 
-    /// The largest label a 32-bit label file can hold.
-    const LABEL_MAX: u64 = i32::MAX as u64;
-
-    fn too_large(what: &str, value: u64) -> io::Error {
-        io::Error::new(
-            io::ErrorKind::InvalidInput,
-            format!(
-                "the mesh's {what} ({value}) exceed OpenFOAM's 32-bit labels; write fewer cells"
-            ),
-        )
-    }
-
-    /// The header, then a raw list's opening: its length and `(`.
-    fn open<W: Write + ?Sized>(o: &mut Out<'_, W>, h: &Header<'_>, len: usize) {
-        write_header(o, h);
-        open_list(o, len);
-    }
-
+    /// A raw list's opening: its length and `(`.
     fn open_list<W: Write + ?Sized>(o: &mut Out<'_, W>, len: usize) {
         o.dec(len as u64);
         o.str("\n(");
-    }
-
-    fn close_list<W: Write + ?Sized>(o: &mut Out<'_, W>) {
-        o.str(")\n");
-    }
-
-    fn end<W: Write + ?Sized>(mut o: Out<'_, W>) -> io::Result<()> {
-        o.str(
-            "\n// ************************************************************************* //\n",
-        );
-        o.finish()
-    }
-
-    fn head<'a>(class: &'a str, object: &'a str, note: Option<&'a str>) -> Header<'a> {
-        Header {
-            format: FoamFormat::Binary,
-            class,
-            object,
-            note,
-        }
     }
 
     fn labels<W: Write + ?Sized>(
         o: &mut Out<'_, W>,
         values: impl Iterator<Item = u32>,
     ) -> io::Result<()> {
+        // `validate` keeps every label, face-node offsets included, below 2³¹.
         for v in values {
             o.bytes(&(v as i32).to_le_bytes());
             o.maybe_flush()?;
@@ -323,36 +286,29 @@ mod binary {
         w: &mut W,
     ) -> io::Result<()> {
         let mut o = Out::new(w);
-        open(
-            &mut o,
-            &head("vectorField", "points", None),
-            2 * mesh.n_points(),
-        );
+        header(&mut o, FoamFormat::Binary, "vectorField", "points", None);
+        open_list(&mut o, 2 * mesh.n_points());
         for p in points_3d(mesh, dz) {
             for x in p {
                 o.bytes(&x.to_le_bytes());
             }
             o.maybe_flush()?;
         }
-        close_list(&mut o);
-        end(o)
+        footer(&mut o);
+        o.finish()
     }
 
     pub(super) fn faces<W: Write + ?Sized>(mesh: &FaceMesh<'_>, w: &mut W) -> io::Result<()> {
         let n = n_faces(mesh);
-        let nodes = 4 * n as u64;
-        if nodes > LABEL_MAX {
-            return Err(too_large("face nodes", nodes));
-        }
         let mut o = Out::new(w);
-        open(&mut o, &head("faceCompactList", "faces", None), n + 1);
+        header(&mut o, FoamFormat::Binary, "faceCompactList", "faces", None);
+        open_list(&mut o, n + 1);
         labels(&mut o, (0..=n as u32).map(|f| 4 * f))?;
-        close_list(&mut o);
-        o.byte(b'\n');
+        o.str(")\n\n");
         open_list(&mut o, 4 * n);
         labels(&mut o, face_nodes(mesh).flatten())?;
-        close_list(&mut o);
-        end(o)
+        footer(&mut o);
+        o.finish()
     }
 
     fn label_file<W: Write + ?Sized>(
@@ -362,16 +318,13 @@ mod binary {
         values: impl Iterator<Item = u32>,
         w: &mut W,
     ) -> io::Result<()> {
-        let points = 2 * mesh.n_points() as u64;
-        if points > LABEL_MAX {
-            return Err(too_large("points", points));
-        }
         let note = size_note(mesh);
         let mut o = Out::new(w);
-        open(&mut o, &head("labelList", object, Some(&note)), len);
+        header(&mut o, FoamFormat::Binary, "labelList", object, Some(&note));
+        open_list(&mut o, len);
         labels(&mut o, values)?;
-        close_list(&mut o);
-        end(o)
+        footer(&mut o);
+        o.finish()
     }
 
     pub(super) fn owner<W: Write + ?Sized>(mesh: &FaceMesh<'_>, w: &mut W) -> io::Result<()> {
@@ -412,7 +365,13 @@ fn patch_entry<W: Write + ?Sized>(
 /// `frontAndBack`.
 pub fn write_boundary<W: Write + ?Sized>(mesh: &FaceMesh<'_>, w: &mut W) -> io::Result<()> {
     let mut o = Out::new(w);
-    header(&mut o, "polyBoundaryMesh", "boundary", None);
+    header(
+        &mut o,
+        FoamFormat::Ascii,
+        "polyBoundaryMesh",
+        "boundary",
+        None,
+    );
     o.dec(mesh.patches().len() as u64 + 1);
     o.str("\n(\n");
     for (p, patch) in mesh.patches().iter().enumerate() {

@@ -64,9 +64,11 @@ fn check_sizes(m: &Mesh2d) -> Result<(), ModelError> {
         return Err(ModelError::NoCells);
     }
     too_large("points", m.points.len(), MAX_LABEL / 2)?;
-    // OpenFOAM faces = edges + 2 per cell; edges <= 4 per cell.
-    too_large("cells", m.cells.len(), MAX_LABEL / 8)?;
-    too_large("boundary edges", m.boundary.len(), MAX_LABEL / 8)?;
+    // OpenFOAM faces = edges + 2 per cell, edges = (4 per cell + boundary
+    // edges) / 2; the binary faces list offsets up to 4 per face. With
+    // both counts below MAX_LABEL / 24 that stays below 36/48 of it.
+    too_large("cells", m.cells.len(), MAX_LABEL / 24)?;
+    too_large("boundary edges", m.boundary.len(), MAX_LABEL / 24)?;
     too_large("patches", m.patches.len(), 10_000)?;
     too_large("zones", m.zones.len(), 10_000)
 }

@@ -227,7 +227,7 @@ impl<W: Write> XmlOut<W> {
         vtk_type: u8,
     ) -> io::Result<()> {
         // Int32 ids and offsets: validate keeps points below i32::MAX / 2 and
-        // cells below i32::MAX / 8, so both fit, and the file is 26 bytes a
+        // cells below i32::MAX / 24, so both fit, and the file is 26 bytes a
         // quad smaller than with UInt64.
         self.array("Int32", "connectivity", 1, per_cell * n, conn)?;
         self.array(

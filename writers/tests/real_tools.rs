@@ -49,23 +49,6 @@ fn check_mesh(case: &Path, n_cells: usize) -> String {
     log
 }
 
-/// A case whose polyMesh is written in OpenFOAM's binary encoding.
-fn write_binary_case(m: &archmesh_writers::Mesh2d, case: &Path) {
-    use archmesh_writers::foam::{self, FoamFormat};
-    let fm = m.validate().expect("test mesh is valid");
-    let poly = case.join("constant/polyMesh");
-    std::fs::create_dir_all(&poly).expect("mkdir");
-    std::fs::create_dir_all(case.join("system")).expect("mkdir");
-    for name in foam::POLYMESH_FILES {
-        let mut bytes = Vec::new();
-        foam::write_polymesh_file_as(&fm, name, DZ, FoamFormat::Binary, &mut bytes).expect("foam");
-        std::fs::write(poly.join(name), bytes).expect("polyMesh file");
-    }
-    for (rel, text) in foam::system_files() {
-        std::fs::write(case.join(rel), text).expect("system file");
-    }
-}
-
 /// checkMesh's figures from its mesh statistics on: counts, bounding box,
 /// aspect ratio, areas, volumes, non-orthogonality, skewness (the lines
 /// naming the case or the time left out).
@@ -86,7 +69,8 @@ fn check_case(tag: &str, m: &archmesh_writers::Mesh2d) {
     // The binary encoding of the same polyMesh: OpenFOAM must read the
     // same mesh from it, to the last digit of every figure checkMesh prints.
     let binary = dir.join("openfoam_binary");
-    write_binary_case(m, &binary);
+    let fm = m.validate().expect("test mesh is valid");
+    common::write_foam_case(&fm, &binary, DZ, archmesh_writers::foam::FoamFormat::Binary);
     let binary_log = check_mesh(&binary, n);
     let figures = mesh_figures(&log);
     assert!(figures.len() >= 10, "checkMesh printed its figures:\n{log}");

@@ -192,9 +192,12 @@ pub fn write_all(m: &Mesh2d, dir: &std::path::Path, dz: f64) {
     use std::fs::{create_dir_all, File};
     use std::io::BufWriter;
     let fm = m.validate().expect("test mesh is valid");
-    let poly = dir.join("openfoam/constant/polyMesh");
-    create_dir_all(&poly).expect("mkdir");
-    create_dir_all(dir.join("openfoam/system")).expect("mkdir");
+    write_foam_case(
+        &fm,
+        &dir.join("openfoam"),
+        dz,
+        archmesh_writers::foam::FoamFormat::Ascii,
+    );
     let create = |p: std::path::PathBuf| BufWriter::new(File::create(p).expect("create"));
     for (name, encoding) in [
         ("mesh.msh", FluentEncoding::Ascii),
@@ -209,13 +212,29 @@ pub fn write_all(m: &Mesh2d, dir: &std::path::Path, dz: f64) {
     vtk::write_vtu(&fm, create(dir.join("mesh.vtu"))).expect("vtu");
     vtk::write_legacy_vtk(&fm, create(dir.join("mesh.vtk"))).expect("vtk");
     vtk::write_boundary_vtu(&fm, create(dir.join("boundary.vtu"))).expect("boundary vtu");
+}
+
+/// An OpenFOAM case in `case`: the polyMesh in `format`, the `system/`
+/// files checkMesh needs, and an empty `case.foam`.
+pub fn write_foam_case(
+    fm: &archmesh_writers::FaceMesh<'_>,
+    case: &std::path::Path,
+    dz: f64,
+    format: archmesh_writers::foam::FoamFormat,
+) {
+    use archmesh_writers::foam;
+    let poly = case.join("constant/polyMesh");
+    std::fs::create_dir_all(&poly).expect("mkdir");
+    std::fs::create_dir_all(case.join("system")).expect("mkdir");
     for name in foam::POLYMESH_FILES {
-        foam::write_polymesh_file(&fm, name, dz, &mut create(poly.join(name))).expect("foam");
+        let mut file =
+            std::io::BufWriter::new(std::fs::File::create(poly.join(name)).expect("create"));
+        foam::write_polymesh_file_as(fm, name, dz, format, &mut file).expect("foam");
     }
     for (rel, text) in foam::system_files() {
-        std::fs::write(dir.join("openfoam").join(rel), text).expect("system file");
+        std::fs::write(case.join(rel), text).expect("system file");
     }
-    std::fs::write(dir.join("openfoam/case.foam"), "").expect("case.foam");
+    std::fs::write(case.join("case.foam"), "").expect("case.foam");
 }
 
 /// A fresh scratch directory under the system temp dir, removed when the
