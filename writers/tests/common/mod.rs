@@ -188,16 +188,11 @@ pub fn jittered_grid() -> Mesh2d {
 /// case `openfoam/` (polyMesh with dz = `dz` m, system files, `case.foam`).
 pub fn write_all(m: &Mesh2d, dir: &std::path::Path, dz: f64) {
     use archmesh_writers::fluent::{write_fluent, FluentEncoding, FluentOptions};
-    use archmesh_writers::{foam, vtk};
-    use std::fs::{create_dir_all, File};
+    use archmesh_writers::{foam::FoamFormat, vtk};
+    use std::fs::File;
     use std::io::BufWriter;
     let fm = m.validate().expect("test mesh is valid");
-    write_foam_case(
-        &fm,
-        &dir.join("openfoam"),
-        dz,
-        archmesh_writers::foam::FoamFormat::Ascii,
-    );
+    write_foam_case(&fm, &dir.join("openfoam"), dz, FoamFormat::Ascii);
     let create = |p: std::path::PathBuf| BufWriter::new(File::create(p).expect("create"));
     for (name, encoding) in [
         ("mesh.msh", FluentEncoding::Ascii),
