@@ -623,38 +623,50 @@ impl Scene<'_> {
     /// (alpha × length) and blended after the lines.
     fn draw_edges(&self, pm: &mut Pixmap, view: &View) {
         let clip = ClipRect::for_view(view);
-        let runs: Vec<RunEdges> = self
+        let (w, h) = (view.w as usize, view.h as usize);
+        // Each run sorts its own edges into strips (in parallel; one pass
+        // over all the runs' edges into the strips took a core for a
+        // quarter of a second at 4.6M quads).
+        let runs: Vec<Vec<RunEdges>> = self
             .edges
             .par_iter()
-            .map(|run| view_edges(self.points, run, view, &clip))
+            .map(|run| by_strip(vec![view_edges(self.points, run, view, &clip)], w, h))
             .collect();
-        let (w, h) = (view.w as usize, view.h as usize);
-        let strips = by_strip(runs, w, h);
         pm.data_mut()
             .par_chunks_mut(w * 4 * STRIP_ROWS)
-            .zip(strips.par_iter())
             .enumerate()
-            .for_each(|(s, (bytes, work))| {
+            .for_each(|(s, bytes)| {
                 let rows = bytes.len() / (w * 4);
-                let Some(mut strip) = PixmapMut::from_bytes(bytes, w as u32, rows as u32) else {
-                    return;
-                };
-                draw_strip(&mut strip, &work.segments, s * STRIP_ROWS);
-                blend_ink(&mut strip, &work.drops, s * STRIP_ROWS * w);
+                if let Some(mut strip) = PixmapMut::from_bytes(bytes, w as u32, rows as u32) {
+                    draw_strip_of_runs(&mut strip, &runs, s, w);
+                }
             });
     }
+}
+
+/// Draws strip `s` (of a view `w` pixels wide) from every run's strips, in
+/// run order: the lines first, then the ink of every run's drops. That is
+/// what one list of the strip's edges in edge order draws.
+fn draw_strip_of_runs(strip: &mut PixmapMut, runs: &[Vec<RunEdges>], s: usize, w: usize) {
+    let mine = || runs.iter().filter_map(|r| r.get(s));
+    for work in mine() {
+        draw_strip(strip, &work.segments, s * STRIP_ROWS);
+    }
+    let drops = mine().flat_map(|work| work.drops.iter().copied());
+    blend_ink(strip, drops, s * STRIP_ROWS * w);
 }
 
 /// Sums a strip's ink drops (view pixel indices, `first` the strip's first
 /// pixel) per pixel and blends [`EDGE_COLOUR`] over it, at opacity
 /// 1 − e^(−ink).
-fn blend_ink(strip: &mut PixmapMut, drops: &[(usize, f64)], first: usize) {
-    if drops.is_empty() {
+fn blend_ink(strip: &mut PixmapMut, drops: impl IntoIterator<Item = (usize, f64)>, first: usize) {
+    let mut drops = drops.into_iter().peekable();
+    if drops.peek().is_none() {
         return;
     }
     let pixels = strip.pixels_mut();
     let mut ink = vec![0.0; pixels.len()];
-    for &(k, v) in drops {
+    for (k, v) in drops {
         ink[k - first] += v;
     }
     let c = EDGE_COLOUR.map(f64::from);
@@ -1080,16 +1092,59 @@ mod tests {
             let mut whole = Pixmap::new(w as u32, h as u32).unwrap();
             paper(&mut whole);
             let mut striped = whole.clone();
-            blend_ink(&mut whole.as_mut(), &all, 0);
+            blend_ink(&mut whole.as_mut(), all.iter().copied(), 0);
             let strips = by_strip(runs, w, h);
             proptest::prop_assert_eq!(strips.iter().map(|s| s.drops.len()).sum::<usize>(), all.len());
             let row_bytes = w * 4;
             for (s, (chunk, work)) in striped.data_mut().chunks_mut(row_bytes * STRIP_ROWS).zip(&strips).enumerate() {
                 let rows = (chunk.len() / row_bytes) as u32;
                 let mut pm = PixmapMut::from_bytes(chunk, w as u32, rows).unwrap();
-                blend_ink(&mut pm, &work.drops, s * STRIP_ROWS * w);
+                blend_ink(&mut pm, work.drops.iter().copied(), s * STRIP_ROWS * w);
             }
             proptest::prop_assert!(whole.data() == striped.data());
+        }
+    }
+
+    proptest::proptest! {
+        /// Each run sorted into strips on its own, the strips drawn from
+        /// every run in run order: the pixels of drawing all the runs'
+        /// lines, then all their ink, over the whole view.
+        #[test]
+        fn strips_of_runs_draw_what_the_whole_view_draws(
+            runs in proptest::collection::vec((
+                proptest::collection::vec((0f32..120.0, 0f32..100.0, 0f32..120.0, 0f32..100.0, 0.01f32..1.0), 0..12),
+                proptest::collection::vec((0usize..120 * 100, 0.01f64..2.0), 0..20),
+            ), 1..5),
+        ) {
+            let (w, h) = (120usize, 100usize);
+            let runs: Vec<RunEdges> = runs
+                .into_iter()
+                .map(|(ends, drops)| RunEdges {
+                    segments: ends
+                        .iter()
+                        .map(|&(x0, y0, x1, y1, alpha)| Segment { p0: [x0, y0], p1: [x1, y1], alpha })
+                        .collect(),
+                    drops,
+                })
+                .collect();
+            let paper = |pm: &mut Pixmap| pm.fill(Color::from_rgba8(200, 200, 200, 255));
+            let mut whole = Pixmap::new(w as u32, h as u32).unwrap();
+            paper(&mut whole);
+            let blank = whole.clone();
+            let mut striped = whole.clone();
+            let lines: Vec<Segment> = runs.iter().flat_map(|r| r.segments.clone()).collect();
+            draw_strip(&mut whole.as_mut(), &lines, 0);
+            blend_ink(&mut whole.as_mut(), runs.iter().flat_map(|r| r.drops.clone()), 0);
+            let per_run: Vec<Vec<RunEdges>> = runs.into_iter().map(|r| by_strip(vec![r], w, h)).collect();
+            let row_bytes = w * 4;
+            for (s, chunk) in striped.data_mut().chunks_mut(row_bytes * STRIP_ROWS).enumerate() {
+                let rows = (chunk.len() / row_bytes) as u32;
+                let mut pm = PixmapMut::from_bytes(chunk, w as u32, rows).unwrap();
+                draw_strip_of_runs(&mut pm, &per_run, s, w);
+            }
+            proptest::prop_assert!(whole.data() == striped.data());
+            let drew = !lines.is_empty() || per_run.iter().flatten().any(|s| !s.drops.is_empty());
+            proptest::prop_assert_eq!(whole.data() != blank.data(), drew);
         }
     }
 
