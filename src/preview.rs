@@ -623,14 +623,14 @@ impl Scene<'_> {
     /// (alpha × length) and blended after the lines.
     fn draw_edges(&self, pm: &mut Pixmap, view: &View) {
         let clip = ClipRect::for_view(view);
-        let (w, h) = (view.w as usize, view.h as usize);
-        // Each run sorts its own edges into strips (in parallel; one pass
-        // over all the runs' edges into the strips took a core for a
-        // quarter of a second at 4.6M quads).
+        let w = view.w as usize;
+        // Each run sorts its own edges into strips, in parallel (a serial
+        // pass over all the runs' edges into the strips was a tenth of the
+        // preview at 4.6M quads).
         let runs: Vec<Vec<RunEdges>> = self
             .edges
             .par_iter()
-            .map(|run| by_strip(vec![view_edges(self.points, run, view, &clip)], w, h))
+            .map(|run| view_edges(self.points, run, view, &clip))
             .collect();
         pm.data_mut()
             .par_chunks_mut(w * 4 * STRIP_ROWS)
@@ -699,8 +699,12 @@ struct RunEdges {
     drops: Vec<(usize, f64)>,
 }
 
-fn view_edges(points: &[DVec2], run: &[Edge], view: &View, clip: &ClipRect) -> RunEdges {
-    let (mut segments, mut drops) = (Vec::new(), Vec::new());
+/// One run's edges as `view` sees them, sorted into its strips as they
+/// come (no list of the run's edges in between: at 4.6M quads the main
+/// view's drops alone were 150 MB, copied once more into the strips).
+fn view_edges(points: &[DVec2], run: &[Edge], view: &View, clip: &ClipRect) -> Vec<RunEdges> {
+    let (w, h) = (view.w as usize, view.h as usize);
+    let mut strips = Strips::new(w, h);
     for e in run {
         let (p, q) = (
             view.px_of(points[e.a as usize]),
@@ -710,21 +714,21 @@ fn view_edges(points: &[DVec2], run: &[Edge], view: &View, clip: &ClipRect) -> R
             (EDGE_INK * f64::from(e.thickness) * view.scale).clamp(EDGE_ALPHA_MIN, EDGE_ALPHA_MAX);
         let len = p.distance(q);
         if len < 1.0 {
-            if let Some(k) = pixel_index(view.w as usize, view.h as usize, 0.5 * (p + q)) {
-                drops.push((k, alpha * len));
+            if let Some(k) = pixel_index(w, h, 0.5 * (p + q)) {
+                strips.add_drop(k, alpha * len);
             }
             continue;
         }
         let Some((p0, p1)) = clip.clip_segment(p, q) else {
             continue;
         };
-        segments.push(Segment {
+        strips.add_segment(Segment {
             p0: [p0.x as f32, p0.y as f32],
             p1: [p1.x as f32, p1.y as f32],
             alpha: alpha as f32,
         });
     }
-    RunEdges { segments, drops }
+    strips.strips
 }
 
 /// Row-major index of the pixel holding `p` (view pixels) in a `w × h`
@@ -740,28 +744,59 @@ fn pixel_index(w: usize, h: usize, p: DVec2) -> Option<usize> {
 /// What each strip of a `w × h` view must draw, in edge order (so each
 /// pixel sees its lines and sums its ink drops in the same order whatever
 /// the thread count): the segments whose rows, grown by 2 for the
-/// anti-aliasing, meet it, and the drops in its pixels. The runs are
-/// consumed one by one, so their drops are held once; the ink is then
-/// summed strip by strip rather than in a buffer of the whole view (7 MB at
-/// the default width, most of a small run's peak memory).
-fn by_strip(runs: Vec<RunEdges>, w: usize, h: usize) -> Vec<RunEdges> {
-    let count = h.div_ceil(STRIP_ROWS).max(1);
-    let mut strips = vec![RunEdges::default(); count];
-    let strip_of = |y: f32| ((y.max(0.0) as usize) / STRIP_ROWS).min(count - 1);
-    for run in runs {
-        for seg in run.segments {
-            let (y0, y1) = (seg.p0[1].min(seg.p1[1]), seg.p0[1].max(seg.p1[1]));
-            for strip in &mut strips[strip_of(y0 - 2.0)..=strip_of(y1 + 2.0)] {
-                strip.segments.push(seg);
-            }
-        }
-        for (k, v) in run.drops {
-            strips[(k / (w * STRIP_ROWS)).min(count - 1)]
-                .drops
-                .push((k, v));
+/// anti-aliasing, meet it, and the drops in its pixels. The ink is summed
+/// strip by strip rather than in a buffer of the whole view (7 MB at the
+/// default width, most of a small run's peak memory).
+struct Strips {
+    /// Pixels in a strip: its rows times the view's width.
+    strip_pixels: usize,
+    strips: Vec<RunEdges>,
+}
+
+impl Strips {
+    fn new(w: usize, h: usize) -> Strips {
+        Strips {
+            strip_pixels: w * STRIP_ROWS,
+            strips: vec![RunEdges::default(); h.div_ceil(STRIP_ROWS).max(1)],
         }
     }
-    strips
+
+    fn last(&self) -> usize {
+        self.strips.len() - 1
+    }
+
+    fn strip_of_row(&self, y: f32) -> usize {
+        ((y.max(0.0) as usize) / STRIP_ROWS).min(self.last())
+    }
+
+    fn add_segment(&mut self, seg: Segment) {
+        let (y0, y1) = (seg.p0[1].min(seg.p1[1]), seg.p0[1].max(seg.p1[1]));
+        let (first, last) = (self.strip_of_row(y0 - 2.0), self.strip_of_row(y1 + 2.0));
+        for strip in &mut self.strips[first..=last] {
+            strip.segments.push(seg);
+        }
+    }
+
+    /// Ink `v` in view pixel `k`.
+    fn add_drop(&mut self, k: usize, v: f64) {
+        let s = (k / self.strip_pixels).min(self.last());
+        self.strips[s].drops.push((k, v));
+    }
+}
+
+/// [`Strips`] of whole runs, one after another.
+#[cfg(test)]
+fn by_strip(runs: Vec<RunEdges>, w: usize, h: usize) -> Vec<RunEdges> {
+    let mut strips = Strips::new(w, h);
+    for run in runs {
+        for seg in run.segments {
+            strips.add_segment(seg);
+        }
+        for (k, v) in run.drops {
+            strips.add_drop(k, v);
+        }
+    }
+    strips.strips
 }
 
 /// Draws a strip's segments as 1 px anti-aliased lines (Xiaolin Wu's), in
