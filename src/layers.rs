@@ -15,7 +15,7 @@ use crate::pillow::{
 use crate::quality::{paper_stats, skew_within, PaperStats, QuadQuality};
 use crate::room::{make_room, WallSegment};
 use crate::smooth::{min_corner_sine, move_quality, relax, SmoothOptions};
-use crate::topology::{BoundaryRing, Topology};
+use crate::topology::Topology;
 use crate::ArchmeshError;
 use glam::DVec2;
 use rayon::prelude::*;
@@ -133,9 +133,10 @@ pub struct Layered {
     /// (quad, wall edge) of every first-layer quad.
     pub first_layer: Vec<(u32, [u32; 2])>,
     pub result: LayerResult,
-    /// The boundary ring of `mesh`, when the insertion built it (its last
-    /// check did), so the stages after need not build it again.
-    pub ring: Option<BoundaryRing>,
+    /// The maps of `mesh` (point → quads and the boundary ring), when the
+    /// insertion built them (its last check did), so the stages after need
+    /// not build them again.
+    pub maps: Option<Topology>,
 }
 
 /// Inserts the layers into a core mesh (metres).
@@ -298,7 +299,7 @@ fn insert(
         layer: out.layer,
         first_layer,
         result,
-        ring: topo_l.map(|(_, t)| t.ring),
+        maps: topo_l.map(|(_, t)| t),
     })
 }
 

@@ -161,7 +161,7 @@ pub fn add_paper_layers(
         layer,
         first_layer,
         result,
-        ring: None,
+        maps: None,
     })
 }
 

@@ -26,6 +26,7 @@
 //! hairlines cost about ten times as much per edge, and were most of the
 //! preview's time (a quarter of a whole 0.2M-quad run).
 
+use crate::topology::PointQuads;
 use glam::DVec2;
 use image::{GrayImage, Rgb, RgbImage};
 use line_drawing::XiaolinWu;
@@ -86,15 +87,37 @@ const EDGE_ALPHA_MAX: f64 = 0.92;
 /// Lowest edge opacity.
 const EDGE_ALPHA_MIN: f64 = 0.004;
 
+/// The mesh a preview draws.
+#[derive(Clone, Copy)]
+pub struct PreviewMesh<'a> {
+    /// Vertices in metres (y up).
+    pub points: &'a [DVec2],
+    /// Vertex indices per cell; cells with out-of-range indices are skipped.
+    pub quads: &'a [[u32; 4]],
+    /// The quads around each point, if the caller has them: the preview
+    /// lists the edges from it. A map with rows for other than
+    /// `points.len()` points is not used; without one the preview builds it.
+    pub around: Option<&'a PointQuads>,
+}
+
+impl<'a> PreviewMesh<'a> {
+    /// The mesh, without its point → quads map.
+    pub fn new(points: &'a [DVec2], quads: &'a [[u32; 4]]) -> Self {
+        PreviewMesh {
+            points,
+            quads,
+            around: None,
+        }
+    }
+}
+
 /// Render a preview picture of a quad mesh.
 ///
 /// * `background`: optional greyscale drawing (e.g. the input image), drawn
 ///   faded under the mesh;
 /// * `background_extent`: `[xmin, ymin, xmax, ymax]` in metres that the
 ///   background image covers (row 0 of the image is at `ymax`);
-/// * `points`: mesh vertices in metres (y up);
-/// * `quads`: vertex indices per cell; cells with out-of-range indices are
-///   skipped;
+/// * `mesh`: the points and quads, and their map if the caller has it;
 /// * `cell_colour`: optional per-cell scalar in 0..1 (e.g. normalised layer
 ///   index or quality) used to tint the cells; ignored if its length differs
 ///   from `quads.len()`; non-finite values are not tinted;
@@ -106,12 +129,16 @@ const EDGE_ALPHA_MIN: f64 = 0.004;
 pub fn render_preview(
     background: Option<&GrayImage>,
     background_extent: [f64; 4],
-    points: &[DVec2],
-    quads: &[[u32; 4]],
+    mesh: PreviewMesh<'_>,
     cell_colour: Option<&[f32]>,
     focus: DVec2,
     opts: &PreviewOptions,
 ) -> RgbImage {
+    let PreviewMesh {
+        points,
+        quads,
+        around,
+    } = mesh;
     let width = opts.width.max(16);
     let Some(bbox) = mesh_bbox(points, quads) else {
         return blank(width);
@@ -123,7 +150,15 @@ pub fn render_preview(
     let background = background
         .filter(|img| img.width() > 0 && img.height() > 0)
         .and_then(|img| Background::new(img, background_extent));
-    let edges = unique_edges(points, quads);
+    let built;
+    let around = match around.filter(|a| a.points() == points.len()) {
+        Some(a) => a,
+        None => {
+            built = PointQuads::of_quads(points.len(), quads);
+            &built
+        }
+    };
+    let edges = unique_edges(points, quads, around);
     let scene = Scene {
         background,
         points,
@@ -223,63 +258,48 @@ fn quad_thickness(c: &[DVec2; 4]) -> f64 {
 }
 
 /// All distinct edges of the valid quads, ordered by (a, b), each with the
-/// smallest thickness of its quads. The quad sides are bucketed by their
-/// lower point (a counting sort: two passes, no comparison sort of four
-/// keys per quad); each bucket holds a handful and is sorted on its own.
-/// The edges come in consecutive runs (one per chunk of points, read in
-/// order): joining them into one list copied 84 MB for 7M edges, a quarter
-/// of the preview's time.
-fn unique_edges(points: &[DVec2], quads: &[[u32; 4]]) -> Vec<Vec<Edge>> {
+/// smallest thickness of its quads. Each point lists the sides of its
+/// quads (from `around`) whose lower point it is, sorts that handful and
+/// keeps each once: every point on its own, so chunks of points run in
+/// parallel (a counting sort of all the sides by their lower point was
+/// two serial passes, most of the preview at 4.6M quads). A quad listed
+/// twice around a point gives its sides twice, and one copy is kept with
+/// the same smallest thickness. The edges come in consecutive runs (one
+/// per chunk of points, in order): joining them into one list copied 84 MB
+/// for 7M edges, a quarter of the preview's time.
+fn unique_edges(points: &[DVec2], quads: &[[u32; 4]], around: &PointQuads) -> Vec<Vec<Edge>> {
     let thickness: Vec<f32> = quads
         .par_iter()
         .map(|q| quad_points(points, q).map_or(f32::NAN, |c| quad_thickness(&c) as f32))
         .collect();
-    let mut start = vec![0u32; points.len() + 1];
-    for_each_side(quads, &thickness, |lo, _, _| start[lo as usize + 1] += 1);
-    for i in 1..start.len() {
-        start[i] += start[i - 1];
-    }
-    let mut next = start.clone();
-    let mut slots = vec![(0u32, 0f32); start[points.len()] as usize];
-    for_each_side(quads, &thickness, |lo, hi, h| {
-        slots[next[lo as usize] as usize] = (hi, h);
-        next[lo as usize] += 1;
-    });
-    drop(next);
-    // Buckets in parallel chunks of points, concatenated in order.
     const CHUNK: usize = 1 << 14;
-    let chunks: Vec<Vec<Edge>> = (0..points.len().div_ceil(CHUNK))
+    (0..points.len().div_ceil(CHUNK))
         .into_par_iter()
         .map(|c| {
             let (first, last) = (c * CHUNK, ((c + 1) * CHUNK).min(points.len()));
             let mut bucket: Vec<(u32, f32)> = Vec::new();
             let mut out = Vec::new();
-            for lo in first..last {
+            for lo in first as u32..last as u32 {
                 bucket.clear();
-                bucket.extend_from_slice(&slots[start[lo] as usize..start[lo + 1] as usize]);
+                for &q in around.of(lo) {
+                    let h = thickness[q as usize];
+                    if h.is_nan() {
+                        continue;
+                    }
+                    let c = quads[q as usize];
+                    for k in 0..4 {
+                        let (a, b) = (c[k], c[(k + 1) % 4]);
+                        if a != b && a.min(b) == lo {
+                            bucket.push((a.max(b), h));
+                        }
+                    }
+                }
                 bucket.sort_unstable_by_key(|s| s.0);
-                push_deduplicated(&mut out, lo as u32, &bucket);
+                push_deduplicated(&mut out, lo, &bucket);
             }
             out
         })
-        .collect();
-    chunks
-}
-
-/// Calls `f(lo, hi, thickness)` for every side of every valid quad
-/// (thickness not NaN) whose two points differ.
-fn for_each_side(quads: &[[u32; 4]], thickness: &[f32], mut f: impl FnMut(u32, u32, f32)) {
-    for (q, &h) in quads.iter().zip(thickness) {
-        if h.is_nan() {
-            continue;
-        }
-        for k in 0..4 {
-            let (a, b) = (q[k], q[(k + 1) % 4]);
-            if a != b {
-                f(a.min(b), a.max(b), h);
-            }
-        }
-    }
+        .collect()
 }
 
 /// Appends one edge per distinct `hi` of a sorted bucket, with the smallest
@@ -1213,7 +1233,14 @@ mod tests {
             ..PreviewOptions::default()
         };
         let focus = DVec2::new(2.0, 2.0);
-        let img = render_preview(None, [0.0; 4], &pts, &quads, None, focus, &opts);
+        let img = render_preview(
+            None,
+            [0.0; 4],
+            PreviewMesh::new(&pts, &quads),
+            None,
+            focus,
+            &opts,
+        );
         assert_eq!(img.width(), 400);
         assert!(img.pixels().any(|p| lum(p) < 100), "no dark edge pixels");
         assert!(img.pixels().any(|p| lum(p) > 240), "no light pixels");
@@ -1249,7 +1276,14 @@ mod tests {
     #[test]
     fn empty_and_degenerate_meshes_give_blank_images() {
         let opts = PreviewOptions::default();
-        let img = render_preview(None, [0.0; 4], &[], &[], None, DVec2::ZERO, &opts);
+        let img = render_preview(
+            None,
+            [0.0; 4],
+            PreviewMesh::new(&[], &[]),
+            None,
+            DVec2::ZERO,
+            &opts,
+        );
         assert_eq!(img.width(), 1600);
         assert!(img.pixels().all(|p| p.0 == PAPER));
 
@@ -1257,8 +1291,7 @@ mod tests {
         let img = render_preview(
             None,
             [0.0; 4],
-            &pts,
-            &[[0, 1, 2, 3]],
+            PreviewMesh::new(&pts, &[[0, 1, 2, 3]]),
             None,
             DVec2::ZERO,
             &opts,
@@ -1269,8 +1302,7 @@ mod tests {
         let img = render_preview(
             None,
             [0.0; 4],
-            &pts,
-            &[[0, 1, 2, 9]],
+            PreviewMesh::new(&pts, &[[0, 1, 2, 9]]),
             None,
             DVec2::ZERO,
             &opts,
@@ -1296,8 +1328,7 @@ mod tests {
         let img = render_preview(
             Some(&bg),
             [0.0, 0.0, 20.0, 20.0],
-            &pts,
-            &quads,
+            PreviewMesh::new(&pts, &quads),
             Some(&colour),
             DVec2::new(19.5, 0.5),
             &opts,
@@ -1314,8 +1345,7 @@ mod tests {
             let img = render_preview(
                 None,
                 [0.0; 4],
-                &tall,
-                &quads,
+                PreviewMesh::new(&tall, &quads),
                 Some(&colour[1..]),
                 focus,
                 &opts,
@@ -1340,6 +1370,26 @@ mod tests {
         .map(|(x, y)| DVec2::new(x, y))
         .to_vec();
         let quads = vec![[0, 1, 4, 3], [1, 2, 5, 4], [4, 5, 5, 3], [0, 1, 9, 3]];
+        let got = listed_edges(&points, &quads);
+        assert_eq!(got, edges_by_map(&points, &quads));
+        assert!(
+            got.iter().any(|&(e, _)| e == (1, 4)),
+            "the shared edge is listed once"
+        );
+    }
+
+    /// [`unique_edges`] flattened to ((a, b), thickness).
+    fn listed_edges(points: &[DVec2], quads: &[[u32; 4]]) -> Vec<((u32, u32), f32)> {
+        let around = PointQuads::of_quads(points.len(), quads);
+        unique_edges(points, quads, &around)
+            .iter()
+            .flatten()
+            .map(|e| ((e.a, e.b), e.thickness))
+            .collect()
+    }
+
+    /// The edges of the valid quads from an ordered map of all their sides.
+    fn edges_by_map(points: &[DVec2], quads: &[[u32; 4]]) -> Vec<((u32, u32), f32)> {
         let mut want: std::collections::BTreeMap<(u32, u32), f32> = Default::default();
         for q in quads
             .iter()
@@ -1354,16 +1404,20 @@ mod tests {
                 }
             }
         }
-        let got: Vec<((u32, u32), f32)> = unique_edges(&points, &quads)
-            .iter()
-            .flatten()
-            .map(|e| ((e.a, e.b), e.thickness))
-            .collect();
-        assert_eq!(got, want.into_iter().collect::<Vec<_>>());
-        assert!(
-            got.iter().any(|&(e, _)| e == (1, 4)),
-            "the shared edge is listed once"
-        );
+        want.into_iter().collect()
+    }
+
+    proptest::proptest! {
+        /// Random quads over a few points, corners repeated or past the
+        /// points: the same edges and thicknesses as the ordered map.
+        #[test]
+        fn unique_edges_are_those_of_an_ordered_map(
+            coords in proptest::collection::vec((0.0f64..10.0, 0.0f64..10.0), 1..30),
+            quads in proptest::collection::vec(proptest::array::uniform4(0u32..34), 0..40),
+        ) {
+            let points: Vec<DVec2> = coords.iter().map(|&(x, y)| DVec2::new(x, y)).collect();
+            proptest::prop_assert_eq!(listed_edges(&points, &quads), edges_by_map(&points, &quads));
+        }
     }
 
     #[test]

@@ -6,7 +6,7 @@ use crate::output::{stage_mesh_files, to_model, Staged};
 use crate::pipeline::{mesh_image, Core, CoreReport, Progress, StageTime};
 use crate::quality::{mesh_quality_with, QualityOptions, QualityReport};
 use crate::settings::RunSettings;
-use crate::topology::BoundaryRing;
+use crate::topology::{BoundaryRing, PointQuads, Topology};
 use crate::ArchmeshError;
 use archmesh_writers::CellField;
 use std::path::PathBuf;
@@ -74,8 +74,8 @@ type LayerParts = (Vec<u32>, Vec<(u32, [u32; 2])>, crate::layers::LayerResult);
 struct Drawn {
     core: CoreReport,
     mesh: QuadMesh,
-    /// The boundary ring of `mesh`, when a stage before built it.
-    ring: Option<BoundaryRing>,
+    /// The maps of `mesh`, when a stage before built them.
+    maps: Option<Topology>,
     layers: Option<LayerParts>,
     timings: Vec<StageTime>,
 }
@@ -99,7 +99,7 @@ fn with_layers(
         return Ok(Drawn {
             core,
             mesh: core_mesh,
-            ring: Some(core_topology.ring),
+            maps: Some(core_topology),
             layers: None,
             timings,
         });
@@ -111,7 +111,7 @@ fn with_layers(
         layer,
         first_layer,
         result,
-        ring,
+        maps,
     } = match s.layers.first_height {
         Some(first) if !paper => {
             crate::layers::add_layers_with(&core_mesh, core_topology, first, &s.layers)?
@@ -135,7 +135,7 @@ fn with_layers(
     Ok(Drawn {
         core,
         mesh,
-        ring,
+        maps,
         layers: Some((layer, first_layer, result)),
         timings,
     })
@@ -271,16 +271,19 @@ pub fn run_mesh(s: &RunSettings, progress: &mut dyn Progress) -> Result<RunOutco
     let Drawn {
         core,
         mesh: drawn,
-        ring,
+        maps,
         layers,
         mut timings,
     } = drawn;
     progress.stage("preview");
     // The preview shows the drawing with its mesh; the far field is plain rectangles.
-    // One ring of the drawn mesh serves the preview's focus and the extension.
-    let ring = ring.unwrap_or_else(|| BoundaryRing::new(&drawn));
+    // One ring of the drawn mesh serves the preview's focus and the
+    // extension; the preview lists the mesh's edges from its point → quads
+    // map, then drops it.
+    let Topology { around, ring } = maps.unwrap_or_else(|| Topology::new(&drawn));
     let t = Instant::now();
-    let png = preview_png(&drawn, &ring, &img, s.field.pixel_size)?;
+    let png = preview_png(&drawn, &around, &ring, &img, s.field.pixel_size)?;
+    drop(around);
     timings.push(StageTime {
         stage: "preview",
         seconds: t.elapsed().as_secs_f64(),
@@ -330,7 +333,7 @@ pub fn run_mesh(s: &RunSettings, progress: &mut dyn Progress) -> Result<RunOutco
             layer,
             first_layer,
             result,
-            ring: None,
+            maps: None,
         };
         let estimate = s
             .yplus
@@ -476,7 +479,8 @@ fn build_report(
 /// The preview, zoomed on the wall point with the sharpest turn.
 fn preview_png(
     mesh: &QuadMesh,
-    ring: &crate::topology::BoundaryRing,
+    around: &PointQuads,
+    ring: &BoundaryRing,
     img: &image::DynamicImage,
     pixel_size: f64,
 ) -> Result<Vec<u8>, ArchmeshError> {
@@ -500,8 +504,11 @@ fn preview_png(
     let pic = crate::preview::render_preview(
         Some(grey),
         extent,
-        &mesh.points,
-        &mesh.quads,
+        crate::preview::PreviewMesh {
+            points: &mesh.points,
+            quads: &mesh.quads,
+            around: Some(around),
+        },
         None,
         focus,
         &Default::default(),

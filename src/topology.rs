@@ -17,8 +17,13 @@ impl PointQuads {
     /// run's longest stretch on one core (0.3 s at 4.6M quads over its
     /// builds); each range reads all the quads but writes only its rows.
     pub fn new(mesh: &QuadMesh) -> Self {
+        Self::of_quads(mesh.points.len(), &mesh.quads)
+    }
+
+    /// [`PointQuads::new`] for `quads` over `n` points (corners at `n` or
+    /// past it are left out).
+    pub fn of_quads(n: usize, quads: &[[u32; 4]]) -> Self {
         use rayon::prelude::*;
-        let n = mesh.points.len();
         let ranges = rayon::current_num_threads().clamp(1, 64);
         let rows = n.div_ceil(ranges).max(1);
         let mut offsets = vec![0u32; n + 1];
@@ -28,7 +33,7 @@ impl PointQuads {
             .enumerate()
             .for_each(|(r, counts)| {
                 let first = r * rows;
-                for c in &mesh.quads {
+                for c in quads {
                     for &v in c {
                         if let Some(k) = (v as usize).checked_sub(first) {
                             if let Some(count) = counts.get_mut(k) {
@@ -41,10 +46,10 @@ impl PointQuads {
         for i in 0..n {
             offsets[i + 1] += offsets[i];
         }
-        let mut quads = vec![0u32; offsets[n] as usize];
-        // Each range's rows are one contiguous run of `quads`.
+        let mut listed = vec![0u32; offsets[n] as usize];
+        // Each range's rows are one contiguous run of `listed`.
         let mut runs: Vec<(usize, &mut [u32])> = Vec::with_capacity(ranges);
-        let mut rest: &mut [u32] = &mut quads;
+        let mut rest: &mut [u32] = &mut listed;
         for r in 0..n.div_ceil(rows) {
             let (first, last) = (r * rows, ((r + 1) * rows).min(n));
             let len = (offsets[last] - offsets[first]) as usize;
@@ -57,7 +62,7 @@ impl PointQuads {
             let last = (first + rows).min(n);
             let base = offsets_ref[first];
             let mut fill: Vec<u32> = offsets_ref[first..last].iter().map(|&o| o - base).collect();
-            for (q, c) in mesh.quads.iter().enumerate() {
+            for (q, c) in quads.iter().enumerate() {
                 for &v in c {
                     if let Some(k) = (v as usize).checked_sub(first) {
                         if let Some(slot) = fill.get_mut(k) {
@@ -68,7 +73,15 @@ impl PointQuads {
                 }
             }
         });
-        PointQuads { offsets, quads }
+        PointQuads {
+            offsets,
+            quads: listed,
+        }
+    }
+
+    /// Points the map has rows for.
+    pub fn points(&self) -> usize {
+        self.offsets.len() - 1
     }
 
     pub fn of(&self, v: u32) -> &[u32] {

@@ -222,11 +222,14 @@ proptest! {
             Ok(l) => {
                 l.mesh.sanity_check().map_err(|e| TestCaseError::fail(e.to_string()))?;
                 prop_assert!(l.result.cells > 0);
-                // The ring handed on is the layered mesh's own.
-                let ring = l.ring.as_ref().expect("the insertion's ring");
-                let fresh = archmesh::topology::BoundaryRing::new(&l.mesh);
-                prop_assert!(ring.edges().eq(fresh.edges()));
-                prop_assert_eq!(&ring.prev, &fresh.prev);
+                // The maps handed on are the layered mesh's own.
+                let maps = l.maps.as_ref().expect("the insertion's maps");
+                let fresh = archmesh::topology::Topology::new(&l.mesh);
+                prop_assert!(maps.ring.edges().eq(fresh.ring.edges()));
+                prop_assert_eq!(&maps.ring.prev, &fresh.ring.prev);
+                for v in 0..l.mesh.points.len() as u32 {
+                    prop_assert_eq!(maps.around.of(v), fresh.around.of(v));
+                }
             }
             Err(archmesh::ArchmeshError::Option { .. }) => {}
             Err(e) => prop_assert!(false, "unexpected: {e}"),
