@@ -8,11 +8,13 @@ use crate::patches::Assignment;
 use crate::quality::{Metric, QuadQuality};
 use crate::ArchmeshError;
 use archmesh_writers::{
-    fluent, foam, foam_case, vtk, BoundaryEdge, CellField, CellZone, Mesh2d, Patch,
+    fluent, foam, foam_case, vtk, BoundaryEdge, CellField, CellMesh, CellZone, FaceMesh, Mesh2d,
+    ModelError, Patch,
 };
 use rayon::prelude::*;
 use std::io::Write;
 use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
 
 /// Which files to write.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
@@ -148,23 +150,28 @@ impl Staged {
     /// into its own file, so the bytes do not depend on the thread count.
     /// The report lists them in the order given.
     ///
-    /// Each worker takes the next job in `run_order` (indices into `jobs`)
-    /// when it is free, so with the largest files first the last to finish
-    /// is a small one; a fixed split of the list left one thread writing
-    /// two of the largest files while the other idled.
+    /// Each worker takes the first job in `run_order` (indices into `jobs`)
+    /// that can start when it is free, so with the largest files first the
+    /// last to finish is a small one; a fixed split of the list left one
+    /// thread writing two of the largest files while the other idled. With
+    /// a `first` step (the face list), one worker runs it before its first
+    /// job; the jobs that wait for it start only once it is done, unless
+    /// nothing else is left.
     pub fn files_in_parallel(
         &mut self,
         jobs: Vec<WriteJob<'_>>,
         run_order: &[usize],
+        first: Option<&FirstStep<'_>>,
     ) -> Result<(), ArchmeshError> {
-        use std::sync::atomic::{AtomicUsize, Ordering};
         use std::sync::Mutex;
         let n = jobs.len();
         let mut pending: Vec<Mutex<Option<(PathBuf, PathBuf, WriteFn<'_>)>>> =
             Vec::with_capacity(n);
-        for (path, write) in jobs {
-            let tmp = self.prepare(&path)?;
-            pending.push(Mutex::new(Some((path, tmp, write))));
+        let mut waits = Vec::with_capacity(n);
+        for job in jobs {
+            let tmp = self.prepare(&job.path)?;
+            waits.push(job.waits);
+            pending.push(Mutex::new(Some((job.path, tmp, job.write))));
         }
         let order: Vec<usize> = run_order
             .iter()
@@ -172,22 +179,35 @@ impl Staged {
             .filter(|&i| i < n)
             .chain((0..n).filter(|i| !run_order.contains(i)))
             .collect();
+        let queue = Mutex::new(order);
+        // The first job that can start now, else the first left (which
+        // waits for the first step to finish).
+        let next = || -> Option<usize> {
+            let mut q = queue.lock().ok()?;
+            let ready = first.is_none_or(|f| (f.done)());
+            let k = q
+                .iter()
+                .position(|&i| ready || !waits[i])
+                .or((!q.is_empty()).then_some(0))?;
+            Some(q.remove(k))
+        };
         let results: Vec<Mutex<Option<Result<FileWrite, ArchmeshError>>>> =
             (0..n).map(|_| Mutex::new(None)).collect();
-        let next = AtomicUsize::new(0);
         let take = |i: usize| pending[i].lock().ok().and_then(|mut slot| slot.take());
-        (0..rayon::current_num_threads().min(n))
-            .into_par_iter()
-            .for_each(|_| {
-                while let Some(&i) = order.get(next.fetch_add(1, Ordering::Relaxed)) {
-                    if let Some((path, tmp, write)) = take(i) {
-                        let r = write_tmp(&path, &tmp, write);
-                        if let Ok(mut slot) = results[i].lock() {
-                            *slot = Some(r);
-                        }
+        let workers = rayon::current_num_threads().min(n.max(1));
+        (0..workers).into_par_iter().for_each(|worker| {
+            if let (0, Some(f)) = (worker, first) {
+                (f.run)();
+            }
+            while let Some(i) = next() {
+                if let Some((path, tmp, write)) = take(i) {
+                    let r = write_tmp(&path, &tmp, write);
+                    if let Ok(mut slot) = results[i].lock() {
+                        *slot = Some(r);
                     }
                 }
-            });
+            }
+        });
         for r in results {
             match r.into_inner().ok().flatten() {
                 Some(r) => self.written.push(r?),
@@ -257,8 +277,21 @@ impl Drop for Staged {
     }
 }
 
-/// A file to write: its final path and the writer.
-pub type WriteJob<'a> = (PathBuf, WriteFn<'a>);
+/// A file to write: its final path, whether it waits for the
+/// [`FirstStep`], and the writer.
+pub struct WriteJob<'a> {
+    pub path: PathBuf,
+    pub waits: bool,
+    pub write: WriteFn<'a>,
+}
+
+/// A step one worker of [`Staged::files_in_parallel`] runs before its first
+/// job (`run`), and whether it is done (`done`): the jobs that wait for it
+/// start once it is.
+pub struct FirstStep<'a> {
+    pub run: &'a (dyn Fn() + Sync),
+    pub done: &'a (dyn Fn() -> bool + Sync),
+}
 
 /// A writer of one file's bytes.
 pub type WriteFn<'a> = Box<dyn FnOnce(&mut dyn Write) -> std::io::Result<()> + Send + 'a>;
@@ -321,6 +354,13 @@ fn tmp_name(path: &Path) -> PathBuf {
 }
 
 /// Stages every mesh file the options ask for.
+///
+/// The model's cheap checks come first ([`Mesh2d::check`]); its face list
+/// ([`CellMesh::faces`], the edge checks) is built by one worker while the
+/// others start on the files that need no faces (the VTU's cells and the
+/// polyMesh points), and the writers of faces start once it is there. A
+/// face list that cannot be built is the run's error, and nothing is
+/// renamed into place.
 pub fn stage_mesh_files(
     staged: &mut Staged,
     dir: &Path,
@@ -328,9 +368,9 @@ pub fn stage_mesh_files(
     opts: &OutputOptions,
     title: &str,
 ) -> Result<(), ArchmeshError> {
-    let faces = model.validate().map_err(|e| {
-        ArchmeshError::Model(format!("the mesh could not be handed to the writers: {e}"))
-    })?;
+    let not_writable =
+        |e| ArchmeshError::Model(format!("the mesh could not be handed to the writers: {e}"));
+    let cells = model.check().map_err(not_writable)?;
     // The case files are checked against the patches before anything is
     // written, so a bad [openfoam] value leaves no file behind.
     let foam_files: Vec<(String, String)> = match &opts.foam_case {
@@ -345,17 +385,78 @@ pub fn stage_mesh_files(
             .map(|(n, t)| (n.to_string(), t))
             .collect(),
     };
-    // The big files are written side by side; the small case files after.
-    let mut jobs: Vec<WriteJob<'_>> = Vec::new();
-    let faces = &faces;
+    let built: OnceLock<Result<FaceMesh<'_>, ModelError>> = OnceLock::new();
+    let cells = &cells;
+    let face_list = || built.get_or_init(|| cells.faces());
+    let jobs = mesh_file_jobs(dir, cells, &face_list, opts, title);
+    // Largest first: the volume file, then the largest file of faces, the
+    // other big ones, the rest.
+    let rank = |path: &Path| match path.file_name().and_then(|n| n.to_str()) {
+        Some("mesh.vtu") => 0,
+        Some("mesh.msh") => 1,
+        Some("faces") => 2,
+        Some("points" | "mesh_binary.msh" | "mesh.vtk") => 3,
+        _ => 4,
+    };
+    let mut run_order: Vec<usize> = (0..jobs.len()).collect();
+    run_order.sort_by_key(|&i| rank(&jobs[i].path));
+    let first = FirstStep {
+        run: &|| {
+            face_list();
+        },
+        done: &|| built.get().is_some(),
+    };
+    let written = staged.files_in_parallel(jobs, &run_order, Some(&first));
+    // A face job without faces failed for want of them: the model's error
+    // is the one to report.
+    if let Some(Err(e)) = built.get() {
+        return Err(not_writable(e.clone()));
+    }
+    written?;
+    if opts.foam {
+        let case = dir.join("openfoam");
+        for (name, text) in foam_files {
+            staged.file(&case.join(name), |w| w.write_all(text.as_bytes()))?;
+        }
+        staged.file(&case.join("case.foam"), |_| Ok(()))?;
+    }
+    Ok(())
+}
+
+/// The face list, built once by whichever job asks first.
+type FaceList<'f, 'm> = dyn Fn() -> &'f Result<FaceMesh<'m>, ModelError> + Sync + 'f;
+
+/// A writer of one file's bytes from the face list.
+type FacesWriteFn<'a, 'm> =
+    Box<dyn FnOnce(&FaceMesh<'m>, &mut dyn Write) -> std::io::Result<()> + Send + 'a>;
+
+/// The writers of every file the options ask for, in report order; those
+/// of faces wait for `face_list`.
+fn mesh_file_jobs<'a, 'm: 'a>(
+    dir: &Path,
+    cells: &'a CellMesh<'m>,
+    face_list: &'a FaceList<'a, 'm>,
+    opts: &OutputOptions,
+    title: &str,
+) -> Vec<WriteJob<'a>> {
+    let mut jobs: Vec<WriteJob<'a>> = Vec::new();
+    let with_faces = |path: PathBuf, write: FacesWriteFn<'a, 'm>| WriteJob {
+        path,
+        waits: true,
+        write: Box::new(move |w| match face_list() {
+            Ok(faces) => write(faces, w),
+            Err(_) => Err(std::io::Error::other("the face list could not be built")),
+        }),
+    };
+    let model = cells.mesh();
     if opts.msh {
         let o = fluent::FluentOptions {
             encoding: fluent::FluentEncoding::Ascii,
             comment: title.into(),
         };
-        jobs.push((
+        jobs.push(with_faces(
             dir.join("mesh.msh"),
-            Box::new(move |w| fluent::write_fluent(faces, &o, w)),
+            Box::new(move |f, w| fluent::write_fluent(f, &o, w)),
         ));
     }
     if opts.fluent_binary {
@@ -363,53 +464,50 @@ pub fn stage_mesh_files(
             encoding: fluent::FluentEncoding::Binary,
             comment: title.into(),
         };
-        jobs.push((
+        jobs.push(with_faces(
             dir.join("mesh_binary.msh"),
-            Box::new(move |w| fluent::write_fluent(faces, &o, w)),
+            Box::new(move |f, w| fluent::write_fluent(f, &o, w)),
         ));
     }
     if opts.vtu {
-        jobs.push((dir.join("mesh.vtu"), Box::new(|w| vtk::write_vtu(faces, w))));
-        jobs.push((
+        jobs.push(WriteJob {
+            path: dir.join("mesh.vtu"),
+            waits: false,
+            write: Box::new(move |w| vtk::write_vtu(cells, w)),
+        });
+        jobs.push(with_faces(
             dir.join("boundary.vtu"),
-            Box::new(|w| vtk::write_boundary_vtu(faces, w)),
+            Box::new(|f, w| vtk::write_boundary_vtu(f, w)),
         ));
     }
     if opts.legacy_vtk {
-        jobs.push((
-            dir.join("mesh.vtk"),
-            Box::new(|w| vtk::write_legacy_vtk(faces, w)),
-        ));
+        jobs.push(WriteJob {
+            path: dir.join("mesh.vtk"),
+            waits: false,
+            write: Box::new(move |w| vtk::write_legacy_vtk(cells, w)),
+        });
     }
-    let case = dir.join("openfoam");
     if opts.foam {
         let dz = opts.extrusion.unwrap_or_else(|| default_extrusion(model));
         let format = opts.foam_format;
+        let poly = dir.join("openfoam/constant/polyMesh");
         for name in foam::POLYMESH_FILES {
-            jobs.push((
-                case.join("constant/polyMesh").join(name),
-                Box::new(move |w| foam::write_polymesh_file_as(faces, name, dz, format, w)),
-            ));
+            let path = poly.join(name);
+            jobs.push(if name == "points" {
+                WriteJob {
+                    path,
+                    waits: false,
+                    write: Box::new(move |w| foam::write_points_as(cells, dz, format, w)),
+                }
+            } else {
+                with_faces(
+                    path,
+                    Box::new(move |f, w| foam::write_polymesh_file_as(f, name, dz, format, w)),
+                )
+            });
         }
     }
-    // Largest first: the volume files, the faces, the rest.
-    let rank = |path: &Path| match path.file_name().and_then(|n| n.to_str()) {
-        Some("mesh.vtu") => 0,
-        Some("points") => 1,
-        Some("faces") => 2,
-        Some("mesh.msh" | "mesh_binary.msh" | "mesh.vtk") => 3,
-        _ => 4,
-    };
-    let mut run_order: Vec<usize> = (0..jobs.len()).collect();
-    run_order.sort_by_key(|&i| rank(&jobs[i].0));
-    staged.files_in_parallel(jobs, &run_order)?;
-    if opts.foam {
-        for (name, text) in foam_files {
-            staged.file(&case.join(name), |w| w.write_all(text.as_bytes()))?;
-        }
-        staged.file(&case.join("case.foam"), |_| Ok(()))?;
-    }
-    Ok(())
+    jobs
 }
 
 /// 1 % of the smaller side of the mesh's bounding box.
@@ -426,5 +524,148 @@ pub fn default_extrusion(model: &Mesh2d) -> f64 {
         0.01 * size
     } else {
         1.0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use archmesh_writers::PatchKind;
+
+    /// A 3 × 2 grid of unit quads, every frame edge on one wall patch.
+    fn grid() -> Mesh2d {
+        let (nx, ny) = (3u32, 2u32);
+        let id = |i: u32, j: u32| j * (nx + 1) + i;
+        let points = (0..=ny)
+            .flat_map(|j| (0..=nx).map(move |i| [f64::from(i), f64::from(j) + 0.1 * f64::from(i)]))
+            .collect();
+        let cells: Vec<[u32; 4]> = (0..ny)
+            .flat_map(|j| {
+                (0..nx).map(move |i| [id(i, j), id(i + 1, j), id(i + 1, j + 1), id(i, j + 1)])
+            })
+            .collect();
+        let mut boundary = Vec::new();
+        for i in 0..nx {
+            boundary.push([id(i, 0), id(i + 1, 0)]);
+            boundary.push([id(i + 1, ny), id(i, ny)]);
+        }
+        for j in 0..ny {
+            boundary.push([id(nx, j), id(nx, j + 1)]);
+            boundary.push([id(0, j + 1), id(0, j)]);
+        }
+        Mesh2d {
+            points,
+            cell_zone: vec![0; cells.len()],
+            cell_fields: vec![CellField {
+                name: "quality".into(),
+                values: (0..cells.len()).map(|c| c as f64).collect(),
+            }],
+            cells,
+            zones: vec![CellZone {
+                name: "fluid".into(),
+            }],
+            boundary: boundary
+                .into_iter()
+                .map(|nodes| BoundaryEdge { nodes, patch: 0 })
+                .collect(),
+            patches: vec![Patch {
+                name: "walls".into(),
+                kind: PatchKind::Wall,
+            }],
+        }
+    }
+
+    fn every_file(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
+        let mut out = Vec::new();
+        let mut stack = vec![dir.to_path_buf()];
+        while let Some(d) = stack.pop() {
+            for entry in std::fs::read_dir(&d).expect("dir").flatten() {
+                let p = entry.path();
+                if p.is_dir() {
+                    stack.push(p);
+                } else {
+                    let bytes = std::fs::read(&p).expect("file");
+                    out.push((p.strip_prefix(dir).expect("inside").to_path_buf(), bytes));
+                }
+            }
+        }
+        out.sort();
+        out
+    }
+
+    fn stage_on(threads: usize, model: &Mesh2d, dir: &Path) -> Result<(), ArchmeshError> {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .expect("pool");
+        pool.install(|| {
+            let mut staged = Staged::new();
+            stage_mesh_files(
+                &mut staged,
+                dir,
+                model,
+                &OutputOptions {
+                    fluent_binary: true,
+                    legacy_vtk: true,
+                    ..Default::default()
+                },
+                "grid",
+            )?;
+            staged.commit().map(|_| ())
+        })
+    }
+
+    /// The files written while the face list is built are the same bytes
+    /// on 1, 2 and 3 threads, and every file is there.
+    #[test]
+    fn the_files_do_not_depend_on_the_thread_count() {
+        let model = grid();
+        let runs: Vec<Vec<(PathBuf, Vec<u8>)>> = [1, 2, 3]
+            .into_iter()
+            .map(|threads| {
+                let dir = tempfile::tempdir().expect("tempdir");
+                stage_on(threads, &model, dir.path()).expect("written");
+                every_file(dir.path())
+            })
+            .collect();
+        let names: Vec<&Path> = runs[0].iter().map(|(p, _)| p.as_path()).collect();
+        for want in [
+            "mesh.msh",
+            "mesh_binary.msh",
+            "mesh.vtu",
+            "boundary.vtu",
+            "mesh.vtk",
+        ] {
+            assert!(
+                names.contains(&Path::new(want)),
+                "{want} missing from {names:?}"
+            );
+        }
+        for f in foam::POLYMESH_FILES {
+            let p = Path::new("openfoam/constant/polyMesh").join(f);
+            assert!(names.contains(&p.as_path()), "{f} missing");
+        }
+        assert_eq!(runs[0], runs[1]);
+        assert_eq!(runs[0], runs[2]);
+    }
+
+    /// A model whose face list cannot be built (a boundary edge left out)
+    /// is refused with the model's error, and no file is left, not even
+    /// those written while the faces were being built.
+    #[test]
+    fn a_face_list_that_fails_leaves_no_file() {
+        let mut model = grid();
+        model.boundary.pop();
+        for threads in [1, 2] {
+            let dir = tempfile::tempdir().expect("tempdir");
+            let err = stage_on(threads, &model, dir.path()).expect_err("refused");
+            let text = err.to_string();
+            assert!(
+                text.contains("could not be handed to the writers"),
+                "{text}"
+            );
+            assert!(text.contains("boundary"), "{text}");
+            assert_eq!(every_file(dir.path()), Vec::new(), "{threads} thread(s)");
+        }
     }
 }

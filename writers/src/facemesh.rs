@@ -19,13 +19,30 @@ pub struct Face {
     pub neighbour: Option<u32>,
 }
 
-/// A [`Mesh2d`] that passed [`Mesh2d::validate`], with its face list.
+/// A [`Mesh2d`] that passed [`Mesh2d::check`]: points, cells, boundary
+/// references, zones, fields and names are consistent, and its cells are
+/// numbered for the writers. What the writers that need no faces read
+/// ([`crate::vtk::write_vtu`], [`crate::vtk::write_legacy_vtk`], the
+/// polyMesh `points`); [`CellMesh::faces`] goes on to the face list.
 ///
 /// **Cell numbering.** Writers number cells so that every cell zone is one
 /// contiguous range, zones in the order of `Mesh2d::zones`. If `cell_zone` is
 /// already non-decreasing this is the caller's own numbering; otherwise cells
-/// are stably sorted by zone. Use [`FaceMesh::original_cell`] /
-/// [`FaceMesh::in_cell_order`] to translate. Point numbering is never changed.
+/// are stably sorted by zone. Use [`CellMesh::original_cell`] /
+/// [`CellMesh::in_cell_order`] to translate. Point numbering is never changed.
+#[derive(Debug, Clone)]
+pub struct CellMesh<'m> {
+    pub(crate) mesh: &'m Mesh2d,
+    /// `Some((order, rank))` when cells were renumbered: `order[new] = old`,
+    /// `rank[old] = new`. `None` means identity.
+    pub(crate) renumber: Option<(Vec<u32>, Vec<u32>)>,
+    /// `zones.len() + 1` cell indices (new numbering).
+    pub(crate) zone_starts: Vec<usize>,
+}
+
+/// A [`Mesh2d`] that passed [`Mesh2d::validate`] (or [`CellMesh::faces`]),
+/// with its face list: what every writer can read. It is its
+/// [`CellMesh`] (through `Deref`) plus the faces.
 ///
 /// **Face order.** Internal faces first, sorted by (owner, neighbour) with
 /// owner < neighbour (OpenFOAM's upper-triangular order); then boundary faces,
@@ -33,19 +50,22 @@ pub struct Face {
 /// sorted by owner (then by the owner's local edge index).
 #[derive(Debug, Clone)]
 pub struct FaceMesh<'m> {
-    pub(crate) mesh: &'m Mesh2d,
-    /// `Some((order, rank))` when cells were renumbered: `order[new] = old`,
-    /// `rank[old] = new`. `None` means identity.
-    pub(crate) renumber: Option<(Vec<u32>, Vec<u32>)>,
+    pub(crate) cells: CellMesh<'m>,
     pub(crate) faces: Vec<Face>,
     pub(crate) n_internal: usize,
     /// `patches.len() + 1` absolute face indices.
     pub(crate) patch_starts: Vec<usize>,
-    /// `zones.len() + 1` cell indices (new numbering).
-    pub(crate) zone_starts: Vec<usize>,
 }
 
-impl<'m> FaceMesh<'m> {
+impl<'m> std::ops::Deref for FaceMesh<'m> {
+    type Target = CellMesh<'m>;
+
+    fn deref(&self) -> &CellMesh<'m> {
+        &self.cells
+    }
+}
+
+impl<'m> CellMesh<'m> {
     /// The mesh this view was built from.
     pub fn mesh(&self) -> &'m Mesh2d {
         self.mesh
@@ -110,6 +130,18 @@ impl<'m> FaceMesh<'m> {
         }
     }
 
+    pub fn patches(&self) -> &'m [Patch] {
+        &self.mesh.patches
+    }
+
+    /// Total cell area, m². Handy for cross-checking readers.
+    pub fn total_area(&self) -> f64 {
+        let pts = &self.mesh.points;
+        self.mesh.cells.iter().map(|c| quad_area(pts, c)).sum()
+    }
+}
+
+impl FaceMesh<'_> {
     /// All faces: internal, then boundary by patch.
     pub fn faces(&self) -> &[Face] {
         &self.faces
@@ -127,10 +159,6 @@ impl<'m> FaceMesh<'m> {
         &self.faces[self.n_internal..]
     }
 
-    pub fn patches(&self) -> &'m [Patch] {
-        &self.mesh.patches
-    }
-
     /// Absolute face indices of patch `p`.
     pub fn patch_range(&self, p: usize) -> Range<usize> {
         self.patch_starts[p]..self.patch_starts[p + 1]
@@ -138,12 +166,6 @@ impl<'m> FaceMesh<'m> {
 
     pub fn patch_faces(&self, p: usize) -> &[Face] {
         &self.faces[self.patch_range(p)]
-    }
-
-    /// Total cell area, m². Handy for cross-checking readers.
-    pub fn total_area(&self) -> f64 {
-        let pts = &self.mesh.points;
-        self.mesh.cells.iter().map(|c| quad_area(pts, c)).sum()
     }
 }
 

@@ -18,7 +18,7 @@
 //! first nodes (one more than there are faces), then all nodes. Both
 //! encodings list the same values in the same order (the iterators below).
 
-use crate::facemesh::FaceMesh;
+use crate::facemesh::{CellMesh, FaceMesh};
 use crate::model::PatchKind;
 use crate::numfmt::Out;
 use std::io::{self, Write};
@@ -123,7 +123,7 @@ fn footer<W: Write + ?Sized>(o: &mut Out<'_, W>) {
 }
 
 /// The 3D points: the 2D points at z = 0, then at z = `dz`.
-fn points_3d<'m>(mesh: &'m FaceMesh<'_>, dz: f64) -> impl Iterator<Item = [f64; 3]> + 'm {
+fn points_3d<'m>(mesh: &'m CellMesh<'_>, dz: f64) -> impl Iterator<Item = [f64; 3]> + 'm {
     [0.0, dz]
         .into_iter()
         .flat_map(move |z| mesh.mesh().points.iter().map(move |p| [p[0], p[1], z]))
@@ -165,7 +165,7 @@ fn neighbours<'m>(mesh: &'m FaceMesh<'_>) -> impl Iterator<Item = u32> + 'm {
 }
 
 /// `points`: 2N points, the 2D points at z = 0 then at z = `dz` (metres).
-pub fn write_points<W: Write + ?Sized>(mesh: &FaceMesh<'_>, dz: f64, w: &mut W) -> io::Result<()> {
+pub fn write_points<W: Write + ?Sized>(mesh: &CellMesh<'_>, dz: f64, w: &mut W) -> io::Result<()> {
     let mut o = Out::new(w);
     header(&mut o, FoamFormat::Ascii, "vectorField", "points", None);
     o.dec(2 * mesh.n_points() as u64);
@@ -281,7 +281,7 @@ mod binary {
     }
 
     pub(super) fn points<W: Write + ?Sized>(
-        mesh: &FaceMesh<'_>,
+        mesh: &CellMesh<'_>,
         dz: f64,
         w: &mut W,
     ) -> io::Result<()> {
@@ -410,9 +410,11 @@ pub fn write_polymesh_file_as<W: Write + ?Sized>(
     format: FoamFormat,
     w: &mut W,
 ) -> io::Result<()> {
+    if name == "points" {
+        return write_points_as(mesh, dz, format, w);
+    }
     if format == FoamFormat::Binary {
         match name {
-            "points" => return binary::points(mesh, dz, w),
             "faces" => return binary::faces(mesh, w),
             "owner" => return binary::owner(mesh, w),
             "neighbour" => return binary::neighbour(mesh, w),
@@ -420,7 +422,6 @@ pub fn write_polymesh_file_as<W: Write + ?Sized>(
         }
     }
     match name {
-        "points" => write_points(mesh, dz, w),
         "faces" => write_faces(mesh, w),
         "owner" => write_owner(mesh, w),
         "neighbour" => write_neighbour(mesh, w),
@@ -429,6 +430,20 @@ pub fn write_polymesh_file_as<W: Write + ?Sized>(
             io::ErrorKind::InvalidInput,
             format!("unknown polyMesh file {name:?}"),
         )),
+    }
+}
+
+/// The `points` file in `format`: the one polyMesh file that needs no
+/// faces, so it takes the [`CellMesh`].
+pub fn write_points_as<W: Write + ?Sized>(
+    mesh: &CellMesh<'_>,
+    dz: f64,
+    format: FoamFormat,
+    w: &mut W,
+) -> io::Result<()> {
+    match format {
+        FoamFormat::Ascii => write_points(mesh, dz, w),
+        FoamFormat::Binary => binary::points(mesh, dz, w),
     }
 }
 

@@ -4,7 +4,11 @@
 //! Flow: build a [`Mesh2d`], call [`Mesh2d::validate`] once to get a
 //! [`FaceMesh`], then hand `&FaceMesh` to any writer:
 //! [`fluent::write_fluent`], the [`foam`] file writers, [`vtk::write_vtu`],
-//! [`vtk::write_boundary_vtu`], [`vtk::write_legacy_vtk`].
+//! [`vtk::write_boundary_vtu`], [`vtk::write_legacy_vtk`]. Validation can
+//! also run in its two steps, [`Mesh2d::check`] then [`CellMesh::faces`]:
+//! the writers that need no faces ([`vtk::write_vtu`],
+//! [`vtk::write_legacy_vtk`], [`foam::write_points_as`]) take the
+//! [`CellMesh`] of the first, so they can run while the faces are built.
 //!
 //! Writers take any `impl Write` and buffer internally (64 KiB chunks), so an
 //! unbuffered `File` is fine; a `BufWriter` is harmless. They never touch the
@@ -21,5 +25,5 @@ mod validate;
 pub mod vtk;
 
 pub use error::ModelError;
-pub use facemesh::{Face, FaceMesh};
+pub use facemesh::{CellMesh, Face, FaceMesh};
 pub use model::*;

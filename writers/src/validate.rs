@@ -1,12 +1,14 @@
 //! [`Mesh2d::validate`]: every consistency check, run once, producing the
-//! [`FaceMesh`] all writers read.
+//! [`FaceMesh`] all writers read; in two steps, [`Mesh2d::check`] (all but
+//! the edges, giving the [`CellMesh`] the writers without faces read) and
+//! [`CellMesh::faces`] (the edges and the face list).
 //!
 //! Edge matching avoids hashing: half-edges are bucketed by their lower point
 //! index with a counting sort (O(n), deterministic), and each bucket, a
 //! handful of entries in a quad mesh, is sorted by the higher point index.
 
 use crate::error::ModelError;
-use crate::facemesh::{quad_area, Face, FaceMesh};
+use crate::facemesh::{quad_area, CellMesh, Face, FaceMesh};
 use crate::model::Mesh2d;
 use crate::names::check_names;
 
@@ -30,21 +32,41 @@ impl Mesh2d {
     /// patch; one in-range zone per cell; field lengths equal the cell count;
     /// names valid and unique (see [`ModelError::InvalidName`]).
     pub fn validate(&self) -> Result<FaceMesh<'_>, ModelError> {
+        self.check()?.faces()
+    }
+
+    /// Every check of [`Mesh2d::validate`] but the edges' (each edge shared
+    /// by two cells in opposite directions, the others listed in
+    /// `boundary`), and the writers' cell numbering. The cheap part: the
+    /// edges are most of the time.
+    pub fn check(&self) -> Result<CellMesh<'_>, ModelError> {
         check_sizes(self)?;
         check_points(self)?;
         check_names(self)?;
         check_cells(self)?;
         check_boundary_refs(self)?;
         check_zones_and_fields(self)?;
-        let link = match_edges(self)?;
         let (renumber, zone_starts) = zone_numbering(self);
-        let mut fm = FaceMesh {
+        Ok(CellMesh {
             mesh: self,
             renumber,
+            zone_starts,
+        })
+    }
+}
+
+impl<'m> CellMesh<'m> {
+    /// The edge checks and the face list: with [`Mesh2d::check`], the
+    /// whole of [`Mesh2d::validate`]. The cell numbering is copied (it is
+    /// empty unless the cells were renumbered), so writers can read this
+    /// mesh while its faces are built.
+    pub fn faces(&self) -> Result<FaceMesh<'m>, ModelError> {
+        let link = match_edges(self.mesh)?;
+        let mut fm = FaceMesh {
+            cells: self.clone(),
             faces: Vec::new(),
             n_internal: 0,
             patch_starts: Vec::new(),
-            zone_starts,
         };
         build_faces(&mut fm, &link);
         Ok(fm)
@@ -338,7 +360,7 @@ fn zone_numbering(m: &Mesh2d) -> (Option<(Vec<u32>, Vec<u32>)>, Vec<usize>) {
 /// Emits internal faces in (owner, neighbour) order, then boundary faces
 /// bucketed by patch, each bucket in (owner, local edge) order.
 fn build_faces(fm: &mut FaceMesh<'_>, link: &[u32]) {
-    let m = fm.mesh;
+    let m = fm.cells.mesh;
     let nhe = 4 * m.cells.len() as u32;
     let n_bnd = m.boundary.len();
     let n_int = (link.len() - n_bnd) / 2;

@@ -10,7 +10,7 @@
 //! an Int32 `patch` array (index into `Mesh2d::patches`). Cells are in
 //! [`FaceMesh`] writer numbering, like the other formats.
 
-use crate::facemesh::FaceMesh;
+use crate::facemesh::{CellMesh, FaceMesh};
 use std::io::{self, Write};
 use vtkio::model::{
     Attribute, Attributes, ByteOrder, CellType, Cells, DataSet, UnstructuredGridPiece, Version,
@@ -22,7 +22,7 @@ pub const ZONE_ARRAY: &str = "zone";
 /// Name of the Int32 patch-index cell array of the boundary file.
 pub const PATCH_ARRAY: &str = "patch";
 
-fn points_3d(mesh: &FaceMesh<'_>) -> Vec<f64> {
+fn points_3d(mesh: &CellMesh<'_>) -> Vec<f64> {
     let mut v = Vec::with_capacity(3 * mesh.n_points());
     for p in &mesh.mesh().points {
         v.extend_from_slice(&[p[0], p[1], 0.0]);
@@ -44,7 +44,7 @@ fn legacy_vertices(conn: &[u32], per_cell: usize) -> VertexNumbers {
     }
 }
 
-fn cell_data(mesh: &FaceMesh<'_>) -> Attributes {
+fn cell_data(mesh: &CellMesh<'_>) -> Attributes {
     let mut cell = Vec::with_capacity(mesh.mesh().cell_fields.len() + 1);
     for f in &mesh.mesh().cell_fields {
         cell.push(Attribute::scalars(f.name.as_str(), 1).with_data(mesh.in_cell_order(&f.values)));
@@ -61,7 +61,7 @@ fn cell_data(mesh: &FaceMesh<'_>) -> Attributes {
     }
 }
 
-fn legacy_piece(mesh: &FaceMesh<'_>) -> UnstructuredGridPiece {
+fn legacy_piece(mesh: &CellMesh<'_>) -> UnstructuredGridPiece {
     // Point ids fit in u32: validate caps them below i32::MAX.
     let conn: Vec<u32> = (0..mesh.n_cells() as u32)
         .flat_map(|c| mesh.cell(c))
@@ -83,7 +83,7 @@ fn to_io(e: vtkio::Error) -> io::Error {
 /// Writes the quads as an XML UnstructuredGrid (`.vtu`, base64 binary,
 /// uncompressed, UInt64 headers). Streamed: each array is encoded as it is
 /// written, so memory does not grow with the file. Pass a buffered writer.
-pub fn write_vtu<W: Write>(mesh: &FaceMesh<'_>, w: W) -> io::Result<()> {
+pub fn write_vtu<W: Write>(mesh: &CellMesh<'_>, w: W) -> io::Result<()> {
     let n = mesh.n_cells();
     let fields = &mesh.mesh().cell_fields;
     let mut x = XmlOut::begin(
@@ -262,7 +262,7 @@ fn xml_escape(s: &str) -> String {
 /// Writes the quads as a legacy binary `.vtk` file (big-endian, as the legacy
 /// format requires: VTK's legacy reader assumes it, and crashed on a
 /// little-endian file in testing). Pass a buffered writer for large meshes.
-pub fn write_legacy_vtk<W: Write>(mesh: &FaceMesh<'_>, w: W) -> io::Result<()> {
+pub fn write_legacy_vtk<W: Write>(mesh: &CellMesh<'_>, w: W) -> io::Result<()> {
     Vtk {
         version: Version::new_legacy(4, 2),
         title: "archmesh".to_string(),

@@ -208,3 +208,31 @@ fn non_contiguous_zones_are_renumbered() {
     let f = fm.internal_faces()[0];
     assert_eq!((f.nodes, f.owner, f.neighbour), ([4, 1], 0, Some(1)));
 }
+
+/// The two steps of validate: `check` passes a mesh whose only defects are
+/// its edges' and keeps validate's cell numbering; `faces` then finds what
+/// validate finds, and on a good mesh the same faces.
+#[test]
+fn check_then_faces_is_validate() {
+    let mut m = two_quads();
+    m.boundary.retain(|e| e.nodes != [2, 5]);
+    let cells = m.check().expect("no defect but an edge's");
+    assert_eq!(cells.faces().expect_err("the edge"), err(m.clone()));
+
+    let mut m = two_quads();
+    m.cells[1] = [1, 4, 5, 2];
+    assert_eq!(m.check().expect_err("a cell's defect"), err(m.clone()));
+
+    let mut m = two_quads();
+    m.zones.push(CellZone {
+        name: "solid_a".into(),
+    });
+    m.cell_zone = vec![1, 0];
+    let cells = m.check().expect("valid");
+    assert!(cells.is_renumbered());
+    assert_eq!(cells.original_cell(0), 1);
+    let (two_steps, whole) = (cells.faces().expect("valid"), m.validate().expect("valid"));
+    assert_eq!(two_steps.faces(), whole.faces());
+    assert_eq!(two_steps.n_internal(), whole.n_internal());
+    assert_eq!(two_steps.original_cell(0), whole.original_cell(0));
+}
