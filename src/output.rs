@@ -64,19 +64,13 @@ pub fn to_model(
     per_cell: Vec<QuadQuality>,
     extra: Vec<CellField>,
 ) -> Mesh2d {
-    // Parallel collects (in order, so the same bytes): at millions of cells
-    // these arrays are most of the model, and filling them is page faults.
-    let mut cell_fields: Vec<CellField> = Metric::ALL
-        .iter()
-        .map(|m| CellField {
-            name: m.array_name().into(),
-            values: per_cell.par_iter().map(|q| m.of(q)).collect(),
-        })
-        .collect();
+    let mut cell_fields = metric_fields(&per_cell);
     drop(per_cell);
     cell_fields.extend(extra);
     let QuadMesh { points, quads, .. } = mesh;
-    let points = points.par_iter().map(|p| [p.x, p.y]).collect();
+    // The same two f64s in the same layout: the points are handed over,
+    // not copied (a copy was 16 bytes a point of new pages to fill).
+    let points: Vec<[f64; 2]> = bytemuck::allocation::cast_vec(points);
     Mesh2d {
         points,
         cell_zone: vec![0; quads.len()],
@@ -103,6 +97,42 @@ pub fn to_model(
             .collect(),
         cell_fields,
     }
+}
+
+/// The metrics as cell fields, filled in one parallel pass over the cells
+/// in fixed chunks (the same values whatever the thread count). A pass per
+/// metric read every cell's 64-byte record eight times over; at millions
+/// of cells these arrays are most of the model, and filling them is page
+/// faults, which the chunks take in parallel.
+fn metric_fields(per_cell: &[QuadQuality]) -> Vec<CellField> {
+    const CHUNK: usize = 1 << 14;
+    let n = per_cell.len();
+    let mut columns: Vec<Vec<f64>> = Metric::ALL.iter().map(|_| vec![0.0; n]).collect();
+    // Each chunk of cells gets its part of every column.
+    let mut parts: Vec<Vec<&mut [f64]>> = (0..n.div_ceil(CHUNK))
+        .map(|_| Vec::with_capacity(Metric::ALL.len()))
+        .collect();
+    for column in &mut columns {
+        for (k, part) in column.chunks_mut(CHUNK).enumerate() {
+            parts[k].push(part);
+        }
+    }
+    parts.into_par_iter().enumerate().for_each(|(k, mut outs)| {
+        let cells = &per_cell[k * CHUNK..((k + 1) * CHUNK).min(n)];
+        for (i, q) in cells.iter().enumerate() {
+            for (out, m) in outs.iter_mut().zip(Metric::ALL) {
+                out[i] = m.of(q);
+            }
+        }
+    });
+    columns
+        .into_iter()
+        .zip(Metric::ALL)
+        .map(|(values, m)| CellField {
+            name: m.array_name().into(),
+            values,
+        })
+        .collect()
 }
 
 /// One staged file's size and the time its writer took (the bench's
@@ -647,6 +677,41 @@ mod tests {
         }
         assert_eq!(runs[0], runs[1]);
         assert_eq!(runs[0], runs[2]);
+    }
+
+    /// The metrics' columns, filled chunk by chunk, are those of one map
+    /// per metric, across chunk borders and on 1 and 3 threads.
+    #[test]
+    fn metric_fields_are_one_column_per_metric() {
+        let n = 2 * 16_384 + 5;
+        let per_cell: Vec<QuadQuality> = (0..n)
+            .map(|i| {
+                let x = i as f64;
+                QuadQuality {
+                    aspect_ratio: x,
+                    skew_angle: x + 0.1,
+                    scaled_jacobian: x + 0.2,
+                    condition_number: x + 0.3,
+                    max_edge_ratio: x + 0.4,
+                    skew: x + 0.5,
+                    verdict_scaled_jacobian: x + 0.6,
+                    verdict_condition: x + 0.7,
+                }
+            })
+            .collect();
+        for threads in [1, 3] {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .expect("pool");
+            let fields = pool.install(|| metric_fields(&per_cell));
+            assert_eq!(fields.len(), Metric::ALL.len());
+            for (f, m) in fields.iter().zip(Metric::ALL) {
+                assert_eq!(f.name, m.array_name());
+                let want: Vec<f64> = per_cell.iter().map(|q| m.of(q)).collect();
+                assert!(f.values == want, "{} on {threads} threads", f.name);
+            }
+        }
     }
 
     /// A model whose face list cannot be built (a boundary edge left out)
