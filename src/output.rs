@@ -183,15 +183,15 @@ impl Staged {
     /// Each worker takes the first job in `run_order` (indices into `jobs`)
     /// that can start when it is free, so with the largest files first the
     /// last to finish is a small one; a fixed split of the list left one
-    /// thread writing two of the largest files while the other idled. With
-    /// a `first` step (the face list), one worker runs it before its first
-    /// job; the jobs that wait for it start only once it is done, unless
-    /// nothing else is left.
+    /// thread writing two of the largest files while the other idled. One
+    /// worker runs the `first` step (the face list) before its first job;
+    /// the jobs that wait for it start only once it is done, unless nothing
+    /// else is left.
     pub fn files_in_parallel(
         &mut self,
         jobs: Vec<WriteJob<'_>>,
         run_order: &[usize],
-        first: Option<&FirstStep<'_>>,
+        first: &FirstStep<'_>,
     ) -> Result<(), ArchmeshError> {
         use std::sync::Mutex;
         let n = jobs.len();
@@ -214,7 +214,7 @@ impl Staged {
         // waits for the first step to finish).
         let next = || -> Option<usize> {
             let mut q = queue.lock().ok()?;
-            let ready = first.is_none_or(|f| (f.done)());
+            let ready = (first.done)();
             let k = q
                 .iter()
                 .position(|&i| ready || !waits[i])
@@ -226,8 +226,8 @@ impl Staged {
         let take = |i: usize| pending[i].lock().ok().and_then(|mut slot| slot.take());
         let workers = rayon::current_num_threads().min(n.max(1));
         (0..workers).into_par_iter().for_each(|worker| {
-            if let (0, Some(f)) = (worker, first) {
-                (f.run)();
+            if worker == 0 {
+                (first.run)();
             }
             while let Some(i) = next() {
                 if let Some((path, tmp, write)) = take(i) {
@@ -436,7 +436,7 @@ pub fn stage_mesh_files(
         },
         done: &|| built.get().is_some(),
     };
-    let written = staged.files_in_parallel(jobs, &run_order, Some(&first));
+    let written = staged.files_in_parallel(jobs, &run_order, &first);
     // A face job without faces failed for want of them: the model's error
     // is the one to report.
     if let Some(Err(e)) = built.get() {

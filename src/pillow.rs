@@ -272,10 +272,7 @@ pub fn pillow(
     tags.par_extend(mesh.tags.par_iter().copied());
     let mut owner = Vec::with_capacity(new_points);
     // dup[v] = index of v¹ (layers follow consecutively); u32::MAX if none.
-    let mut dup: Vec<u32> = (0..mesh.points.len())
-        .into_par_iter()
-        .map(|_| u32::MAX)
-        .collect();
+    let mut dup: Vec<u32> = rayon::iter::repeat_n(u32::MAX, mesh.points.len()).collect();
     for (v, off) in offsets.iter() {
         dup[v] = points.len() as u32;
         for p in stack(mesh.points[v], off, distances, scale[v]) {
@@ -312,7 +309,7 @@ pub fn pillow(
     let mut quads = Vec::with_capacity(mesh.quads.len() + new_quads);
     quads.par_extend(mesh.quads.par_iter().map(|c| c.map(outer)));
     let mut layer = Vec::with_capacity(quads.capacity());
-    layer.par_extend((0..mesh.quads.len()).into_par_iter().map(|_| 0u32));
+    layer.par_extend(rayon::iter::repeat_n(0u32, mesh.quads.len()));
     let mut wall_edge = Vec::with_capacity(new_quads);
     let at = |v: u32, k: usize| {
         if k == 0 {

@@ -14,6 +14,21 @@ fn archmesh(args: &[&str]) -> (i32, String) {
     )
 }
 
+/// `archmesh mesh IMAGE --pixel-size PIXEL --out OUT --quiet EXTRA…`.
+fn mesh_image(image: &Path, pixel: &str, out: &Path, extra: &[&str]) -> (i32, String) {
+    let mut args = vec![
+        "mesh",
+        image.to_str().unwrap(),
+        "--pixel-size",
+        pixel,
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ];
+    args.extend_from_slice(extra);
+    archmesh(&args)
+}
+
 /// The run's report.json in output directory `out`.
 fn report_in(out: &Path) -> serde_json::Value {
     serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap()
@@ -197,15 +212,7 @@ fn all_fluid_image_meshes_and_writes_everything() {
     let png = d.join("white.png");
     write_png(&png, |_, _| 255);
     let out = d.join("out");
-    let (code, err) = archmesh(&[
-        "mesh",
-        png.to_str().unwrap(),
-        "--pixel-size",
-        "0.05",
-        "--out",
-        out.to_str().unwrap(),
-        "--quiet",
-    ]);
+    let (code, err) = mesh_image(&png, "0.05", &out, &[]);
     assert_eq!(code, 0, "{err}");
     for f in [
         "mesh.msh",
@@ -627,17 +634,7 @@ fn the_polymesh_is_binary_unless_ascii_is_asked_for() {
     let png = box_png(d);
     let poly = |out: &Path, name: &str| out.join("openfoam/constant/polyMesh").join(name);
     let mesh = |out: &Path, extra: &[&str]| {
-        let mut args = vec![
-            "mesh",
-            png.to_str().unwrap(),
-            "--pixel-size",
-            "0.1",
-            "--out",
-            out.to_str().unwrap(),
-            "--quiet",
-        ];
-        args.extend_from_slice(extra);
-        let (code, err) = archmesh(&args);
+        let (code, err) = mesh_image(&png, "0.1", out, extra);
         assert_eq!(code, 0, "{err}");
     };
     let (binary, ascii) = (d.join("binary"), d.join("ascii"));

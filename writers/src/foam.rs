@@ -410,22 +410,16 @@ pub fn write_polymesh_file_as<W: Write + ?Sized>(
     format: FoamFormat,
     w: &mut W,
 ) -> io::Result<()> {
-    if name == "points" {
-        return write_points_as(mesh, dz, format, w);
-    }
-    if format == FoamFormat::Binary {
-        match name {
-            "faces" => return binary::faces(mesh, w),
-            "owner" => return binary::owner(mesh, w),
-            "neighbour" => return binary::neighbour(mesh, w),
-            _ => {}
-        }
-    }
-    match name {
-        "faces" => write_faces(mesh, w),
-        "owner" => write_owner(mesh, w),
-        "neighbour" => write_neighbour(mesh, w),
-        "boundary" => write_boundary(mesh, w),
+    use FoamFormat::{Ascii, Binary};
+    match (name, format) {
+        ("points", _) => write_points_as(mesh, dz, format, w),
+        ("faces", Ascii) => write_faces(mesh, w),
+        ("faces", Binary) => binary::faces(mesh, w),
+        ("owner", Ascii) => write_owner(mesh, w),
+        ("owner", Binary) => binary::owner(mesh, w),
+        ("neighbour", Ascii) => write_neighbour(mesh, w),
+        ("neighbour", Binary) => binary::neighbour(mesh, w),
+        ("boundary", _) => write_boundary(mesh, w),
         _ => Err(io::Error::new(
             io::ErrorKind::InvalidInput,
             format!("unknown polyMesh file {name:?}"),

@@ -189,13 +189,19 @@ fn zones_fields_points() {
     assert_eq!(err(m), ModelError::NoCells);
 }
 
-#[test]
-fn non_contiguous_zones_are_renumbered() {
+/// Two quads whose zones come out of order (cell 0 in zone 1).
+fn zones_out_of_order() -> archmesh_writers::Mesh2d {
     let mut m = two_quads();
     m.zones.push(CellZone {
         name: "solid_a".into(),
     });
     m.cell_zone = vec![1, 0];
+    m
+}
+
+#[test]
+fn non_contiguous_zones_are_renumbered() {
+    let m = zones_out_of_order();
     let fm = m.validate().expect("valid");
     assert!(fm.is_renumbered());
     assert_eq!(fm.original_cell(0), 1);
@@ -223,11 +229,7 @@ fn check_then_faces_is_validate() {
     m.cells[1] = [1, 4, 5, 2];
     assert_eq!(m.check().expect_err("a cell's defect"), err(m.clone()));
 
-    let mut m = two_quads();
-    m.zones.push(CellZone {
-        name: "solid_a".into(),
-    });
-    m.cell_zone = vec![1, 0];
+    let m = zones_out_of_order();
     let cells = m.check().expect("valid");
     assert!(cells.is_renumbered());
     assert_eq!(cells.original_cell(0), 1);
