@@ -260,6 +260,73 @@ def stage_seconds(report: dict) -> dict:
     return out
 
 
+def smoother_looks(report: dict) -> int:
+    """Points the smoother looked at in the run: the untangling's and the
+    smoothing's sweeps, and the core's relaxation behind the layers (each
+    look gathers a point's quads, finds its target and measures them)."""
+    st = report["stages"]
+    layer = report.get("boundary_layer") or {}
+    return st["untangle"]["looks"] + st["smooth"]["looks"] + layer.get("smoother_looks", 0)
+
+
+def scaling_model(rows: list) -> dict:
+    """Each run's meshing time as t = fixed + a·quads + b·looks, by least
+    squares on the relative error (so the small runs weigh as much as the
+    large), over every run of both families.
+
+    The time per quad is then a + b·(looks per quad) + fixed/quads, and the
+    looks per quad fall with size (the smoother works in a band along the
+    walls, whose share of the mesh shrinks as the cells get finer). The
+    spread of the time per quad less the looks' share says how much of the
+    spread the smoother's band accounts for. With fewer than three runs
+    (the CI's small bench) the fit is not determined and says so."""
+    ok = [r for r in rows if "error" not in r]
+    if not ok:
+        return {"runs": 0, "determined": False}
+    a = np.array([[1.0, r["quads"], r["smoother_looks"]] for r in ok])
+    t = np.array([r["meshing_s"] for r in ok])
+    coef = np.linalg.lstsq(a / t[:, None], np.ones(len(ok)), rcond=None)[0]
+    fixed, per_quad, per_look = (float(c) for c in coef)
+    predicted = a @ coef
+    us_per_quad = t / a[:, 1] * 1e6
+    without_looks = (t - per_look * a[:, 2]) / a[:, 1] * 1e6
+    spread = lambda v: float(v.max() / v.min()) if v.min() > 0 else None
+    return {
+        "runs": len(ok),
+        "determined": len(ok) >= 3,
+        "fixed_s": fixed,
+        "ns_per_quad": per_quad * 1e9,
+        "ns_per_look": per_look * 1e9,
+        "worst_relative_error": float(np.max(np.abs(predicted - t) / t)),
+        "spread_us_per_quad": spread(us_per_quad),
+        "spread_us_per_quad_less_looks": spread(without_looks),
+        "per_run": [
+            {
+                "family": r["family"],
+                "cell_size_m": r["cell_size_m"],
+                "looks_per_quad": r["smoother_looks"] / r["quads"],
+                "us_per_quad": float(u),
+                "us_per_quad_less_looks": float(w),
+                "predicted_s": float(p),
+            }
+            for r, u, w, p in zip(ok, us_per_quad, without_looks, predicted)
+        ],
+    }
+
+
+def fmt_model(m: dict) -> str:
+    if not m.get("determined"):
+        return f"\nScaling model: not determined by {m['runs']} run(s).\n"
+    return (
+        f"\nScaling model over {m['runs']} runs, meshing time = fixed + a·quads + b·looks "
+        f"(least squares on the relative error): fixed {m['fixed_s'] * 1e3:.1f} ms, "
+        f"a = {m['ns_per_quad']:.0f} ns per quad, b = {m['ns_per_look']:.0f} ns per smoother look; "
+        f"worst run off by {100 * m['worst_relative_error']:.0f} %. "
+        f"Time per quad spreads {m['spread_us_per_quad']:.2f}x across the runs, "
+        f"{m['spread_us_per_quad_less_looks']:.2f}x once the looks' share (b·looks) is taken out.\n"
+    )
+
+
 def writer_throughput(report: dict) -> dict:
     """MB/s per format from the per-file writer times."""
     groups: dict[str, list[float]] = {}
@@ -440,6 +507,7 @@ def bench_archmesh(family: str, case: Path, cell: float, floor: dict, repeats: i
     par1 = sum(st1.get(s, 0.0) for s in PARALLEL)
     row.update(
         quads=quads,
+        smoother_looks=smoother_looks(rep),
         retries=rep["stages"]["retries"],
         stage_s=st2,
         meshing_s=meshing,
@@ -584,8 +652,8 @@ def bench_gmsh(ours: dict, variant: str, threads: int) -> dict:
 # ------------------------------------------------------------------ report
 def fmt_table(rows, gmsh_rows) -> str:
     lines = [
-        "| family | cell m | quads | " + " | ".join(MESHING) + " | preview s | write s | meshing q/s | end-to-end q/s | B/quad | B/quad above floor | fluent MB/s | vtu MB/s | foam MB/s | all writers MB/s | 2-thread speed-up | identical | inverted | min SJ (VTK) |",
-        "|" + "---|" * (len(MESHING) + 17),
+        "| family | cell m | quads | " + " | ".join(MESHING) + " | preview s | write s | looks/quad | meshing q/s | end-to-end q/s | B/quad | B/quad above floor | fluent MB/s | vtu MB/s | foam MB/s | all writers MB/s | 2-thread speed-up | identical | inverted | min SJ (VTK) |",
+        "|" + "---|" * (len(MESHING) + 18),
     ]
     for r in rows:
         if "error" in r:
@@ -597,7 +665,7 @@ def fmt_table(rows, gmsh_rows) -> str:
         lines.append(
             f"| {r['family']} | {r['cell_size_m']} | {r['quads']:,} | "
             + " | ".join(f"{st.get(s, 0.0):.3f}" for s in MESHING)
-            + f" | {st.get('preview', 0.0):.3f} | {st.get('write', 0.0):.3f} | {r['meshing_quads_per_s']:,.0f} | {r['end_to_end_quads_per_s']:,.0f}"
+            + f" | {st.get('preview', 0.0):.3f} | {st.get('write', 0.0):.3f} | {r['smoother_looks'] / r['quads']:.2f} | {r['meshing_quads_per_s']:,.0f} | {r['end_to_end_quads_per_s']:,.0f}"
             + f" | {r['bytes_per_quad']:.0f} | {r['bytes_per_quad_above_floor']:.0f} | {mbs('fluent')} | {mbs('vtu')} | {mbs('openfoam')} | {r['writers_all_mb_per_s']:.0f}"
             + f" | {r['speedup_parallel_stages']:.2f} | {r['identical_1_vs_2_threads']}"
             + f" | {r['vtk']['inverted']} | {r['vtk']['min_scaled_jacobian']:.3f} |"
@@ -702,6 +770,7 @@ def main() -> int:
                 g = bench_gmsh(r, variant, threads=2)
                 g["ours"] = {k: r[k] for k in ("quads", "meshing_quads_per_s", "wall_s")}
                 gmsh_rows.append(g)
+    model = scaling_model(rows)
     result = {
         "machine": {
             "cpus": os.cpu_count(),
@@ -711,11 +780,12 @@ def main() -> int:
         },
         "small": args.small,
         "runs": rows,
+        "scaling_model": model,
         "ascii_polymesh": ascii_rows,
         "gmsh": gmsh_rows,
     }
     (OUT / "bench.json").write_text(json.dumps(result, indent=1))
-    table = fmt_table(rows, gmsh_rows) + fmt_ascii(ascii_rows) + (
+    table = fmt_table(rows, gmsh_rows) + fmt_model(model) + fmt_ascii(ascii_rows) + (
         f"\nPage cache, {disk['megabytes']} MB of zeros to a new file before the runs: "
         f"{disk['first_pass']:.0f} MB/s, then {disk['second_pass']:.0f} MB/s written again.\n"
         f"Memory floor (the smallest run, {floor['quads']:,} quads): "

@@ -80,6 +80,9 @@ pub struct LayerResult {
     /// The paper's mode: the thickness each layer reached (layer 1 first).
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub paper: Vec<crate::paper_layers::PaperLayerThickness>,
+    /// Points the smoother looked at while the core relaxed behind the
+    /// layers, over every insertion attempt (see `RelaxStats::looks`).
+    pub smoother_looks: usize,
 }
 
 /// Checks the options (errors name the key).
@@ -202,6 +205,7 @@ fn insert(
     // corner blocks only appear, and an unchanged count is an unchanged
     // connectivity.
     let mut topo_l: Option<(usize, Topology)> = None;
+    let mut smoother_looks = 0;
     let (out, layered, unresolved) = loop {
         attempt += 1;
         let mut out = pillow(mesh, &topo.ring, &heights, &scale, &offsets);
@@ -250,7 +254,7 @@ fn insert(
                 frozen[v] = true;
             }
         }
-        relax(&mut layered, topo_l, None, &frozen, &smooth);
+        smoother_looks += relax(&mut layered, topo_l, None, &frozen, &smooth).looks;
         let squeeze = wall_points_to_compress(
             &layered,
             mesh.quads.len(),
@@ -293,6 +297,7 @@ fn insert(
         compressed_points: squeezed,
         unresolved_points: unresolved,
         paper: Vec::new(),
+        smoother_looks,
     };
     Ok(Layered {
         mesh: layered,
@@ -521,6 +526,8 @@ pub struct LayerReport {
     /// reached (layer 1, at the wall, first).
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub paper_steps: Vec<crate::paper_layers::PaperLayerThickness>,
+    /// Points the smoother looked at behind the layers (`LayerResult`).
+    pub smoother_looks: usize,
 }
 
 #[derive(Debug, Clone, serde::Serialize)]
@@ -595,6 +602,7 @@ pub fn layer_report(
         },
         yplus: yplus_stats,
         paper_steps: l.result.paper.clone(),
+        smoother_looks: l.result.smoother_looks,
     };
     (report, yplus_cells)
 }

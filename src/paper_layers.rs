@@ -135,7 +135,7 @@ pub fn add_paper_layers(
     };
     let topo = layered_topo.unwrap_or_else(|| Topology::new(&mesh));
     let frozen = vec![false; mesh.points.len()];
-    let poor_left = relax(&mut mesh, &topo, None, &frozen, &opts).poor_quads_left;
+    let relaxed = relax(&mut mesh, &topo, None, &frozen, &opts);
     if let Err(defect) = mesh.sanity_check_with(&topo) {
         return Err(ArchmeshError::Geometry(format!(
             "the paper-mode boundary layer leaves an invalid cell ({defect}); use more steps or a larger step size so every layer opens, or the direct mode (first_height or yplus)"
@@ -153,8 +153,9 @@ pub fn add_paper_layers(
         total_thickness: per_layer.iter().map(|t| t.mean).sum(),
         cells,
         compressed_points: 0,
-        unresolved_points: poor_left,
+        unresolved_points: relaxed.poor_quads_left,
         paper: per_layer,
+        smoother_looks: relaxed.looks,
     };
     Ok(Layered {
         mesh,

@@ -106,6 +106,8 @@ pub struct SmoothResult {
     pub sharp_corners: usize,
     pub moves_accepted: usize,
     pub moves_rejected: usize,
+    /// Points looked at in the smoothing sweeps (see [`RelaxStats::looks`]).
+    pub looks: usize,
     /// Quads still below `optimise_below` after the bounded optimisation:
     /// the smoothing did not converge there (0 when it did).
     pub poor_quads_left: usize,
@@ -221,6 +223,7 @@ impl From<RelaxStats> for SmoothResult {
             sharp_corners: s.sharp_corners,
             moves_accepted: s.moves_accepted,
             moves_rejected: s.moves_rejected,
+            looks: s.looks,
             poor_quads_left: s.poor_quads_left,
             spread: Spread::default(),
             corner_sites: Vec::new(),
@@ -559,6 +562,12 @@ pub struct RelaxStats {
     pub sharp_corners: usize,
     pub moves_accepted: usize,
     pub moves_rejected: usize,
+    /// Points looked at in the sweeps: each gathered, given its target and
+    /// measured at one to four positions. Points passed over because
+    /// nothing around them moved since their last look are not counted.
+    /// The smoother's cost is close to proportional to this count (the
+    /// benchmark sets it against the time per quad).
+    pub looks: usize,
     /// Quads still below `optimise_below` when the optimisation sweeps ran
     /// out (it stops early when none are left).
     pub poor_quads_left: usize,
@@ -744,6 +753,7 @@ impl SweepMemo {
                 stats.moves_accepted += 1;
             }
         }
+        stats.looks += 1;
         self.looked[i] = tick;
     }
 }
@@ -1072,13 +1082,34 @@ mod tests {
         // whose neighbours stay put, so that a point is looked at again
         // only because it moved itself (its area-weighted target follows).
         let every_third = |v: u32| v % 3 == 0 && (v / 13) % 3 == 0;
-        for moves in [&(|_| true) as &dyn Fn(u32) -> bool, &every_third] {
+        // In the first set, some point keeps moving in every sweep; in the
+        // second, the points settle and their looks are skipped.
+        let sets = [
+            (&(|_| true) as &dyn Fn(u32) -> bool, false),
+            (&every_third, true),
+        ];
+        for (moves, settles) in sets {
             let (reference, full) = swept(&opts, false, moves);
             let (remembered, skipping) = swept(&opts, true, moves);
             assert!(full.moves_accepted > 0, "the shaken grid must move");
             assert_eq!(reference.points, remembered.points);
             assert_eq!(full.moves_accepted, skipping.moves_accepted);
             assert_eq!(full.moves_rejected, skipping.moves_rejected);
+            // Without the memo every movable point is looked at in every
+            // sweep; with it, the skipped looks are not counted.
+            let on_frame = |v: u32| v % 13 == 0 || v % 13 == 12 || v / 13 == 0 || v / 13 == 12;
+            let interior = (0..13 * 13u32)
+                .filter(|&v| moves(v) && !on_frame(v))
+                .count();
+            assert_eq!(full.looks, interior * opts.iterations as usize);
+            assert!(skipping.looks <= full.looks);
+            assert_eq!(
+                skipping.looks < full.looks,
+                settles,
+                "{} looks against {}",
+                skipping.looks,
+                full.looks
+            );
         }
     }
 
