@@ -260,6 +260,12 @@ def stage_seconds(report: dict) -> dict:
     return out
 
 
+def stage_peaks(report: dict) -> dict:
+    """The process's peak resident bytes at the end of each stage (its
+    high-water mark, which only rises; the last entry of a retried stage)."""
+    return {t["stage"]: t["peak_rss_bytes"] for t in report["timings"] if t.get("peak_rss_bytes")}
+
+
 def smoother_looks(report: dict) -> int:
     """Points the smoother looked at in the run: the untangling's and the
     smoothing's sweeps, and the core's relaxation behind the layers (each
@@ -510,6 +516,7 @@ def bench_archmesh(family: str, case: Path, cell: float, floor: dict, repeats: i
         smoother_looks=smoother_looks(rep),
         retries=rep["stages"]["retries"],
         stage_s=st2,
+        stage_peak_rss_bytes=stage_peaks(rep),
         meshing_s=meshing,
         wall_s=r2["wall_s"],
         meshing_quads_per_s=quads / meshing,
@@ -684,6 +691,31 @@ def fmt_table(rows, gmsh_rows) -> str:
     return "\n".join(lines) + "\n"
 
 
+STAGES = MESHING[:-2] + ["preview"] + MESHING[-2:] + ["model", "write"]
+
+
+def fmt_stage_table(rows) -> str:
+    """Per run and stage: quads per second through the stage (the run's
+    quads over the stage's time) and the process's peak resident memory at
+    the stage's end, in MB."""
+    lines = [
+        "",
+        "Per stage (2 threads): quads per second through the stage, in millions, and the peak resident memory at its end, MB (the high-water mark only rises: a stage whose figure rises set it).",
+        "",
+        "| family | cell m | quads | " + " | ".join(STAGES) + " |",
+        "|" + "---|" * (len(STAGES) + 3),
+    ]
+    for r in rows:
+        if "error" in r:
+            continue
+        st, pk = r["stage_s"], r.get("stage_peak_rss_bytes", {})
+        cell = lambda s: (
+            f"{r['quads'] / st[s] / 1e6:.1f}M / {pk[s] / MEGA:.0f}" if st.get(s, 0) > 0 and s in pk else "-"
+        )
+        lines.append(f"| {r['family']} | {r['cell_size_m']} | {r['quads']:,} | " + " | ".join(cell(s) for s in STAGES) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def plot(rows, path: Path) -> None:
     import matplotlib
 
@@ -785,7 +817,7 @@ def main() -> int:
         "gmsh": gmsh_rows,
     }
     (OUT / "bench.json").write_text(json.dumps(result, indent=1))
-    table = fmt_table(rows, gmsh_rows) + fmt_model(model) + fmt_ascii(ascii_rows) + (
+    table = fmt_table(rows, gmsh_rows) + fmt_stage_table(rows) + fmt_model(model) + fmt_ascii(ascii_rows) + (
         f"\nPage cache, {disk['megabytes']} MB of zeros to a new file before the runs: "
         f"{disk['first_pass']:.0f} MB/s, then {disk['second_pass']:.0f} MB/s written again.\n"
         f"Memory floor (the smallest run, {floor['quads']:,} quads): "

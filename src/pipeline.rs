@@ -53,11 +53,48 @@ impl Default for CoreOptions {
     }
 }
 
-/// Wall-clock time of one stage.
+/// Wall-clock time of one stage, and the process's peak memory when it ended.
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct StageTime {
     pub stage: &'static str,
     pub seconds: f64,
+    /// The process's peak resident memory so far (its high-water mark, in
+    /// bytes) at the end of the stage; None where the system does not say.
+    /// The mark only rises: the stage at which it rose set the peak.
+    pub peak_rss_bytes: Option<u64>,
+}
+
+impl StageTime {
+    /// The stage that started at `start` and ends now.
+    pub fn since(stage: &'static str, start: Instant) -> StageTime {
+        StageTime {
+            stage,
+            seconds: start.elapsed().as_secs_f64(),
+            peak_rss_bytes: peak_resident_bytes(),
+        }
+    }
+}
+
+/// The process's peak resident memory so far, in bytes (getrusage's
+/// `ru_maxrss`, which Linux gives in kilobytes).
+#[cfg(target_os = "linux")]
+pub fn peak_resident_bytes() -> Option<u64> {
+    let mut usage = std::mem::MaybeUninit::<libc::rusage>::zeroed();
+    // SAFETY: getrusage only writes the struct it is given, which is large
+    // enough and zeroed (a valid rusage); it is read only on success.
+    let usage = unsafe {
+        if libc::getrusage(libc::RUSAGE_SELF, usage.as_mut_ptr()) != 0 {
+            return None;
+        }
+        usage.assume_init()
+    };
+    u64::try_from(usage.ru_maxrss).ok().map(|kb| kb * 1024)
+}
+
+/// Not known off Linux (other systems give `ru_maxrss` in other units).
+#[cfg(not(target_os = "linux"))]
+pub fn peak_resident_bytes() -> Option<u64> {
+    None
 }
 
 /// What the core stages report.
@@ -108,12 +145,7 @@ pub fn mesh_field_keeping_topology(
     progress: &mut dyn Progress,
 ) -> Result<(Core, Field), ArchmeshError> {
     let mut timings = Vec::new();
-    let mut timed = |stage: &'static str, t: Instant| {
-        timings.push(StageTime {
-            stage,
-            seconds: t.elapsed().as_secs_f64(),
-        })
-    };
+    let mut timed = |stage: &'static str, t: Instant| timings.push(StageTime::since(stage, t));
 
     progress.stage("level");
     let t = Instant::now();
@@ -590,14 +622,8 @@ pub fn mesh_image(
     progress.stage("field");
     let t = Instant::now();
     let (field, img) = crate::field::load_field(path, field_opts)?;
-    let field_time = t.elapsed().as_secs_f64();
+    let field_time = StageTime::since("field", t);
     let (mut core, _) = mesh_field_keeping_topology(field, opts, progress)?;
-    core.report.timings.insert(
-        0,
-        StageTime {
-            stage: "field",
-            seconds: field_time,
-        },
-    );
+    core.report.timings.insert(0, field_time);
     Ok((core, img))
 }

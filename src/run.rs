@@ -128,10 +128,7 @@ fn with_layers(
         }
     };
     drop(core_mesh);
-    timings.push(StageTime {
-        stage: "layers",
-        seconds: t.elapsed().as_secs_f64(),
-    });
+    timings.push(StageTime::since("layers", t));
     Ok(Drawn {
         core,
         mesh,
@@ -284,10 +281,7 @@ pub fn run_mesh(s: &RunSettings, progress: &mut dyn Progress) -> Result<RunOutco
     let t = Instant::now();
     let png = preview_png(&drawn, &around, &ring, &img, s.field.pixel_size)?;
     drop(around);
-    timings.push(StageTime {
-        stage: "preview",
-        seconds: t.elapsed().as_secs_f64(),
-    });
+    timings.push(StageTime::since("preview", t));
     drop(img);
     // The boundary edges the patches need: the extension's check finds them,
     // or the ring has them.
@@ -303,10 +297,7 @@ pub fn run_mesh(s: &RunSettings, progress: &mut dyn Progress) -> Result<RunOutco
                         stage: "extend",
                         defect,
                     })?;
-            timings.push(StageTime {
-                stage: "extend",
-                seconds: t.elapsed().as_secs_f64(),
-            });
+            timings.push(StageTime::since("extend", t));
             drop(ring);
             (m, Some(r), boundary)
         }
@@ -316,10 +307,7 @@ pub fn run_mesh(s: &RunSettings, progress: &mut dyn Progress) -> Result<RunOutco
     progress.stage("quality");
     let t = Instant::now();
     let quality = mesh_quality_with(&mesh.points, &mesh.quads, &QualityOptions::default());
-    timings.push(StageTime {
-        stage: "quality",
-        seconds: t.elapsed().as_secs_f64(),
-    });
+    timings.push(StageTime::since("quality", t));
     let patches = crate::patches::assign_with(&mesh, boundary, &s.patches, colors.as_ref());
     drop(colors);
     let mut extra = Vec::new();
@@ -372,10 +360,7 @@ pub fn run_mesh(s: &RunSettings, progress: &mut dyn Progress) -> Result<RunOutco
     let per_cell = std::mem::take(&mut report.quality.per_cell);
     let t = Instant::now();
     let model = to_model(mesh, &patches, per_cell, extra);
-    report.timings.push(StageTime {
-        stage: "model",
-        seconds: t.elapsed().as_secs_f64(),
-    });
+    report.timings.push(StageTime::since("model", t));
     let patches_unused = patches.unused_colors.clone();
     drop(patches);
     if unresolved_points > 0 {
@@ -404,10 +389,7 @@ pub fn run_mesh(s: &RunSettings, progress: &mut dyn Progress) -> Result<RunOutco
     let mut staged = Staged::new();
     let t = Instant::now();
     stage_mesh_files(&mut staged, &s.out_dir, &model, &s.output, &s.title)?;
-    report.timings.push(StageTime {
-        stage: "write",
-        seconds: t.elapsed().as_secs_f64(),
-    });
+    report.timings.push(StageTime::since("write", t));
     report.writes = staged.written.clone();
     let json = serde_json::to_vec_pretty(&report)
         .map_err(|e| ArchmeshError::Model(format!("report.json: {e}")))?;

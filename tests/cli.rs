@@ -235,6 +235,70 @@ fn all_fluid_image_meshes_and_writes_everything() {
     );
 }
 
+/// The largest peak resident memory of any child process waited for so
+/// far, in bytes, as the kernel accounts it.
+fn children_peak_bytes() -> u64 {
+    let mut usage = std::mem::MaybeUninit::<libc::rusage>::zeroed();
+    // SAFETY: getrusage writes only the zeroed struct it is given.
+    let usage = unsafe {
+        assert_eq!(
+            libc::getrusage(libc::RUSAGE_CHILDREN, usage.as_mut_ptr()),
+            0
+        );
+        usage.assume_init()
+    };
+    usage.ru_maxrss as u64 * 1024
+}
+
+#[test]
+fn every_stage_reports_its_time_and_the_peak_memory_so_far() {
+    let tmp = scratch("peaks");
+    let d = tmp.path();
+    let png = d.join("block.png");
+    write_png(&png, |x, y| {
+        if (20..40).contains(&x) && y >= 30 {
+            0
+        } else {
+            255
+        }
+    });
+    let out = d.join("out");
+    let (code, err) = mesh_image(
+        &png,
+        "0.05",
+        &out,
+        &["--first-height", "0.005", "--layers", "3"],
+    );
+    assert_eq!(code, 0, "{err}");
+    let report = report_in(&out);
+    let timings = report["timings"].as_array().unwrap();
+    let stages: Vec<&str> = timings
+        .iter()
+        .map(|t| t["stage"].as_str().unwrap())
+        .collect();
+    for stage in [
+        "field", "contour", "smooth", "layers", "preview", "quality", "write",
+    ] {
+        assert!(stages.contains(&stage), "{stage} in {stages:?}");
+    }
+    let peaks: Vec<u64> = timings
+        .iter()
+        .map(|t| t["peak_rss_bytes"].as_u64().expect("a peak per stage"))
+        .collect();
+    // A high-water mark: it never falls, and a process that decoded an
+    // image and meshed it holds more than a megabyte.
+    assert!(peaks.windows(2).all(|w| w[0] <= w[1]), "{peaks:?}");
+    assert!(peaks[0] > 1 << 20, "{peaks:?}");
+    // The kernel's own account of the child, once it has exited, is at
+    // least the mark the child read of itself before it ended.
+    let last = *peaks.last().unwrap();
+    assert!(
+        last <= children_peak_bytes(),
+        "{last} above the kernel's {}",
+        children_peak_bytes()
+    );
+}
+
 #[test]
 fn unwritable_output_is_refused() {
     let tmp = scratch("unwritable");
