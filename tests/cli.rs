@@ -127,6 +127,32 @@ fn box_png(dir: &Path) -> std::path::PathBuf {
     png
 }
 
+/// A case file `name` in `dir` meshing [`box_png`]'s drawing at 0.1 m per
+/// pixel, with `body` (its tables) after the image lines.
+fn box_case(dir: &Path, name: &str, body: &str) -> std::path::PathBuf {
+    box_png(dir);
+    let case = dir.join(name);
+    std::fs::write(
+        &case,
+        format!("image = \"box.png\"\npixel_size = 0.1\n{body}"),
+    )
+    .unwrap();
+    case
+}
+
+/// `archmesh mesh CASE --out OUT --quiet EXTRA…`.
+fn mesh_case(case: &Path, out: &Path, extra: &[&str]) -> (i32, String) {
+    let mut args = vec![
+        "mesh",
+        case.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ];
+    args.extend_from_slice(extra);
+    archmesh(&args)
+}
+
 #[test]
 fn bad_values_are_named() {
     let tmp = scratch("values");
@@ -452,19 +478,13 @@ fn layer_options_are_checked() {
 fn a_case_with_layers_reports_them() {
     let tmp = scratch("with-layers");
     let d = tmp.path();
-    box_png(d);
-    let case = d.join("case.toml");
-    std::fs::write(&case, "image = \"box.png\"\npixel_size = 0.1\n[boundary_layer]\nfirst_height = 0.01\nlayers = 3\ngrowth = 1.2\n").unwrap();
+    let case = box_case(
+        d,
+        "case.toml",
+        "[boundary_layer]\nfirst_height = 0.01\nlayers = 3\ngrowth = 1.2\n",
+    );
     let out = d.join("out");
-    let (code, err) = archmesh(&[
-        "mesh",
-        case.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--quiet",
-        "--formats",
-        "vtu",
-    ]);
+    let (code, err) = mesh_case(&case, &out, &["--formats", "vtu"]);
     assert_eq!(code, 0, "{err}");
     let r = report_in(&out);
     let bl = &r["boundary_layer"];
@@ -525,22 +545,15 @@ fn the_rebuild_without_spread_chamfers_runs_and_is_reported() {
 fn the_paper_mode_runs_from_the_case_file_and_the_flag() {
     let tmp = scratch("paper-layers");
     let d = tmp.path();
-    box_png(d);
-    let case = d.join("case.toml");
-    std::fs::write(&case, "image = \"box.png\"\npixel_size = 0.1\n[boundary_layer]\npaper_steps = [[60, 0.01], [60, 0.02]]\n").unwrap();
+    let case = box_case(
+        d,
+        "case.toml",
+        "[boundary_layer]\npaper_steps = [[60, 0.01], [60, 0.02]]\n",
+    );
     let out = d.join("out");
     let run = |extra: &[&str]| {
-        let mut args = vec![
-            "mesh",
-            case.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-            "--quiet",
-            "--formats",
-            "vtu",
-        ];
-        args.extend_from_slice(extra);
-        let (code, err) = archmesh(&args);
+        let args = [&["--formats", "vtu"], extra].concat();
+        let (code, err) = mesh_case(&case, &out, &args);
         assert_eq!(code, 0, "{err}");
         let r = report_in(&out);
         r["boundary_layer"].clone()
@@ -638,13 +651,8 @@ fn output_is_byte_identical_at_one_and_two_threads() {
 fn openfoam_case_and_extension_settings_are_checked() {
     let tmp = scratch("foam-case");
     let d = tmp.path();
-    box_png(d);
     let out = d.join("out");
-    let case = |name: &str, body: &str| {
-        let p = d.join(name);
-        std::fs::write(&p, format!("image = \"box.png\"\npixel_size = 0.1\n{body}")).unwrap();
-        p
-    };
+    let case = |name: &str, body: &str| box_case(d, name, body);
     let run = |p: &Path, extra: &[&str], needle: &str| {
         let mut args = vec!["mesh", p.to_str().unwrap(), "--out", out.to_str().unwrap()];
         args.extend_from_slice(extra);
@@ -713,20 +721,9 @@ fn the_polymesh_is_binary_unless_ascii_is_asked_for() {
         std::fs::read(poly(&binary, "boundary")).unwrap(),
         std::fs::read(poly(&ascii, "boundary")).unwrap()
     );
-    let case = d.join("ascii.toml");
-    std::fs::write(
-        &case,
-        "image = \"box.png\"\npixel_size = 0.1\n[output]\nfoam_format = \"ascii\"\n",
-    )
-    .unwrap();
+    let case = box_case(d, "ascii.toml", "[output]\nfoam_format = \"ascii\"\n");
     let from_case = d.join("from_case");
-    let (code, err) = archmesh(&[
-        "mesh",
-        case.to_str().unwrap(),
-        "--out",
-        from_case.to_str().unwrap(),
-        "--quiet",
-    ]);
+    let (code, err) = mesh_case(&case, &from_case, &[]);
     assert_eq!(code, 0, "{err}");
     assert_eq!(foam_format_of(&poly(&from_case, "faces")), "ascii");
 }
@@ -735,18 +732,13 @@ fn the_polymesh_is_binary_unless_ascii_is_asked_for() {
 fn the_runnable_case_has_fields_for_every_patch() {
     let tmp = scratch("foam-fields");
     let d = tmp.path();
-    box_png(d);
-    let case = d.join("case.toml");
-    std::fs::write(&case, "image = \"box.png\"\npixel_size = 0.1\n[openfoam]\ninlet_velocity = 4.0\nkinematic_viscosity = 1.5e-5\niterations = 250\n[extension]\n").unwrap();
+    let case = box_case(
+        d,
+        "case.toml",
+        "[openfoam]\ninlet_velocity = 4.0\nkinematic_viscosity = 1.5e-5\niterations = 250\n[extension]\n",
+    );
     let out = d.join("out");
-    let (code, err) = archmesh(&[
-        "mesh",
-        case.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--quiet",
-        "--openfoam-case",
-    ]);
+    let (code, err) = mesh_case(&case, &out, &["--openfoam-case"]);
     assert_eq!(code, 0, "{err}");
     let foam = out.join("openfoam");
     let control = std::fs::read_to_string(foam.join("system/controlDict")).unwrap();
