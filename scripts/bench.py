@@ -275,62 +275,78 @@ def smoother_looks(report: dict) -> int:
     return st["untangle"]["looks"] + st["smooth"]["looks"] + layer.get("smoother_looks", 0)
 
 
-def scaling_model(rows: list) -> dict:
-    """Each run's meshing time as t = fixed + a·quads + b·looks, by least
-    squares on the relative error (so the small runs weigh as much as the
-    large), over every run of both families.
+# The meshing stages whose work follows the image and the area, and those
+# whose work follows the walls (the smoother's sweeps, the layer insertion).
+AREA_STAGES = ["field", "level", "contour", "refine", "extend", "quality"]
+WALL_STAGES = ["untangle", "smooth", "layers"]
 
-    The time per quad is then a + b·(looks per quad) + fixed/quads, and the
-    looks per quad fall with size (the smoother works in a band along the
-    walls, whose share of the mesh shrinks as the cells get finer). The
-    spread of the time per quad less the looks' share says how much of the
-    spread the smoother's band accounts for. With fewer than three runs
-    (the CI's small bench) the fit is not determined and says so."""
+
+def scaling_model(rows: list) -> dict:
+    """Why the time per quad is not constant across sizes, from the runs.
+
+    The meshing stages split in two. The area stages' time per quad should
+    be about constant. The wall stages do whole-mesh passes (maps, checks,
+    the search for distorted quads) plus the smoother's looks, so their time
+    is fitted as a·quads + b·looks by least squares on the relative error,
+    over every run of both families. Looks per quad fall as the cells get
+    finer (the band along the walls is a smaller share of the mesh), so
+    a + b·(looks per quad) is the wall stages' time per quad. With fewer
+    than two runs (the CI's small bench) the fit is not determined and
+    says so."""
     ok = [r for r in rows if "error" not in r]
-    if not ok:
-        return {"runs": 0, "determined": False}
-    a = np.array([[1.0, r["quads"], r["smoother_looks"]] for r in ok])
-    t = np.array([r["meshing_s"] for r in ok])
-    coef = np.linalg.lstsq(a / t[:, None], np.ones(len(ok)), rcond=None)[0]
-    fixed, per_quad, per_look = (float(c) for c in coef)
-    predicted = a @ coef
-    us_per_quad = t / a[:, 1] * 1e6
-    without_looks = (t - per_look * a[:, 2]) / a[:, 1] * 1e6
-    spread = lambda v: float(v.max() / v.min()) if v.min() > 0 else None
-    return {
-        "runs": len(ok),
-        "determined": len(ok) >= 3,
-        "fixed_s": fixed,
-        "ns_per_quad": per_quad * 1e9,
-        "ns_per_look": per_look * 1e9,
-        "worst_relative_error": float(np.max(np.abs(predicted - t) / t)),
-        "spread_us_per_quad": spread(us_per_quad),
-        "spread_us_per_quad_less_looks": spread(without_looks),
-        "per_run": [
+    quads = np.array([r["quads"] for r in ok], dtype=float)
+    looks = np.array([r["smoother_looks"] for r in ok], dtype=float)
+    seconds = lambda names: np.array([sum(r["stage_s"].get(s, 0.0) for s in names) for r in ok])
+    area, wall = seconds(AREA_STAGES), seconds(WALL_STAGES)
+    model: dict = {"runs": len(ok), "determined": len(ok) >= 2}
+    if not model["determined"]:
+        return model
+    x = np.stack([quads, looks], axis=1)
+    (a, b) = np.linalg.lstsq(x / wall[:, None], np.ones(len(ok)), rcond=None)[0]
+    predicted = x @ np.array([a, b])
+    spread = lambda v: float(v.max() / v.min())
+    model.update(
+        wall_ns_per_quad=float(a) * 1e9,
+        wall_ns_per_look=float(b) * 1e9,
+        wall_worst_relative_error=float(np.max(np.abs(predicted - wall) / wall)),
+        spread_us_per_quad=spread((area + wall) / quads),
+        spread_area_us_per_quad=spread(area / quads),
+        spread_wall_us_per_quad=spread(wall / quads),
+        per_run=[
             {
                 "family": r["family"],
                 "cell_size_m": r["cell_size_m"],
-                "looks_per_quad": r["smoother_looks"] / r["quads"],
-                "us_per_quad": float(u),
-                "us_per_quad_less_looks": float(w),
-                "predicted_s": float(p),
+                "looks_per_quad": float(l / q),
+                "area_us_per_quad": float(ar / q * 1e6),
+                "wall_us_per_quad": float(w / q * 1e6),
+                "wall_us_per_quad_predicted": float(p / q * 1e6),
             }
-            for r, u, w, p in zip(ok, us_per_quad, without_looks, predicted)
+            for r, q, l, ar, w, p in zip(ok, quads, looks, area, wall, predicted)
         ],
-    }
+    )
+    return model
 
 
 def fmt_model(m: dict) -> str:
     if not m.get("determined"):
         return f"\nScaling model: not determined by {m['runs']} run(s).\n"
-    return (
-        f"\nScaling model over {m['runs']} runs, meshing time = fixed + a·quads + b·looks "
-        f"(least squares on the relative error): fixed {m['fixed_s'] * 1e3:.1f} ms, "
-        f"a = {m['ns_per_quad']:.0f} ns per quad, b = {m['ns_per_look']:.0f} ns per smoother look; "
-        f"worst run off by {100 * m['worst_relative_error']:.0f} %. "
-        f"Time per quad spreads {m['spread_us_per_quad']:.2f}x across the runs, "
-        f"{m['spread_us_per_quad_less_looks']:.2f}x once the looks' share (b·looks) is taken out.\n"
-    )
+    lines = [
+        "",
+        f"Time per quad of the meshing stages spreads {m['spread_us_per_quad']:.2f}x across the {m['runs']} runs. "
+        f"The area stages ({', '.join(AREA_STAGES)}) spread {m['spread_area_us_per_quad']:.2f}x; "
+        f"the wall stages ({', '.join(WALL_STAGES)}) spread {m['spread_wall_us_per_quad']:.2f}x, and their time fits "
+        f"a·quads + b·looks with a = {m['wall_ns_per_quad']:.0f} ns per quad and b = {m['wall_ns_per_look']:.0f} ns per smoother look "
+        f"(least squares on the relative error; worst run off by {100 * m['wall_worst_relative_error']:.0f} %).",
+        "",
+        "| family | cell m | looks/quad | area µs/quad | wall µs/quad | wall µs/quad fitted |",
+        "|---|---|---|---|---|---|",
+    ]
+    for r in m["per_run"]:
+        lines.append(
+            f"| {r['family']} | {r['cell_size_m']} | {r['looks_per_quad']:.2f} | {r['area_us_per_quad']:.2f}"
+            f" | {r['wall_us_per_quad']:.2f} | {r['wall_us_per_quad_predicted']:.2f} |"
+        )
+    return "\n".join(lines) + "\n"
 
 
 def writer_throughput(report: dict) -> dict:
@@ -709,9 +725,9 @@ def fmt_stage_table(rows) -> str:
         if "error" in r:
             continue
         st, pk = r["stage_s"], r.get("stage_peak_rss_bytes", {})
-        cell = lambda s: (
-            f"{r['quads'] / st[s] / 1e6:.1f}M / {pk[s] / MEGA:.0f}" if st.get(s, 0) > 0 and s in pk else "-"
-        )
+        # A stage that did nothing (refine with no levels) has no rate.
+        rate = lambda s: f"{r['quads'] / st[s] / 1e6:.1f}M" if st.get(s, 0) >= 1e-4 else "-"
+        cell = lambda s: f"{rate(s)} / {pk[s] / MEGA:.0f}" if s in pk else "-"
         lines.append(f"| {r['family']} | {r['cell_size_m']} | {r['quads']:,} | " + " | ".join(cell(s) for s in STAGES) + " |")
     return "\n".join(lines) + "\n"
 

@@ -3,6 +3,7 @@
 //! The pipeline, one module per stage (see ARCHITECTURE.md):
 //! field → level → contour → untangle → refine → smooth → layers →
 //! extend → quality, then patches and the writers.
+#![forbid(unsafe_code)]
 pub mod case;
 pub mod cli;
 pub mod contour;

@@ -1,5 +1,6 @@
 //! The `archmesh` binary: parse flags, run, and turn errors into exit codes
 //! in one place.
+#![forbid(unsafe_code)]
 
 use archmesh::cli::{Cli, Command};
 use clap::Parser;

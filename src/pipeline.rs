@@ -79,16 +79,9 @@ impl StageTime {
 /// `ru_maxrss`, which Linux gives in kilobytes).
 #[cfg(target_os = "linux")]
 pub fn peak_resident_bytes() -> Option<u64> {
-    let mut usage = std::mem::MaybeUninit::<libc::rusage>::zeroed();
-    // SAFETY: getrusage only writes the struct it is given, which is large
-    // enough and zeroed (a valid rusage); it is read only on success.
-    let usage = unsafe {
-        if libc::getrusage(libc::RUSAGE_SELF, usage.as_mut_ptr()) != 0 {
-            return None;
-        }
-        usage.assume_init()
-    };
-    u64::try_from(usage.ru_maxrss).ok().map(|kb| kb * 1024)
+    use nix::sys::resource::{getrusage, UsageWho};
+    let usage = getrusage(UsageWho::RUSAGE_SELF).ok()?;
+    u64::try_from(usage.max_rss()).ok().map(|kb| kb * 1024)
 }
 
 /// Not known off Linux (other systems give `ru_maxrss` in other units).

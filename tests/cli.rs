@@ -263,20 +263,15 @@ fn all_fluid_image_meshes_and_writes_everything() {
 
 /// The largest peak resident memory of any child process waited for so
 /// far, in bytes, as the kernel accounts it.
+#[cfg(target_os = "linux")]
 fn children_peak_bytes() -> u64 {
-    let mut usage = std::mem::MaybeUninit::<libc::rusage>::zeroed();
-    // SAFETY: getrusage writes only the zeroed struct it is given.
-    let usage = unsafe {
-        assert_eq!(
-            libc::getrusage(libc::RUSAGE_CHILDREN, usage.as_mut_ptr()),
-            0
-        );
-        usage.assume_init()
-    };
-    usage.ru_maxrss as u64 * 1024
+    use nix::sys::resource::{getrusage, UsageWho};
+    let usage = getrusage(UsageWho::RUSAGE_CHILDREN).expect("getrusage");
+    usage.max_rss() as u64 * 1024
 }
 
 #[test]
+#[cfg(target_os = "linux")]
 fn every_stage_reports_its_time_and_the_peak_memory_so_far() {
     let tmp = scratch("peaks");
     let d = tmp.path();

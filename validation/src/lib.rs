@@ -7,6 +7,7 @@
 //! targets and the committed regression figures (`checks`). The result is
 //! `report.md` and `report.json` (`report`). The independent VTK checks and
 //! the CFD run live in `scripts/` and are driven by `scripts/nightly`.
+#![forbid(unsafe_code)]
 pub mod checks;
 pub mod reference;
 pub mod report;

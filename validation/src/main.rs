@@ -1,5 +1,6 @@
 //! `archmesh-validate`: rerun the paper's demonstrations and check them.
 //! Exit 0 when every paper bound and regression figure holds, 1 otherwise.
+#![forbid(unsafe_code)]
 
 use archmesh_validation::{validate, write_report, ValidateOptions};
 use clap::Parser;

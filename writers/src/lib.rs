@@ -13,6 +13,7 @@
 //! Writers take any `impl Write` and buffer internally (64 KiB chunks), so an
 //! unbuffered `File` is fine; a `BufWriter` is harmless. They never touch the
 //! filesystem themselves (atomic temp-file-and-rename is the caller's job).
+#![forbid(unsafe_code)]
 pub mod error;
 pub mod facemesh;
 pub mod fluent;
