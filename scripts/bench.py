@@ -291,15 +291,15 @@ def scaling_model(rows: list) -> dict:
     over every run of both families. Looks per quad fall as the cells get
     finer (the band along the walls is a smaller share of the mesh), so
     a + b·(looks per quad) is the wall stages' time per quad. With fewer
-    than two runs (the CI's small bench) the fit is not determined and
-    says so."""
+    than two runs there is no fit; with two (the CI's small bench) it is
+    exact, so it tests nothing, and `determined` is false."""
     ok = [r for r in rows if "error" not in r]
     quads = np.array([r["quads"] for r in ok], dtype=float)
     looks = np.array([r["smoother_looks"] for r in ok], dtype=float)
     seconds = lambda names: np.array([sum(r["stage_s"].get(s, 0.0) for s in names) for r in ok])
     area, wall = seconds(AREA_STAGES), seconds(WALL_STAGES)
-    model: dict = {"runs": len(ok), "determined": len(ok) >= 2}
-    if not model["determined"]:
+    model: dict = {"runs": len(ok), "determined": len(ok) > 2}
+    if len(ok) < 2:
         return model
     x = np.stack([quads, looks], axis=1)
     (a, b) = np.linalg.lstsq(x / wall[:, None], np.ones(len(ok)), rcond=None)[0]
@@ -328,15 +328,16 @@ def scaling_model(rows: list) -> dict:
 
 
 def fmt_model(m: dict) -> str:
-    if not m.get("determined"):
-        return f"\nScaling model: not determined by {m['runs']} run(s).\n"
+    if "per_run" not in m:
+        return f"\nScaling model: no fit from {m['runs']} run(s).\n"
     lines = [
         "",
         f"Time per quad of the meshing stages spreads {m['spread_us_per_quad']:.2f}x across the {m['runs']} runs. "
         f"The area stages ({', '.join(AREA_STAGES)}) spread {m['spread_area_us_per_quad']:.2f}x; "
         f"the wall stages ({', '.join(WALL_STAGES)}) spread {m['spread_wall_us_per_quad']:.2f}x, and their time fits "
         f"a·quads + b·looks with a = {m['wall_ns_per_quad']:.0f} ns per quad and b = {m['wall_ns_per_look']:.0f} ns per smoother look "
-        f"(least squares on the relative error; worst run off by {100 * m['wall_worst_relative_error']:.0f} %).",
+        f"(least squares on the relative error; worst run off by {100 * m['wall_worst_relative_error']:.0f} %)."
+        + ("" if m["determined"] else " Two runs for two unknowns: the fit is exact and tests nothing."),
         "",
         "| family | cell m | looks/quad | area µs/quad | wall µs/quad | wall µs/quad fitted |",
         "|---|---|---|---|---|---|",
