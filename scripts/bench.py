@@ -708,6 +708,8 @@ def fmt_table(rows, gmsh_rows) -> str:
     return "\n".join(lines) + "\n"
 
 
+# Every stage in the order a run takes them: the preview is drawn from the
+# drawn mesh, before the extension and the quality stage.
 STAGES = MESHING[:-2] + ["preview"] + MESHING[-2:] + ["model", "write"]
 
 

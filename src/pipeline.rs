@@ -78,7 +78,7 @@ impl StageTime {
 /// The process's peak resident memory so far, in bytes (getrusage's
 /// `ru_maxrss`, which Linux gives in kilobytes).
 #[cfg(target_os = "linux")]
-pub fn peak_resident_bytes() -> Option<u64> {
+fn peak_resident_bytes() -> Option<u64> {
     use nix::sys::resource::{getrusage, UsageWho};
     let usage = getrusage(UsageWho::RUSAGE_SELF).ok()?;
     u64::try_from(usage.max_rss()).ok().map(|kb| kb * 1024)
@@ -86,7 +86,7 @@ pub fn peak_resident_bytes() -> Option<u64> {
 
 /// Not known off Linux (other systems give `ru_maxrss` in other units).
 #[cfg(not(target_os = "linux"))]
-pub fn peak_resident_bytes() -> Option<u64> {
+fn peak_resident_bytes() -> Option<u64> {
     None
 }
 

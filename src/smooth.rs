@@ -565,8 +565,8 @@ pub struct RelaxStats {
     /// Points looked at in the sweeps: each gathered, given its target and
     /// measured at one to four positions. Points passed over because
     /// nothing around them moved since their last look are not counted.
-    /// The smoother's cost is close to proportional to this count (the
-    /// benchmark sets it against the time per quad).
+    /// The sweeps' cost is close to proportional to this count (the
+    /// benchmark fits the wall stages' time to it).
     pub looks: usize,
     /// Quads still below `optimise_below` when the optimisation sweeps ran
     /// out (it stops early when none are left).
@@ -1009,7 +1009,7 @@ mod tests {
         opts: &SmoothOptions,
         remembers: bool,
         moves: impl Fn(u32) -> bool,
-    ) -> (QuadMesh, RelaxStats) {
+    ) -> (QuadMesh, RelaxStats, usize) {
         let mut mesh = shaken_grid(12);
         let topo = Topology::new(&mesh);
         let interior: Vec<u32> = (0..mesh.points.len() as u32)
@@ -1021,7 +1021,7 @@ mod tests {
         sweep(
             &mut mesh, &topo, None, &classes, opts, &mut memo, &mut stats,
         );
-        (mesh, stats)
+        (mesh, stats, interior.len())
     }
 
     /// The climb of every interior point of a grid shaken by `jitter` (up
@@ -1089,19 +1089,15 @@ mod tests {
             (&every_third, true),
         ];
         for (moves, settles) in sets {
-            let (reference, full) = swept(&opts, false, moves);
-            let (remembered, skipping) = swept(&opts, true, moves);
+            let (reference, full, movable) = swept(&opts, false, moves);
+            let (remembered, skipping, _) = swept(&opts, true, moves);
             assert!(full.moves_accepted > 0, "the shaken grid must move");
             assert_eq!(reference.points, remembered.points);
             assert_eq!(full.moves_accepted, skipping.moves_accepted);
             assert_eq!(full.moves_rejected, skipping.moves_rejected);
             // Without the memo every movable point is looked at in every
             // sweep; with it, the skipped looks are not counted.
-            let on_frame = |v: u32| v % 13 == 0 || v % 13 == 12 || v / 13 == 0 || v / 13 == 12;
-            let interior = (0..13 * 13u32)
-                .filter(|&v| moves(v) && !on_frame(v))
-                .count();
-            assert_eq!(full.looks, interior * opts.iterations as usize);
+            assert_eq!(full.looks, movable * opts.iterations as usize);
             assert!(skipping.looks <= full.looks);
             assert_eq!(
                 skipping.looks < full.looks,
@@ -1123,8 +1119,8 @@ mod tests {
             converged_step: 0.03,
             ..exact.clone()
         };
-        let (_, all) = swept(&exact, true, |_| true);
-        let (mesh, fewer) = swept(&tolerant, true, |_| true);
+        let (_, all, _) = swept(&exact, true, |_| true);
+        let (mesh, fewer, _) = swept(&tolerant, true, |_| true);
         assert!(fewer.moves_accepted > 0);
         assert!(
             fewer.moves_accepted < all.moves_accepted / 2,

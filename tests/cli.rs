@@ -127,16 +127,15 @@ fn box_png(dir: &Path) -> std::path::PathBuf {
     png
 }
 
-/// A case file `name` in `dir` meshing [`box_png`]'s drawing at 0.1 m per
-/// pixel, with `body` (its tables) after the image lines.
+/// The first lines of a case file meshing [`box_png`]'s drawing at 0.1 m
+/// per pixel.
+const BOX_CASE_LINES: &str = "image = \"box.png\"\npixel_size = 0.1\n";
+
+/// A case file `name` in `dir`: [`BOX_CASE_LINES`], then `body` (its tables).
 fn box_case(dir: &Path, name: &str, body: &str) -> std::path::PathBuf {
     box_png(dir);
     let case = dir.join(name);
-    std::fs::write(
-        &case,
-        format!("image = \"box.png\"\npixel_size = 0.1\n{body}"),
-    )
-    .unwrap();
+    std::fs::write(&case, format!("{BOX_CASE_LINES}{body}")).unwrap();
     case
 }
 
@@ -219,13 +218,12 @@ fn case_file_errors_name_the_key() {
         ];
         assert_refused(&args, &out, needle);
     };
-    let box_case = "image = \"box.png\"\npixel_size = 0.1\n";
     refused(
-        &format!("{box_case}[mesh]\nrefine_levles = 2\n"),
+        &format!("{BOX_CASE_LINES}[mesh]\nrefine_levles = 2\n"),
         "refine_levles",
     );
     refused(
-        &format!("{box_case}[mesh]\nretry_below_quality = 1.5\n"),
+        &format!("{BOX_CASE_LINES}[mesh]\nretry_below_quality = 1.5\n"),
         "retry_below_quality",
     );
     refused("image = \"box.png\"\npixel_size = \"big\"\n", "line 2");
