@@ -439,6 +439,49 @@ pub fn move_quality(p: [DVec2; 4]) -> f64 {
     corner_sines_min(&corner_areas(p), &edges).min(100.0 * ratio)
 }
 
+/// Relative margin of [`surely_reaches`]: far above the few roundings that
+/// part its products of squares from `move_quality`'s quotients of square
+/// roots (each below 1e-16), far below any difference a sweep cares about.
+const SURE_MARGIN: f64 = 1e-12;
+
+/// Squared edge products below this are left to `move_quality`, so that a
+/// sure answer never meets an underflowed square root.
+const SURE_TINY: f64 = 1e-280;
+
+/// True only if `move_quality(p) >= floor` (floor > 0), decided without a
+/// square root or a division: each corner's area² against floor² times the
+/// product of its squared edges, and the squared edge ratio against the cap.
+/// False when unsure: within [`SURE_MARGIN`] of the floor, a vanishing edge,
+/// a NaN. The areas are `corner_areas`' own, so where this says true the
+/// quotients say so too, and callers that measure the unsure quads only make
+/// every decision `move_quality` would. Most looks of a sweep end in a move
+/// whose quads all clear the floor: they take no square root at all.
+#[inline]
+pub(crate) fn surely_reaches(p: &[DVec2; 4], floor: f64) -> bool {
+    let sq = [
+        (p[0] - p[1]).length_squared(),
+        (p[1] - p[2]).length_squared(),
+        (p[2] - p[3]).length_squared(),
+        (p[3] - p[0]).length_squared(),
+    ];
+    let areas = corner_areas(*p);
+    let f2 = floor * floor * (1.0 + SURE_MARGIN);
+    let corner_clears = |k: usize| {
+        let d2 = sq[(k + 3) % 4] * sq[k];
+        areas[k] > 0.0 && d2 >= SURE_TINY && areas[k] * areas[k] >= f2 * d2
+    };
+    let longest = sq[0].max(sq[1]).max(sq[2]).max(sq[3]);
+    let shortest = sq[0].min(sq[1]).min(sq[2]).min(sq[3]);
+    // 100 · shortest / longest ≥ floor, squared.
+    let ratio_clears = 1e4 * shortest >= f2 * longest;
+    (floor > 0.0)
+        & corner_clears(0)
+        & corner_clears(1)
+        & corner_clears(2)
+        & corner_clears(3)
+        & ratio_clears
+}
+
 /// Lengths of the edges k → k + 1 (spelt out: the array `map` did not
 /// inline in the smoother's inner loop).
 #[inline]
@@ -496,11 +539,14 @@ fn accepted_move(star: &Star, target: DVec2, accept: f64) -> Option<DVec2> {
     let old = star.at();
     // Through lerp like the shorter steps (its rounding is part of the result).
     let whole = old.lerp(target, 1.0);
-    let full = star.quality_at(whole);
+    let full = star.quality_at_or_above(whole, accept);
     if full > 0.0 && full >= accept {
         return Some(whole);
     }
-    let before = star.quality();
+    // Past here the full step is below `accept`, so a quality before at or
+    // above `accept` only needs to be known as such: it refuses the full
+    // step and leaves `accept` as the floor, exactly as its value would.
+    let before = star.quality_at_or_above(old, accept);
     if full > 0.0 && full >= before {
         return Some(whole);
     }
@@ -661,7 +707,9 @@ fn has_converged(star: &Star, target: DVec2, fraction: f64, good: f64) -> bool {
     if step < 1e-18 {
         return true;
     }
-    fraction > 0.0 && step < fraction * fraction * star.nearest_squared() && star.quality() >= good
+    fraction > 0.0
+        && step < fraction * fraction * star.nearest_squared()
+        && star.quality_at_or_above(star.at(), good) >= good
 }
 
 /// What one look at a point in a sweep came to.
@@ -1046,6 +1094,64 @@ mod tests {
             without.push(climb(Star::gather(&mesh, &topo.around, v), f64::INFINITY));
         }
         (with, without, early)
+    }
+
+    /// A quad near the unit square, its corners shifted by `jitter` (some
+    /// are poor, some folded), scaled by `scale`.
+    fn jittered_quad(jitter: &[(f64, f64)], scale: f64) -> [DVec2; 4] {
+        let unit = [(0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0)];
+        std::array::from_fn(|k| {
+            DVec2::new(unit[k].0 + jitter[k].0, unit[k].1 + jitter[k].1) * scale
+        })
+    }
+
+    proptest::proptest! {
+        /// Where the sure bound says a quad reaches the floor, its move
+        /// quality does, at any scale and with floors a hair from it.
+        #[test]
+        fn a_sure_answer_is_the_move_qualitys(
+            jitter in proptest::collection::vec((-0.6f64..0.6, -0.6f64..0.6), 4),
+            scale_exp in -6.0f64..6.0,
+            floor in 0.01f64..1.2,
+            hair in -1e-11f64..1e-11,
+        ) {
+            let p = jittered_quad(&jitter, 10f64.powf(scale_exp));
+            let q = move_quality(p);
+            for f in [floor, q * (1.0 + hair), q] {
+                if surely_reaches(&p, f) {
+                    proptest::prop_assert!(q >= f, "quality {q} below floor {f}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn the_sure_bound_clears_sound_quads_and_no_bad_ones() {
+        // The bound is only worth having if it answers for the common case.
+        let square = jittered_quad(&[(0.0, 0.0); 4], 0.25);
+        assert!(surely_reaches(&square, 0.7));
+        assert!(surely_reaches(&square, 0.999_999));
+        assert!(!surely_reaches(&square, 1.0), "within the margin: unsure");
+        // A sheared quad (corner sine 0.6) clears 0.5, not 0.7.
+        let sheared =
+            [(0.0, 0.0), (1.0, 0.0), (1.75, 1.0), (0.75, 1.0)].map(|(x, y)| DVec2::new(x, y));
+        assert!((move_quality(sheared) - 0.8).abs() < 1e-12);
+        assert!(surely_reaches(&sheared, 0.79));
+        assert!(!surely_reaches(&sheared, 0.81));
+        // Thin but square (edge ratio 1/200): the cap, 0.5, decides.
+        let thin =
+            [(0.0, 0.0), (200.0, 0.0), (200.0, 1.0), (0.0, 1.0)].map(|(x, y)| DVec2::new(x, y));
+        assert!(surely_reaches(&thin, 0.49));
+        assert!(!surely_reaches(&thin, 0.51));
+        // Folded, collapsed, NaN: never sure, whatever the floor.
+        let folded =
+            [(0.0, 0.0), (1.0, 0.0), (0.2, 0.2), (0.0, 1.0)].map(|(x, y)| DVec2::new(x, y));
+        let collapsed = [DVec2::ZERO, DVec2::X, DVec2::X, DVec2::Y];
+        let nan = [DVec2::ZERO, DVec2::X, DVec2::NAN, DVec2::Y];
+        for p in [folded, collapsed, nan] {
+            assert!(!surely_reaches(&p, 1e-6));
+        }
+        assert!(!surely_reaches(&square, 0.0) && !surely_reaches(&square, -1.0));
     }
 
     proptest::proptest! {

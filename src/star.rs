@@ -8,7 +8,7 @@
 //! those of reading the mesh.
 
 use crate::mesh::{corner_mask, QuadMesh};
-use crate::smooth::{edge_lengths, move_quality};
+use crate::smooth::{edge_lengths, move_quality, surely_reaches};
 use crate::topology::PointQuads;
 use glam::DVec2;
 use smallvec::SmallVec;
@@ -81,11 +81,7 @@ impl Star {
     /// The move quality of each quad if the point stood at `at`, in quad
     /// order (lazily, so the early-stopping tests measure only what they need).
     fn qualities_at(&self, at: DVec2) -> impl Iterator<Item = f64> + '_ {
-        self.quads.iter().zip(&self.slots).map(move |(c, &k)| {
-            let mut c = *c;
-            c[k as usize] = at;
-            move_quality(c)
-        })
+        self.corners_at(at).map(move_quality)
     }
 
     /// Worst move quality of the quads if the point stood at `at`.
@@ -93,12 +89,39 @@ impl Star {
         self.qualities_at(at).fold(f64::INFINITY, f64::min)
     }
 
+    /// The corners of each quad with the point at `at`.
+    fn corners_at(&self, at: DVec2) -> impl Iterator<Item = [DVec2; 4]> + '_ {
+        self.quads.iter().zip(&self.slots).map(move |(c, &k)| {
+            let mut c = *c;
+            c[k as usize] = at;
+            c
+        })
+    }
+
+    /// [`Star::quality_at`] where that is below `floor`; where it is not,
+    /// some value at or above `floor` (infinity if every quad surely clears
+    /// it). Only the quads that [`surely_reaches`] cannot clear are measured:
+    /// the answer decides `>= floor` as `quality_at` does, and below the
+    /// floor it is the same minimum, to the bit (the cleared quads, at or
+    /// above the floor, cannot be the minimum).
+    pub(crate) fn quality_at_or_above(&self, at: DVec2, floor: f64) -> f64 {
+        self.corners_at(at)
+            .filter(|c| !surely_reaches(c, floor))
+            .map(move_quality)
+            .fold(f64::INFINITY, f64::min)
+    }
+
     /// Whether [`Star::quality_at`] would be above 0 and at or above
     /// `floor`, stopping at the first quad that is not. A NaN quality is
-    /// passed over, as the minimum in `quality_at` passes over it.
+    /// passed over, as the minimum in `quality_at` passes over it. Quads
+    /// that surely clear a positive floor are not measured.
     pub(crate) fn all_quads_reach(&self, at: DVec2, floor: f64) -> bool {
-        self.qualities_at(at)
-            .all(|q| q.is_nan() || (q > 0.0 && q >= floor))
+        self.corners_at(at).all(|c| {
+            surely_reaches(&c, floor) || {
+                let q = move_quality(c);
+                q.is_nan() || (q > 0.0 && q >= floor)
+            }
+        })
     }
 
     /// [`Star::quality_at`] if it is above `floor`, else None, stopping at
@@ -270,6 +293,24 @@ mod tests {
             let mut s = s;
             let above = s.quality_above(at, floor).map(f64::to_bits);
             prop_assert_eq!(above, (q > floor).then_some(q.to_bits()));
+        }
+
+        /// Measuring only the quads the sure bound cannot clear decides
+        /// `>= floor` as the full minimum does, and below the floor gives
+        /// the full minimum to the bit.
+        #[test]
+        fn the_sure_bound_keeps_the_minimum_below_the_floor(
+            jitter in proptest::collection::vec((-0.9f64..0.9, -0.9f64..0.9), 8),
+            at in (-0.8f64..0.8, -0.8f64..0.8),
+            floor in -0.5f64..1.0,
+        ) {
+            let s = star(&jitter);
+            let at = DVec2::new(at.0, at.1);
+            let (q, r) = (s.quality_at(at), s.quality_at_or_above(at, floor));
+            prop_assert_eq!(r >= floor, q >= floor);
+            if q < floor {
+                prop_assert_eq!(r.to_bits(), q.to_bits());
+            }
         }
 
         /// Reordered by refusals, the star still answers as the full minimum.
