@@ -663,10 +663,13 @@ fn sweep(
     stats: &mut RelaxStats,
 ) {
     let (ring, around) = (&topo.ring, &topo.around);
+    // One buffer for every class's outcomes: a fresh one per class was a
+    // megabyte-sized allocation, its pages faulted in again each time.
+    let mut moves: Vec<Outcome> = Vec::new();
     for _ in 0..opts.iterations {
         for class in classes {
             let tick = memo.next_tick();
-            let moves: Vec<Outcome> = class
+            class
                 .par_iter()
                 .map_init(Star::empty, |star, &v| {
                     if memo.unchanged_since_last_look(mesh, around, v) {
@@ -686,9 +689,9 @@ fn sweep(
                         None => Outcome::Refused,
                     }
                 })
-                .collect();
-            for (&v, outcome) in class.iter().zip(moves) {
-                memo.record(v, tick, &outcome, &mut mesh.points, stats);
+                .collect_into_vec(&mut moves);
+            for (&v, outcome) in class.iter().zip(&moves) {
+                memo.record(v, tick, outcome, &mut mesh.points, stats);
             }
         }
     }
