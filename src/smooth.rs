@@ -823,18 +823,18 @@ fn optimise_worst(
     fixed: Fixed,
     threshold: f64,
 ) -> usize {
-    let poor = |mesh: &QuadMesh| -> Vec<u32> {
-        candidates
+    let poor = |mesh: &QuadMesh, quads: &[u32]| -> Vec<u32> {
+        quads
             .par_iter()
             .copied()
             .filter(|&q| move_quality(mesh.corners(q as usize)) < threshold)
             .collect()
     };
+    let mut worst = poor(mesh, candidates);
     for _sweep in 0..OPTIMISE_SWEEPS {
-        let worst = poor(mesh);
         let mut bad: Vec<u32> = worst
-            .into_iter()
-            .flat_map(|q| mesh.quads[q as usize])
+            .iter()
+            .flat_map(|&q| mesh.quads[q as usize])
             .filter(|&v| {
                 !fixed.frozen[v as usize] && !fixed.pin[v as usize] && !ring.is_boundary(v)
             })
@@ -853,8 +853,32 @@ fn optimise_worst(
                 mesh.points[v as usize] = p;
             }
         }
+        worst = poor(mesh, &touched_since(&worst, &bad, around, candidates));
     }
-    poor(mesh).len()
+    worst.len()
+}
+
+/// The candidates whose quality can have changed since `worst` was found,
+/// with `worst` itself: the quads around the climbed points (no other
+/// point moved) and the poor quads (those whose points are all fixed stay
+/// poor). Every other candidate was not poor and is as it was, so
+/// measuring these alone finds the same poor quads, ascending, as
+/// measuring all candidates again (which was 3 % of a skyline run).
+fn touched_since(
+    worst: &[u32],
+    climbed: &[u32],
+    around: &PointQuads,
+    candidates: &[u32],
+) -> Vec<u32> {
+    let mut quads: Vec<u32> = climbed
+        .iter()
+        .flat_map(|&v| around.of(v).iter().copied())
+        .filter(|q| candidates.binary_search(q).is_ok())
+        .chain(worst.iter().copied())
+        .collect();
+    quads.sort_unstable();
+    quads.dedup();
+    quads
 }
 
 /// The points the hill climb must leave: frozen by the caller, or pinned
@@ -1157,7 +1181,79 @@ mod tests {
         assert!(!surely_reaches(&square, 0.0) && !surely_reaches(&square, -1.0));
     }
 
+    /// The hill-climbing sweeps as they were before `touched_since`: every
+    /// candidate measured again at each sweep (the reference).
+    fn optimise_worst_recounting(
+        mesh: &mut QuadMesh,
+        topo: &Topology,
+        candidates: &[u32],
+        fixed: Fixed,
+        threshold: f64,
+    ) -> usize {
+        let poor = |mesh: &QuadMesh| -> Vec<u32> {
+            candidates
+                .iter()
+                .copied()
+                .filter(|&q| move_quality(mesh.corners(q as usize)) < threshold)
+                .collect()
+        };
+        for _sweep in 0..OPTIMISE_SWEEPS {
+            let mut bad: Vec<u32> = poor(mesh)
+                .into_iter()
+                .flat_map(|q| mesh.quads[q as usize])
+                .filter(|&v| {
+                    !fixed.frozen[v as usize] && !fixed.pin[v as usize] && !topo.ring.is_boundary(v)
+                })
+                .collect();
+            bad.sort_unstable();
+            bad.dedup();
+            if bad.is_empty() {
+                break;
+            }
+            for class in independent_classes(mesh, &topo.around, &bad) {
+                let moved: Vec<DVec2> = class
+                    .iter()
+                    .map(|&v| hill_climb(mesh, &topo.around, v))
+                    .collect();
+                for (&v, p) in class.iter().zip(moved) {
+                    mesh.points[v as usize] = p;
+                }
+            }
+        }
+        poor(mesh).len()
+    }
+
     proptest::proptest! {
+        /// Measuring only the quads around the climbed points (and the
+        /// poor ones) leaves every point where measuring every candidate
+        /// at each sweep leaves it, and counts the same poor quads; with
+        /// frozen points and a high threshold, some stay poor.
+        #[test]
+        fn the_climbs_remeasure_only_what_they_touched(
+            jitter in proptest::collection::vec((-0.45f64..0.45, -0.45f64..0.45), 25),
+            frozen_mask in proptest::collection::vec(proptest::bool::weighted(0.2), 49),
+            kept in proptest::collection::vec(proptest::bool::weighted(0.8), 36),
+            threshold in 0.5f64..0.95,
+        ) {
+            let mut mesh = shaken_grid(6);
+            for (v, d) in (0..mesh.points.len())
+                .filter(|&v| mesh.tags[v].frame == 0)
+                .zip(&jitter)
+            {
+                mesh.points[v] += DVec2::new(d.0, d.1);
+            }
+            let topo = Topology::new(&mesh);
+            let candidates: Vec<u32> = (0..mesh.quads.len() as u32).filter(|&q| kept[q as usize]).collect();
+            let frozen = &frozen_mask[..mesh.points.len()];
+            let pin = vec![false; mesh.points.len()];
+            let fixed = Fixed { frozen, pin: &pin };
+            let mut reference = mesh.clone();
+            let want = optimise_worst_recounting(&mut reference, &topo, &candidates, fixed, threshold);
+            let got = optimise_worst(&mut mesh, &topo.around, &topo.ring, &candidates, fixed, threshold);
+            proptest::prop_assert_eq!(got, want);
+            proptest::prop_assert_eq!(mesh.points, reference.points);
+        }
+
         /// Stopping at the opposite corners' ceiling leaves every climb
         /// where the full 24 rounds leave it, to the bit.
         #[test]
