@@ -444,18 +444,27 @@ pub fn move_quality(p: [DVec2; 4]) -> f64 {
 /// roots (each below 1e-16), far below any difference a sweep cares about.
 const SURE_MARGIN: f64 = 1e-12;
 
-/// Squared edge products below this are left to `move_quality`, so that a
-/// sure answer never meets an underflowed square root.
+/// The range in which [`surely_reaches`] answers; outside it, everything
+/// is left to `move_quality`. Squared edge products below `SURE_TINY` (a
+/// square root that could underflow), squared edges above `SURE_HUGE` (a
+/// squared area or edge product that could overflow) and floors below
+/// `SURE_FLOOR_MIN` (floor² times a small product could underflow to
+/// zero and let a flat quad through). Inside it every product and square
+/// is a normal number, so each carries only its rounding.
 const SURE_TINY: f64 = 1e-280;
+const SURE_HUGE: f64 = 1e150;
+const SURE_FLOOR_MIN: f64 = 1e-3;
 
-/// True only if `move_quality(p) >= floor` (floor > 0), decided without a
-/// square root or a division: each corner's area² against floor² times the
-/// product of its squared edges, and the squared edge ratio against the cap.
-/// False when unsure: within [`SURE_MARGIN`] of the floor, a vanishing edge,
-/// a NaN. The areas are `corner_areas`' own, so where this says true the
-/// quotients say so too, and callers that measure the unsure quads only make
-/// every decision `move_quality` would. Most looks of a sweep end in a move
-/// whose quads all clear the floor: they take no square root at all.
+/// True only if `move_quality(p) >= floor`, decided without a square root
+/// or a division: each corner's area² against floor² times the product of
+/// its squared edges, and the squared edge ratio against the cap. False
+/// when unsure: within [`SURE_MARGIN`] of the floor, outside the range of
+/// [`SURE_TINY`] (a vanishing edge, a floor under 0.001, coordinates
+/// near 1e75 or beyond), a NaN. The areas are `corner_areas`' own, so where
+/// this says true the quotients say so too, and callers that measure the
+/// unsure quads only make every decision `move_quality` would. Most looks
+/// of a sweep end in a move whose quads all clear the floor: they take no
+/// square root at all.
 #[inline]
 pub(crate) fn surely_reaches(p: &[DVec2; 4], floor: f64) -> bool {
     let sq = [
@@ -474,7 +483,8 @@ pub(crate) fn surely_reaches(p: &[DVec2; 4], floor: f64) -> bool {
     let shortest = sq[0].min(sq[1]).min(sq[2]).min(sq[3]);
     // 100 · shortest / longest ≥ floor, squared.
     let ratio_clears = 1e4 * shortest >= f2 * longest;
-    (floor > 0.0)
+    (floor >= SURE_FLOOR_MIN)
+        & (longest <= SURE_HUGE)
         & corner_clears(0)
         & corner_clears(1)
         & corner_clears(2)
@@ -1134,7 +1144,9 @@ mod tests {
 
     proptest::proptest! {
         /// Where the sure bound says a quad reaches the floor, its move
-        /// quality does, at any scale and with floors a hair from it.
+        /// quality does: at scales from 1e-6 to 1e6, at the edges of the
+        /// bound's range (1e-140, 1e74), with floors a hair from the
+        /// quality and floors down to 1e-200.
         #[test]
         fn a_sure_answer_is_the_move_qualitys(
             jitter in proptest::collection::vec((-0.6f64..0.6, -0.6f64..0.6), 4),
@@ -1142,11 +1154,13 @@ mod tests {
             floor in 0.01f64..1.2,
             hair in -1e-11f64..1e-11,
         ) {
-            let p = jittered_quad(&jitter, 10f64.powf(scale_exp));
-            let q = move_quality(p);
-            for f in [floor, q * (1.0 + hair), q] {
-                if surely_reaches(&p, f) {
-                    proptest::prop_assert!(q >= f, "quality {q} below floor {f}");
+            for scale in [10f64.powf(scale_exp), 1e-140, 1e74] {
+                let p = jittered_quad(&jitter, scale);
+                let q = move_quality(p);
+                for f in [floor, q * (1.0 + hair), q, floor * 1e-100, floor * 1e-200] {
+                    if surely_reaches(&p, f) {
+                        proptest::prop_assert!(q >= f, "quality {q} below floor {f} at scale {scale}");
+                    }
                 }
             }
         }
@@ -1159,7 +1173,7 @@ mod tests {
         assert!(surely_reaches(&square, 0.7));
         assert!(surely_reaches(&square, 0.999_999));
         assert!(!surely_reaches(&square, 1.0), "within the margin: unsure");
-        // A sheared quad (corner sine 0.6) clears 0.5, not 0.7.
+        // A sheared quad (corner sine 0.8) clears 0.79, not 0.81.
         let sheared =
             [(0.0, 0.0), (1.0, 0.0), (1.75, 1.0), (0.75, 1.0)].map(|(x, y)| DVec2::new(x, y));
         assert!((move_quality(sheared) - 0.8).abs() < 1e-12);
@@ -1179,6 +1193,23 @@ mod tests {
             assert!(!surely_reaches(&p, 1e-6));
         }
         assert!(!surely_reaches(&square, 0.0) && !surely_reaches(&square, -1.0));
+        // Outside the range where squares stay normal numbers: a floor
+        // whose square underflows against a flat quad's products, and a
+        // quad so large that its squared edges overflow. Both would pass
+        // without the range checks, yet neither reaches its floor.
+        let flat =
+            [(0.0, 0.0), (1.0, 0.0), (2.0, 1e-300), (1.0, 1e-300)].map(|(x, y)| DVec2::new(x, y));
+        assert!(move_quality(flat) < 5e-300);
+        assert!(!surely_reaches(&flat, 5e-300));
+        let huge = [
+            (0.0, 0.0),
+            (1.0, 0.0),
+            (1.0 + 0.99995, 0.01),
+            (0.99995, 0.01),
+        ]
+        .map(|(x, y)| DVec2::new(x, y) * 1e155);
+        assert!(move_quality(huge) < 0.7);
+        assert!(!surely_reaches(&huge, 0.7));
     }
 
     /// The hill-climbing sweeps as they were before `touched_since`: every
