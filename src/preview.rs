@@ -9,31 +9,28 @@
 //!   frame, and a rectangle of the same colour in the main view marks the
 //!   region it shows.
 //!
-//! Each view draws, bottom to top: the optional grey drawing (faded), an
-//! optional per-cell tint (viridis colour map over a 0..1 scalar), and every
-//! mesh edge once as a thin anti-aliased dark line. An edge's opacity is
-//! proportional to the on-screen thickness of the thinnest cell it bounds
-//! (full opacity from about 4 px), so regions of cells smaller than a pixel,
-//! including thin boundary-layer cells, read as an even grey tint rather than
-//! a black blot. Cells and edges smaller than a pixel are splatted into
-//! per-pixel accumulators instead of being rasterised one by one.
+//! Each view draws, bottom to top: the optional grey drawing (faded) and
+//! every mesh edge once as a thin anti-aliased dark line. An edge's opacity
+//! is proportional to the on-screen thickness of the thinnest cell it
+//! bounds (full opacity from about 4 px), so regions of cells smaller than
+//! a pixel, including thin boundary-layer cells, read as an even grey tint
+//! rather than a black blot. Edges shorter than a pixel are splatted as ink
+//! into their pixel instead of being rasterised one by one.
 //!
 //! Mesh coordinates are metres with y up; picture row 0 is the top.
-//! Everything is clipped to each view before it is rasterised, so only
-//! geometry inside a view costs time. Cells are filled by `tiny-skia`; edges
-//! are Xiaolin Wu lines (`line_drawing`) blended straight into the pixels,
-//! in horizontal strips drawn in parallel: `tiny-skia`'s anti-aliased
-//! hairlines cost about ten times as much per edge, and were most of the
-//! preview's time (a quarter of a whole 0.2M-quad run).
+//! Everything is clipped to each view before it is drawn, so only geometry
+//! inside a view costs time. Edges are Xiaolin Wu lines (`line_drawing`)
+//! blended straight into the picture's RGB bytes, in horizontal strips
+//! drawn in parallel: `tiny-skia`'s anti-aliased hairlines cost about ten
+//! times as much per edge, and were most of the preview's time (a quarter
+//! of a whole 0.2M-quad run). The only picture in memory is the one that is
+//! written: no view is drawn into a picture of its own and copied.
 
 use crate::topology::PointQuads;
 use glam::DVec2;
 use image::{GrayImage, Rgb, RgbImage};
 use line_drawing::XiaolinWu;
 use rayon::prelude::*;
-use tiny_skia::{
-    Color, FillRule, Paint, PathBuilder, Pixmap, PixmapMut, PremultipliedColorU8, Transform,
-};
 
 /// Options for [`render_preview`].
 #[derive(Debug, Clone, PartialEq)]
@@ -68,10 +65,6 @@ const EDGE_COLOUR: [u8; 3] = [20, 22, 34];
 const PAPER: [u8; 3] = [255, 255, 255];
 /// Fraction of the drawing's darkness kept when fading it (0 = invisible).
 const BACKGROUND_STRENGTH: f64 = 0.3;
-/// Opacity of the per-cell tint.
-const TINT_ALPHA: u8 = 120;
-/// Number of colour bins the per-cell tint is quantised to.
-const TINT_BINS: usize = 32;
 /// Frame thickness of the inset in pixels.
 const FRAME_PX: u32 = 3;
 /// Marker rectangle line thickness in the main view, pixels.
@@ -118,9 +111,6 @@ impl<'a> PreviewMesh<'a> {
 /// * `background_extent`: `[xmin, ymin, xmax, ymax]` in metres that the
 ///   background image covers (row 0 of the image is at `ymax`);
 /// * `mesh`: the points and quads, and their map if the caller has it;
-/// * `cell_colour`: optional per-cell scalar in 0..1 (e.g. normalised layer
-///   index or quality) used to tint the cells; ignored if its length differs
-///   from `quads.len()`; non-finite values are not tinted;
 /// * `focus`: centre of the zoom inset, metres;
 /// * `opts`: picture size and inset settings.
 ///
@@ -130,7 +120,6 @@ pub fn render_preview(
     background: Option<&GrayImage>,
     background_extent: [f64; 4],
     mesh: PreviewMesh<'_>,
-    cell_colour: Option<&[f32]>,
     focus: DVec2,
     opts: &PreviewOptions,
 ) -> RgbImage {
@@ -146,7 +135,6 @@ pub fn render_preview(
     let Some(layout) = Layout::new(width, bbox, focus, opts) else {
         return blank(width);
     };
-    let cell_colour = cell_colour.filter(|c| c.len() == quads.len());
     let background = background
         .filter(|img| img.width() > 0 && img.height() > 0)
         .and_then(|img| Background::new(img, background_extent));
@@ -162,22 +150,13 @@ pub fn render_preview(
     let scene = Scene {
         background,
         points,
-        quads,
-        cell_colour,
         edges: &edges,
     };
 
     let mut canvas = RgbImage::from_pixel(layout.width, layout.height, Rgb(PAPER));
-    // A view tiny-skia cannot allocate gives the blank picture, not a panic.
-    // The two views are independent pictures: drawn side by side.
-    let (main, inset) = rayon::join(
-        || scene.render_view(&layout.main),
-        || scene.render_view(&layout.inset),
-    );
-    let Some(main) = main else {
-        return blank(width);
-    };
-    blit(&mut canvas, &main, layout.main.left, layout.main.top);
+    // The views are drawn one after the other into the canvas, each in
+    // parallel strips; the inset over the main view and its marker.
+    scene.draw_view(&mut canvas, &layout.main);
     // Marker of the inset region in the main view.
     let [x0, y0] = layout.main.canvas_of(layout.inset.world_min());
     let [x1, y1] = layout.main.canvas_of(layout.inset.world_max());
@@ -187,10 +166,7 @@ pub fn render_preview(
         MARKER_PX,
         6.0,
     );
-    let Some(inset) = inset else {
-        return canvas;
-    };
-    blit(&mut canvas, &inset, layout.inset.left, layout.inset.top);
+    scene.draw_view(&mut canvas, &layout.inset);
     let (l, t) = (f64::from(layout.inset.left), f64::from(layout.inset.top));
     let (w, h) = (f64::from(layout.inset.w), f64::from(layout.inset.h));
     draw_frame(&mut canvas, [l, t, l + w, t + h], FRAME_PX, 0.0);
@@ -514,136 +490,25 @@ impl Tap {
 struct Scene<'a> {
     background: Option<Background<'a>>,
     points: &'a [DVec2],
-    quads: &'a [[u32; 4]],
-    cell_colour: Option<&'a [f32]>,
     /// Runs of edges, in (a, b) order across runs.
     edges: &'a [Vec<Edge>],
 }
 
 impl Scene<'_> {
-    fn render_view(&self, view: &View) -> Option<Pixmap> {
-        // Layout guarantees w, h >= 1; tiny-skia still refuses sizes past
-        // its limits.
-        let mut pm = Pixmap::new(view.w, view.h)?;
-        pm.fill(Color::from_rgba8(PAPER[0], PAPER[1], PAPER[2], 255));
-        if let Some(bg) = &self.background {
-            self.draw_background(&mut pm, view, bg);
+    /// Draws `view` straight into its rectangle of the canvas, strip by
+    /// strip in parallel: paper, the faded drawing, then the edges. There
+    /// is no picture of the view in between: an RGBA pixmap per view, then
+    /// copied into the canvas, was most of a small run's peak memory.
+    /// A view that does not fit the canvas (the layout never makes one) is
+    /// not drawn.
+    fn draw_view(&self, canvas: &mut RgbImage, view: &View) {
+        let (cw, ch) = (canvas.width() as usize, canvas.height() as usize);
+        let (left, top) = (view.left as usize, view.top as usize);
+        let (w, h) = (view.w as usize, view.h as usize);
+        if left + w > cw || top + h > ch {
+            return;
         }
-        if let Some(c) = self.cell_colour {
-            self.draw_tint(&mut pm, view, c);
-        }
-        self.draw_edges(&mut pm, view);
-        Some(pm)
-    }
-
-    /// Row by row in parallel: at the default 1600 px width the background
-    /// is about a million bilinear samples, the preview's largest cost on
-    /// small meshes.
-    fn draw_background(&self, pm: &mut Pixmap, view: &View, bg: &Background) {
-        let w = view.w as usize;
-        let columns: Vec<Option<Tap>> = (0..w)
-            .map(|i| bg.tap_x(view.wx0 + (i as f64 + 0.5) / view.scale))
-            .collect();
-        pm.pixels_mut()
-            .par_chunks_mut(w)
-            .enumerate()
-            .for_each(|(j, row)| {
-                let Some(ty) = bg.tap_y(view.wy1 - (j as f64 + 0.5) / view.scale) else {
-                    return;
-                };
-                let rows = bg.rows(&ty);
-                for (px, tx) in row.iter_mut().zip(&columns) {
-                    let Some(tx) = tx else { continue };
-                    let g = Background::sample(rows, tx, &ty);
-                    let v = to_u8(255.0 - (255.0 - g) * BACKGROUND_STRENGTH);
-                    if let Some(c) = PremultipliedColorU8::from_rgba(v, v, v, 255) {
-                        *px = c;
-                    }
-                }
-            });
-    }
-
-    fn draw_tint(&self, pm: &mut Pixmap, view: &View, colour: &[f32]) {
         let clip = ClipRect::for_view(view);
-        let mut builders: Vec<PathBuilder> = (0..TINT_BINS).map(|_| PathBuilder::new()).collect();
-        // Cells smaller than a pixel are splatted: area-weighted colour sums.
-        let mut splat = Splat::new(view.w, view.h, 4);
-        let mut poly = Vec::with_capacity(8);
-        for (q, &c) in self.quads.iter().zip(colour) {
-            if !c.is_finite() {
-                continue;
-            }
-            let Some(corners) = quad_points(self.points, q) else {
-                continue;
-            };
-            let px = corners.map(|p| view.px_of(p));
-            let (lo, hi) = bounds(&px);
-            if hi.x < clip.lo.x || hi.y < clip.lo.y || lo.x > clip.hi.x || lo.y > clip.hi.y {
-                continue;
-            }
-            let t = f64::from(c).clamp(0.0, 1.0);
-            if (hi - lo).max_element() < 1.0 {
-                let area = 0.5
-                    * (0..4)
-                        .map(|k| px[k].perp_dot(px[(k + 1) % 4]))
-                        .sum::<f64>()
-                        .abs();
-                let rgb = viridis(t).map(f64::from);
-                let m = 0.5 * (lo + hi);
-                splat.add(m, [rgb[0] * area, rgb[1] * area, rgb[2] * area, area]);
-                continue;
-            }
-            poly.clear();
-            match clip.classify(lo, hi) {
-                Side::Outside => continue,
-                Side::Inside => poly.extend_from_slice(&px),
-                Side::Crossing => clip.clip_polygon(&px, &mut poly),
-            }
-            if poly.len() < 3 {
-                continue;
-            }
-            let bin = (t * (TINT_BINS - 1) as f64).round() as usize;
-            let pb = &mut builders[bin];
-            pb.move_to(poly[0].x as f32, poly[0].y as f32);
-            for p in &poly[1..] {
-                pb.line_to(p.x as f32, p.y as f32);
-            }
-            pb.close();
-        }
-        for (bin, pb) in builders.into_iter().enumerate() {
-            let Some(path) = pb.finish() else {
-                continue;
-            };
-            let [r, g, b] = viridis(bin as f64 / (TINT_BINS - 1) as f64);
-            let mut paint = Paint::default();
-            paint.set_color_rgba8(r, g, b, TINT_ALPHA);
-            paint.anti_alias = true;
-            pm.fill_path(
-                &path,
-                &paint,
-                FillRule::Winding,
-                Transform::identity(),
-                None,
-            );
-        }
-        if splat.used {
-            let a_max = f64::from(TINT_ALPHA) / 255.0;
-            for (px, s) in pm.pixels_mut().iter_mut().zip(splat.acc.chunks_exact(4)) {
-                if s[3] > 0.0 {
-                    let a = s[3].min(1.0) * a_max;
-                    let c = [s[0] / s[3], s[1] / s[3], s[2] / s[3]];
-                    blend(px, c, a);
-                }
-            }
-        }
-    }
-
-    /// The edges a pixel or longer are drawn in horizontal strips of
-    /// `STRIP_ROWS` rows, in parallel; the shorter ones are splatted as ink
-    /// (alpha × length) and blended after the lines.
-    fn draw_edges(&self, pm: &mut Pixmap, view: &View) {
-        let clip = ClipRect::for_view(view);
-        let w = view.w as usize;
         // Each run sorts its own edges into strips, in parallel (a serial
         // pass over all the runs' edges into the strips was a tenth of the
         // preview at 4.6M quads).
@@ -652,47 +517,120 @@ impl Scene<'_> {
             .par_iter()
             .map(|run| view_edges(self.points, run, view, &clip))
             .collect();
-        pm.data_mut()
-            .par_chunks_mut(w * 4 * STRIP_ROWS)
+        let columns: Vec<Option<Tap>> = match &self.background {
+            Some(bg) => (0..w)
+                .map(|i| bg.tap_x(view.wx0 + (i as f64 + 0.5) / view.scale))
+                .collect(),
+            None => Vec::new(),
+        };
+        let stride = 3 * cw;
+        let rows = &mut (**canvas)[stride * top..stride * (top + h)];
+        rows.par_chunks_mut(stride * STRIP_ROWS)
             .enumerate()
             .for_each(|(s, bytes)| {
-                let rows = bytes.len() / (w * 4);
-                if let Some(mut strip) = PixmapMut::from_bytes(bytes, w as u32, rows as u32) {
-                    draw_strip_of_runs(&mut strip, &runs, s, w);
+                let mut band = Band {
+                    rows: bytes.len() / stride,
+                    bytes,
+                    stride,
+                    left,
+                    w,
+                };
+                band.fill(PAPER);
+                if let Some(bg) = &self.background {
+                    draw_background(&mut band, view, bg, &columns, s * STRIP_ROWS);
                 }
+                draw_strip_of_runs(&mut band, &runs, s);
             });
     }
 }
 
-/// Draws strip `s` (of a view `w` pixels wide) from every run's strips, in
-/// run order: the lines first, then the ink of every run's drops. That is
-/// what one list of the strip's edges in edge order draws.
-fn draw_strip_of_runs(strip: &mut PixmapMut, runs: &[Vec<RunEdges>], s: usize, w: usize) {
-    let mine = || runs.iter().filter_map(|r| r.get(s));
-    for work in mine() {
-        draw_strip(strip, &work.segments, s * STRIP_ROWS);
-    }
-    let drops = mine().flat_map(|work| work.drops.iter().copied());
-    blend_ink(strip, drops, s * STRIP_ROWS * w);
+/// The rows of a view that one strip covers, inside the canvas's RGB
+/// bytes: `rows` rows of the view's `w` pixels, each starting `left`
+/// pixels into a canvas row of `stride` bytes.
+struct Band<'a> {
+    bytes: &'a mut [u8],
+    stride: usize,
+    left: usize,
+    w: usize,
+    rows: usize,
 }
 
-/// Sums a strip's ink drops (view pixel indices, `first` the strip's first
+impl Band<'_> {
+    /// The view's pixels in row `row` of the band, 3 bytes each.
+    fn row(&mut self, row: usize) -> &mut [u8] {
+        let start = row * self.stride + 3 * self.left;
+        &mut self.bytes[start..start + 3 * self.w]
+    }
+
+    /// Pixel `(x, row)` of the band, `x < w` and `row < rows`.
+    fn px(&mut self, x: usize, row: usize) -> &mut [u8] {
+        let start = row * self.stride + 3 * (self.left + x);
+        &mut self.bytes[start..start + 3]
+    }
+
+    fn fill(&mut self, colour: [u8; 3]) {
+        for row in 0..self.rows {
+            for px in self.row(row).chunks_exact_mut(3) {
+                px.copy_from_slice(&colour);
+            }
+        }
+    }
+}
+
+/// The faded drawing under a band whose first row is view row `first`:
+/// bilinear samples, `columns` holding the view's horizontal taps (at the
+/// default 1600 px width the background is about a million samples, the
+/// preview's largest cost on small meshes).
+fn draw_background(
+    band: &mut Band,
+    view: &View,
+    bg: &Background,
+    columns: &[Option<Tap>],
+    first: usize,
+) {
+    for row in 0..band.rows {
+        let j = first + row;
+        let Some(ty) = bg.tap_y(view.wy1 - (j as f64 + 0.5) / view.scale) else {
+            continue;
+        };
+        let rows = bg.rows(&ty);
+        for (px, tx) in band.row(row).chunks_exact_mut(3).zip(columns) {
+            let Some(tx) = tx else { continue };
+            let g = Background::sample(rows, tx, &ty);
+            let v = to_u8(255.0 - (255.0 - g) * BACKGROUND_STRENGTH);
+            px.copy_from_slice(&[v, v, v]);
+        }
+    }
+}
+
+/// Draws strip `s` from every run's strips, in run order: the lines
+/// first, then the ink of every run's drops. That is what one list of the
+/// strip's edges in edge order draws.
+fn draw_strip_of_runs(band: &mut Band, runs: &[Vec<RunEdges>], s: usize) {
+    let mine = || runs.iter().filter_map(|r| r.get(s));
+    for work in mine() {
+        draw_strip(band, &work.segments, s * STRIP_ROWS);
+    }
+    let drops = mine().flat_map(|work| work.drops.iter().copied());
+    blend_ink(band, drops, s * STRIP_ROWS * band.w);
+}
+
+/// Sums a band's ink drops (view pixel indices, `first` the band's first
 /// pixel) per pixel and blends [`EDGE_COLOUR`] over it, at opacity
 /// 1 − e^(−ink).
-fn blend_ink(strip: &mut PixmapMut, drops: impl IntoIterator<Item = (usize, f64)>, first: usize) {
+fn blend_ink(band: &mut Band, drops: impl IntoIterator<Item = (usize, f64)>, first: usize) {
     let mut drops = drops.into_iter().peekable();
     if drops.peek().is_none() {
         return;
     }
-    let pixels = strip.pixels_mut();
-    let mut ink = vec![0.0; pixels.len()];
+    let mut ink = vec![0.0; band.w * band.rows];
     for (k, v) in drops {
         ink[k - first] += v;
     }
     let c = EDGE_COLOUR.map(f64::from);
-    for (px, &amount) in pixels.iter_mut().zip(&ink) {
+    for (k, &amount) in ink.iter().enumerate() {
         if amount > 0.0 {
-            blend(px, c, 1.0 - (-amount).exp());
+            blend(band.px(k % band.w, k / band.w), c, 1.0 - (-amount).exp());
         }
     }
 }
@@ -822,10 +760,9 @@ fn by_strip(runs: Vec<RunEdges>, w: usize, h: usize) -> Vec<RunEdges> {
 /// Draws a strip's segments as 1 px anti-aliased lines (Xiaolin Wu's), in
 /// edge order, each blended over what is drawn; `top` is the strip's first
 /// view row. Only the strip's own rows are touched.
-fn draw_strip(strip: &mut PixmapMut, segments: &[Segment], top: usize) {
-    let (w, rows) = (strip.width() as i64, strip.height() as i64);
+fn draw_strip(band: &mut Band, segments: &[Segment], top: usize) {
+    let (w, rows) = (band.w as i64, band.rows as i64);
     let top = top as i64;
-    let pixels = strip.pixels_mut();
     let colour = EDGE_COLOUR.map(f64::from);
     for seg in segments {
         // Wu's lines put pixel centres on whole numbers; ours are at +0.5.
@@ -842,45 +779,9 @@ fn draw_strip(strip: &mut PixmapMut, segments: &[Segment], top: usize) {
             if (0..w).contains(&x) && (0..rows).contains(&row) {
                 let at_end = ends.contains(&if steep { y } else { x });
                 let cover = if at_end { 0.5 * cover } else { cover };
-                let px = &mut pixels[(row * w + x) as usize];
+                let px = band.px(x as usize, row as usize);
                 blend(px, colour, f64::from(seg.alpha * cover));
             }
-        }
-    }
-}
-
-/// Per-pixel accumulation buffer with `n` channels for sub-pixel geometry.
-struct Splat {
-    w: usize,
-    h: usize,
-    n: usize,
-    acc: Vec<f64>,
-    used: bool,
-}
-
-impl Splat {
-    fn new(w: u32, h: u32, n: usize) -> Self {
-        Self {
-            w: w as usize,
-            h: h as usize,
-            n,
-            acc: Vec::new(),
-            used: false,
-        }
-    }
-
-    /// Add `v` to the pixel containing view-pixel point `p` (ignored outside).
-    fn add(&mut self, p: DVec2, v: impl AsRef<[f64]>) {
-        let Some(pixel) = pixel_index(self.w, self.h, p) else {
-            return;
-        };
-        if !self.used {
-            self.acc = vec![0.0; self.w * self.h * self.n];
-            self.used = true;
-        }
-        let k = pixel * self.n;
-        for (a, b) in self.acc[k..k + self.n].iter_mut().zip(v.as_ref()) {
-            *a += b;
         }
     }
 }
@@ -894,36 +795,12 @@ fn to_u8(v: f64) -> u8 {
 }
 
 /// Source-over blend of colour `c` (0..255 per channel) with opacity `a`
-/// (0..1) onto an opaque pixel.
-fn blend(px: &mut PremultipliedColorU8, c: [f64; 3], a: f64) {
+/// (0..1) onto an RGB pixel.
+fn blend(px: &mut [u8], c: [f64; 3], a: f64) {
     let a = a.clamp(0.0, 1.0);
-    let mix = |d: u8, s: f64| to_u8(f64::from(d) * (1.0 - a) + s * a);
-    let (r, g, b) = (
-        mix(px.red(), c[0]),
-        mix(px.green(), c[1]),
-        mix(px.blue(), c[2]),
-    );
-    if let Some(v) = PremultipliedColorU8::from_rgba(r, g, b, 255) {
-        *px = v;
+    for (d, s) in px.iter_mut().zip(c) {
+        *d = to_u8(f64::from(*d) * (1.0 - a) + s * a);
     }
-}
-
-/// Bounding box `(min, max)` of a point set.
-fn bounds(pts: &[DVec2]) -> (DVec2, DVec2) {
-    let mut lo = DVec2::splat(f64::INFINITY);
-    let mut hi = DVec2::splat(f64::NEG_INFINITY);
-    for &p in pts {
-        lo = lo.min(p);
-        hi = hi.max(p);
-    }
-    (lo, hi)
-}
-
-/// Where a polygon lies relative to a clip rectangle.
-enum Side {
-    Inside,
-    Outside,
-    Crossing,
 }
 
 /// Axis-aligned clip rectangle in view pixel coordinates.
@@ -939,16 +816,6 @@ impl ClipRect {
         Self {
             lo: DVec2::splat(-2.0),
             hi: DVec2::new(f64::from(view.w) + 2.0, f64::from(view.h) + 2.0),
-        }
-    }
-
-    fn classify(&self, lo: DVec2, hi: DVec2) -> Side {
-        if hi.x < self.lo.x || hi.y < self.lo.y || lo.x > self.hi.x || lo.y > self.hi.y {
-            Side::Outside
-        } else if lo.x >= self.lo.x && lo.y >= self.lo.y && hi.x <= self.hi.x && hi.y <= self.hi.y {
-            Side::Inside
-        } else {
-            Side::Crossing
         }
     }
 
@@ -980,85 +847,6 @@ impl ClipRect {
         }
         Some((p + d * t0, p + d * t1))
     }
-
-    /// Sutherland–Hodgman polygon clipping into `out`.
-    fn clip_polygon(&self, poly: &[DVec2], out: &mut Vec<DVec2>) {
-        let mut cur: Vec<DVec2> = poly.to_vec();
-        // (axis, bound, keep values >= bound?)
-        let planes = [
-            (0, self.lo.x, true),
-            (0, self.hi.x, false),
-            (1, self.lo.y, true),
-            (1, self.hi.y, false),
-        ];
-        for (axis, bound, keep_ge) in planes {
-            let inside = |p: DVec2| {
-                if keep_ge {
-                    p[axis] >= bound
-                } else {
-                    p[axis] <= bound
-                }
-            };
-            let mut next = Vec::with_capacity(cur.len() + 2);
-            for i in 0..cur.len() {
-                let a = cur[i];
-                let b = cur[(i + 1) % cur.len()];
-                let (ia, ib) = (inside(a), inside(b));
-                if ia {
-                    next.push(a);
-                }
-                if ia != ib {
-                    let t = (bound - a[axis]) / (b[axis] - a[axis]);
-                    next.push(a + (b - a) * t);
-                }
-            }
-            cur = next;
-            if cur.is_empty() {
-                break;
-            }
-        }
-        out.extend_from_slice(&cur);
-    }
-}
-
-/// Viridis colour map, piecewise linear through 9 stops, `t` in 0..1.
-fn viridis(t: f64) -> [u8; 3] {
-    const STOPS: [[f64; 3]; 9] = [
-        [68.0, 1.0, 84.0],
-        [71.0, 44.0, 122.0],
-        [59.0, 81.0, 139.0],
-        [44.0, 113.0, 142.0],
-        [33.0, 144.0, 141.0],
-        [39.0, 173.0, 129.0],
-        [92.0, 200.0, 99.0],
-        [170.0, 220.0, 50.0],
-        [253.0, 231.0, 37.0],
-    ];
-    let s = t.clamp(0.0, 1.0) * (STOPS.len() - 1) as f64;
-    let i = (s.floor() as usize).min(STOPS.len() - 2);
-    let f = s - i as f64;
-    let (a, b) = (STOPS[i], STOPS[i + 1]);
-    [0, 1, 2].map(|k| (a[k] + (b[k] - a[k]) * f).round() as u8)
-}
-
-/// Copy an opaque pixmap onto the canvas at `(left, top)`, clipped.
-fn blit(canvas: &mut RgbImage, pm: &Pixmap, left: u32, top: u32) {
-    let (cw, ch) = (canvas.width() as usize, canvas.height() as usize);
-    let (left, top, w) = (left as usize, top as usize, pm.width() as usize);
-    if left >= cw || top >= ch || w == 0 {
-        return;
-    }
-    let n = w.min(cw - left);
-    canvas
-        .par_chunks_mut(3 * cw)
-        .skip(top)
-        .zip(pm.pixels().par_chunks_exact(w))
-        .for_each(|(dst, src)| {
-            for (d, px) in dst[3 * left..3 * (left + n)].chunks_exact_mut(3).zip(src) {
-                let c = px.demultiply();
-                d.copy_from_slice(&[c.red(), c.green(), c.blue()]);
-            }
-        });
 }
 
 /// Draw an axis-aligned rectangular outline `[x0, y0, x1, y1]` (canvas
@@ -1111,23 +899,18 @@ mod tests {
                 .iter()
                 .map(|&(x0, y0, x1, y1, alpha)| Segment { p0: [x0, y0], p1: [x1, y1], alpha })
                 .collect();
-            let paper = |pm: &mut Pixmap| pm.fill(Color::from_rgba8(200, 200, 200, 255));
-            let mut whole = Pixmap::new(w, h).unwrap();
-            paper(&mut whole);
+            let mut whole = grey_canvas(w as usize, h as usize);
             let mut striped = whole.clone();
-            draw_strip(&mut whole.as_mut(), &segments, 0);
+            let blank = whole.clone();
+            draw_strip(&mut bands(&mut whole, w as usize, h as usize)[0], &segments, 0);
             let run = RunEdges { segments: segments.clone(), drops: Vec::new() };
             let strips = by_strip(vec![run], w as usize, h as usize);
-            let row_bytes = w as usize * 4;
-            for (s, (chunk, work)) in striped.data_mut().chunks_mut(row_bytes * STRIP_ROWS).zip(&strips).enumerate() {
-                let rows = (chunk.len() / row_bytes) as u32;
-                let mut pm = PixmapMut::from_bytes(chunk, w, rows).unwrap();
-                draw_strip(&mut pm, &work.segments, s * STRIP_ROWS);
+            for (s, (band, work)) in bands(&mut striped, w as usize, STRIP_ROWS).iter_mut().zip(&strips).enumerate() {
+                draw_strip(band, &work.segments, s * STRIP_ROWS);
             }
-            let mut blank = Pixmap::new(w, h).unwrap();
-            paper(&mut blank);
-            proptest::prop_assert!(whole.data() == striped.data());
-            proptest::prop_assert!(whole.data() != blank.data(), "nothing was drawn");
+            proptest::prop_assert!(whole == striped);
+            proptest::prop_assert!(whole != blank, "nothing was drawn");
+            proptest::prop_assert!(margins_untouched(&striped, w as usize));
         }
 
         /// Ink summed strip by strip, from several runs, gives the pixels of
@@ -1143,20 +926,16 @@ mod tests {
                 .map(|drops| RunEdges { segments: Vec::new(), drops })
                 .collect();
             let all: Vec<(usize, f64)> = runs.iter().flat_map(|r| r.drops.clone()).collect();
-            let paper = |pm: &mut Pixmap| pm.fill(Color::from_rgba8(200, 200, 200, 255));
-            let mut whole = Pixmap::new(w as u32, h as u32).unwrap();
-            paper(&mut whole);
+            let mut whole = grey_canvas(w, h);
             let mut striped = whole.clone();
-            blend_ink(&mut whole.as_mut(), all.iter().copied(), 0);
+            blend_ink(&mut bands(&mut whole, w, h)[0], all.iter().copied(), 0);
             let strips = by_strip(runs, w, h);
             proptest::prop_assert_eq!(strips.iter().map(|s| s.drops.len()).sum::<usize>(), all.len());
-            let row_bytes = w * 4;
-            for (s, (chunk, work)) in striped.data_mut().chunks_mut(row_bytes * STRIP_ROWS).zip(&strips).enumerate() {
-                let rows = (chunk.len() / row_bytes) as u32;
-                let mut pm = PixmapMut::from_bytes(chunk, w as u32, rows).unwrap();
-                blend_ink(&mut pm, work.drops.iter().copied(), s * STRIP_ROWS * w);
+            for (s, (band, work)) in bands(&mut striped, w, STRIP_ROWS).iter_mut().zip(&strips).enumerate() {
+                blend_ink(band, work.drops.iter().copied(), s * STRIP_ROWS * w);
             }
-            proptest::prop_assert!(whole.data() == striped.data());
+            proptest::prop_assert!(whole == striped);
+            proptest::prop_assert!(margins_untouched(&striped, w));
         }
     }
 
@@ -1182,25 +961,55 @@ mod tests {
                     drops,
                 })
                 .collect();
-            let paper = |pm: &mut Pixmap| pm.fill(Color::from_rgba8(200, 200, 200, 255));
-            let mut whole = Pixmap::new(w as u32, h as u32).unwrap();
-            paper(&mut whole);
+            let mut whole = grey_canvas(w, h);
             let blank = whole.clone();
             let mut striped = whole.clone();
             let lines: Vec<Segment> = runs.iter().flat_map(|r| r.segments.clone()).collect();
-            draw_strip(&mut whole.as_mut(), &lines, 0);
-            blend_ink(&mut whole.as_mut(), runs.iter().flat_map(|r| r.drops.clone()), 0);
-            let per_run: Vec<Vec<RunEdges>> = runs.into_iter().map(|r| by_strip(vec![r], w, h)).collect();
-            let row_bytes = w * 4;
-            for (s, chunk) in striped.data_mut().chunks_mut(row_bytes * STRIP_ROWS).enumerate() {
-                let rows = (chunk.len() / row_bytes) as u32;
-                let mut pm = PixmapMut::from_bytes(chunk, w as u32, rows).unwrap();
-                draw_strip_of_runs(&mut pm, &per_run, s, w);
+            {
+                let mut one = bands(&mut whole, w, h);
+                draw_strip(&mut one[0], &lines, 0);
+                blend_ink(&mut one[0], runs.iter().flat_map(|r| r.drops.clone()), 0);
             }
-            proptest::prop_assert!(whole.data() == striped.data());
+            let per_run: Vec<Vec<RunEdges>> = runs.into_iter().map(|r| by_strip(vec![r], w, h)).collect();
+            for (s, band) in bands(&mut striped, w, STRIP_ROWS).iter_mut().enumerate() {
+                draw_strip_of_runs(band, &per_run, s);
+            }
+            proptest::prop_assert!(whole == striped);
+            proptest::prop_assert!(margins_untouched(&striped, w));
             let drew = !lines.is_empty() || per_run.iter().flatten().any(|s| !s.drops.is_empty());
-            proptest::prop_assert_eq!(whole.data() != blank.data(), drew);
+            proptest::prop_assert_eq!(whole != blank, drew);
         }
+    }
+
+    /// Columns of grey canvas left and right of the test views.
+    const LEFT: usize = 3;
+
+    /// A grey canvas for a `w × h` view, [`LEFT`] columns in from each side.
+    fn grey_canvas(w: usize, h: usize) -> Vec<u8> {
+        vec![200; 3 * (w + 2 * LEFT) * h]
+    }
+
+    /// The canvas's view in bands of `rows` rows (one band for `rows >= h`).
+    fn bands(bytes: &mut [u8], w: usize, rows: usize) -> Vec<Band<'_>> {
+        let stride = 3 * (w + 2 * LEFT);
+        bytes
+            .chunks_mut(stride * rows)
+            .map(|bytes| Band {
+                rows: bytes.len() / stride,
+                bytes,
+                stride,
+                left: LEFT,
+                w,
+            })
+            .collect()
+    }
+
+    /// Nothing drawn outside the view's columns.
+    fn margins_untouched(bytes: &[u8], w: usize) -> bool {
+        bytes.chunks(3 * (w + 2 * LEFT)).all(|row| {
+            let (left, right) = (&row[..3 * LEFT], &row[3 * (LEFT + w)..]);
+            left.iter().chain(right).all(|&b| b == 200)
+        })
     }
 
     /// `n × n` unit-square grid on `[0, n]²`.
@@ -1233,14 +1042,7 @@ mod tests {
             ..PreviewOptions::default()
         };
         let focus = DVec2::new(2.0, 2.0);
-        let img = render_preview(
-            None,
-            [0.0; 4],
-            PreviewMesh::new(&pts, &quads),
-            None,
-            focus,
-            &opts,
-        );
+        let img = render_preview(None, [0.0; 4], PreviewMesh::new(&pts, &quads), focus, &opts);
         assert_eq!(img.width(), 400);
         assert!(img.pixels().any(|p| lum(p) < 100), "no dark edge pixels");
         assert!(img.pixels().any(|p| lum(p) > 240), "no light pixels");
@@ -1280,7 +1082,6 @@ mod tests {
             None,
             [0.0; 4],
             PreviewMesh::new(&[], &[]),
-            None,
             DVec2::ZERO,
             &opts,
         );
@@ -1292,7 +1093,6 @@ mod tests {
             None,
             [0.0; 4],
             PreviewMesh::new(&pts, &[[0, 1, 2, 3]]),
-            None,
             DVec2::ZERO,
             &opts,
         );
@@ -1303,7 +1103,6 @@ mod tests {
             None,
             [0.0; 4],
             PreviewMesh::new(&pts, &[[0, 1, 2, 9]]),
-            None,
             DVec2::ZERO,
             &opts,
         );
@@ -1311,12 +1110,9 @@ mod tests {
     }
 
     #[test]
-    fn background_tint_and_odd_inputs_do_not_panic() {
+    fn background_and_odd_inputs_do_not_panic() {
         let (pts, mut quads) = grid(20);
         quads.push([0, 1, 2, 1_000_000]); // invalid cell, skipped
-        let colour: Vec<f32> = (0..quads.len())
-            .map(|i| i as f32 / quads.len() as f32)
-            .collect();
         let bg = GrayImage::from_fn(64, 64, |i, j| {
             image::Luma([if i + j < 64 { 0 } else { 255 }])
         });
@@ -1329,14 +1125,15 @@ mod tests {
             Some(&bg),
             [0.0, 0.0, 20.0, 20.0],
             PreviewMesh::new(&pts, &quads),
-            Some(&colour),
             DVec2::new(19.5, 0.5),
             &opts,
         );
         assert_eq!(img.width(), 300);
-        // A tinted, non-grey pixel exists.
-        assert!(img.pixels().any(|p| p[0].abs_diff(p[2]) > 30));
-        // Focus far outside, NaN focus, wrong-length colours, tall mesh.
+        // The drawing's black half shows faded to 255 − 255 · 0.3 = 178.5,
+        // rounded half up; the paper is white.
+        let faded = [179, 179, 179];
+        assert!(img.pixels().any(|p| p.0 == faded), "no faded drawing");
+        // Focus far outside, NaN focus, tall mesh.
         let tall: Vec<DVec2> = pts
             .iter()
             .map(|p| DVec2::new(p.x * 0.01, p.y * 5.0))
@@ -1346,7 +1143,6 @@ mod tests {
                 None,
                 [0.0; 4],
                 PreviewMesh::new(&tall, &quads),
-                Some(&colour[1..]),
                 focus,
                 &opts,
             );
@@ -1421,7 +1217,7 @@ mod tests {
     }
 
     #[test]
-    fn clip_segment_and_polygon() {
+    fn clip_segment_keeps_the_part_inside() {
         let c = ClipRect {
             lo: DVec2::ZERO,
             hi: DVec2::splat(10.0),
@@ -1433,17 +1229,13 @@ mod tests {
         assert!(c
             .clip_segment(DVec2::new(-5.0, -1.0), DVec2::new(15.0, -1.0))
             .is_none());
-        let mut out = Vec::new();
-        let sq = [
-            DVec2::new(-5.0, -5.0),
-            DVec2::new(5.0, -5.0),
-            DVec2::new(5.0, 5.0),
-            DVec2::new(-5.0, 5.0),
-        ];
-        c.clip_polygon(&sq, &mut out);
-        assert_eq!(out.len(), 4);
-        assert!(out
-            .iter()
-            .all(|p| p.x >= 0.0 && p.y >= 0.0 && p.x <= 5.0 && p.y <= 5.0));
+        // A segment inside is kept whole; one along the border stays.
+        let (p, q) = (DVec2::new(1.0, 2.0), DVec2::new(3.0, 4.0));
+        assert_eq!(c.clip_segment(p, q), Some((p, q)));
+        let (p, q) = (DVec2::new(0.0, -3.0), DVec2::new(0.0, 13.0));
+        assert_eq!(
+            c.clip_segment(p, q),
+            Some((DVec2::ZERO, DVec2::new(0.0, 10.0)))
+        );
     }
 }

@@ -491,7 +491,6 @@ fn preview_png(
             quads: &mesh.quads,
             around: Some(around),
         },
-        None,
         focus,
         &Default::default(),
     );
