@@ -314,6 +314,12 @@ pub fn extend_owned_with(
     let old_quads = out.quads.len();
     let columns = build_side_blocks(&mut out, &blocks, b.frame, ext_bits);
     build_corner_blocks(&mut out, &blocks, &columns);
+    // The blocks were pushed onto the drawn mesh's lists, which doubled as
+    // they grew: at 0.6M quads 7 MB each of points and quads held for
+    // nothing until the files were written.
+    out.points.shrink_to_fit();
+    out.tags.shrink_to_fit();
+    out.quads.shrink_to_fit();
     let report = ExtendReport {
         building_height: height,
         frame: b.frame,

@@ -12,7 +12,7 @@ use crate::mesh::QuadMesh;
 use crate::pillow::{
     is_wall_edge, pillow, wall_offsets, with_corner_blocks, with_leaning_neighbours, WallOffsets,
 };
-use crate::quality::{paper_stats, skew_within, PaperStats, QuadQuality};
+use crate::quality::{paper_stats, skew_within, PaperStats, PerCell};
 use crate::room::{make_room, WallSegment};
 use crate::smooth::{min_corner_sine, move_quality, relax, SmoothOptions};
 use crate::topology::Topology;
@@ -552,7 +552,7 @@ pub fn first_height_of(mesh: &QuadMesh, quad: u32, wall: [u32; 2]) -> f64 {
 /// distance (first cell centre, m) to y+.
 pub fn layer_report(
     l: &Layered,
-    per_cell: &[QuadQuality],
+    per_cell: &PerCell,
     yplus: Option<&dyn Fn(f64) -> f64>,
 ) -> (LayerReport, Vec<f64>) {
     let cells: Vec<u32> = (0..l.layer.len() as u32)

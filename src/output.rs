@@ -5,7 +5,7 @@
 
 use crate::mesh::QuadMesh;
 use crate::patches::Assignment;
-use crate::quality::{Metric, QuadQuality};
+use crate::quality::{Metric, PerCell};
 use crate::ArchmeshError;
 use archmesh_writers::{
     fluent, foam, foam_case, vtk, BoundaryEdge, CellField, CellMesh, CellZone, FaceMesh, Mesh2d,
@@ -61,11 +61,10 @@ impl Default for OutputOptions {
 pub fn to_model(
     mesh: QuadMesh,
     patches: &Assignment,
-    per_cell: Vec<QuadQuality>,
+    per_cell: PerCell,
     extra: Vec<CellField>,
 ) -> Mesh2d {
-    let mut cell_fields = metric_fields(&per_cell);
-    drop(per_cell);
+    let mut cell_fields = metric_fields(per_cell);
     cell_fields.extend(extra);
     let QuadMesh { points, quads, .. } = mesh;
     // The same two f64s in the same layout: the points are handed over,
@@ -99,33 +98,10 @@ pub fn to_model(
     }
 }
 
-/// The metrics as cell fields, filled in one parallel pass over the cells
-/// in fixed chunks (the same values whatever the thread count). A pass per
-/// metric read every cell's 64-byte record eight times over; at millions
-/// of cells these arrays are most of the model, and filling them is page
-/// faults, which the chunks take in parallel.
-fn metric_fields(per_cell: &[QuadQuality]) -> Vec<CellField> {
-    const CHUNK: usize = 1 << 14;
-    let n = per_cell.len();
-    let mut columns: Vec<Vec<f64>> = Metric::ALL.iter().map(|_| vec![0.0; n]).collect();
-    // Each chunk of cells gets its part of every column.
-    let mut parts: Vec<Vec<&mut [f64]>> = (0..n.div_ceil(CHUNK))
-        .map(|_| Vec::with_capacity(Metric::ALL.len()))
-        .collect();
-    for column in &mut columns {
-        for (k, part) in column.chunks_mut(CHUNK).enumerate() {
-            parts[k].push(part);
-        }
-    }
-    parts.into_par_iter().enumerate().for_each(|(k, mut outs)| {
-        let cells = &per_cell[k * CHUNK..((k + 1) * CHUNK).min(n)];
-        for (i, q) in cells.iter().enumerate() {
-            for (out, m) in outs.iter_mut().zip(Metric::ALL) {
-                out[i] = m.of(q);
-            }
-        }
-    });
-    columns
+/// The metrics as cell fields: their columns, handed over as they are.
+fn metric_fields(per_cell: PerCell) -> Vec<CellField> {
+    per_cell
+        .into_columns()
         .into_iter()
         .zip(Metric::ALL)
         .map(|(values, m)| CellField {
@@ -679,39 +655,28 @@ mod tests {
         assert_eq!(runs[0], runs[2]);
     }
 
-    /// The metrics' columns, filled chunk by chunk, are those of one map
-    /// per metric, across chunk borders and on 1 and 3 threads.
+    /// One cell field per metric, named as `mesh.vtu` names it, holding
+    /// that metric's column.
     #[test]
     fn metric_fields_are_one_column_per_metric() {
-        let n = 2 * 16_384 + 5;
-        let per_cell: Vec<QuadQuality> = (0..n)
+        // Rectangles i × 1: aspect ratio 1 / i.
+        let per_cell: PerCell = (1..=5)
             .map(|i| {
-                let x = i as f64;
-                QuadQuality {
-                    aspect_ratio: x,
-                    skew_angle: x + 0.1,
-                    scaled_jacobian: x + 0.2,
-                    condition_number: x + 0.3,
-                    max_edge_ratio: x + 0.4,
-                    skew: x + 0.5,
-                    verdict_scaled_jacobian: x + 0.6,
-                    verdict_condition: x + 0.7,
-                }
+                let x = f64::from(i);
+                crate::quality::quad_quality(
+                    [(0.0, 0.0), (x, 0.0), (x, 1.0), (0.0, 1.0)]
+                        .map(|(x, y)| glam::DVec2::new(x, y)),
+                )
             })
             .collect();
-        for threads in [1, 3] {
-            let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .expect("pool");
-            let fields = pool.install(|| metric_fields(&per_cell));
-            assert_eq!(fields.len(), Metric::ALL.len());
-            for (f, m) in fields.iter().zip(Metric::ALL) {
-                assert_eq!(f.name, m.array_name());
-                let want: Vec<f64> = per_cell.iter().map(|q| m.of(q)).collect();
-                assert!(f.values == want, "{} on {threads} threads", f.name);
-            }
+        let fields = metric_fields(per_cell.clone());
+        assert_eq!(fields.len(), Metric::ALL.len());
+        for (f, m) in fields.iter().zip(Metric::ALL) {
+            assert_eq!(f.name, m.array_name());
+            assert!(f.values == per_cell.column(m), "{}", f.name);
         }
+        assert_eq!(fields[0].name, "aspect_ratio");
+        approx::assert_relative_eq!(fields[0].values[2], 1.0 / 3.0, max_relative = 1e-15);
     }
 
     /// A model whose face list cannot be built (a boundary edge left out)

@@ -331,8 +331,10 @@ pub fn run_mesh(s: &RunSettings, progress: &mut dyn Progress) -> Result<RunOutco
         let (report, yplus_cells) =
             crate::layers::layer_report(&l, &quality.per_cell, estimate_dyn);
         // Cells added by the extension follow the drawn ones: layer 0, no y+.
+        // Sized exactly: a resize past the length doubles the capacity.
         let n = l.mesh.quads.len();
-        let mut layer: Vec<f64> = l.layer.iter().map(|&k| k as f64).collect();
+        let mut layer: Vec<f64> = Vec::with_capacity(n);
+        layer.extend(l.layer.iter().map(|&k| k as f64));
         layer.resize(n, 0.0);
         extra.push(CellField {
             name: "layer".into(),
@@ -340,6 +342,7 @@ pub fn run_mesh(s: &RunSettings, progress: &mut dyn Progress) -> Result<RunOutco
         });
         if s.yplus.is_some() {
             let mut values = yplus_cells;
+            values.reserve_exact(n.saturating_sub(values.len()));
             values.resize(n, f64::NAN);
             extra.push(CellField {
                 name: "yplus".into(),
@@ -537,19 +540,14 @@ pub fn worst_quads(
     quality: &QualityReport,
     n: usize,
 ) -> Vec<(usize, f64, glam::DVec2)> {
-    let idx = lowest(
-        quality.per_cell.len(),
-        |q| quality.per_cell[q].scaled_jacobian,
-        n,
-    );
+    let sj = quality
+        .per_cell
+        .column(crate::quality::Metric::ScaledJacobian);
+    let idx = lowest(sj.len(), |q| sj[q], n);
     idx.into_iter()
         .map(|q| {
             let c = mesh.corners(q);
-            (
-                q,
-                quality.per_cell[q].scaled_jacobian,
-                0.25 * (c[0] + c[1] + c[2] + c[3]),
-            )
+            (q, sj[q], 0.25 * (c[0] + c[1] + c[2] + c[3]))
         })
         .collect()
 }

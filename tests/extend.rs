@@ -75,6 +75,11 @@ fn a_block_reaches_the_cost732_extents_with_rectangles() {
         }
     }
     assert_eq!(report.cells_added, mesh.quads.len() - core.quads.len());
+    // The lists hold no spare room: grown block by block, they had twice
+    // what they held until the files were written.
+    assert_eq!(mesh.points.capacity(), mesh.points.len());
+    assert_eq!(mesh.tags.capacity(), mesh.tags.len());
+    assert_eq!(mesh.quads.capacity(), mesh.quads.len());
 }
 
 #[test]

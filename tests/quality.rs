@@ -444,7 +444,7 @@ fn dump_for_python_check() {
     let arrays: serde_json::Map<String, serde_json::Value> = Metric::ALL
         .iter()
         .map(|m| {
-            let vals: Vec<f64> = r.per_cell.iter().map(|q| m.of(q)).collect();
+            let vals: Vec<f64> = r.per_cell.column(*m).to_vec();
             (m.array_name().to_string(), serde_json::json!(vals))
         })
         .collect();
@@ -463,7 +463,7 @@ fn dump_for_python_check() {
             let vals: Vec<String> = r
                 .per_cell
                 .iter()
-                .map(|q| format!("{:016x}", m.of(q).to_bits()))
+                .map(|q| format!("{:016x}", m.of(&q).to_bits()))
                 .collect();
             (m.array_name().to_string(), serde_json::json!(vals))
         })

@@ -36,7 +36,10 @@ use glam::DVec2;
 use rayon::prelude::*;
 use serde::Serialize;
 
+mod per_cell;
 mod summary;
+
+pub use per_cell::PerCell;
 
 /// Verdict's `VERDICT_DBL_MAX`: the value returned for an undefined metric that
 /// would be infinite (e.g. the condition number of a degenerate corner), and
@@ -244,7 +247,7 @@ pub struct Histograms {
 pub struct QualityReport {
     /// Metrics of every quad, in the order of the input quads.
     #[serde(skip)]
-    pub per_cell: Vec<QuadQuality>,
+    pub per_cell: PerCell,
     /// The paper's per-vertex scaled Jacobian (Eq. 2), see [`vertex_scaled_jacobian`].
     #[serde(skip)]
     pub vertex_scaled_jacobian: Vec<f64>,
@@ -765,28 +768,29 @@ pub fn stats_of(values: &[f64]) -> Stats {
 }
 
 /// Statistics of one metric over all cells.
-pub fn metric_stats(per_cell: &[QuadQuality], metric: Metric) -> Stats {
-    stats_with(per_cell.len(), |i| metric.of(&per_cell[i]))
+pub fn metric_stats(per_cell: &PerCell, metric: Metric) -> Stats {
+    stats_of(per_cell.column(metric))
 }
 
 /// Statistics of one metric over a subset of cells given by index
 /// (e.g. the boundary-layer cells).  Indices out of range are ignored.
-pub fn stats_of_subset(per_cell: &[QuadQuality], indices: &[u32], metric: Metric) -> Stats {
-    let n = per_cell.len();
+pub fn stats_of_subset(per_cell: &PerCell, indices: &[u32], metric: Metric) -> Stats {
+    let values = per_cell.column(metric);
+    let n = values.len();
     if indices.iter().all(|&i| (i as usize) < n) {
-        stats_with(indices.len(), |k| metric.of(&per_cell[indices[k] as usize]))
+        stats_with(indices.len(), |k| values[indices[k] as usize])
     } else {
         let valid: Vec<u32> = indices
             .iter()
             .copied()
             .filter(|&i| (i as usize) < n)
             .collect();
-        stats_with(valid.len(), |k| metric.of(&per_cell[valid[k] as usize]))
+        stats_with(valid.len(), |k| values[valid[k] as usize])
     }
 }
 
 /// Paper-metric statistics over all cells (`None`) or over a subset of cell indices.
-pub fn paper_stats(per_cell: &[QuadQuality], subset: Option<&[u32]>) -> PaperStats {
+pub fn paper_stats(per_cell: &PerCell, subset: Option<&[u32]>) -> PaperStats {
     let st = |m| match subset {
         None => metric_stats(per_cell, m),
         Some(ix) => stats_of_subset(per_cell, ix, m),
@@ -800,7 +804,7 @@ pub fn paper_stats(per_cell: &[QuadQuality], subset: Option<&[u32]>) -> PaperSta
 }
 
 /// Verdict-metric statistics over all cells (`None`) or over a subset of cell indices.
-pub fn verdict_stats(per_cell: &[QuadQuality], subset: Option<&[u32]>) -> VerdictStats {
+pub fn verdict_stats(per_cell: &PerCell, subset: Option<&[u32]>) -> VerdictStats {
     let st = |m| match subset {
         None => metric_stats(per_cell, m),
         Some(ix) => stats_of_subset(per_cell, ix, m),
@@ -816,20 +820,18 @@ pub fn verdict_stats(per_cell: &[QuadQuality], subset: Option<&[u32]>) -> Verdic
 /// Fraction (in `[0, 1]`) of the cells — all of them (`None`) or the given
 /// subset — whose paper skew angle lies within `90° ± deg` (inclusive).
 /// Indices out of range are ignored; an empty set gives 0.
-pub fn skew_within(per_cell: &[QuadQuality], subset: Option<&[u32]>, deg: f64) -> f64 {
-    let hit = |q: &QuadQuality| (q.skew_angle - 90.0).abs() <= deg;
+pub fn skew_within(per_cell: &PerCell, subset: Option<&[u32]>, deg: f64) -> f64 {
+    let skew = per_cell.column(Metric::SkewAngle);
+    let hit = |angle: f64| (angle - 90.0).abs() <= deg;
     let (n, k) = match subset {
-        None => (
-            per_cell.len(),
-            per_cell.par_iter().filter(|q| hit(q)).count(),
-        ),
+        None => (skew.len(), skew.par_iter().filter(|&&a| hit(a)).count()),
         Some(ix) => {
             let mut n = 0usize;
             let mut k = 0usize;
             for &i in ix {
-                if let Some(q) = per_cell.get(i as usize) {
+                if let Some(&angle) = skew.get(i as usize) {
                     n += 1;
-                    k += usize::from(hit(q));
+                    k += usize::from(hit(angle));
                 }
             }
             (n, k)
@@ -977,19 +979,17 @@ pub fn try_mesh_quality(
     }
     // The per-vertex minima take the corner sines of the same pass.
     let minima = VertexMinima::new(points.len());
-    let per_cell: Vec<QuadQuality> = quads
-        .par_iter()
-        .map(|q| {
-            let (quality, sines) = quality_and_sines([
-                points[q[0] as usize],
-                points[q[1] as usize],
-                points[q[2] as usize],
-                points[q[3] as usize],
-            ]);
-            minima.add(q, sines);
-            quality
-        })
-        .collect();
+    let per_cell = PerCell::compute(quads.len(), |i| {
+        let q = &quads[i];
+        let (quality, sines) = quality_and_sines([
+            points[q[0] as usize],
+            points[q[1] as usize],
+            points[q[2] as usize],
+            points[q[3] as usize],
+        ]);
+        minima.add(q, sines);
+        quality
+    });
     let vsj = minima.into_values();
     let vertex_scaled_jacobian_min = vsj
         .iter()
@@ -1011,8 +1011,9 @@ pub fn try_mesh_quality(
     };
     let [s_ar, s_skew, s_sj, s_cn, s_mer, s_vskew, s_vsj, s_vcond] = stats;
     let inverted_cells = per_cell
+        .column(Metric::ScaledJacobian)
         .par_iter()
-        .filter(|q| q.scaled_jacobian < 0.0)
+        .filter(|&&sj| sj < 0.0)
         .count();
     Ok(QualityReport {
         cells: per_cell.len(),

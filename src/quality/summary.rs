@@ -1,13 +1,14 @@
 //! The whole-mesh statistics and histograms of all metrics in two passes
 //! over the cells instead of two per metric and two per histogram: a mesh
-//! of millions of cells is hundreds of megabytes of [`QuadQuality`], and
-//! reading it two dozen times cost more than computing the metrics.
+//! of millions of cells is hundreds of megabytes of metrics, and reading
+//! them two dozen times cost more than computing them. Each chunk of
+//! cells reads its part of every column in turn, while it is in cache.
 //!
 //! The arithmetic is that of `stats_with` and `histogram_with`, chunk for
 //! chunk and in the same order, so the figures are bit-identical to theirs
 //! (and independent of the thread count).
 
-use super::{Histogram, Metric, QuadQuality, Stats, REDUCTION_CHUNK};
+use super::{Histogram, Metric, PerCell, Stats, REDUCTION_CHUNK};
 use rayon::prelude::*;
 
 const METRICS: usize = Metric::ALL.len();
@@ -42,17 +43,17 @@ impl FirstPass {
     };
 }
 
-pub(super) fn summarize(per_cell: &[QuadQuality], bins: usize) -> Summary {
+pub(super) fn summarize(per_cell: &PerCell, bins: usize) -> Summary {
     let n = per_cell.len();
     let chunks = n.div_ceil(REDUCTION_CHUNK);
-    let chunk = |c: usize| &per_cell[c * REDUCTION_CHUNK..((c + 1) * REDUCTION_CHUNK).min(n)];
+    let range = |c: usize| c * REDUCTION_CHUNK..((c + 1) * REDUCTION_CHUNK).min(n);
+    let chunk = |c: usize, m: Metric| &per_cell.column(m)[range(c)];
     let first: Vec<[FirstPass; METRICS]> = (0..chunks)
         .into_par_iter()
         .map(|c| {
             let mut acc = [FirstPass::EMPTY; METRICS];
-            for q in chunk(c) {
-                for (a, m) in acc.iter_mut().zip(Metric::ALL) {
-                    let x = m.of(q);
+            for (a, m) in acc.iter_mut().zip(Metric::ALL) {
+                for &x in chunk(c, m) {
                     a.sum += x;
                     a.lo = a.lo.min(x);
                     a.hi = a.hi.max(x);
@@ -91,9 +92,8 @@ pub(super) fn summarize(per_cell: &[QuadQuality], bins: usize) -> Summary {
         .map(|c| {
             let mut ss = [0.0; METRICS];
             let mut counts = vec![0u64; HISTOGRAMS * bins];
-            for q in chunk(c) {
-                for (k, m) in Metric::ALL.into_iter().enumerate() {
-                    let x = m.of(q);
+            for (k, m) in Metric::ALL.into_iter().enumerate() {
+                for &x in chunk(c, m) {
                     let d = x - avg[k];
                     ss[k] += d * d;
                     if let Some(Some((lo, hi))) = ranges.get(k) {
@@ -189,7 +189,7 @@ mod tests {
                 proptest::array::uniform8(-3.0f64..3.0), 1..40_000),
             bins in 0usize..25,
         ) {
-            let per_cell: Vec<QuadQuality> = cells
+            let per_cell: PerCell = cells
                 .iter()
                 .map(|c| quad_quality([
                     DVec2::new(c[0], c[1]),
@@ -202,7 +202,7 @@ mod tests {
             for (k, m) in Metric::ALL.into_iter().enumerate() {
                 prop_assert!(same(&s.stats[k], &metric_stats(&per_cell, m)), "{m:?}");
                 if k < HISTOGRAMS {
-                    let h = histogram_with(per_cell.len(), |i| m.of(&per_cell[i]), bins);
+                    let h = histogram_with(per_cell.len(), |i| per_cell.column(m)[i], bins);
                     prop_assert_eq!(&s.histograms[k].edges, &h.edges);
                     prop_assert_eq!(&s.histograms[k].counts, &h.counts);
                 }
