@@ -659,21 +659,20 @@ mod tests {
     /// that metric's column.
     #[test]
     fn metric_fields_are_one_column_per_metric() {
-        // Rectangles i × 1: aspect ratio 1 / i.
-        let per_cell: PerCell = (1..=5)
-            .map(|i| {
-                let x = f64::from(i);
-                crate::quality::quad_quality(
-                    [(0.0, 0.0), (x, 0.0), (x, 1.0), (0.0, 1.0)]
-                        .map(|(x, y)| glam::DVec2::new(x, y)),
-                )
-            })
-            .collect();
-        let fields = metric_fields(per_cell.clone());
+        // Rectangles i × 1 (aspect ratio 1 / i), each quad's metrics
+        // worked out on its own as the reference.
+        let rectangle = |i: u32| {
+            let x = f64::from(i);
+            crate::quality::quad_quality(
+                [(0.0, 0.0), (x, 0.0), (x, 1.0), (0.0, 1.0)].map(|(x, y)| glam::DVec2::new(x, y)),
+            )
+        };
+        let fields = metric_fields((1..=5).map(rectangle).collect());
         assert_eq!(fields.len(), Metric::ALL.len());
         for (f, m) in fields.iter().zip(Metric::ALL) {
             assert_eq!(f.name, m.array_name());
-            assert!(f.values == per_cell.column(m), "{}", f.name);
+            let want: Vec<f64> = (1..=5).map(|i| m.of(&rectangle(i))).collect();
+            assert!(f.values == want, "{}", f.name);
         }
         assert_eq!(fields[0].name, "aspect_ratio");
         approx::assert_relative_eq!(fields[0].values[2], 1.0 / 3.0, max_relative = 1e-15);

@@ -1075,6 +1075,38 @@ mod tests {
         assert!(lum(img.get_pixel(centre.0, centre.1)) < 200);
     }
 
+    /// The picture of one scene (a warped grid over a drawing, both views,
+    /// the marker and the frame) is pinned by its checksum, so a change of
+    /// any pixel shows. Its value is that of the picture the preview drew
+    /// before the views were drawn into the canvas (through tiny-skia
+    /// pixmaps); a deliberate change of the drawing updates it.
+    #[test]
+    fn a_scene_draws_the_pinned_picture() {
+        const PINNED_HEIGHT: u32 = 166;
+        const PINNED_CRC32: u32 = 3_643_287_290;
+        let (mut pts, quads) = grid(24);
+        for p in &mut pts {
+            *p = DVec2::new(
+                p.x + 0.15 * (0.7 * p.y).sin(),
+                p.y * 0.5 + 0.1 * (0.9 * p.x).cos(),
+            );
+        }
+        let bg = GrayImage::from_fn(48, 24, |i, j| image::Luma([((i * 5 + j * 11) % 256) as u8]));
+        let opts = PreviewOptions {
+            width: 320,
+            ..PreviewOptions::default()
+        };
+        let img = render_preview(
+            Some(&bg),
+            [0.0, 0.0, 24.0, 12.0],
+            PreviewMesh::new(&pts, &quads),
+            DVec2::new(12.0, 6.0),
+            &opts,
+        );
+        assert_eq!((img.width(), img.height()), (320, PINNED_HEIGHT));
+        assert_eq!(crc32fast::hash(img.as_raw()), PINNED_CRC32);
+    }
+
     #[test]
     fn empty_and_degenerate_meshes_give_blank_images() {
         let opts = PreviewOptions::default();

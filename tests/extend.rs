@@ -75,11 +75,13 @@ fn a_block_reaches_the_cost732_extents_with_rectangles() {
         }
     }
     assert_eq!(report.cells_added, mesh.quads.len() - core.quads.len());
-    // The lists hold no spare room: grown block by block, they had twice
-    // what they held until the files were written.
-    assert_eq!(mesh.points.capacity(), mesh.points.len());
-    assert_eq!(mesh.tags.capacity(), mesh.tags.len());
-    assert_eq!(mesh.quads.capacity(), mesh.quads.len());
+    // The lists hold (about) no spare room: grown block by block, they had
+    // up to twice what they held until the files were written. (An
+    // allocator may round a shrunk list up a little: 1/16 is allowed.)
+    let snug = |cap: usize, len: usize| cap <= len + len / 16;
+    assert!(snug(mesh.points.capacity(), mesh.points.len()));
+    assert!(snug(mesh.tags.capacity(), mesh.tags.len()));
+    assert!(snug(mesh.quads.capacity(), mesh.quads.len()));
 }
 
 #[test]
