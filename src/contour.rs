@@ -67,11 +67,13 @@ pub fn dual_contour(
             res.detached_points
         ));
     }
+    let edges = EdgeCrossings::new(field, &g);
     let builder = Builder {
         field,
         g: &g,
         h,
         opts,
+        edges,
     };
     (builder.build(), res)
 }
@@ -154,6 +156,8 @@ struct Builder<'a> {
     g: &'a GridSigns,
     h: f64,
     opts: &'a ContourOptions,
+    /// The crossings of the grid's edges, each worked out once.
+    edges: EdgeCrossings,
 }
 
 impl Builder<'_> {
@@ -212,23 +216,16 @@ impl Builder<'_> {
             if self.g.at(a.0, a.1) == self.g.at(b.0, b.1) {
                 continue;
             }
-            let p = self.field.crossing(
-                self.clamp(point(a.0, a.1, self.h)),
-                self.clamp(point(b.0, b.1, self.h)),
-            );
-            let half = (0.25 * self.h).clamp(0.5, 3.0);
-            let n = self
-                .field
-                .contour_normal(p, half)
-                .or_else(|| self.field.normal(p))
-                .unwrap_or_else(|| edge_normal(e));
-            out.push((p, n, e));
+            // Edges 0 and 1 run from their lower grid point, as the table's
+            // crossings do; edges 2 and 3 run the other way.
+            let forward = e < 2;
+            let (p, n) = match self.edges.get(a.min(b), a.0 == b.0) {
+                Some(c) if forward || c.ends_differ => (c.point, c.normal),
+                _ => edge_crossing(self.field, self.g, a, b),
+            };
+            out.push((p, n.unwrap_or_else(|| edge_normal(e)), e));
         }
         out
-    }
-
-    fn clamp(&self, p: DVec2) -> DVec2 {
-        p.clamp(DVec2::ZERO, self.field.size())
     }
 
     /// Vertex of cell (i, j) and its tag.
@@ -287,6 +284,99 @@ impl Builder<'_> {
             tag.wall = xs.iter().any(|x| on_frame_edge(x.2));
         }
         (p, tag)
+    }
+}
+
+/// Where the contour crosses the grid edge from grid point `a` to `b`, and
+/// its normal there (None where neither the contour's chord nor the
+/// field's gradient gives one).
+fn edge_crossing(
+    field: &Field,
+    g: &GridSigns,
+    a: (usize, usize),
+    b: (usize, usize),
+) -> (DVec2, Option<DVec2>) {
+    let clamp = |p: DVec2| p.clamp(DVec2::ZERO, field.size());
+    let p = field.crossing(clamp(point(a.0, a.1, g.h)), clamp(point(b.0, b.1, g.h)));
+    let half = (0.25 * g.h).clamp(0.5, 3.0);
+    let n = field.contour_normal(p, half).or_else(|| field.normal(p));
+    (p, n)
+}
+
+/// A grid edge's crossing, worked out from its lower grid point.
+#[derive(Debug, Clone, Copy)]
+struct EdgeCrossing {
+    point: DVec2,
+    normal: Option<DVec2>,
+    /// The field's signs differ at the edge's two ends. Bisection is then
+    /// symmetric in its ends (the same midpoints, the same bracket), so
+    /// the cell that runs the edge the other way gets the same bits; where
+    /// they agree (a grid sign flipped by the saddles or the main region),
+    /// the direction matters and that cell works its own out.
+    ends_differ: bool,
+}
+
+/// The crossings of every grid edge whose grid signs differ, each worked
+/// out once: the two cells that share an edge used to work out its
+/// crossing and contour normal (eleven bisections) each. Per grid row `j`,
+/// the horizontal edges (i, j)–(i + 1, j) and the vertical ones
+/// (i, j)–(i, j + 1), each list ascending in i.
+struct EdgeCrossings {
+    horizontal: Vec<Vec<(u32, EdgeCrossing)>>,
+    vertical: Vec<Vec<(u32, EdgeCrossing)>>,
+}
+
+impl EdgeCrossings {
+    fn new(field: &Field, g: &GridSigns) -> Self {
+        let clamp = |p: DVec2| p.clamp(DVec2::ZERO, field.size());
+        let crossing_of = |a: (usize, usize), b: (usize, usize)| {
+            let fluid = |q: (usize, usize)| field.sample(clamp(point(q.0, q.1, g.h))) >= 0.0;
+            let (at, normal) = edge_crossing(field, g, a, b);
+            EdgeCrossing {
+                point: at,
+                normal,
+                ends_differ: fluid(a) != fluid(b),
+            }
+        };
+        let row = |j: usize, vertical: bool| -> Vec<(u32, EdgeCrossing)> {
+            let (last, step) = if vertical {
+                (g.nx, (0, 1))
+            } else {
+                (g.nx - 1, (1, 0))
+            };
+            if vertical && j >= g.ny {
+                return Vec::new();
+            }
+            (0..=last)
+                .filter_map(|i| {
+                    let (a, b) = ((i, j), (i + step.0, j + step.1));
+                    (g.at(a.0, a.1) != g.at(b.0, b.1)).then(|| (i as u32, crossing_of(a, b)))
+                })
+                .collect()
+        };
+        let rows = |vertical: bool| {
+            (0..=g.ny)
+                .into_par_iter()
+                .map(|j| row(j, vertical))
+                .collect()
+        };
+        EdgeCrossings {
+            horizontal: rows(false),
+            vertical: rows(true),
+        }
+    }
+
+    /// The crossing of the edge from grid point `low` one step up (`vertical`)
+    /// or right, if the edge's grid signs differ.
+    fn get(&self, low: (usize, usize), vertical: bool) -> Option<&EdgeCrossing> {
+        let rows = if vertical {
+            &self.vertical
+        } else {
+            &self.horizontal
+        };
+        let row = rows.get(low.1)?;
+        let k = row.binary_search_by_key(&(low.0 as u32), |c| c.0).ok()?;
+        Some(&row[k].1)
     }
 }
 
@@ -354,4 +444,73 @@ fn qef_on_line(xs: &[(DVec2, DVec2, usize)], c: f64, vertical: bool) -> Option<f
             .sum::<f64>()
             / xs.len() as f64
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    /// What a cell's crossings were before the table: each cell works out
+    /// each of its edges itself, in its own direction.
+    fn crossings_alone(b: &Builder, i: usize, j: usize) -> Vec<(DVec2, DVec2, usize)> {
+        let corners = [(i, j), (i + 1, j), (i + 1, j + 1), (i, j + 1)];
+        (0..4)
+            .filter_map(|e| {
+                let (a, c) = (corners[e], corners[(e + 1) % 4]);
+                (b.g.at(a.0, a.1) != b.g.at(c.0, c.1)).then(|| {
+                    let (p, n) = edge_crossing(b.field, b.g, a, c);
+                    (p, n.unwrap_or_else(|| edge_normal(e)), e)
+                })
+            })
+            .collect()
+    }
+
+    fn bits(xs: &[(DVec2, DVec2, usize)]) -> Vec<[u64; 5]> {
+        xs.iter()
+            .map(|(p, n, e)| {
+                [
+                    p.x.to_bits(),
+                    p.y.to_bits(),
+                    n.x.to_bits(),
+                    n.y.to_bits(),
+                    *e as u64,
+                ]
+            })
+            .collect()
+    }
+
+    proptest! {
+        /// The table gives every cell the bits it worked out alone, also
+        /// where grid signs were flipped against the field (the saddles and
+        /// the main region do that), so that an edge's two ends agree in
+        /// the field.
+        #[test]
+        fn the_edge_table_gives_each_cell_its_own_crossings(
+            (w, h, levels) in (6usize..30, 6usize..30).prop_flat_map(|(w, h)| {
+                (Just(w), Just(h), proptest::collection::vec(prop_oneof![Just(0u8), Just(255u8), any::<u8>()], w * h))
+            }),
+            cell in 2.0f64..5.0,
+            flips in proptest::collection::vec(any::<prop::sample::Index>(), 0..6),
+        ) {
+            let values = levels.iter().map(|&l| l as f32 - 128.0).collect();
+            let field = Field::from_values(w, h, values, 1.0);
+            let mut g = GridSigns::new(&field, cell);
+            for f in &flips {
+                let k = f.index(g.fluid.len());
+                g.fluid[k] = !g.fluid[k];
+            }
+            let opts = ContourOptions::default();
+            let b = Builder { field: &field, g: &g, h: cell, opts: &opts, edges: EdgeCrossings::new(&field, &g) };
+            let mut crossed = 0;
+            for j in 0..g.ny {
+                for i in 0..g.nx {
+                    let (table, alone) = (b.crossings(i, j), crossings_alone(&b, i, j));
+                    crossed += alone.len();
+                    prop_assert_eq!(bits(&table), bits(&alone), "cell ({}, {})", i, j);
+                }
+            }
+            prop_assume!(crossed > 0);
+        }
+    }
 }
