@@ -287,6 +287,12 @@ impl Builder<'_> {
     }
 }
 
+/// Grid point `q` in pixels, clamped to the image: where the crossings
+/// start from and where their ends' signs are read.
+fn grid_point(field: &Field, g: &GridSigns, q: (usize, usize)) -> DVec2 {
+    point(q.0, q.1, g.h).clamp(DVec2::ZERO, field.size())
+}
+
 /// Where the contour crosses the grid edge from grid point `a` to `b`, and
 /// its normal there (None where neither the contour's chord nor the
 /// field's gradient gives one).
@@ -296,8 +302,7 @@ fn edge_crossing(
     a: (usize, usize),
     b: (usize, usize),
 ) -> (DVec2, Option<DVec2>) {
-    let clamp = |p: DVec2| p.clamp(DVec2::ZERO, field.size());
-    let p = field.crossing(clamp(point(a.0, a.1, g.h)), clamp(point(b.0, b.1, g.h)));
+    let p = field.crossing(grid_point(field, g, a), grid_point(field, g, b));
     let half = (0.25 * g.h).clamp(0.5, 3.0);
     let n = field.contour_normal(p, half).or_else(|| field.normal(p));
     (p, n)
@@ -328,9 +333,8 @@ struct EdgeCrossings {
 
 impl EdgeCrossings {
     fn new(field: &Field, g: &GridSigns) -> Self {
-        let clamp = |p: DVec2| p.clamp(DVec2::ZERO, field.size());
         let crossing_of = |a: (usize, usize), b: (usize, usize)| {
-            let fluid = |q: (usize, usize)| field.sample(clamp(point(q.0, q.1, g.h))) >= 0.0;
+            let fluid = |q: (usize, usize)| field.sample(grid_point(field, g, q)) >= 0.0;
             let (at, normal) = edge_crossing(field, g, a, b);
             EdgeCrossing {
                 point: at,

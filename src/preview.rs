@@ -564,8 +564,7 @@ impl Band<'_> {
 
     /// Pixel `(x, row)` of the band, `x < w` and `row < rows`.
     fn px(&mut self, x: usize, row: usize) -> &mut [u8] {
-        let start = row * self.stride + 3 * (self.left + x);
-        &mut self.bytes[start..start + 3]
+        &mut self.row(row)[3 * x..3 * x + 3]
     }
 
     fn fill(&mut self, colour: [u8; 3]) {
