@@ -1,6 +1,7 @@
 //! The validated, face-based view of a [`Mesh2d`] that every writer reads.
 
 use crate::model::{Mesh2d, Patch};
+use std::num::NonZeroU32;
 use std::ops::Range;
 
 /// One 2D face (an edge of the quad mesh).
@@ -14,9 +15,19 @@ pub struct Face {
     pub nodes: [u32; 2],
     /// Owner cell, in [`FaceMesh`] cell numbering.
     pub owner: u32,
-    /// Neighbour cell (always `> owner`) for an internal face, `None` on the
-    /// boundary.
-    pub neighbour: Option<u32>,
+    /// Neighbour cell for an internal face, `None` on the boundary. It is
+    /// always `> owner`, so never 0: the non-zero type lets the option take
+    /// 4 bytes, and a face 16 (the face list is the write stage's largest
+    /// list, two faces per cell).
+    pub neighbour: Option<NonZeroU32>,
+}
+
+impl Face {
+    /// The neighbour cell as a plain number (`None` on the boundary).
+    #[inline]
+    pub fn neighbour_cell(&self) -> Option<u32> {
+        self.neighbour.map(NonZeroU32::get)
+    }
 }
 
 /// A [`Mesh2d`] that passed [`Mesh2d::check`]: points, cells, boundary
@@ -182,3 +193,6 @@ pub(crate) fn quad_area(points: &[[f64; 2]], c: &[u32; 4]) -> f64 {
     // Shoelace with p0 = origin: the quad is the two triangles (0,1,2), (0,2,3).
     0.5 * ((p1[0] * p2[1] - p2[0] * p1[1]) + (p2[0] * p3[1] - p3[0] * p2[1]))
 }
+
+// The face list holds two faces per cell: keep a face at 16 bytes.
+const _: () = assert!(std::mem::size_of::<Face>() == 16);

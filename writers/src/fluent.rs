@@ -226,7 +226,7 @@ fn write_face_zone<W: Write + ?Sized>(
             f.nodes[0] + 1,
             f.nodes[1] + 1,
             f.owner + 1,
-            f.neighbour.map_or(0, |n| n + 1),
+            f.neighbour_cell().map_or(0, |n| n + 1),
         ];
         if binary {
             // validate() caps every id below i32::MAX, so u32 bits == i32 bits.

@@ -161,7 +161,7 @@ fn neighbours<'m>(mesh: &'m FaceMesh<'_>) -> impl Iterator<Item = u32> + 'm {
     // Internal faces always have a neighbour; 0 is unreachable filler.
     mesh.internal_faces()
         .iter()
-        .map(|f| f.neighbour.unwrap_or(0))
+        .map(|f| f.neighbour_cell().unwrap_or(0))
 }
 
 /// `points`: 2N points, the 2D points at z = 0 then at z = `dz` (metres).

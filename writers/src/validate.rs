@@ -11,6 +11,7 @@ use crate::error::ModelError;
 use crate::facemesh::{quad_area, CellMesh, Face, FaceMesh};
 use crate::model::Mesh2d;
 use crate::names::check_names;
+use std::num::NonZeroU32;
 
 /// Largest index any writer can express: OpenFOAM and binary Fluent use
 /// 32-bit signed labels, and the extruded OpenFOAM mesh doubles the points.
@@ -205,28 +206,29 @@ fn match_edges(m: &Mesh2d) -> Result<Vec<u32>, ModelError> {
         start[p + 1] += start[p];
     }
     let mut fill = start.clone();
-    // Each slot packs (higher point << 32 | entry), so sorting a bucket's
-    // plain u64s orders it by the other endpoint, then by entry.
-    let mut bucket = vec![0u64; n_entries];
+    // A bucket holds bare entry numbers (4 bytes each, not a packed 8-byte
+    // key: this list is the face list's largest transient) and is sorted by
+    // the other endpoint, then by entry.
+    let mut bucket = vec![0u32; n_entries];
     for e in 0..n_entries as u32 {
         let [a, b] = entry_nodes(m, e);
         let slot = &mut fill[a.min(b) as usize];
-        bucket[*slot as usize] = (u64::from(a.max(b)) << 32) | u64::from(e);
+        bucket[*slot as usize] = e;
         *slot += 1;
     }
     drop(fill);
+    let higher = |e: u32| {
+        let [a, b] = entry_nodes(m, e);
+        a.max(b)
+    };
     let mut link = vec![UNLINKED; 4 * m.cells.len()];
-    let mut group = Vec::with_capacity(8);
     for p in 0..np {
         let slots = &mut bucket[start[p] as usize..start[p + 1] as usize];
-        slots.sort_unstable();
-        for same in slots.chunk_by(|x, y| x >> 32 == y >> 32) {
-            if link_pair(m, same, &mut link) {
-                continue;
+        slots.sort_unstable_by_key(|&e| (higher(e), e));
+        for same in slots.chunk_by(|&x, &y| higher(x) == higher(y)) {
+            if !link_pair(m, same, &mut link) {
+                link_group(m, same, &mut link)?;
             }
-            group.clear();
-            group.extend(same.iter().map(|&x| x as u32));
-            link_group(m, &group, &mut link)?;
         }
     }
     Ok(link)
@@ -235,11 +237,10 @@ fn match_edges(m: &Mesh2d) -> Result<Vec<u32>, ModelError> {
 /// Fast path for the two valid cases, a well-formed interior pair or a cell
 /// edge with its boundary entry; anything else goes to [`link_group`].
 #[inline]
-fn link_pair(m: &Mesh2d, same: &[u64], link: &mut [u32]) -> bool {
+fn link_pair(m: &Mesh2d, same: &[u32], link: &mut [u32]) -> bool {
     let nhe = 4 * m.cells.len() as u32;
-    let [x, y] = same else { return false };
     // Sorted by entry: h1 < h2, and h1 is a cell half-edge if any is.
-    let (h1, h2) = (*x as u32, *y as u32);
+    let &[h1, h2] = same else { return false };
     if h1 >= nhe {
         return false;
     }
@@ -404,7 +405,8 @@ fn build_faces(fm: &mut FaceMesh<'_>, link: &[u32]) {
                     faces.push(Face {
                         nodes,
                         owner: new,
-                        neighbour: Some(nb),
+                        // nb > new ≥ 0, so never None.
+                        neighbour: NonZeroU32::new(nb),
                     });
                 }
             }

@@ -101,7 +101,7 @@ fn binary_sections_round_trip() {
             f.nodes[0] + 1,
             f.nodes[1] + 1,
             f.owner + 1,
-            f.neighbour.map_or(0, |n| n + 1),
+            f.neighbour_cell().map_or(0, |n| n + 1),
         ];
         assert_eq!(v.as_slice(), &want);
     }

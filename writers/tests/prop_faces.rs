@@ -52,10 +52,10 @@ proptest! {
         prop_assert_eq!(fm.boundary_faces().len(), m.boundary.len());
         // Upper-triangular internal faces, strictly ordered by (owner, neighbour).
         for f in fm.internal_faces() {
-            let nb = f.neighbour.ok_or_else(|| TestCaseError::fail("internal face without neighbour"))?;
+            let nb = f.neighbour_cell().ok_or_else(|| TestCaseError::fail("internal face without neighbour"))?;
             prop_assert!(f.owner < nb);
         }
-        let keys: Vec<_> = fm.internal_faces().iter().map(|f| (f.owner, f.neighbour)).collect();
+        let keys: Vec<_> = fm.internal_faces().iter().map(|f| (f.owner, f.neighbour_cell())).collect();
         prop_assert!(keys.windows(2).all(|w| w[0] <= w[1]));
         // Patches contiguous, in order, each sorted by owner.
         let mut end = fm.n_internal();

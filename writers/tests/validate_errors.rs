@@ -212,7 +212,7 @@ fn non_contiguous_zones_are_renumbered() {
     // The shared face is still oriented counter-clockwise around its owner,
     // now the old cell 1 (x in [1,2]): it runs 4→1, downwards at x = 1.
     let f = fm.internal_faces()[0];
-    assert_eq!((f.nodes, f.owner, f.neighbour), ([4, 1], 0, Some(1)));
+    assert_eq!((f.nodes, f.owner, f.neighbour_cell()), ([4, 1], 0, Some(1)));
 }
 
 /// The two steps of validate: `check` passes a mesh whose only defects are
