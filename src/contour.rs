@@ -89,6 +89,69 @@ fn produces(g: &GridSigns, field: &Field, i: usize, j: usize) -> bool {
         && g.at(i, j)
 }
 
+/// [`produces`] at every grid point, worked out once: each cell asked it
+/// of its four corners, and each quad of its grid point again.
+struct QuadPoints {
+    row: usize,
+    yields: Vec<bool>,
+}
+
+impl QuadPoints {
+    fn new(g: &GridSigns, field: &Field) -> Self {
+        let row = g.nx + 1;
+        let mut yields = vec![false; row * (g.ny + 1)];
+        yields.par_chunks_mut(row).enumerate().for_each(|(j, out)| {
+            for (i, y) in out.iter_mut().enumerate() {
+                *y = produces(g, field, i, j);
+            }
+        });
+        QuadPoints { row, yields }
+    }
+
+    fn at(&self, i: usize, j: usize) -> bool {
+        self.yields[j * self.row + i]
+    }
+}
+
+/// The items of rows `0..rows` in row order, and where each row's begin
+/// (`rows + 1` offsets). Built in parallel without a list per row: each
+/// row counts its items, then writes them into its own slice of the
+/// output (a collect of rows' lists took a quarter of the stage at 4.3M
+/// quads, in its joins and copies).
+fn by_rows<T, I>(rows: usize, items: impl Fn(usize) -> I + Sync) -> (Vec<T>, Vec<usize>)
+where
+    T: Copy + Default + Send + Sync,
+    I: Iterator<Item = T>,
+{
+    let counts: Vec<usize> = (0..rows)
+        .into_par_iter()
+        .map(|j| items(j).count())
+        .collect();
+    let mut starts = Vec::with_capacity(rows + 1);
+    starts.push(0);
+    for n in &counts {
+        starts.push(starts[starts.len() - 1] + n);
+    }
+    let mut out = vec![T::default(); starts[rows]];
+    let mut slices = Vec::with_capacity(rows);
+    let mut rest = out.as_mut_slice();
+    for &n in &counts {
+        let (row, tail) = rest.split_at_mut(n);
+        slices.push(row);
+        rest = tail;
+    }
+    slices.into_par_iter().enumerate().for_each(|(j, row)| {
+        let mut filled = 0;
+        for (slot, item) in row.iter_mut().zip(items(j)) {
+            *slot = item;
+            filled += 1;
+        }
+        // `items` must give a row the same items both times.
+        debug_assert_eq!(filled, row.len(), "row {j}");
+    });
+    (out, starts)
+}
+
 /// A saddle cell (fluid on one diagonal, solid on the other) would make the
 /// mesh touch itself at one vertex. The weaker fluid corner becomes solid,
 /// which closes the pinch on the solid side; repeated until none is left.
@@ -162,28 +225,34 @@ struct Builder<'a> {
 
 impl Builder<'_> {
     fn build(&self) -> QuadMesh {
-        let (nx, ny) = (self.g.nx, self.g.ny);
+        let nx = self.g.nx;
+        let yields = QuadPoints::new(self.g, self.field);
         // Active cells, ascending: some corner produces a quad.
-        let active_cells: Vec<usize> = (0..nx * ny)
-            .into_par_iter()
-            .filter(|&k| {
-                let (i, j) = (k % nx, k / nx);
-                [(i, j), (i + 1, j), (i, j + 1), (i + 1, j + 1)]
-                    .iter()
-                    .any(|&(a, b)| produces(self.g, self.field, a, b))
-            })
-            .collect();
-        let mut index = vec![u32::MAX; nx * ny];
-        for (n, &k) in active_cells.iter().enumerate() {
-            index[k] = n as u32;
-        }
+        let active = |i: usize, j: usize| {
+            yields.at(i, j) || yields.at(i + 1, j) || yields.at(i, j + 1) || yields.at(i + 1, j + 1)
+        };
+        let (active_cells, row_starts) = by_rows(self.g.ny, |j| {
+            (0..nx)
+                .filter(move |&i| active(i, j))
+                .map(move |i| j * nx + i)
+        });
+        // Each cell row numbers its own active cells, from its first one's rank.
+        let mut index = vec![u32::MAX; nx * self.g.ny];
+        index
+            .par_chunks_mut(nx)
+            .zip(row_starts.par_windows(2))
+            .for_each(|(row, range)| {
+                for (n, &k) in (range[0]..range[1]).zip(&active_cells[range[0]..range[1]]) {
+                    row[k % nx] = n as u32;
+                }
+            });
         // Unzipped by rayon, in order: a serial unzip of the placed
         // vertices was a twelfth of the stage.
         let (points, tags) = active_cells
             .par_iter()
             .map(|&k| self.vertex(k % nx, k / nx))
             .unzip();
-        let quads = self.quads(&index);
+        let quads = self.quads(&index, &yields);
         QuadMesh {
             points,
             tags,
@@ -191,19 +260,18 @@ impl Builder<'_> {
         }
     }
 
-    fn quads(&self, index: &[u32]) -> Vec<[u32; 4]> {
+    /// One quad per producing grid point, in grid-row order.
+    fn quads(&self, index: &[u32], yields: &QuadPoints) -> Vec<[u32; 4]> {
         let nx = self.g.nx;
-        (1..self.g.ny)
-            .into_par_iter()
-            .flat_map_iter(|j| {
-                (1..nx)
-                    .filter(move |&i| produces(self.g, self.field, i, j))
-                    .map(move |i| {
-                        let c = |a: usize, b: usize| index[b * nx + a];
-                        [c(i - 1, j - 1), c(i, j - 1), c(i, j), c(i - 1, j)]
-                    })
-            })
-            .collect()
+        let c = move |a: usize, b: usize| index[b * nx + a];
+        // Grid row 0 produces none (`produces`); the guard says so before
+        // `j - 1` is formed. `by_rows` never visits row ny.
+        let (quads, _) = by_rows(self.g.ny, |j| {
+            (1..nx)
+                .filter(move |&i| j >= 1 && yields.at(i, j))
+                .map(move |i| [c(i - 1, j - 1), c(i, j - 1), c(i, j), c(i - 1, j)])
+        });
+        quads
     }
 
     /// Crossing points and unit normals on the cell's four edges.
@@ -515,6 +583,62 @@ mod tests {
                 }
             }
             prop_assume!(crossed > 0);
+        }
+
+        /// The mesh numbers its vertices and lists its quads as the direct
+        /// definitions do: the cells with a producing corner, ascending, and
+        /// a quad per producing grid point, row by row. On 1 and 3 threads.
+        #[test]
+        fn the_rows_build_the_mesh_of_the_definitions(
+            (w, h, levels) in (3usize..40, 3usize..40).prop_flat_map(|(w, h)| {
+                (Just(w), Just(h), proptest::collection::vec(prop_oneof![Just(0u8), Just(255u8), any::<u8>()], w * h))
+            }),
+            cell in 1.0f64..5.0,
+        ) {
+            let values = levels.iter().map(|&l| l as f32 - 128.0).collect();
+            let field = Field::from_values(w, h, values, 1.0);
+            let g = GridSigns::new(&field, cell);
+            let (nx, ny) = (g.nx, g.ny);
+            let active: Vec<usize> = (0..nx * ny)
+                .filter(|&k| {
+                    let (i, j) = (k % nx, k / nx);
+                    [(i, j), (i + 1, j), (i, j + 1), (i + 1, j + 1)]
+                        .iter()
+                        .any(|&(a, b)| produces(&g, &field, a, b))
+                })
+                .collect();
+            let rank = |i: usize, j: usize| active.binary_search(&(j * nx + i)).map_or(u32::MAX, |n| n as u32);
+            let mut quads = Vec::new();
+            for j in 1..ny {
+                for i in (1..nx).filter(|&i| produces(&g, &field, i, j)) {
+                    quads.push([rank(i - 1, j - 1), rank(i, j - 1), rank(i, j), rank(i - 1, j)]);
+                }
+            }
+            let opts = ContourOptions::default();
+            for threads in [1, 3] {
+                let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+                let mesh = pool.install(|| {
+                    let b = Builder { field: &field, g: &g, h: cell, opts: &opts, edges: EdgeCrossings::new(&field, &g) };
+                    b.build()
+                });
+                prop_assert_eq!(mesh.points.len(), active.len());
+                prop_assert_eq!(&mesh.quads, &quads);
+            }
+        }
+
+        /// Rows' items come out in row order, with each row's start.
+        #[test]
+        fn by_rows_lists_the_rows_in_order(counts in proptest::collection::vec(0usize..7, 0..40)) {
+            let items = |j: usize| (0..counts[j]).map(move |k| (j * 10 + k) as u32);
+            let (out, starts) = by_rows(counts.len(), items);
+            let flat: Vec<u32> = (0..counts.len()).flat_map(items).collect();
+            prop_assert_eq!(&out, &flat);
+            prop_assert_eq!(starts.len(), counts.len() + 1);
+            prop_assert_eq!(starts[0], 0);
+            prop_assert_eq!(starts[counts.len()], out.len());
+            for (j, n) in counts.iter().enumerate() {
+                prop_assert_eq!(starts[j + 1] - starts[j], *n);
+            }
         }
     }
 }
