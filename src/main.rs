@@ -1,6 +1,8 @@
 //! The `archmesh` binary: parse flags, run, and turn errors into exit codes
 //! in one place.
-#![forbid(unsafe_code)]
+// Denied, not forbidden: `one_malloc_arena` holds the project's one unsafe
+// call (the library crates forbid it).
+#![deny(unsafe_code)]
 
 use archmesh::cli::{Cli, Command};
 use clap::Parser;
@@ -8,6 +10,7 @@ use std::io::IsTerminal;
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
+    one_malloc_arena();
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,
         Err(e) if !e.use_stderr() => e.exit(),
@@ -28,6 +31,35 @@ fn main() -> ExitCode {
         }
     }
 }
+
+/// One malloc arena for every thread (glibc), unless the user chose the
+/// arena count (`MALLOC_ARENA_MAX`, or `arena_max` in `GLIBC_TUNABLES`).
+/// glibc gives each thread that allocates an arena of its own; memory freed
+/// in a worker's arena mostly stays resident, and which worker allocates
+/// and frees which list varies with the work stealing, so the peak varied
+/// by a tenth from run to run. With one arena the peak resident memory
+/// fell by 10–20 % on large runs (Reichstag at 0.035 m: 1012–1035 →
+/// 814–850 MiB; skyline at 0.5 m: 281–298 → 253–260 MiB), and its spread
+/// with it, at the same speed on two threads (measured; the hot loops do
+/// not allocate, and each thread's cache of small blocks takes no lock).
+#[cfg(all(target_os = "linux", target_env = "gnu"))]
+#[allow(unsafe_code)]
+fn one_malloc_arena() {
+    let tunes_arenas = std::env::var("GLIBC_TUNABLES").is_ok_and(|t| t.contains("arena_max"));
+    if std::env::var_os("MALLOC_ARENA_MAX").is_none() && !tunes_arenas {
+        // SAFETY: mallopt only sets an allocator parameter, and this runs
+        // first in main, before any other thread exists (rayon's pool is
+        // built later, and no dependency runs code before main). Its
+        // result (0 if refused) needs no answer: the run is the same, with
+        // more memory.
+        unsafe {
+            libc::mallopt(libc::M_ARENA_MAX, 1);
+        }
+    }
+}
+
+#[cfg(not(all(target_os = "linux", target_env = "gnu")))]
+fn one_malloc_arena() {}
 
 fn run(cli: Cli) -> Result<(), archmesh::ArchmeshError> {
     match cli.command {
