@@ -302,6 +302,13 @@ pub struct FirstStep<'a> {
 /// A writer of one file's bytes.
 pub type WriteFn<'a> = Box<dyn FnOnce(&mut dyn Write) -> std::io::Result<()> + Send + 'a>;
 
+/// Each file's write buffer, bytes. 256 KiB wrote as fast as 1 MiB on the
+/// bench's runs (the page cache bounds the large ones) and kept 1.2 MB less
+/// resident on small ones, where a buffer per writing thread is a share of
+/// the peak (the skyline at 4 m: 26.4–27.7 → 25.2–27.1 MB); 64 KiB wrote
+/// more slowly.
+const WRITE_BUFFER_BYTES: usize = 1 << 18;
+
 /// Writes into `tmp` (the staged name of `path`), flushed. Not fsynced: the
 /// rename on commit keeps a failed, killed or crashed run from leaving a
 /// partial file under a final name; surviving a power cut would need an
@@ -317,7 +324,7 @@ fn write_tmp(
     };
     let file = std::fs::File::create(tmp).map_err(fail)?;
     let start = std::time::Instant::now();
-    let mut buf = std::io::BufWriter::with_capacity(1 << 20, CountingWriter::new(file));
+    let mut buf = std::io::BufWriter::with_capacity(WRITE_BUFFER_BYTES, CountingWriter::new(file));
     write(&mut buf).map_err(fail)?;
     let counted = buf.into_inner().map_err(|e| fail(e.into_error()))?;
     let done = FileWrite {
