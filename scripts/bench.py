@@ -72,6 +72,10 @@ sys.path.insert(0, str(ROOT / "scripts"))
 
 # The stages from the input field to the quality metrics ("meshing").
 MESHING = ["field", "level", "contour", "untangle", "refine", "smooth", "layers", "extend", "quality"]
+# The core mesher's stages (stages 1-6 of the mesher: input field to quality,
+# without the boundary layer and the far field), whose rate the core
+# mesher's own target reads.
+CORE = ["field", "level", "contour", "untangle", "refine", "smooth", "quality"]
 # Stages that run on rayon's thread pool (the rest are serial).
 PARALLEL = ["contour", "untangle", "smooth", "quality"]
 GMSH_TIME_LIMIT_S = 240
@@ -241,6 +245,10 @@ def run_archmesh(case: Path, cell: float, out: Path, threads: int, extra: tuple 
     if "reichstag" in case.name:
         cmd += ["--cell-size", str(cell)]
     env = dict(os.environ, RAYON_NUM_THREADS=str(threads))
+    # The last run's files are flushed to disk first, so that their
+    # writeback does not stall this run's writes and page faults (without
+    # it the same run took 0.9 or 2.9 s, 0.4 or 2.3 s).
+    os.sync()
     start = time.perf_counter()
     proc = subprocess.run(cmd, env=env, stderr=subprocess.PIPE, text=True)
     wall = time.perf_counter() - start
@@ -526,6 +534,7 @@ def bench_archmesh(family: str, case: Path, cell: float, floor: dict, repeats: i
     quads = rep["cells"]
     st2, st1 = stage_seconds(rep), stage_seconds(r1["report"])
     meshing = sum(st2.get(s, 0.0) for s in MESHING)
+    core = sum(st2.get(s, 0.0) for s in CORE)
     par2 = sum(st2.get(s, 0.0) for s in PARALLEL)
     par1 = sum(st1.get(s, 0.0) for s in PARALLEL)
     row.update(
@@ -537,6 +546,8 @@ def bench_archmesh(family: str, case: Path, cell: float, floor: dict, repeats: i
         meshing_s=meshing,
         wall_s=r2["wall_s"],
         meshing_quads_per_s=quads / meshing,
+        core_s=core,
+        core_quads_per_s=quads / core,
         end_to_end_quads_per_s=quads / r2["wall_s"],
         peak_rss_bytes=r2["peak_rss_bytes"],
         bytes_per_quad=r2["peak_rss_bytes"] / quads,
@@ -676,8 +687,8 @@ def bench_gmsh(ours: dict, variant: str, threads: int) -> dict:
 # ------------------------------------------------------------------ report
 def fmt_table(rows, gmsh_rows) -> str:
     lines = [
-        "| family | cell m | quads | " + " | ".join(MESHING) + " | preview s | write s | looks/quad | meshing q/s | end-to-end q/s | B/quad | B/quad above floor | fluent MB/s | vtu MB/s | foam MB/s | all writers MB/s | 2-thread speed-up | identical | inverted | min SJ (VTK) |",
-        "|" + "---|" * (len(MESHING) + 18),
+        "| family | cell m | quads | " + " | ".join(MESHING) + " | preview s | write s | looks/quad | meshing q/s | core q/s | end-to-end q/s | B/quad | B/quad above floor | fluent MB/s | vtu MB/s | foam MB/s | all writers MB/s | 2-thread speed-up | identical | inverted | min SJ (VTK) |",
+        "|" + "---|" * (len(MESHING) + 19),
     ]
     for r in rows:
         if "error" in r:
@@ -689,7 +700,7 @@ def fmt_table(rows, gmsh_rows) -> str:
         lines.append(
             f"| {r['family']} | {r['cell_size_m']} | {r['quads']:,} | "
             + " | ".join(f"{st.get(s, 0.0):.3f}" for s in MESHING)
-            + f" | {st.get('preview', 0.0):.3f} | {st.get('write', 0.0):.3f} | {r['smoother_looks'] / r['quads']:.2f} | {r['meshing_quads_per_s']:,.0f} | {r['end_to_end_quads_per_s']:,.0f}"
+            + f" | {st.get('preview', 0.0):.3f} | {st.get('write', 0.0):.3f} | {r['smoother_looks'] / r['quads']:.2f} | {r['meshing_quads_per_s']:,.0f} | {r['core_quads_per_s']:,.0f} | {r['end_to_end_quads_per_s']:,.0f}"
             + f" | {r['bytes_per_quad']:.0f} | {r['bytes_per_quad_above_floor']:.0f} | {mbs('fluent')} | {mbs('vtu')} | {mbs('openfoam')} | {r['writers_all_mb_per_s']:.0f}"
             + f" | {r['speedup_parallel_stages']:.2f} | {r['identical_1_vs_2_threads']}"
             + f" | {r['vtk']['inverted']} | {r['vtk']['min_scaled_jacobian']:.3f} |"
