@@ -75,7 +75,7 @@ MESHING = ["field", "level", "contour", "untangle", "refine", "smooth", "layers"
 # The core mesher's stages (stages 1-6 of the mesher: input field to quality,
 # without the boundary layer and the far field), whose rate the core
 # mesher's own target reads.
-CORE = ["field", "level", "contour", "untangle", "refine", "smooth", "quality"]
+CORE = [s for s in MESHING if s not in ("layers", "extend")]
 # Stages that run on rayon's thread pool (the rest are serial).
 PARALLEL = ["contour", "untangle", "smooth", "quality"]
 GMSH_TIME_LIMIT_S = 240
