@@ -525,9 +525,16 @@ impl Scene<'_> {
         };
         let stride = 3 * cw;
         let rows = &mut (**canvas)[stride * top..stride * (top + h)];
+        // Each job's strips share one ink buffer, written with zeros before
+        // each use. A fresh (zeroed) buffer per strip was read before it was
+        // written, so each of its pages faulted twice, the second time with
+        // a TLB flush on the other core: a third of a small run's page faults.
+        let strips = h.div_ceil(STRIP_ROWS);
+        let per_job = strips.div_ceil(2 * rayon::current_num_threads()).max(1);
         rows.par_chunks_mut(stride * STRIP_ROWS)
             .enumerate()
-            .for_each(|(s, bytes)| {
+            .with_min_len(per_job)
+            .for_each_init(Vec::new, |ink, (s, bytes)| {
                 let mut band = Band {
                     rows: bytes.len() / stride,
                     bytes,
@@ -539,7 +546,7 @@ impl Scene<'_> {
                 if let Some(bg) = &self.background {
                     draw_background(&mut band, view, bg, &columns, s * STRIP_ROWS);
                 }
-                draw_strip_of_runs(&mut band, &runs, s);
+                draw_strip_of_runs(&mut band, &runs, s, ink);
             });
     }
 }
@@ -605,24 +612,30 @@ fn draw_background(
 /// Draws strip `s` from every run's strips, in run order: the lines
 /// first, then the ink of every run's drops. That is what one list of the
 /// strip's edges in edge order draws.
-fn draw_strip_of_runs(band: &mut Band, runs: &[Vec<RunEdges>], s: usize) {
+fn draw_strip_of_runs(band: &mut Band, runs: &[Vec<RunEdges>], s: usize, ink: &mut Vec<f64>) {
     let mine = || runs.iter().filter_map(|r| r.get(s));
     for work in mine() {
         draw_strip(band, &work.segments, s * STRIP_ROWS);
     }
     let drops = mine().flat_map(|work| work.drops.iter().copied());
-    blend_ink(band, drops, s * STRIP_ROWS * band.w);
+    blend_ink(band, drops, s * STRIP_ROWS * band.w, ink);
 }
 
 /// Sums a band's ink drops (view pixel indices, `first` the band's first
 /// pixel) per pixel and blends [`EDGE_COLOUR`] over it, at opacity
-/// 1 − e^(−ink).
-fn blend_ink(band: &mut Band, drops: impl IntoIterator<Item = (usize, f64)>, first: usize) {
+/// 1 − e^(−ink). `ink` is scratch space, of any length and content.
+fn blend_ink(
+    band: &mut Band,
+    drops: impl IntoIterator<Item = (usize, f64)>,
+    first: usize,
+    ink: &mut Vec<f64>,
+) {
     let mut drops = drops.into_iter().peekable();
     if drops.peek().is_none() {
         return;
     }
-    let mut ink = vec![0.0; band.w * band.rows];
+    ink.clear();
+    ink.resize(band.w * band.rows, 0.0);
     for (k, v) in drops {
         ink[k - first] += v;
     }
@@ -927,11 +940,13 @@ mod tests {
             let all: Vec<(usize, f64)> = runs.iter().flat_map(|r| r.drops.clone()).collect();
             let mut whole = grey_canvas(w, h);
             let mut striped = whole.clone();
-            blend_ink(&mut bands(&mut whole, w, h)[0], all.iter().copied(), 0);
+            blend_ink(&mut bands(&mut whole, w, h)[0], all.iter().copied(), 0, &mut Vec::new());
             let strips = by_strip(runs, w, h);
             proptest::prop_assert_eq!(strips.iter().map(|s| s.drops.len()).sum::<usize>(), all.len());
+            // One scratch buffer for every strip, as a job of the preview uses it.
+            let mut ink = vec![7.0; 3];
             for (s, (band, work)) in bands(&mut striped, w, STRIP_ROWS).iter_mut().zip(&strips).enumerate() {
-                blend_ink(band, work.drops.iter().copied(), s * STRIP_ROWS * w);
+                blend_ink(band, work.drops.iter().copied(), s * STRIP_ROWS * w, &mut ink);
             }
             proptest::prop_assert!(whole == striped);
             proptest::prop_assert!(margins_untouched(&striped, w));
@@ -967,11 +982,12 @@ mod tests {
             {
                 let mut one = bands(&mut whole, w, h);
                 draw_strip(&mut one[0], &lines, 0);
-                blend_ink(&mut one[0], runs.iter().flat_map(|r| r.drops.clone()), 0);
+                blend_ink(&mut one[0], runs.iter().flat_map(|r| r.drops.clone()), 0, &mut Vec::new());
             }
             let per_run: Vec<Vec<RunEdges>> = runs.into_iter().map(|r| by_strip(vec![r], w, h)).collect();
+            let mut ink = Vec::new();
             for (s, band) in bands(&mut striped, w, STRIP_ROWS).iter_mut().enumerate() {
-                draw_strip_of_runs(band, &per_run, s);
+                draw_strip_of_runs(band, &per_run, s, &mut ink);
             }
             proptest::prop_assert!(whole == striped);
             proptest::prop_assert!(margins_untouched(&striped, w));
