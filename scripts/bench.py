@@ -15,8 +15,9 @@ quads:
   layers from a 0.01 m first height with growth 1.2, no extension.
 
 Each size is meshed with 1 and with 2 threads (``RAYON_NUM_THREADS``),
-``--repeats`` times each (default 2), keeping the faster run of each: other
-work on the machine only adds time. The mesh files and preview of every
+``--repeats`` times each (default 3), keeping the fastest run of each for
+the wall time, memory and files, and each stage's fastest time over the
+repeats for the stage figures: other work on the machine only adds time. The mesh files and preview of every
 run must be byte-identical or the bench fails.
 For each run the bench records the time of every stage (``report.json``),
 quads per second for the meshing stages (input field to quality) and end to
@@ -268,6 +269,15 @@ def stage_seconds(report: dict) -> dict:
     return out
 
 
+def fastest_stages(runs: list[dict]) -> dict:
+    """Each stage's fastest time over repeated runs of one mesh (same
+    bytes, same work). On this machine a stage of one run can take twice
+    its time in the next (a neighbour's burst, writeback), so each stage
+    takes its own minimum, as timing tools take the minimum of repeats."""
+    stages = {k for r in runs for k in r}
+    return {k: min(r[k] for r in runs if k in r) for k in sorted(stages)}
+
+
 def stage_peaks(report: dict) -> dict:
     """The process's peak resident bytes at the end of each stage (its
     high-water mark, which only rises; the last entry of a retried stage)."""
@@ -517,6 +527,7 @@ def bench_archmesh(family: str, case: Path, cell: float, floor: dict, repeats: i
         # other work on the machine only ever adds time. Every run's mesh
         # files must be the same bytes.
         best = None
+        stage_runs = []
         for k in range(repeats):
             print(f"archmesh {family} cell {cell} m, {threads} thread(s), run {k + 1}/{repeats}",
                   flush=True)
@@ -526,13 +537,13 @@ def bench_archmesh(family: str, case: Path, cell: float, floor: dict, repeats: i
                 return row
             digests.add(mesh_digest(out))
             walls.setdefault(threads, []).append(r["wall_s"])
+            stage_runs.append(stage_seconds(r["report"]))
             if best is None or r["wall_s"] < best["wall_s"]:
                 best = r
-        runs[threads] = (best, out)
-    (r2, out2), (r1, _) = runs[2], runs[1]
+        runs[threads] = (best, out, fastest_stages(stage_runs))
+    (r2, out2, st2), (r1, _, st1) = runs[2], runs[1]
     rep = r2["report"]
     quads = rep["cells"]
-    st2, st1 = stage_seconds(rep), stage_seconds(r1["report"])
     meshing = sum(st2.get(s, 0.0) for s in MESHING)
     core = sum(st2.get(s, 0.0) for s in CORE)
     par2 = sum(st2.get(s, 0.0) for s in PARALLEL)
@@ -786,7 +797,7 @@ def main() -> int:
     ap.add_argument("--small", action="store_true", help="one tiny size per family (CI)")
     ap.add_argument("--no-gmsh", action="store_true", help="skip the Gmsh side")
     ap.add_argument("--repeats", type=int, default=None,
-                    help="runs per size and thread count; the faster is kept (default 2, 1 with --small)")
+                    help="runs per size and thread count; the fastest run and each stage's fastest time are kept (default 3, 1 with --small)")
     ap.add_argument(
         "--reuse-gmsh",
         action="store_true",
@@ -806,7 +817,7 @@ def main() -> int:
     (OUT / "runs").mkdir(exist_ok=True)
     disk = page_cache_write_speed(OUT / "runs", 256 if args.small else 2048)
     floor = memory_floor()
-    repeats = args.repeats if args.repeats is not None else (1 if args.small else 2)
+    repeats = args.repeats if args.repeats is not None else (1 if args.small else 3)
     rows = [bench_archmesh(f, c, cell, floor, repeats) for f, c, cell in prepare_inputs(args.small)]
     ascii_rows = [ascii_polymesh_run(rows, family) for family in ("reichstag", "skyline")]
     ascii_rows = [a for a in ascii_rows if a is not None]
