@@ -447,6 +447,14 @@ impl<'a> Background<'a> {
         [ty.lo, ty.hi].map(|j| &raw[j as usize * w..(j as usize + 1) * w])
     }
 
+    /// The grey of the four pixels a sample blends when they are one.
+    fn one_grey(rows: [&[u8]; 2], tx: &Tap) -> Option<u8> {
+        let [lo, hi] = rows;
+        let (i, j) = (tx.lo as usize, tx.hi as usize);
+        let g = lo[i];
+        (lo[j] == g && hi[i] == g && hi[j] == g).then_some(g)
+    }
+
     /// Bilinearly interpolated grey value where the two taps cross, `rows`
     /// being those of `ty`.
     fn sample(rows: [&[u8]; 2], tx: &Tap, ty: &Tap) -> f64 {
@@ -586,7 +594,12 @@ impl Band<'_> {
 /// The faded drawing under a band whose first row is view row `first`:
 /// bilinear samples, `columns` holding the view's horizontal taps (at the
 /// default 1600 px width the background is about a million samples, the
-/// preview's largest cost on small meshes).
+/// preview's largest cost on small meshes). Where the four pixels of a
+/// sample are one grey, as over most of a drawing's flat fills, the faded
+/// value comes from a table: the blend and the rounding of the other
+/// samples were most of a small run's preview. (The table fades the exact
+/// grey; the blend's rounding could tip a grey whose fade ends in .5 by
+/// one level, so a flat fill of such a grey came out speckled.)
 fn draw_background(
     band: &mut Band,
     view: &View,
@@ -594,6 +607,7 @@ fn draw_background(
     columns: &[Option<Tap>],
     first: usize,
 ) {
+    let faded_grey: [u8; 256] = std::array::from_fn(|g| faded(g as f64));
     for row in 0..band.rows {
         let j = first + row;
         let Some(ty) = bg.tap_y(view.wy1 - (j as f64 + 0.5) / view.scale) else {
@@ -602,8 +616,10 @@ fn draw_background(
         let rows = bg.rows(&ty);
         for (px, tx) in band.row(row).chunks_exact_mut(3).zip(columns) {
             let Some(tx) = tx else { continue };
-            let g = Background::sample(rows, tx, &ty);
-            let v = to_u8(255.0 - (255.0 - g) * BACKGROUND_STRENGTH);
+            let v = match Background::one_grey(rows, tx) {
+                Some(g) => faded_grey[g as usize],
+                None => faded(Background::sample(rows, tx, &ty)),
+            };
             px.copy_from_slice(&[v, v, v]);
         }
     }
@@ -796,6 +812,12 @@ fn draw_strip(band: &mut Band, segments: &[Segment], top: usize) {
             }
         }
     }
+}
+
+/// The drawing's grey `g` (0..=255) as the preview shows it, faded
+/// towards white.
+fn faded(g: f64) -> u8 {
+    to_u8(255.0 - (255.0 - g) * BACKGROUND_STRENGTH)
 }
 
 /// A channel value rounded half up and clamped to 0..=255: `round()` is a
@@ -1154,6 +1176,40 @@ mod tests {
             &opts,
         );
         assert!(img.pixels().all(|p| p.0 == PAPER));
+    }
+
+    /// Four pixels of one grey blend, at any tap weights, to within one
+    /// level of the grey the table holds: the blend's rounding can tip a
+    /// grey whose fade ends in exactly .5 (160 → 226.5) either way, and
+    /// the table fades the exact grey, so a flat fill stays flat.
+    #[test]
+    fn flat_samples_fade_to_the_table_grey() {
+        let weights: Vec<f64> = (0..=64).map(|k| f64::from(k) / 64.0 * 0.999_999).collect();
+        for g in 0..=255u8 {
+            let rows: [&[u8]; 2] = [&[g, g], &[g, g]];
+            for &u in &weights {
+                let tx = Tap { lo: 0, hi: 1, t: u };
+                assert_eq!(Background::one_grey(rows, &tx), Some(g));
+                for &v in &weights {
+                    let ty = Tap { lo: 0, hi: 1, t: v };
+                    let blended = faded(Background::sample(rows, &tx, &ty));
+                    let table = faded(f64::from(g));
+                    assert!(blended.abs_diff(table) <= 1, "grey {g} at ({u}, {v})");
+                }
+            }
+        }
+        let uneven: [&[u8]; 2] = [&[10, 10], &[10, 11]];
+        assert_eq!(
+            Background::one_grey(
+                uneven,
+                &Tap {
+                    lo: 0,
+                    hi: 1,
+                    t: 0.5
+                }
+            ),
+            None
+        );
     }
 
     #[test]
