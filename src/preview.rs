@@ -537,6 +537,8 @@ impl Scene<'_> {
         // each use. A fresh (zeroed) buffer per strip was read before it was
         // written, so each of its pages faulted twice, the second time with
         // a TLB flush on the other core: a third of a small run's page faults.
+        // How many strips a job takes follows the thread count; the pixels
+        // do not, as each strip zeroes what it uses.
         let strips = h.div_ceil(STRIP_ROWS);
         let per_job = strips.div_ceil(2 * rayon::current_num_threads()).max(1);
         rows.par_chunks_mut(stride * STRIP_ROWS)
