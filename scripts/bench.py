@@ -14,8 +14,8 @@ quads:
   random widths, heights and gaps on the ground (fixed seed), five boundary
   layers from a 0.01 m first height with growth 1.2, no extension.
 
-Each size is meshed with 1 and with 2 threads (``RAYON_NUM_THREADS``),
-``--repeats`` times each (default 3), keeping the fastest run of each for
+Each size is meshed with 1 and with 2 threads (``RAYON_NUM_THREADS``), in
+turn, ``--repeats`` times each (default 3), keeping the fastest run of each for
 the wall time, memory and files, and each stage's fastest time over the
 repeats for the stage figures: other work on the machine only adds time. The mesh files and preview of every
 run must be byte-identical or the bench fails.
@@ -518,29 +518,30 @@ def fmt_ascii(ascii_rows: list) -> str:
 
 def bench_archmesh(family: str, case: Path, cell: float, floor: dict, repeats: int) -> dict:
     row: dict = {"family": family, "cell_size_m": cell, "case": str(case.relative_to(ROOT))}
-    runs = {}
     digests = set()
     walls: dict[int, list[float]] = {}
-    for threads in (2, 1):
-        out = OUT / "runs" / f"{family}_{cell}_t{threads}"
-        # The faster of `repeats` runs, as timing tools take the minimum:
-        # other work on the machine only ever adds time. Every run's mesh
-        # files must be the same bytes.
-        best = None
-        stage_runs = []
-        for k in range(repeats):
+    best: dict[int, dict] = {}
+    stage_runs: dict[int, list[dict]] = {2: [], 1: []}
+    outs = {t: OUT / "runs" / f"{family}_{cell}_t{t}" for t in (2, 1)}
+    # The fastest of `repeats` runs, as timing tools take the minimum:
+    # other work on the machine only ever adds time. The two thread counts
+    # take turns, so that a slow spell of the machine falls on both and
+    # not on one side of the speed-up. Every run's mesh files must be the
+    # same bytes.
+    for k in range(repeats):
+        for threads in (2, 1):
             print(f"archmesh {family} cell {cell} m, {threads} thread(s), run {k + 1}/{repeats}",
                   flush=True)
-            r = run_archmesh(case, cell, out, threads)
+            r = run_archmesh(case, cell, outs[threads], threads)
             if "error" in r:
                 row["error"] = r["error"]
                 return row
-            digests.add(mesh_digest(out))
+            digests.add(mesh_digest(outs[threads]))
             walls.setdefault(threads, []).append(r["wall_s"])
-            stage_runs.append(stage_seconds(r["report"]))
-            if best is None or r["wall_s"] < best["wall_s"]:
-                best = r
-        runs[threads] = (best, out, fastest_stages(stage_runs))
+            stage_runs[threads].append(stage_seconds(r["report"]))
+            if threads not in best or r["wall_s"] < best[threads]["wall_s"]:
+                best[threads] = r
+    runs = {t: (best[t], outs[t], fastest_stages(stage_runs[t])) for t in (2, 1)}
     (r2, out2, st2), (r1, _, st1) = runs[2], runs[1]
     rep = r2["report"]
     quads = rep["cells"]
