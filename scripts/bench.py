@@ -15,10 +15,11 @@ quads:
   layers from a 0.01 m first height with growth 1.2, no extension.
 
 Each size is meshed with 1 and with 2 threads (``RAYON_NUM_THREADS``), in
-turn, ``--repeats`` times each (default 3), keeping the fastest run of each for
+turn, ``--repeats`` times each (default 3). The fastest run of each gives
 the wall time, memory and files, and each stage's fastest time over the
-repeats for the stage figures: other work on the machine only adds time. The mesh files and preview of every
-run must be byte-identical or the bench fails.
+repeats gives the stage figures: other work on the machine only adds time.
+The mesh files and preview of every run must be byte-identical or the
+bench fails.
 For each run the bench records the time of every stage (``report.json``),
 quads per second for the meshing stages (input field to quality) and end to
 end (process wall time, all three writers included), the peak resident
@@ -541,8 +542,8 @@ def bench_archmesh(family: str, case: Path, cell: float, floor: dict, repeats: i
             stage_runs[threads].append(stage_seconds(r["report"]))
             if threads not in best or r["wall_s"] < best[threads]["wall_s"]:
                 best[threads] = r
-    runs = {t: (best[t], outs[t], fastest_stages(stage_runs[t])) for t in (2, 1)}
-    (r2, out2, st2), (r1, _, st1) = runs[2], runs[1]
+    r2, r1, out2 = best[2], best[1], outs[2]
+    st2, st1 = fastest_stages(stage_runs[2]), fastest_stages(stage_runs[1])
     rep = r2["report"]
     quads = rep["cells"]
     meshing = sum(st2.get(s, 0.0) for s in MESHING)
