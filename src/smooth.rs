@@ -467,20 +467,36 @@ const SURE_FLOOR_MIN: f64 = 1e-3;
 /// square root at all.
 #[inline]
 pub(crate) fn surely_reaches(p: &[DVec2; 4], floor: f64) -> bool {
+    // The four edge vectors L_k = P_{k+1} − P_k serve both the squares and
+    // the areas: |P_k − P_{k+1}|² is |L_k|² to the bit (negation is exact),
+    // and corner k's area is L_{k−1} × L_k, the very operands of
+    // `corner_areas`.
+    let l = [p[1] - p[0], p[2] - p[1], p[3] - p[2], p[0] - p[3]];
     let sq = [
-        (p[0] - p[1]).length_squared(),
-        (p[1] - p[2]).length_squared(),
-        (p[2] - p[3]).length_squared(),
-        (p[3] - p[0]).length_squared(),
+        l[0].length_squared(),
+        l[1].length_squared(),
+        l[2].length_squared(),
+        l[3].length_squared(),
     ];
-    let areas = corner_areas(*p);
+    let areas = [
+        l[3].perp_dot(l[0]),
+        l[0].perp_dot(l[1]),
+        l[1].perp_dot(l[2]),
+        l[2].perp_dot(l[3]),
+    ];
     let f2 = floor * floor * (1.0 + SURE_MARGIN);
+    // Every test is made, and combined with `&`, not `&&`: no branch.
     let corner_clears = |k: usize| {
         let d2 = sq[(k + 3) % 4] * sq[k];
-        areas[k] > 0.0 && d2 >= SURE_TINY && areas[k] * areas[k] >= f2 * d2
+        (areas[k] > 0.0) & (d2 >= SURE_TINY) & (areas[k] * areas[k] >= f2 * d2)
     };
-    let longest = sq[0].max(sq[1]).max(sq[2]).max(sq[3]);
-    let shortest = sq[0].min(sq[1]).min(sq[2]).min(sq[3]);
+    // Plain comparisons, not the NaN-aware `max` and `min`: a NaN square
+    // comes from a NaN in its edge, which makes that edge's corner areas
+    // NaN, and their test false, whatever these two hold.
+    let larger = |a: f64, b: f64| if a > b { a } else { b };
+    let smaller = |a: f64, b: f64| if a < b { a } else { b };
+    let longest = larger(larger(sq[0], sq[1]), larger(sq[2], sq[3]));
+    let shortest = smaller(smaller(sq[0], sq[1]), smaller(sq[2], sq[3]));
     // 100 · shortest / longest ≥ floor, squared.
     let ratio_clears = 1e4 * shortest >= f2 * longest;
     (floor >= SURE_FLOOR_MIN)
@@ -700,9 +716,7 @@ fn sweep(
                     }
                 })
                 .collect_into_vec(&mut moves);
-            for (&v, outcome) in class.iter().zip(&moves) {
-                memo.record(v, tick, outcome, &mut mesh.points, stats);
-            }
+            memo.record_class(class, &moves, tick, &mut mesh.points, stats);
         }
     }
 }
@@ -788,33 +802,107 @@ impl SweepMemo {
             })
     }
 
-    fn record(
+    /// Writes back one class's outcomes (`moves[i]` is `class[i]`'s), in
+    /// parallel over ranges of point ids: a class's points are distinct and
+    /// ascending, so each range holds a run of them and the ranges touch
+    /// disjoint slices. Written one by one, this was 8 % of a sweep's time
+    /// at 2 threads and did not shrink with them. The counts are integer
+    /// sums, and each point's entries are written once, so neither depends
+    /// on how the ranges fall.
+    fn record_class(
         &mut self,
-        v: u32,
+        class: &[u32],
+        moves: &[Outcome],
         tick: u32,
-        outcome: &Outcome,
         points: &mut [DVec2],
         stats: &mut RelaxStats,
     ) {
-        let i = v as usize;
+        debug_assert!(class.windows(2).all(|w| w[0] < w[1]), "a class ascends");
+        let tally = points
+            .par_chunks_mut(RECORD_RANGE)
+            .zip(self.looked.par_chunks_mut(RECORD_RANGE))
+            .zip(self.moved.par_chunks_mut(RECORD_RANGE))
+            .zip(self.refused.par_chunks_mut(RECORD_RANGE))
+            .enumerate()
+            .map(|(r, (((points, looked), moved), refused))| {
+                let start = r * RECORD_RANGE;
+                let first = class.partition_point(|&v| (v as usize) < start);
+                let end = class.partition_point(|&v| (v as usize) < start + RECORD_RANGE);
+                let mut range = MemoRange {
+                    start,
+                    points,
+                    looked,
+                    moved,
+                    refused,
+                };
+                let mut tally = Tally::default();
+                for (&v, outcome) in class[first..end].iter().zip(&moves[first..end]) {
+                    range.record(v as usize, tick, outcome, &mut tally);
+                }
+                tally
+            })
+            .reduce(Tally::default, Tally::plus);
+        stats.moves_accepted += tally.accepted;
+        stats.moves_rejected += tally.rejected;
+        stats.looks += tally.looks;
+    }
+}
+
+/// Point ids per piece of [`SweepMemo::record_class`]'s parallel write-back
+/// (a few dozen pieces on a million-point mesh; an empty piece costs two
+/// binary searches).
+const RECORD_RANGE: usize = 1 << 14;
+
+/// The counts one piece of the write-back adds to [`RelaxStats`].
+#[derive(Default, Clone, Copy)]
+struct Tally {
+    accepted: usize,
+    rejected: usize,
+    looks: usize,
+}
+
+impl Tally {
+    fn plus(self, o: Tally) -> Tally {
+        Tally {
+            accepted: self.accepted + o.accepted,
+            rejected: self.rejected + o.rejected,
+            looks: self.looks + o.looks,
+        }
+    }
+}
+
+/// The points and memo entries of ids `start..start + len`.
+struct MemoRange<'a> {
+    start: usize,
+    points: &'a mut [DVec2],
+    looked: &'a mut [u32],
+    moved: &'a mut [u32],
+    refused: &'a mut [bool],
+}
+
+impl MemoRange<'_> {
+    fn record(&mut self, v: usize, tick: u32, outcome: &Outcome, tally: &mut Tally) {
+        let i = v - self.start;
         match outcome {
             Outcome::Same => {
-                stats.moves_rejected += self.refused[i] as usize;
+                // Counted as the skipped look came out last time, so the
+                // statistics stay those of a full sweep.
+                tally.rejected += self.refused[i] as usize;
                 return;
             }
             Outcome::Stays => self.refused[i] = false,
             Outcome::Refused => {
                 self.refused[i] = true;
-                stats.moves_rejected += 1;
+                tally.rejected += 1;
             }
             Outcome::Moves(p) => {
-                points[i] = *p;
+                self.points[i] = *p;
                 self.moved[i] = tick;
                 self.refused[i] = false;
-                stats.moves_accepted += 1;
+                tally.accepted += 1;
             }
         }
-        stats.looks += 1;
+        tally.looks += 1;
         self.looked[i] = tick;
     }
 }
@@ -1188,9 +1276,23 @@ mod tests {
         let folded =
             [(0.0, 0.0), (1.0, 0.0), (0.2, 0.2), (0.0, 1.0)].map(|(x, y)| DVec2::new(x, y));
         let collapsed = [DVec2::ZERO, DVec2::X, DVec2::X, DVec2::Y];
-        let nan = [DVec2::ZERO, DVec2::X, DVec2::NAN, DVec2::Y];
-        for p in [folded, collapsed, nan] {
-            assert!(!surely_reaches(&p, 1e-6));
+        let mut broken = vec![folded, collapsed];
+        // A NaN or an infinity at each corner in turn (the longest and
+        // shortest edges are picked by plain comparisons, which a NaN
+        // square would fool: the corners' tests must refuse it first).
+        for bad in [
+            DVec2::NAN,
+            DVec2::INFINITY,
+            DVec2::new(1.0, f64::NEG_INFINITY),
+        ] {
+            for k in 0..4 {
+                let mut p = square;
+                p[k] = bad;
+                broken.push(p);
+            }
+        }
+        for p in broken {
+            assert!(!surely_reaches(&p, 1e-6), "{p:?}");
         }
         assert!(!surely_reaches(&square, 0.0) && !surely_reaches(&square, -1.0));
         // Outside the range where squares stay normal numbers: a floor
@@ -1306,6 +1408,69 @@ mod tests {
         let (with, without, early) = climbs_both_ways(&jitter);
         assert!(early > 0, "some climb must start at its ceiling");
         assert_eq!(with, without);
+    }
+
+    #[test]
+    fn the_write_back_over_ranges_is_the_one_by_one_write() {
+        // A class spread over four ranges of ids, with points on both sides
+        // of each range boundary, and every kind of outcome.
+        let n = 3 * RECORD_RANGE + 5;
+        let class: Vec<u32> = (0..n as u32)
+            .filter(|v| v % 997 == 3 || (v % RECORD_RANGE as u32) < 2 || v % 1024 == 1023)
+            .collect();
+        let outcome = |i: usize| match i % 4 {
+            0 => Outcome::Same,
+            1 => Outcome::Stays,
+            2 => Outcome::Refused,
+            _ => Outcome::Moves(DVec2::new(i as f64, -(i as f64))),
+        };
+        let moves: Vec<Outcome> = (0..class.len()).map(outcome).collect();
+        let mut memo = SweepMemo::new(n, true);
+        // Half the points were refused at their last look, so the skipped
+        // looks count one way or the other.
+        for v in (0..n).step_by(2) {
+            memo.refused[v] = true;
+        }
+        let mut points = vec![DVec2::ZERO; n];
+        let mut stats = RelaxStats::default();
+        let tick = 7;
+        memo.record_class(&class, &moves, tick, &mut points, &mut stats);
+        let (mut accepted, mut rejected, mut looks) = (0, 0, 0);
+        for (i, &v) in class.iter().enumerate() {
+            let v = v as usize;
+            let was_refused = v % 2 == 0;
+            match i % 4 {
+                0 => {
+                    rejected += was_refused as usize;
+                    assert_eq!(memo.looked[v], 0, "a skipped look keeps its tick");
+                    assert_eq!(memo.refused[v], was_refused);
+                    continue;
+                }
+                1 => assert!(!memo.refused[v]),
+                2 => {
+                    assert!(memo.refused[v]);
+                    rejected += 1;
+                }
+                _ => {
+                    assert_eq!(points[v], DVec2::new(i as f64, -(i as f64)));
+                    assert_eq!(memo.moved[v], tick);
+                    assert!(!memo.refused[v]);
+                    accepted += 1;
+                }
+            }
+            looks += 1;
+            assert_eq!(memo.looked[v], tick, "point {v}");
+        }
+        assert!(class.len() > 50 && class.iter().any(|&v| v as usize > 3 * RECORD_RANGE));
+        assert_eq!(
+            (stats.moves_accepted, stats.moves_rejected, stats.looks),
+            (accepted, rejected, looks)
+        );
+        // Points outside the class are untouched.
+        let moved_outside = (0..n as u32)
+            .filter(|v| class.binary_search(v).is_err())
+            .any(|v| points[v as usize] != DVec2::ZERO || memo.looked[v as usize] != 0);
+        assert!(!moved_outside);
     }
 
     #[test]
