@@ -416,10 +416,8 @@ impl QuadMesh {
                 points: n,
             });
         }
-        for (i, p) in self.points.iter().enumerate() {
-            if !p.is_finite() {
-                return Err(MeshDefect::NonFinite { point: i as u32 });
-            }
+        if let Some(i) = self.points.par_iter().position_first(|p| !p.is_finite()) {
+            return Err(MeshDefect::NonFinite { point: i as u32 });
         }
         if let Some(defect) = (0..self.quads.len())
             .into_par_iter()
@@ -438,7 +436,10 @@ impl QuadMesh {
                 (&built, None)
             }
         };
-        if let Some(point) = (0..n as u32).find(|&v| around.of(v).is_empty()) {
+        if let Some(point) = (0..n as u32)
+            .into_par_iter()
+            .find_first(|&v| around.of(v).is_empty())
+        {
             return Err(MeshDefect::UnusedPoint { point });
         }
         let using = |a: u32, b: u32| {
@@ -518,8 +519,9 @@ pub(crate) struct EdgeScan {
 fn boundary_loops(edges: &[BoundaryEdge]) -> Result<usize, MeshDefect> {
     let mut out: Vec<[u32; 2]> = edges.iter().map(|e| e.nodes).collect();
     let mut into: Vec<u32> = edges.iter().map(|e| e.nodes[1]).collect();
-    out.sort_unstable();
-    into.sort_unstable();
+    // Plain integers: any sort, serial or parallel, gives the same order.
+    out.par_sort_unstable();
+    into.par_sort_unstable();
     // Per point on the boundary, ascending: (point, edges out, edges in).
     let mut degrees: Vec<(u32, usize, usize)> = Vec::new();
     let (mut i, mut j) = (0, 0);
