@@ -153,6 +153,16 @@ pub(crate) fn unit_grid(n: usize, wall: impl Fn(usize, usize) -> bool) -> QuadMe
     m
 }
 
+/// The quad `c` with corner k at `at`. Each corner is chosen, not written
+/// over: storing into a copy at a run-time index and then reading the copy
+/// back as whole vectors defeats the processor's store forwarding, a stall
+/// that was a quarter of the smoother's quality test.
+#[inline]
+pub fn with_corner(c: &[DVec2; 4], k: usize, at: DVec2) -> [DVec2; 4] {
+    let pick = |i: usize| DVec2::select(glam::BVec2::splat(i == k), at, c[i]);
+    [pick(0), pick(1), pick(2), pick(3)]
+}
+
 /// Signed area of corner k of a quad: (L_{k-1} × L_k), with L_k = P_{k+1}−P_k.
 #[inline]
 pub fn corner_areas(p: [DVec2; 4]) -> [f64; 4] {
@@ -586,6 +596,24 @@ mod tests {
             ],
             points,
             quads: vec![[0, 1, 4, 3], [1, 2, 5, 4]],
+        }
+    }
+
+    #[test]
+    fn with_corner_is_the_copy_written_over() {
+        let c = [
+            DVec2::new(1.0, -0.0),
+            DVec2::new(f64::NAN, 2.0),
+            DVec2::new(3.0, f64::INFINITY),
+            DVec2::new(-4.0, 5.0),
+        ];
+        let bits = |q: [DVec2; 4]| q.map(|p| (p.x.to_bits(), p.y.to_bits()));
+        for at in [DVec2::new(-0.0, 7.5), DVec2::NAN, DVec2::ZERO] {
+            for k in 0..4 {
+                let mut written = c;
+                written[k] = at;
+                assert_eq!(bits(with_corner(&c, k, at)), bits(written), "corner {k}");
+            }
         }
     }
 

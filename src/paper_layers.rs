@@ -21,7 +21,7 @@
 //! reported, not prescribed.
 
 use crate::layers::{first_height_of, LayerResult, Layered};
-use crate::mesh::{corner_areas, QuadMesh};
+use crate::mesh::{corner_areas, with_corner, QuadMesh};
 use crate::pillow::{pillow, wall_offsets};
 use crate::smooth::{
     independent_classes, move_quality, pinned, relax, smoothing_target, SmoothOptions,
@@ -372,13 +372,13 @@ fn target_of(mesh: &QuadMesh, topo: &Topology, walls: &WallPolyline, v: u32) -> 
 fn no_worse(mesh: &QuadMesh, around: &PointQuads, in_layer: &[bool], v: u32, to: DVec2) -> bool {
     let (mut core_before, mut core_after) = (f64::INFINITY, f64::INFINITY);
     for &q in around.of(v) {
-        let mut p = mesh.corners(q as usize);
-        let (fold_before, quality_before) = (worst_corner(p), move_quality(p));
+        let before = mesh.corners(q as usize);
+        let (fold_before, quality_before) = (worst_corner(before), move_quality(before));
         let k = mesh.quads[q as usize]
             .iter()
             .position(|&w| w == v)
             .unwrap_or(0);
-        p[k] = to;
+        let p = with_corner(&before, k, to);
         let fold_after = worst_corner(p);
         // Round-off: a wall point sliding beside a duplicate that has not
         // moved yet reads −1e-13 on a pillow quad of no area, which is not

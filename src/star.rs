@@ -7,7 +7,7 @@
 //! `edge_lengths`), applied to the copies in quad order, so the bits are
 //! those of reading the mesh.
 
-use crate::mesh::{corner_mask, QuadMesh};
+use crate::mesh::{corner_mask, with_corner, QuadMesh};
 use crate::smooth::{edge_lengths, move_quality, surely_reaches};
 use crate::topology::PointQuads;
 use glam::DVec2;
@@ -89,13 +89,12 @@ impl Star {
         self.qualities_at(at).fold(f64::INFINITY, f64::min)
     }
 
-    /// The corners of each quad with the point at `at`.
+    /// The corners of each quad with the point at `at` (see [`with_corner`]).
     fn corners_at(&self, at: DVec2) -> impl Iterator<Item = [DVec2; 4]> + '_ {
-        self.quads.iter().zip(&self.slots).map(move |(c, &k)| {
-            let mut c = *c;
-            c[k as usize] = at;
-            c
-        })
+        self.quads
+            .iter()
+            .zip(&self.slots)
+            .map(move |(c, &k)| with_corner(c, k as usize, at))
     }
 
     /// [`Star::quality_at`] where that is below `floor`; where it is not,
