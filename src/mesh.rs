@@ -426,7 +426,7 @@ impl QuadMesh {
                 points: n,
             });
         }
-        if let Some(i) = self.points.par_iter().position_first(|p| !p.is_finite()) {
+        if let Some(i) = first_where(n, |i| !self.points[i].is_finite()) {
             return Err(MeshDefect::NonFinite { point: i as u32 });
         }
         if let Some(defect) = (0..self.quads.len())
@@ -446,11 +446,10 @@ impl QuadMesh {
                 (&built, None)
             }
         };
-        if let Some(point) = (0..n as u32)
-            .into_par_iter()
-            .find_first(|&v| around.of(v).is_empty())
-        {
-            return Err(MeshDefect::UnusedPoint { point });
+        if let Some(point) = first_where(n, |v| around.of(v as u32).is_empty()) {
+            return Err(MeshDefect::UnusedPoint {
+                point: point as u32,
+            });
         }
         let using = |a: u32, b: u32| {
             around.of(a).iter().copied().filter(move |&q| {
@@ -509,6 +508,16 @@ impl QuadMesh {
         };
         Ok((report, scan))
     }
+}
+
+/// The lowest i below n with `bad(i)`, searched in parallel over blocks of
+/// ids, each block serially: rayon's per-item `find_first` over 4.6M points
+/// took 26 ms, five times the serial loop.
+fn first_where(n: usize, bad: impl Fn(usize) -> bool + Sync) -> Option<usize> {
+    const BLOCK: usize = 1 << 16;
+    (0..n.div_ceil(BLOCK))
+        .into_par_iter()
+        .find_map_first(|b| (b * BLOCK..((b + 1) * BLOCK).min(n)).find(|&i| bad(i)))
 }
 
 /// What [`QuadMesh::scan_edges`] finds. It depends on the quads alone, so
@@ -597,6 +606,21 @@ mod tests {
             points,
             quads: vec![[0, 1, 4, 3], [1, 2, 5, 4]],
         }
+    }
+
+    #[test]
+    fn first_where_finds_the_lowest_across_blocks() {
+        let n = 5 * (1 << 16) + 17;
+        for hits in [
+            vec![],
+            vec![n - 1],
+            vec![3 << 16, 1 << 16, n - 1],
+            vec![0, 70_000],
+        ] {
+            let found = first_where(n, |i| hits.contains(&i));
+            assert_eq!(found, hits.iter().copied().min(), "{hits:?}");
+        }
+        assert_eq!(first_where(0, |_| true), None);
     }
 
     #[test]

@@ -818,16 +818,17 @@ impl SweepMemo {
         stats: &mut RelaxStats,
     ) {
         debug_assert!(class.windows(2).all(|w| w[0] < w[1]), "a class ascends");
+        let range = record_range(points.len(), class.len());
         let tally = points
-            .par_chunks_mut(RECORD_RANGE)
-            .zip(self.looked.par_chunks_mut(RECORD_RANGE))
-            .zip(self.moved.par_chunks_mut(RECORD_RANGE))
-            .zip(self.refused.par_chunks_mut(RECORD_RANGE))
+            .par_chunks_mut(range)
+            .zip(self.looked.par_chunks_mut(range))
+            .zip(self.moved.par_chunks_mut(range))
+            .zip(self.refused.par_chunks_mut(range))
             .enumerate()
             .map(|(r, (((points, looked), moved), refused))| {
-                let start = r * RECORD_RANGE;
+                let start = r * range;
                 let first = class.partition_point(|&v| (v as usize) < start);
-                let end = class.partition_point(|&v| (v as usize) < start + RECORD_RANGE);
+                let end = class.partition_point(|&v| (v as usize) < start + range);
                 let mut range = MemoRange {
                     start,
                     points,
@@ -848,10 +849,23 @@ impl SweepMemo {
     }
 }
 
-/// Point ids per piece of [`SweepMemo::record_class`]'s parallel write-back
-/// (a few dozen pieces on a million-point mesh; an empty piece costs two
-/// binary searches).
-const RECORD_RANGE: usize = 1 << 14;
+/// Point ids per piece of [`SweepMemo::record_class`]'s write-back: at
+/// least `RECORD_RANGE_MIN`, and at most `RECORD_PIECES` pieces over the
+/// mesh, since every piece costs a task and two binary searches even where
+/// the class has no point (on a 4.6M-point mesh, 16,384-id pieces made the
+/// smoothing 10 % slower than writing one by one). A class of fewer than
+/// `RECORD_SERIAL_BELOW` points is one piece, written on the calling thread.
+fn record_range(points: usize, class: usize) -> usize {
+    if class < RECORD_SERIAL_BELOW {
+        points.max(1)
+    } else {
+        points.div_ceil(RECORD_PIECES).max(RECORD_RANGE_MIN)
+    }
+}
+
+const RECORD_RANGE_MIN: usize = 1 << 14;
+const RECORD_PIECES: usize = 32;
+const RECORD_SERIAL_BELOW: usize = 4096;
 
 /// The counts one piece of the write-back adds to [`RelaxStats`].
 #[derive(Default, Clone, Copy)]
@@ -1410,14 +1424,9 @@ mod tests {
         assert_eq!(with, without);
     }
 
-    #[test]
-    fn the_write_back_over_ranges_is_the_one_by_one_write() {
-        // A class spread over four ranges of ids, with points on both sides
-        // of each range boundary, and every kind of outcome.
-        let n = 3 * RECORD_RANGE + 5;
-        let class: Vec<u32> = (0..n as u32)
-            .filter(|v| v % 997 == 3 || (v % RECORD_RANGE as u32) < 2 || v % 1024 == 1023)
-            .collect();
+    /// Writes `class` back through `record_class` and checks every point
+    /// and count against the outcomes, one by one.
+    fn check_write_back(n: usize, class: &[u32]) {
         let outcome = |i: usize| match i % 4 {
             0 => Outcome::Same,
             1 => Outcome::Stays,
@@ -1434,7 +1443,7 @@ mod tests {
         let mut points = vec![DVec2::ZERO; n];
         let mut stats = RelaxStats::default();
         let tick = 7;
-        memo.record_class(&class, &moves, tick, &mut points, &mut stats);
+        memo.record_class(class, &moves, tick, &mut points, &mut stats);
         let (mut accepted, mut rejected, mut looks) = (0, 0, 0);
         for (i, &v) in class.iter().enumerate() {
             let v = v as usize;
@@ -1461,7 +1470,6 @@ mod tests {
             looks += 1;
             assert_eq!(memo.looked[v], tick, "point {v}");
         }
-        assert!(class.len() > 50 && class.iter().any(|&v| v as usize > 3 * RECORD_RANGE));
         assert_eq!(
             (stats.moves_accepted, stats.moves_rejected, stats.looks),
             (accepted, rejected, looks)
@@ -1471,6 +1479,31 @@ mod tests {
             .filter(|v| class.binary_search(v).is_err())
             .any(|v| points[v as usize] != DVec2::ZERO || memo.looked[v as usize] != 0);
         assert!(!moved_outside);
+    }
+
+    #[test]
+    fn the_write_back_over_ranges_is_the_one_by_one_write() {
+        // Points over four pieces of ids, with points on both sides of each
+        // piece boundary, and every kind of outcome: a small class (one
+        // piece, written serially) and a large one (in parallel).
+        let n = 3 * RECORD_RANGE_MIN + 5;
+        let range = RECORD_RANGE_MIN as u32;
+        let sparse: Vec<u32> = (0..n as u32)
+            .filter(|v| v % 997 == 3 || v % range < 2 || v % 1024 == 1023)
+            .collect();
+        let dense: Vec<u32> = (0..n as u32)
+            .filter(|v| v % 7 == 2 || v % range < 2 || v % range == range - 1)
+            .collect();
+        assert!(sparse.len() < RECORD_SERIAL_BELOW && dense.len() >= RECORD_SERIAL_BELOW);
+        assert_eq!(record_range(n, sparse.len()), n);
+        assert_eq!(record_range(n, dense.len()), RECORD_RANGE_MIN);
+        for class in [sparse, dense] {
+            assert!(class.iter().any(|&v| v as usize > 3 * RECORD_RANGE_MIN));
+            check_write_back(n, &class);
+        }
+        // Large meshes get larger pieces, never more than RECORD_PIECES.
+        let big: usize = 10_000_000;
+        assert!(big.div_ceil(record_range(big, big)) <= RECORD_PIECES);
     }
 
     #[test]
