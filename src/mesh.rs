@@ -513,7 +513,7 @@ impl QuadMesh {
 /// The lowest i below n with `bad(i)`, searched in parallel over blocks of
 /// ids, each block serially: rayon's per-item `find_first` over 4.6M points
 /// took 26 ms, five times the serial loop.
-fn first_where(n: usize, bad: impl Fn(usize) -> bool + Sync) -> Option<usize> {
+pub(crate) fn first_where(n: usize, bad: impl Fn(usize) -> bool + Sync) -> Option<usize> {
     const BLOCK: usize = 1 << 16;
     (0..n.div_ceil(BLOCK))
         .into_par_iter()

@@ -421,6 +421,12 @@ fn options_and_errors() {
     let err = try_mesh_quality(&pts, &[[0, 1, 2, 99]], &QualityOptions::default()).unwrap_err();
     assert_eq!(err.point, 99);
     assert!(err.to_string().contains("99"));
+    // Among many quads, the first bad quad and its first bad corner.
+    let mut many = vec![[0u32, 1, 2, 3]; 200_000];
+    many[150_000] = [0, 77, 1, 2];
+    many[70_001] = [0, 1, 500, 300];
+    let err = try_mesh_quality(&pts, &many, &QualityOptions::default()).unwrap_err();
+    assert_eq!((err.quad, err.point), (70_001, 500));
     let empty = mesh_quality(&[], &[]);
     assert_eq!(empty.cells, 0);
     assert_eq!(empty.vertex_scaled_jacobian_min, 0.0);

@@ -668,12 +668,20 @@ impl VertexMinima {
     }
 
     /// Corner k of quad `q` has sine `s[k]` (NaN passed over).
+    ///
+    /// x86 has no atomic minimum: `fetch_min` is a locked compare-exchange
+    /// loop, four per quad. A plain load first skips it where the key
+    /// could not lower the minimum (keys only fall, so such a `fetch_min`
+    /// would change nothing), which is about half the corners.
     #[inline]
     fn add(&self, q: &[u32; 4], s: [f64; 4]) {
+        use std::sync::atomic::Ordering::Relaxed;
         for k in 0..4 {
             if !s[k].is_nan() {
-                self.0[q[k] as usize]
-                    .fetch_min(order_key(s[k]), std::sync::atomic::Ordering::Relaxed);
+                let (slot, key) = (&self.0[q[k] as usize], order_key(s[k]));
+                if key < slot.load(Relaxed) {
+                    slot.fetch_min(key, Relaxed);
+                }
             }
         }
     }
@@ -966,11 +974,11 @@ pub fn try_mesh_quality(
     quads: &[[u32; 4]],
     opts: &QualityOptions,
 ) -> Result<QualityReport, QualityError> {
-    if let Some((quad, &point)) = quads.iter().enumerate().find_map(|(i, q)| {
-        q.iter()
-            .find(|&&v| v as usize >= points.len())
-            .map(|v| (i, v))
-    }) {
+    let out_of_range = |v: &u32| *v as usize >= points.len();
+    let first_bad = crate::mesh::first_where(quads.len(), |i| quads[i].iter().any(out_of_range));
+    if let Some((quad, &point)) =
+        first_bad.and_then(|i| quads[i].iter().find(|v| out_of_range(v)).map(|v| (i, v)))
+    {
         return Err(QualityError {
             quad,
             point,
