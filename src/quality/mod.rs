@@ -672,7 +672,8 @@ impl VertexMinima {
     /// x86 has no atomic minimum: `fetch_min` is a locked compare-exchange
     /// loop, four per quad. A plain load first skips it where the key
     /// could not lower the minimum (keys only fall, so such a `fetch_min`
-    /// would change nothing), which is about half the corners.
+    /// would change nothing). Of a point's four corners met in no
+    /// particular order, about two lower its minimum (2.08 expected).
     #[inline]
     fn add(&self, q: &[u32; 4], s: [f64; 4]) {
         use std::sync::atomic::Ordering::Relaxed;
