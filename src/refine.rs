@@ -11,7 +11,7 @@
 
 use crate::mesh::{PointTag, QuadMesh};
 use glam::DVec2;
-use std::collections::HashMap;
+use rayon::prelude::*;
 
 /// Options of stage 4.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
@@ -173,39 +173,81 @@ struct EdgeSplit {
     near: [u32; 2],
 }
 
+/// The edges one refinement splits: each edge with a marked end on a quad
+/// that a template replaces, keyed by its ends (smaller id first). Sorted
+/// and indexed by the smaller end, an index array instead of a hash map:
+/// a point has a handful of such edges, so a lookup reads one short run.
+struct SplitEdges {
+    /// `first[a]..first[a + 1]`: the entries whose smaller end is a.
+    first: Vec<u32>,
+    /// The larger end of each entry.
+    other: Vec<u32>,
+    splits: Vec<EdgeSplit>,
+}
+
+impl SplitEdges {
+    /// From one key per use of an edge (`(smaller << 32) | larger`).
+    fn new(points: usize, mut keys: Vec<u64>) -> Self {
+        // Integers: any sort gives the same order.
+        keys.par_sort_unstable();
+        let mut first = vec![0u32; points + 1];
+        let (mut other, mut splits) = (Vec::new(), Vec::new());
+        for run in keys.chunk_by(|x, y| x == y) {
+            let (a, b) = ((run[0] >> 32) as usize, run[0] as u32);
+            first[a + 1] += 1;
+            other.push(b);
+            splits.push(EdgeSplit {
+                uses: run.len().min(u8::MAX as usize) as u8,
+                near: [u32::MAX; 2],
+            });
+        }
+        for a in 0..points {
+            first[a + 1] += first[a];
+        }
+        SplitEdges {
+            first,
+            other,
+            splits,
+        }
+    }
+
+    /// The entry of edge `key(a, b)`, if it is split.
+    fn find(&self, (lo, hi): (u32, u32)) -> Option<usize> {
+        let run = self.first[lo as usize] as usize..self.first[lo as usize + 1] as usize;
+        let at = self.other[run.clone()].iter().position(|&o| o == hi)?;
+        Some(run.start + at)
+    }
+}
+
 struct Refiner<'a> {
     mesh: &'a QuadMesh,
-    edges: HashMap<(u32, u32), EdgeSplit>,
+    edges: SplitEdges,
     points: Vec<DVec2>,
     tags: Vec<PointTag>,
     quads: Vec<[u32; 4]>,
 }
 
 fn refine_once(mesh: &QuadMesh, marks: &[bool]) -> (QuadMesh, usize) {
-    let mut r = Refiner {
-        mesh,
-        edges: HashMap::new(),
-        points: mesh.points.clone(),
-        tags: mesh.tags.clone(),
-        quads: Vec::with_capacity(mesh.quads.len() * 2),
-    };
-    // Count how many refined quads use each split edge: 1 means a boundary edge.
+    // One key per refined quad using each split edge: 1 means a boundary edge.
+    let mut keys = Vec::new();
     for c in &mesh.quads {
         if pattern(c, marks) != Pattern::None {
             for k in 0..4 {
                 let (a, b) = (c[k], c[(k + 1) % 4]);
                 if marks[a as usize] || marks[b as usize] {
-                    r.edges
-                        .entry(key(a, b))
-                        .or_insert(EdgeSplit {
-                            uses: 0,
-                            near: [u32::MAX; 2],
-                        })
-                        .uses += 1;
+                    let (lo, hi) = key(a, b);
+                    keys.push(u64::from(lo) << 32 | u64::from(hi));
                 }
             }
         }
     }
+    let mut r = Refiner {
+        mesh,
+        edges: SplitEdges::new(mesh.points.len(), keys),
+        points: mesh.points.clone(),
+        tags: mesh.tags.clone(),
+        quads: Vec::with_capacity(mesh.quads.len() * 2),
+    };
     let mut refined = 0;
     for c in &mesh.quads {
         match pattern(c, marks) {
@@ -251,10 +293,14 @@ impl Refiner<'_> {
     fn edge_point(&mut self, a: u32, b: u32) -> u32 {
         let k = key(a, b);
         let slot = usize::from(a != k.0);
-        let split = self.edges.get(&k).copied().unwrap_or(EdgeSplit {
-            uses: 2,
-            near: [u32::MAX; 2],
-        });
+        let entry = self.edges.find(k);
+        let split = entry.map_or(
+            EdgeSplit {
+                uses: 2,
+                near: [u32::MAX; 2],
+            },
+            |e| self.edges.splits[e],
+        );
         if split.near[slot] != u32::MAX {
             return split.near[slot];
         }
@@ -265,8 +311,8 @@ impl Refiner<'_> {
             PointTag::INTERIOR
         };
         let id = self.push(p, tag);
-        if let Some(e) = self.edges.get_mut(&k) {
-            e.near[slot] = id;
+        if let Some(e) = entry {
+            self.edges.splits[e].near[slot] = id;
         }
         id
     }
@@ -394,6 +440,29 @@ fn boundary_tag(a: PointTag, b: PointTag) -> PointTag {
 mod tests {
     use super::*;
     use crate::mesh::unit_grid;
+
+    #[test]
+    fn split_edges_count_uses_and_find_each_edge() {
+        let k = |a: u32, b: u32| {
+            let (lo, hi) = key(a, b);
+            u64::from(lo) << 32 | u64::from(hi)
+        };
+        // Edge 2–7 used twice, 0–1 and 5–7 once, 7–9 twice; in no order.
+        let edges = SplitEdges::new(
+            10,
+            vec![k(7, 2), k(1, 0), k(9, 7), k(2, 7), k(5, 7), k(7, 9)],
+        );
+        assert_eq!(edges.first.len(), 11);
+        let uses = |a, b| edges.find(key(a, b)).map(|e| edges.splits[e].uses);
+        assert_eq!(uses(2, 7), Some(2));
+        assert_eq!(uses(7, 2), Some(2));
+        assert_eq!(uses(0, 1), Some(1));
+        assert_eq!(uses(7, 5), Some(1));
+        assert_eq!(uses(9, 7), Some(2));
+        assert_eq!(uses(2, 9), None);
+        assert_eq!(uses(0, 2), None);
+        assert_eq!(edges.splits.len(), 4);
+    }
 
     #[test]
     fn every_pattern_conforms_and_keeps_the_area() {
