@@ -852,9 +852,9 @@ impl SweepMemo {
 /// Point ids per piece of [`SweepMemo::record_class`]'s write-back: at
 /// least `RECORD_RANGE_MIN`, and at most `RECORD_PIECES` pieces over the
 /// mesh, since every piece costs a task and two binary searches even where
-/// the class has no point (on a 4.6M-point mesh, 16,384-id pieces made the
-/// smoothing 10 % slower than writing one by one). A class of fewer than
-/// `RECORD_SERIAL_BELOW` points is one piece, written on the calling thread.
+/// the class has no point (a 4.6M-point mesh would have about 280 pieces of
+/// 16,384 ids for every class). A class of fewer than `RECORD_SERIAL_BELOW`
+/// points is one piece, written on the calling thread.
 fn record_range(points: usize, class: usize) -> usize {
     if class < RECORD_SERIAL_BELOW {
         points.max(1)
