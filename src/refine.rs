@@ -186,7 +186,7 @@ struct SplitEdges {
 }
 
 impl SplitEdges {
-    /// From one key per use of an edge (`(smaller << 32) | larger`).
+    /// From one [`packed_key`] per use of an edge.
     fn new(points: usize, mut keys: Vec<u64>) -> Self {
         // Integers: any sort gives the same order.
         keys.par_sort_unstable();
@@ -235,8 +235,7 @@ fn refine_once(mesh: &QuadMesh, marks: &[bool]) -> (QuadMesh, usize) {
             for k in 0..4 {
                 let (a, b) = (c[k], c[(k + 1) % 4]);
                 if marks[a as usize] || marks[b as usize] {
-                    let (lo, hi) = key(a, b);
-                    keys.push(u64::from(lo) << 32 | u64::from(hi));
+                    keys.push(packed_key(a, b));
                 }
             }
         }
@@ -282,6 +281,12 @@ fn refine_once(mesh: &QuadMesh, marks: &[bool]) -> (QuadMesh, usize) {
 
 fn key(a: u32, b: u32) -> (u32, u32) {
     (a.min(b), a.max(b))
+}
+
+/// `key(a, b)` as one sortable integer: `(smaller << 32) | larger`.
+fn packed_key(a: u32, b: u32) -> u64 {
+    let (lo, hi) = key(a, b);
+    u64::from(lo) << 32 | u64::from(hi)
 }
 
 fn rotate(c: &[u32; 4], r: usize) -> [u32; 4] {
@@ -443,10 +448,7 @@ mod tests {
 
     #[test]
     fn split_edges_count_uses_and_find_each_edge() {
-        let k = |a: u32, b: u32| {
-            let (lo, hi) = key(a, b);
-            u64::from(lo) << 32 | u64::from(hi)
-        };
+        let k = packed_key;
         // Edge 2–7 used twice, 0–1 and 5–7 once, 7–9 twice; in no order.
         let edges = SplitEdges::new(
             10,
