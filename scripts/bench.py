@@ -18,6 +18,9 @@ Each size is meshed with 1 and with 2 threads (``RAYON_NUM_THREADS``), in
 turn, ``--repeats`` times each (default 3). The fastest run of each gives
 the wall time, memory and files, and each stage's fastest time over the
 repeats gives the stage figures: other work on the machine only adds time.
+A run during which the hypervisor took CPU time from the machine (the steal
+column of ``/proc/stat``) is run again, a few times at most; every try's
+stolen seconds are kept in ``bench.json``.
 The mesh files and preview of every run must be byte-identical or the
 bench fails.
 For each run the bench records the time of every stage (``report.json``),
@@ -251,15 +254,55 @@ def run_archmesh(case: Path, cell: float, out: Path, threads: int, extra: tuple 
     # writeback does not stall this run's writes and page faults (without
     # it the same run took 0.9 or 2.9 s, 0.4 or 2.3 s).
     os.sync()
+    stolen = steal_seconds()
     start = time.perf_counter()
     proc = subprocess.run(cmd, env=env, stderr=subprocess.PIPE, text=True)
     wall = time.perf_counter() - start
+    stolen = steal_seconds() - stolen
     if proc.returncode != 0:
         return {"error": proc.stderr.strip() or f"exit {proc.returncode}", "wall_s": wall}
     peak_kb = int(rss_file.read_text().split()[-1])
     rss_file.unlink()
     report = json.loads((out / "report.json").read_text())
-    return {"wall_s": wall, "peak_rss_bytes": peak_kb * 1024, "report": report}
+    return {"wall_s": wall, "steal_s": stolen, "peak_rss_bytes": peak_kb * 1024,
+            "report": report}
+
+
+def steal_seconds() -> float:
+    """CPU time the hypervisor has taken from this virtual machine so far,
+    summed over its CPUs (the `steal` column of /proc/stat's `cpu` line, in
+    USER_HZ ticks); 0 where the kernel does not count it."""
+    try:
+        fields = Path("/proc/stat").read_text().split("\n", 1)[0].split()
+        return int(fields[8]) / os.sysconf("SC_CLK_TCK")
+    except (OSError, IndexError, ValueError):
+        return 0.0
+
+
+# A run during which the hypervisor took more CPU time than this from the
+# machine (seconds, over both CPUs) is run again, up to `STOLEN_RERUNS`
+# times: on this machine such a run stalls for 1-2 s in one stage, most
+# often the writes (a 5.1 s run took 7.4 and 8.0 s with 1.4-1.6 s
+# stolen), and the stall is the host's, not the mesher's. Every run's
+# stolen time is kept in bench.json.
+STOLEN_LIMIT_S = 0.1
+STOLEN_RERUNS = 3
+
+
+def run_unstolen(case: Path, cell: float, out: Path, threads: int) -> dict:
+    """`run_archmesh`, run again while the hypervisor stole time from it
+    (see `STOLEN_LIMIT_S`); the last run is returned with every try's
+    stolen seconds."""
+    stolen = []
+    for _ in range(1 + STOLEN_RERUNS):
+        r = run_archmesh(case, cell, out, threads)
+        if "error" in r:
+            return r
+        stolen.append(r["steal_s"])
+        if r["steal_s"] <= STOLEN_LIMIT_S:
+            break
+    r["steal_s_of_tries"] = stolen
+    return r
 
 
 def stage_seconds(report: dict) -> dict:
@@ -521,6 +564,7 @@ def bench_archmesh(family: str, case: Path, cell: float, floor: dict, repeats: i
     row: dict = {"family": family, "cell_size_m": cell, "case": str(case.relative_to(ROOT))}
     digests = set()
     walls: dict[int, list[float]] = {}
+    stolen: dict[int, list[list[float]]] = {}
     best: dict[int, dict] = {}
     stage_runs: dict[int, list[dict]] = {2: [], 1: []}
     outs = {t: OUT / "runs" / f"{family}_{cell}_t{t}" for t in (2, 1)}
@@ -533,12 +577,13 @@ def bench_archmesh(family: str, case: Path, cell: float, floor: dict, repeats: i
         for threads in (2, 1):
             print(f"archmesh {family} cell {cell} m, {threads} thread(s), run {k + 1}/{repeats}",
                   flush=True)
-            r = run_archmesh(case, cell, outs[threads], threads)
+            r = run_unstolen(case, cell, outs[threads], threads)
             if "error" in r:
                 row["error"] = r["error"]
                 return row
             digests.add(mesh_digest(outs[threads]))
             walls.setdefault(threads, []).append(r["wall_s"])
+            stolen.setdefault(threads, []).append(r["steal_s_of_tries"])
             stage_runs[threads].append(stage_seconds(r["report"]))
             if threads not in best or r["wall_s"] < best[threads]["wall_s"]:
                 best[threads] = r
@@ -580,6 +625,8 @@ def bench_archmesh(family: str, case: Path, cell: float, floor: dict, repeats: i
         speedup_end_to_end=r1["wall_s"] / r2["wall_s"],
         identical_1_vs_2_threads=len(digests) == 1,
         wall_s_of_every_run={str(t): w for t, w in walls.items()},
+        # Per repeat, the seconds stolen by the hypervisor in each try.
+        steal_s_of_every_run={str(t): s for t, s in stolen.items()},
         vtk=vtk_check(out2 / "mesh.vtu"),
     )
     shutil.rmtree(OUT / "runs" / f"{family}_{cell}_t1")
