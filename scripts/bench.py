@@ -81,8 +81,10 @@ MESHING = ["field", "level", "contour", "untangle", "refine", "smooth", "layers"
 # without the boundary layer and the far field), whose rate the core
 # mesher's own target reads.
 CORE = [s for s in MESHING if s not in ("layers", "extend")]
-# Stages that run on rayon's thread pool (the rest are serial).
-PARALLEL = ["contour", "untangle", "smooth", "quality"]
+# The stages the 2-thread speed-up target reads: those whose passes run on
+# rayon's thread pool (refinement since its blocks were made parallel).
+# The layers stage, parallel in its relaxing, is given per stage beside them.
+PARALLEL = ["contour", "untangle", "refine", "smooth", "quality"]
 GMSH_TIME_LIMIT_S = 240
 # Gmsh's two all-quad routes: Blossom full-quad recombination, and Blossom
 # followed by subdivision of every element into quads.
