@@ -166,13 +166,26 @@ pub fn with_corner(c: &[DVec2; 4], k: usize, at: DVec2) -> [DVec2; 4] {
 /// Signed area of corner k of a quad: (L_{k-1} × L_k), with L_k = P_{k+1}−P_k.
 #[inline]
 pub fn corner_areas(p: [DVec2; 4]) -> [f64; 4] {
-    let mut a = [0.0; 4];
-    for (k, ak) in a.iter_mut().enumerate() {
-        let prev = p[k] - p[(k + 3) % 4];
-        let next = p[(k + 1) % 4] - p[k];
-        *ak = prev.perp_dot(next);
-    }
-    a
+    corner_areas_of(&edge_vectors(&p))
+}
+
+/// The edge vectors `L_k = P_{k+1} − P_k` of a quad.
+#[inline]
+pub fn edge_vectors(p: &[DVec2; 4]) -> [DVec2; 4] {
+    [p[1] - p[0], p[2] - p[1], p[3] - p[2], p[0] - p[3]]
+}
+
+/// Signed corner areas `L_{k−1} × L_k` from a quad's edge vectors: for a
+/// caller that needs the edges anyway (the same bits as `corner_areas`).
+/// Positive at convex corners of a counter-clockwise quad.
+#[inline]
+pub fn corner_areas_of(l: &[DVec2; 4]) -> [f64; 4] {
+    [
+        l[3].perp_dot(l[0]),
+        l[0].perp_dot(l[1]),
+        l[1].perp_dot(l[2]),
+        l[2].perp_dot(l[3]),
+    ]
 }
 
 /// A quad whose shortest edge is below this share of its longest is

@@ -14,7 +14,7 @@
 //! and `accept_quality`.
 
 use crate::field::Field;
-use crate::mesh::{corner_areas, QuadMesh};
+use crate::mesh::{corner_areas, corner_areas_of, edge_vectors, QuadMesh};
 use crate::pillow::{is_wall_edge, left_normal, pillow, restack, wall_offsets};
 use crate::star::Star;
 use crate::topology::{BoundaryRing, PointQuads, Topology};
@@ -467,23 +467,11 @@ const SURE_FLOOR_MIN: f64 = 1e-3;
 /// square root at all.
 #[inline]
 pub(crate) fn surely_reaches(p: &[DVec2; 4], floor: f64) -> bool {
-    // The four edge vectors L_k = P_{k+1} − P_k serve both the squares and
-    // the areas: |P_k − P_{k+1}|² is |L_k|² to the bit (negation is exact),
-    // and corner k's area is L_{k−1} × L_k, the very operands of
-    // `corner_areas`.
-    let l = [p[1] - p[0], p[2] - p[1], p[3] - p[2], p[0] - p[3]];
-    let sq = [
-        l[0].length_squared(),
-        l[1].length_squared(),
-        l[2].length_squared(),
-        l[3].length_squared(),
-    ];
-    let areas = [
-        l[3].perp_dot(l[0]),
-        l[0].perp_dot(l[1]),
-        l[1].perp_dot(l[2]),
-        l[2].perp_dot(l[3]),
-    ];
+    // The four edge vectors serve both the squares and the areas:
+    // |P_k − P_{k+1}|² is |L_k|² to the bit (negation is exact).
+    let l = edge_vectors(p);
+    let sq = l.map(|e| e.length_squared());
+    let areas = corner_areas_of(&l);
     let f2 = floor * floor * (1.0 + SURE_MARGIN);
     // Every test is made, and combined with `&`, not `&&`: no branch.
     let corner_clears = |k: usize| {

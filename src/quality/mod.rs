@@ -32,6 +32,7 @@
 //! counts) is done over fixed-size chunks of [`REDUCTION_CHUNK`] cells whose
 //! partial results are combined in index order.  The statistics are therefore
 //! bit-identical whatever the number of threads.
+use crate::mesh::{corner_areas_of, edge_vectors};
 use glam::DVec2;
 use rayon::prelude::*;
 use serde::Serialize;
@@ -293,22 +294,6 @@ fn clamp_metric(v: f64) -> f64 {
     }
 }
 
-/// Edges `L_k = P_{k+1} − P_k`.
-fn edges(p: &[DVec2; 4]) -> [DVec2; 4] {
-    [p[1] - p[0], p[2] - p[1], p[3] - p[2], p[0] - p[3]]
-}
-
-/// Raw corner cross products `L_{k−1} × L_k` (z component), i.e. `a × b` with
-/// `a = P_{k+1} − P_k`, `b = P_{k−1} − P_k`.  Positive for convex CCW corners.
-fn corner_cross(e: &[DVec2; 4]) -> [f64; 4] {
-    [
-        e[3].perp_dot(e[0]),
-        e[0].perp_dot(e[1]),
-        e[1].perp_dot(e[2]),
-        e[2].perp_dot(e[3]),
-    ]
-}
-
 /// Principal axes computed from the nodes as Verdict does: `X1 = P1+P2−P0−P3`,
 /// `X2 = P2+P3−P0−P1`.
 fn principal_axes(p: &[DVec2; 4]) -> [DVec2; 2] {
@@ -357,7 +342,7 @@ fn elem_scaling(p: &[DVec2]) -> (DVec2, f64) {
 /// from the edges), so a clockwise quad has positive areas too.  All zero if
 /// `|X1 × X2| ≤ 2 · VTK_DBL_MIN` (an absolute threshold, as in VTK).
 fn verdict_corner_areas(e: &[DVec2; 4]) -> [f64; 4] {
-    let c = corner_cross(e);
+    let c = corner_areas_of(e);
     let n = (e[0] - e[2]).perp_dot(e[1] - e[3]);
     // The centre normal is (0, 0, n); normalising it gives ±1, or 0 below threshold.
     let s = if n.abs() > VTK_DBL_MIN * 2.0 {
@@ -439,7 +424,7 @@ pub mod verdict {
                 (p[2] - c) / size,
                 (p[3] - c) / size,
             ];
-            let e = edges(&p);
+            let e = edge_vectors(&p);
             let mut areas = verdict_corner_areas(&e);
             for ak in &mut areas {
                 *ak /= size * size;
@@ -568,8 +553,8 @@ pub mod verdict {
 /// `a = P_{k+1} − P_k`, `b = P_{k−1} − P_k`.  A corner with an edge shorter
 /// than [`METRIC_MIN`] gives 0.
 pub fn corner_sines(p: [DVec2; 4]) -> [f64; 4] {
-    let e = edges(&p);
-    let c = corner_cross(&e);
+    let e = edge_vectors(&p);
+    let c = corner_areas_of(&e);
     let l = [e[0].length(), e[1].length(), e[2].length(), e[3].length()];
     let mut s = [0.0; 4];
     for k in 0..4 {
