@@ -222,6 +222,7 @@ fn insert(
             topo_l.get_or_insert_with(|| (layered.points.len(), Topology::new(&layered)));
         let topo_l = &*topo_l;
         let mut frozen: Vec<bool> = (0..layered.points.len())
+            .into_par_iter()
             .map(|v| v >= old_points || offsets.is_wall(v))
             .collect();
         // Only the core near the stacks relaxes: the rest was smoothed by
@@ -246,13 +247,21 @@ fn insert(
         };
         let rings = heights.len() + RELAX_AGAIN_RINGS;
         let near = crate::topology::points_within_rings(&layered, &topo_l.around, seeds, rings);
-        for v in 0..old_points {
-            if !near[v] {
-                if let Some(relaxed) = relaxed {
-                    layered.points[v] = relaxed[v];
-                }
-                frozen[v] = true;
-            }
+        let far = |v: usize| !near[v];
+        frozen[..old_points]
+            .par_iter_mut()
+            .enumerate()
+            .for_each(|(v, f)| *f |= far(v));
+        if let Some(relaxed) = relaxed {
+            layered.points[..old_points]
+                .par_iter_mut()
+                .zip(&relaxed[..old_points])
+                .enumerate()
+                .for_each(|(v, (p, r))| {
+                    if far(v) {
+                        *p = *r;
+                    }
+                });
         }
         smoother_looks += relax(&mut layered, topo_l, None, &frozen, &smooth).looks;
         let squeeze = wall_points_to_compress(
@@ -283,11 +292,12 @@ fn insert(
         )));
     }
     let first_layer = (0..out.layer.len())
+        .into_par_iter()
         .filter(|&q| out.layer[q] == 1)
         .map(|q| (q as u32, out.wall_edge[q - mesh.quads.len()]))
         .filter(|(_, [a, b])| a != b)
         .collect();
-    let cells = out.layer.iter().filter(|&&l| l > 0).count();
+    let cells = out.layer.par_iter().filter(|&&l| l > 0).count();
     let result = LayerResult {
         layers: opts.layers,
         first_height: first,

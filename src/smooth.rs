@@ -646,7 +646,7 @@ pub fn relax(
     let (ring, around) = (&topo.ring, &topo.around);
     let pin = pinned(mesh, ring, opts.feature_angle_deg);
     let mut stats = RelaxStats {
-        sharp_corners: pin.iter().filter(|p| **p).count(),
+        sharp_corners: pin.par_iter().filter(|p| **p).count(),
         ..Default::default()
     };
     let active = active_points(mesh, around);
@@ -654,7 +654,7 @@ pub fn relax(
     // quads are found among these.
     let near = quads_around(mesh, around, &active);
     let movable: Vec<u32> = active
-        .into_iter()
+        .into_par_iter()
         .filter(|&v| !frozen[v as usize] && !pin[v as usize])
         .collect();
     let classes = independent_classes(mesh, around, &movable);
@@ -1047,16 +1047,22 @@ fn climb(mut star: Star, ceiling: f64) -> DVec2 {
 
 /// The quads around `points`, ascending, each once (marked, then read off
 /// in order: sorting the list of every point's quads took 3 % of a run).
+/// The marks are set in parallel: every store writes `true`, so the marks
+/// are the same whichever thread sets one first.
 fn quads_around(mesh: &QuadMesh, around: &PointQuads, points: &[u32]) -> Vec<u32> {
-    let mut marked = vec![false; mesh.quads.len()];
-    for &v in points {
+    use std::sync::atomic::{AtomicBool, Ordering::Relaxed};
+    let marked: Vec<AtomicBool> = (0..mesh.quads.len())
+        .into_par_iter()
+        .map(|_| AtomicBool::new(false))
+        .collect();
+    points.par_iter().for_each(|&v| {
         for &q in around.of(v) {
-            marked[q as usize] = true;
+            marked[q as usize].store(true, Relaxed);
         }
-    }
+    });
     (0..mesh.quads.len() as u32)
         .into_par_iter()
-        .filter(|&q| marked[q as usize])
+        .filter(|&q| marked[q as usize].load(Relaxed))
         .collect()
 }
 
@@ -1066,9 +1072,15 @@ fn active_points(mesh: &QuadMesh, around: &PointQuads) -> Vec<u32> {
         .into_par_iter()
         .filter(|&q| min_corner_sine(mesh.corners(q)) < 0.99 || aspect(mesh.corners(q)) > 1.05)
         .collect();
-    let seeds: Vec<u32> = distorted.into_iter().flat_map(|q| mesh.quads[q]).collect();
+    // Collected as whole quads, then flattened: an indexed collect writes
+    // in place, where a flat map's is a chain of pieces appended.
+    let seeds: Vec<[u32; 4]> = distorted.par_iter().map(|&q| mesh.quads[q]).collect();
+    let seeds = seeds.into_flattened();
     let on = crate::topology::points_within_rings(mesh, around, &seeds, 2);
-    (0..on.len() as u32).filter(|&v| on[v as usize]).collect()
+    (0..on.len() as u32)
+        .into_par_iter()
+        .filter(|&v| on[v as usize])
+        .collect()
 }
 
 fn aspect(p: [DVec2; 4]) -> f64 {
