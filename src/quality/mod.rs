@@ -409,9 +409,13 @@ pub mod verdict {
     /// computing them one by one.
     pub(super) struct Shared {
         p: [DVec2; 4],
-        size: f64,
         scaled: [DVec2; 4],
-        e: [DVec2; 4],
+        /// The edges `P_{k+1} − P_k` over the size. The condition's
+        /// `(P_k − P_{k+1}) / size` is `−es[k]` and its
+        /// `(P_k − P_{k−1}) / size` is `es[k − 1]`, to the bit (a
+        /// difference negates exactly, and so does a quotient), so it
+        /// reads these instead of dividing sixteen times again.
+        es: [DVec2; 4],
         areas: [f64; 4],
     }
 
@@ -429,11 +433,11 @@ pub mod verdict {
             for ak in &mut areas {
                 *ak /= size * size;
             }
+            let es = [e[0] / size, e[1] / size, e[2] / size, e[3] / size];
             Shared {
                 p,
-                size,
                 scaled,
-                e,
+                es,
                 areas,
             }
         }
@@ -497,8 +501,7 @@ pub mod verdict {
         if is_collapsed(&s.p) {
             return tri_scaled_jacobian(&s.p);
         }
-        let (e, size, a) = (&s.e, s.size, &s.areas);
-        let es = [e[0] / size, e[1] / size, e[2] / size, e[3] / size];
+        let (es, a) = (&s.es, &s.areas);
         let l = [
             es[0].length(),
             es[1].length(),
@@ -526,11 +529,12 @@ pub mod verdict {
         if is_collapsed(&s.p) {
             return tri_condition(&s.p);
         }
-        let (p, size, a) = (&s.p, s.size, &s.areas);
+        let (es, a) = (&s.es, &s.areas);
         let mut m: f64 = 0.0;
         for k in 0..4 {
-            let xxi = (p[k] - p[(k + 1) % 4]) / size;
-            let xet = (p[k] - p[(k + 3) % 4]) / size;
+            // xxi = (P_k − P_{k+1}) / size = −es[k], whose square is es[k]'s;
+            // xet = (P_k − P_{k−1}) / size = es[k − 1].
+            let (xxi, xet) = (es[k], es[(k + 3) % 4]);
             let c = if a[k] < VTK_DBL_MIN {
                 METRIC_MAX
             } else {

@@ -130,14 +130,14 @@ pub(super) fn summarize(per_cell: &PerCell, bins: usize) -> Summary {
     Summary { stats, histograms }
 }
 
-/// The bin of a finite x in `bins` bins of `width / bins` from `lo`.
+/// The bin of a finite x in `bins` bins of `width / bins` from `lo`: the
+/// floor of its position, clamped to the bins. The cast is that floor:
+/// it truncates towards zero, which is the floor from 0 up, and it
+/// saturates, to 0 below (and for NaN) and to `usize::MAX` above. (An
+/// explicit `floor` is a call into the maths library on baseline x86-64,
+/// once per value of four metrics.)
 pub(super) fn bin_of(x: f64, lo: f64, width: f64, bins: usize) -> usize {
-    let t = ((x - lo) / width * bins as f64).floor();
-    if t < 0.0 {
-        0
-    } else {
-        (t as usize).min(bins - 1)
-    }
+    (((x - lo) / width * bins as f64) as usize).min(bins - 1)
 }
 
 /// The statistics from n, the extremes, the mean and the sum of squared
@@ -178,6 +178,33 @@ mod tests {
     fn same(a: &Stats, b: &Stats) -> bool {
         let eq = |x: f64, y: f64| x.to_bits() == y.to_bits() || (x.is_nan() && y.is_nan());
         eq(a.avg, b.avg) && eq(a.std, b.std) && eq(a.min, b.min) && eq(a.max, b.max)
+    }
+
+    /// The floor and clamp `bin_of` stood for before it cast instead.
+    fn bin_by_floor(x: f64, lo: f64, width: f64, bins: usize) -> usize {
+        let t = ((x - lo) / width * bins as f64).floor();
+        if t < 0.0 {
+            0
+        } else {
+            (t as usize).min(bins - 1)
+        }
+    }
+
+    proptest! {
+        /// The cast bins every value as the floor did: inside, on the
+        /// bin edges, below and above the range, and for the non-finite.
+        #[test]
+        fn the_cast_bins_as_the_floor_did(
+            x in prop_oneof![
+                -2.0f64..3.0,
+                (0i32..=40).prop_map(|k| f64::from(k) / 20.0),
+                Just(f64::NAN), Just(f64::INFINITY), Just(f64::NEG_INFINITY),
+                Just(-0.0), Just(1e300), Just(-1e-300),
+            ],
+            bins in 1usize..25,
+        ) {
+            prop_assert_eq!(bin_of(x, 0.0, 2.0, bins), bin_by_floor(x, 0.0, 2.0, bins));
+        }
     }
 
     proptest! {
