@@ -591,16 +591,17 @@ fn quality_and_sines(p: [DVec2; 4]) -> (QuadQuality, [f64; 4]) {
     };
     let s = corner_sines(p);
     let scaled_jacobian = s[0].min(s[1]).min(s[2]).min(s[3]);
-    let mut condition_number: f64 = 1.0;
-    for &sk in &s {
-        // Frobenius condition number of [â b̂] over its ideal 2: (1+1)/(2 sin θ).
-        let k = if sk < METRIC_MIN {
-            METRIC_MAX
-        } else {
-            (1.0 + 1.0) / (2.0 * sk)
-        };
-        condition_number = condition_number.max(k);
-    }
+    // The largest over the corners of the Frobenius condition number of
+    // [â b̂] over its ideal 2, (1+1)/(2 sin θ), which is 1/sin θ to the bit
+    // (doubling is exact, so both quotients round the same real). A
+    // rounded 1/x only falls as x grows, so the largest is that of the
+    // smallest sine, the scaled Jacobian: one division, not four. (A NaN
+    // sine drops out of both the minimum and the maximum.)
+    let condition_number = if scaled_jacobian < METRIC_MIN {
+        METRIC_MAX
+    } else {
+        (1.0 / scaled_jacobian).max(1.0)
+    };
     let [max_edge_ratio, skew, verdict_scaled_jacobian, verdict_condition] = verdict::all(p);
     let quality = QuadQuality {
         aspect_ratio,
@@ -1033,4 +1034,32 @@ pub fn try_mesh_quality(
         vertex_scaled_jacobian: vsj,
         per_cell,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        /// The paper's condition number from the smallest sine is the
+        /// largest of the four corners' (1+1)/(2 sin θ), bit for bit, on
+        /// any quad: convex, folded, flat or with a corner on another.
+        #[test]
+        fn the_condition_from_the_smallest_sine_is_the_corners_largest(
+            c in proptest::array::uniform8(prop_oneof![-3.0f64..3.0, Just(0.0), Just(1.0)]),
+        ) {
+            let p = [
+                DVec2::new(c[0], c[1]),
+                DVec2::new(c[2], c[3]),
+                DVec2::new(c[4], c[5]),
+                DVec2::new(c[6], c[7]),
+            ];
+            let per_corner = corner_sines(p).iter().fold(1.0f64, |m, &sk| {
+                m.max(if sk < METRIC_MIN { METRIC_MAX } else { (1.0 + 1.0) / (2.0 * sk) })
+            });
+            let got = quad_quality(p).condition_number;
+            prop_assert_eq!(got.to_bits(), per_corner.min(METRIC_MAX).to_bits());
+        }
+    }
 }
