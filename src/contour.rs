@@ -156,6 +156,23 @@ where
 /// mesh touch itself at one vertex. The weaker fluid corner becomes solid,
 /// which closes the pinch on the solid side; repeated until none is left.
 fn resolve_saddles(field: &Field, g: &mut GridSigns) -> usize {
+    // Most grids have no saddle cell: a parallel look says so, and the
+    // serial passes below (whose first would change nothing) are skipped.
+    let saddle = |i: usize, j: usize| {
+        let s = [
+            g.at(i, j),
+            g.at(i + 1, j),
+            g.at(i + 1, j + 1),
+            g.at(i, j + 1),
+        ];
+        s[0] == s[2] && s[1] == s[3] && s[0] != s[1]
+    };
+    if !(0..g.ny)
+        .into_par_iter()
+        .any(|j| (0..g.nx).any(|i| saddle(i, j)))
+    {
+        return 0;
+    }
     let mut flipped = 0;
     for _pass in 0..64 {
         let mut changed = false;
@@ -188,9 +205,14 @@ fn resolve_saddles(field: &Field, g: &mut GridSigns) -> usize {
 /// Keeps the largest 4-connected set of quad-producing fluid points.
 fn keep_main_region(g: &mut GridSigns) -> usize {
     let (w, hh) = (g.nx + 1, g.ny + 1);
-    let inner: Vec<bool> = (0..w * hh)
-        .map(|k| g.fluid[k] && k % w >= 1 && k / w >= 1 && k % w < g.nx && k / w < g.ny)
-        .collect();
+    // Row by row: the column and row come with the position, where a
+    // remainder and a quotient per point were a serial 60 ms at 5M points.
+    let mut inner = vec![false; w * hh];
+    inner.par_chunks_mut(w).enumerate().for_each(|(j, row)| {
+        for (i, x) in row.iter_mut().enumerate() {
+            *x = g.fluid[j * w + i] && i >= 1 && j >= 1 && i < g.nx && j < g.ny;
+        }
+    });
     let (label, count) = label_components(&inner, w, hh, true);
     if count <= 1 {
         return 0;

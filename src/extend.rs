@@ -27,6 +27,7 @@ use crate::mesh::{PointTag, QuadMesh, Side};
 use crate::topology::BoundaryRing;
 use crate::ArchmeshError;
 use glam::DVec2;
+use rayon::prelude::*;
 
 /// How far a side goes out.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
@@ -99,18 +100,61 @@ struct Boxes {
 }
 
 fn boxes(mesh: &QuadMesh) -> Boxes {
-    let mut frame = [f64::MAX, f64::MAX, f64::MIN, f64::MIN];
-    let mut solids: Option<[f64; 4]> = None;
-    for (p, t) in mesh.points.iter().zip(&mesh.tags) {
-        grow(&mut frame, *p);
-        if t.wall {
-            grow(
-                solids.get_or_insert([f64::MAX, f64::MAX, f64::MIN, f64::MIN]),
-                *p,
-            );
+    // Fixed chunks, each folded in order, then the chunks in order: the
+    // bounds do not depend on the thread count, not even in the sign of a
+    // zero (the one thing the grouping of a minimum could choose).
+    const CHUNK: usize = 1 << 16;
+    let chunk_boxes: Vec<Boxes> = mesh
+        .points
+        .par_chunks(CHUNK)
+        .zip(mesh.tags.par_chunks(CHUNK))
+        .map(|(points, tags)| {
+            let mut b = Boxes::EMPTY;
+            for (p, t) in points.iter().zip(tags) {
+                b.grow(*p, t.wall);
+            }
+            b
+        })
+        .collect();
+    let mut all = Boxes::EMPTY;
+    for b in &chunk_boxes {
+        all.grow_box(b.frame);
+        if let Some(s) = b.solids {
+            grow_box(all.solids.get_or_insert(NO_BOX), s);
         }
     }
-    Boxes { frame, solids }
+    all
+}
+
+/// The empty bounding box: every point grows it.
+const NO_BOX: [f64; 4] = [f64::MAX, f64::MAX, f64::MIN, f64::MIN];
+
+impl Boxes {
+    const EMPTY: Boxes = Boxes {
+        frame: NO_BOX,
+        solids: None,
+    };
+
+    fn grow(&mut self, p: DVec2, wall: bool) {
+        grow(&mut self.frame, p);
+        if wall {
+            grow(self.solids.get_or_insert(NO_BOX), p);
+        }
+    }
+
+    fn grow_box(&mut self, b: [f64; 4]) {
+        grow_box(&mut self.frame, b);
+    }
+}
+
+/// `b` grown to hold the box `o`.
+fn grow_box(b: &mut [f64; 4], o: [f64; 4]) {
+    *b = [
+        b[0].min(o[0]),
+        b[1].min(o[1]),
+        b[2].max(o[2]),
+        b[3].max(o[3]),
+    ];
 }
 
 fn grow(b: &mut [f64; 4], p: DVec2) {
@@ -308,9 +352,7 @@ pub fn extend_owned_with(
     }
     let mut out = mesh;
     let ext_bits = sides.iter().fold(0u8, |m, s| m | s.side.bit());
-    for t in &mut out.tags {
-        t.frame &= !ext_bits;
-    }
+    out.tags.par_iter_mut().for_each(|t| t.frame &= !ext_bits);
     let old_quads = out.quads.len();
     let columns = build_side_blocks(&mut out, &blocks, b.frame, ext_bits);
     build_corner_blocks(&mut out, &blocks, &columns);

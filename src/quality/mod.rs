@@ -652,6 +652,7 @@ impl VertexMinima {
     fn new(points: usize) -> Self {
         VertexMinima(
             (0..points)
+                .into_par_iter()
                 .map(|_| std::sync::atomic::AtomicU64::new(u64::MAX))
                 .collect(),
         )
@@ -680,7 +681,7 @@ impl VertexMinima {
     /// The minima, NaN where no quad added one.
     fn into_values(self) -> Vec<f64> {
         self.0
-            .into_iter()
+            .into_par_iter()
             .map(|a| match a.into_inner() {
                 u64::MAX => f64::NAN,
                 key => from_order_key(key),
@@ -990,10 +991,20 @@ pub fn try_mesh_quality(
         quality
     });
     let vsj = minima.into_values();
+    // By fixed chunks, each folded in order, then the chunks in order: a
+    // minimum whatever the grouping, and with fixed groups even the sign
+    // of a zero minimum (the one thing the grouping could choose) does not
+    // depend on the thread count.
     let vertex_scaled_jacobian_min = vsj
-        .iter()
-        .copied()
-        .filter(|x| !x.is_nan())
+        .par_chunks(REDUCTION_CHUNK)
+        .map(|c| {
+            c.iter()
+                .copied()
+                .filter(|x| !x.is_nan())
+                .fold(f64::INFINITY, f64::min)
+        })
+        .collect::<Vec<f64>>()
+        .into_iter()
         .fold(f64::INFINITY, f64::min);
     let vertex_scaled_jacobian_min = if vertex_scaled_jacobian_min.is_finite() {
         vertex_scaled_jacobian_min
