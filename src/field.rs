@@ -9,6 +9,7 @@
 
 use crate::error::ArchmeshError;
 use glam::DVec2;
+use rayon::prelude::*;
 use std::path::Path;
 
 /// How F is derived from the pixels.
@@ -176,7 +177,6 @@ impl Field {
 
     /// The signs of F − α as bits, a row at a time (see [`SignBits`]).
     pub fn sign_bits(&self) -> SignBits {
-        use rayon::prelude::*;
         let (w, words_per_row) = (self.width, self.width.div_ceil(64));
         let mut words = vec![0u64; words_per_row * self.height];
         let rows = words.par_chunks_mut(words_per_row.max(1)).enumerate();
@@ -199,7 +199,6 @@ impl Field {
 
     /// Per pixel (row-major, bottom row first), whether it is fluid (F ≥ α).
     pub fn fluid_mask(&self) -> Vec<bool> {
-        use rayon::prelude::*;
         match &self.values {
             Values::Float(v) => v.par_iter().map(|v| *v >= 0.0).collect(),
             Values::Grey { levels, of_level } => {
@@ -389,9 +388,9 @@ impl Field {
 
     pub fn fluid_pixel_count(&self) -> usize {
         match &self.values {
-            Values::Float(v) => v.iter().filter(|v| **v >= 0.0).count(),
+            Values::Float(v) => v.par_iter().filter(|v| **v >= 0.0).count(),
             Values::Grey { levels, of_level } => levels
-                .iter()
+                .par_iter()
                 .filter(|&&l| of_level[l as usize] >= 0.0)
                 .count(),
         }
@@ -453,7 +452,12 @@ pub fn field_from_image(
         && opts.smoothing_sigma == 0.0
         && img.color().bytes_per_pixel() == img.color().channel_count();
     let values = if grey {
-        let mut levels = img.to_luma8().into_raw();
+        // An 8-bit grey image is copied as it is (its conversion to grey
+        // is the identity, done pixel by pixel).
+        let mut levels = match img.as_luma8() {
+            Some(grey) => grey.as_raw().clone(),
+            None => img.to_luma8().into_raw(),
+        };
         check_isovalue(alpha, &levels, |l| f32::from(*l))?;
         flip_rows(&mut levels, w, h);
         Values::Grey {
@@ -587,11 +591,17 @@ fn colour_values(img: &image::DynamicImage, rgb: [u8; 3], tol: f64, solid: bool)
         .collect()
 }
 
-fn flip_rows<T>(f: &mut [T], w: usize, h: usize) {
-    for row in 0..h / 2 {
-        let (top, bottom) = f.split_at_mut((h - 1 - row) * w);
-        top[row * w..(row + 1) * w].swap_with_slice(&mut bottom[..w]);
+/// Swaps row r with row h − 1 − r, the pairs in parallel (a middle row
+/// stays).
+fn flip_rows<T: Send>(f: &mut [T], w: usize, h: usize) {
+    if w == 0 {
+        return;
     }
+    let (top, rest) = f[..w * h].split_at_mut(h / 2 * w);
+    let bottom = &mut rest[(h % 2) * w..];
+    top.par_chunks_mut(w)
+        .zip(bottom.par_chunks_mut(w).rev())
+        .for_each(|(a, b)| a.swap_with_slice(b));
 }
 
 fn gaussian(f: Vec<f32>, w: usize, h: usize, sigma: f32) -> Vec<f32> {
@@ -606,6 +616,16 @@ fn gaussian(f: Vec<f32>, w: usize, h: usize, sigma: f32) -> Vec<f32> {
 mod tests {
     use super::*;
     use proptest::prelude::*;
+
+    #[test]
+    fn rows_flip_top_to_bottom_for_even_and_odd_heights() {
+        for (w, h) in [(3, 4), (3, 5), (1, 1), (2, 0), (4, 2)] {
+            let mut f: Vec<u32> = (0..w * h).collect();
+            flip_rows(&mut f, w as usize, h as usize);
+            let want: Vec<u32> = (0..h).rev().flat_map(|r| r * w..(r + 1) * w).collect();
+            assert_eq!(f, want, "{w} × {h}");
+        }
+    }
 
     fn grey_image(w: u32, h: u32, levels: &[u8]) -> image::DynamicImage {
         image::DynamicImage::ImageLuma8(
