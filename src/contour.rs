@@ -205,8 +205,9 @@ fn resolve_saddles(field: &Field, g: &mut GridSigns) -> usize {
 /// Keeps the largest 4-connected set of quad-producing fluid points.
 fn keep_main_region(g: &mut GridSigns) -> usize {
     let (w, hh) = (g.nx + 1, g.ny + 1);
-    // Row by row: the column and row come with the position, where a
-    // remainder and a quotient per point were a serial 60 ms at 5M points.
+    // Row by row: the column and row come with the position. Serial, with
+    // a remainder and a quotient per point, this made the whole function
+    // 44 ms instead of 35 at the Reichstag's 0.035 m grid.
     let mut inner = vec![false; w * hh];
     inner.par_chunks_mut(w).enumerate().for_each(|(j, row)| {
         for (i, x) in row.iter_mut().enumerate() {

@@ -118,7 +118,7 @@ fn boxes(mesh: &QuadMesh) -> Boxes {
         .collect();
     let mut all = Boxes::EMPTY;
     for b in &chunk_boxes {
-        all.grow_box(b.frame);
+        grow_box(&mut all.frame, b.frame);
         if let Some(s) = b.solids {
             grow_box(all.solids.get_or_insert(NO_BOX), s);
         }
@@ -140,10 +140,6 @@ impl Boxes {
         if wall {
             grow(self.solids.get_or_insert(NO_BOX), p);
         }
-    }
-
-    fn grow_box(&mut self, b: [f64; 4]) {
-        grow_box(&mut self.frame, b);
     }
 }
 
