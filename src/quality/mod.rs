@@ -979,7 +979,7 @@ pub fn try_mesh_quality(
     }
     // The per-vertex minima take the corner sines of the same pass.
     let minima = VertexMinima::new(points.len());
-    let per_cell = PerCell::compute(quads.len(), |i| {
+    let (per_cell, first_pass) = PerCell::compute_summed(quads.len(), |i| {
         let q = &quads[i];
         let (quality, sines) = quality_and_sines([
             points[q[0] as usize],
@@ -1011,7 +1011,8 @@ pub fn try_mesh_quality(
     } else {
         0.0
     };
-    let summary::Summary { stats, histograms } = summary::summarize(&per_cell, opts.histogram_bins);
+    let summary::Summary { stats, histograms } =
+        summary::summarize_with(&per_cell, &first_pass, opts.histogram_bins);
     let [aspect_ratio, skew_angle, scaled_jacobian, condition_number] = histograms;
     let histograms = Histograms {
         aspect_ratio,

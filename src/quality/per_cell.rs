@@ -5,13 +5,14 @@
 //! they had to be copied into columns beside the records: 64 bytes a quad
 //! of new pages, at the stage that set most runs' peak memory.
 
-use super::{Metric, QuadQuality};
+use super::summary::{ChunkSums, FirstPass};
+use super::{Metric, QuadQuality, REDUCTION_CHUNK};
 use rayon::prelude::*;
 
 /// Quads per chunk of the parallel fill: fixed, so the work is split the
 /// same way whatever the thread count (each value is computed alone, so
 /// the split never changes a value).
-const CHUNK: usize = 1 << 14;
+const CHUNK: usize = REDUCTION_CHUNK;
 
 const METRICS: usize = Metric::ALL.len();
 
@@ -26,6 +27,18 @@ impl PerCell {
     /// The metrics of `n` quads, `quality(i)` giving quad `i`'s, computed
     /// in parallel chunks straight into the columns.
     pub fn compute(n: usize, quality: impl Fn(usize) -> QuadQuality + Sync) -> PerCell {
+        Self::compute_summed(n, quality).0
+    }
+
+    /// [`PerCell::compute`], also adding up each chunk's first pass of the
+    /// statistics as the values are made: the chunks are the statistics'
+    /// own (`CHUNK` is `REDUCTION_CHUNK`) and each metric's values are
+    /// added in cell order, as the pass over the columns adds them, so the
+    /// sums are those to the bit, without reading the columns again.
+    pub(super) fn compute_summed(
+        n: usize,
+        quality: impl Fn(usize) -> QuadQuality + Sync,
+    ) -> (PerCell, ChunkSums) {
         let mut columns: [Vec<f64>; METRICS] = std::array::from_fn(|_| vec![0.0; n]);
         // Each chunk of quads gets its part of every column.
         let mut parts: Vec<Vec<&mut [f64]>> = (0..n.div_ceil(CHUNK))
@@ -36,16 +49,24 @@ impl PerCell {
                 parts[k].push(part);
             }
         }
-        parts.into_par_iter().enumerate().for_each(|(k, mut outs)| {
-            let first = k * CHUNK;
-            for i in 0..outs.first().map_or(0, |o| o.len()) {
-                let q = quality(first + i);
-                for (out, m) in outs.iter_mut().zip(Metric::ALL) {
-                    out[i] = m.of(&q);
+        let sums: ChunkSums = parts
+            .into_par_iter()
+            .enumerate()
+            .map(|(k, mut outs)| {
+                let first = k * CHUNK;
+                let mut acc = [FirstPass::EMPTY; METRICS];
+                for i in 0..outs.first().map_or(0, |o| o.len()) {
+                    let q = quality(first + i);
+                    for ((out, a), m) in outs.iter_mut().zip(&mut acc).zip(Metric::ALL) {
+                        let x = m.of(&q);
+                        out[i] = x;
+                        a.add(x);
+                    }
                 }
-            }
-        });
-        PerCell { columns }
+                acc
+            })
+            .collect();
+        (PerCell { columns }, sums)
     }
 
     /// Number of quads.

@@ -24,8 +24,8 @@ pub(super) struct Summary {
 
 /// Sum, minimum and maximum of one metric over a chunk, and the extremes
 /// of its finite values (the histogram's range).
-#[derive(Clone, Copy)]
-struct FirstPass {
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(super) struct FirstPass {
     sum: f64,
     lo: f64,
     hi: f64,
@@ -34,40 +34,64 @@ struct FirstPass {
 }
 
 impl FirstPass {
-    const EMPTY: FirstPass = FirstPass {
+    pub(super) const EMPTY: FirstPass = FirstPass {
         sum: 0.0,
         lo: f64::INFINITY,
         hi: f64::NEG_INFINITY,
         finite_lo: f64::INFINITY,
         finite_hi: f64::NEG_INFINITY,
     };
+
+    /// Takes the next value of the chunk.
+    #[inline]
+    pub(super) fn add(&mut self, x: f64) {
+        self.sum += x;
+        self.lo = self.lo.min(x);
+        self.hi = self.hi.max(x);
+        if x.is_finite() {
+            self.finite_lo = self.finite_lo.min(x);
+            self.finite_hi = self.finite_hi.max(x);
+        }
+    }
 }
 
-pub(super) fn summarize(per_cell: &PerCell, bins: usize) -> Summary {
+/// The first pass of every metric, per chunk of `REDUCTION_CHUNK` cells.
+pub(super) type ChunkSums = Vec<[FirstPass; METRICS]>;
+
+/// The first pass read off the columns, chunk by chunk, each metric's
+/// values in cell order: what `PerCell::compute_summed` adds up as it
+/// fills them, and the tests' reference for it.
+#[cfg(test)]
+pub(super) fn first_pass(per_cell: &PerCell) -> ChunkSums {
     let n = per_cell.len();
-    let chunks = n.div_ceil(REDUCTION_CHUNK);
     let range = |c: usize| c * REDUCTION_CHUNK..((c + 1) * REDUCTION_CHUNK).min(n);
-    let chunk = |c: usize, m: Metric| &per_cell.column(m)[range(c)];
-    let first: Vec<[FirstPass; METRICS]> = (0..chunks)
+    (0..n.div_ceil(REDUCTION_CHUNK))
         .into_par_iter()
         .map(|c| {
             let mut acc = [FirstPass::EMPTY; METRICS];
             for (a, m) in acc.iter_mut().zip(Metric::ALL) {
-                for &x in chunk(c, m) {
-                    a.sum += x;
-                    a.lo = a.lo.min(x);
-                    a.hi = a.hi.max(x);
-                    if x.is_finite() {
-                        a.finite_lo = a.finite_lo.min(x);
-                        a.finite_hi = a.finite_hi.max(x);
-                    }
+                for &x in &per_cell.column(m)[range(c)] {
+                    a.add(x);
                 }
             }
             acc
         })
-        .collect();
+        .collect()
+}
+
+#[cfg(test)]
+pub(super) fn summarize(per_cell: &PerCell, bins: usize) -> Summary {
+    summarize_with(per_cell, &first_pass(per_cell), bins)
+}
+
+/// [`summarize`] with the first pass at hand.
+pub(super) fn summarize_with(per_cell: &PerCell, first: &ChunkSums, bins: usize) -> Summary {
+    let n = per_cell.len();
+    let chunks = n.div_ceil(REDUCTION_CHUNK);
+    let range = |c: usize| c * REDUCTION_CHUNK..((c + 1) * REDUCTION_CHUNK).min(n);
+    let chunk = |c: usize, m: Metric| &per_cell.column(m)[range(c)];
     let mut total = [FirstPass::EMPTY; METRICS];
-    for acc in &first {
+    for acc in first {
         for (t, a) in total.iter_mut().zip(acc) {
             t.sum += a.sum;
             t.lo = t.lo.min(a.lo);
@@ -178,6 +202,40 @@ mod tests {
     fn same(a: &Stats, b: &Stats) -> bool {
         let eq = |x: f64, y: f64| x.to_bits() == y.to_bits() || (x.is_nan() && y.is_nan());
         eq(a.avg, b.avg) && eq(a.std, b.std) && eq(a.min, b.min) && eq(a.max, b.max)
+    }
+
+    fn bits(f: &FirstPass) -> [u64; 5] {
+        [f.sum, f.lo, f.hi, f.finite_lo, f.finite_hi].map(f64::to_bits)
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(32))]
+        /// The sums made while the columns fill are those of reading the
+        /// columns afterwards, bit for bit, over several chunks and with
+        /// collapsed quads (infinite and zero metrics) among the cells.
+        #[test]
+        fn the_fused_first_pass_is_the_columns_own(
+            cells in proptest::collection::vec(
+                proptest::array::uniform8(prop_oneof![-3.0f64..3.0, Just(0.0)]), 1..40_000),
+        ) {
+            let quad = |i: usize| {
+                let c = &cells[i];
+                quad_quality([
+                    DVec2::new(c[0], c[1]),
+                    DVec2::new(c[2], c[3]),
+                    DVec2::new(c[4], c[5]),
+                    DVec2::new(c[6], c[7]),
+                ])
+            };
+            let (per_cell, fused) = PerCell::compute_summed(cells.len(), quad);
+            let read = first_pass(&per_cell);
+            prop_assert_eq!(fused.len(), read.len());
+            for (f, r) in fused.iter().zip(&read) {
+                for (a, b) in f.iter().zip(r) {
+                    prop_assert_eq!(bits(a), bits(b));
+                }
+            }
+        }
     }
 
     /// The floor and clamp `bin_of` stood for before it cast instead.
