@@ -1,8 +1,11 @@
 //! The whole-mesh statistics and histograms of all metrics in two passes
 //! over the cells instead of two per metric and two per histogram: a mesh
 //! of millions of cells is hundreds of megabytes of metrics, and reading
-//! them two dozen times cost more than computing them. Each chunk of
-//! cells reads its part of every column in turn, while it is in cache.
+//! them two dozen times cost more than computing them. The first pass
+//! (sums and extremes) is added up while `PerCell::compute_summed` fills
+//! the columns, so only the second (deviations and histogram bins) reads
+//! them back; each chunk of cells reads its part of every column in turn,
+//! while it is in cache.
 //!
 //! The arithmetic is that of `stats_with` and `histogram_with`, chunk for
 //! chunk and in the same order, so the figures are bit-identical to theirs

@@ -92,6 +92,8 @@ pub(super) fn edge_uses(quads: &[[u32; 4]], marked: &[u32], marks: &[bool]) -> V
         })
         .collect()
 }
+
+/// An edge's ends, the smaller id first (either direction gives it).
 pub(super) fn key(a: u32, b: u32) -> (u32, u32) {
     (a.min(b), a.max(b))
 }
