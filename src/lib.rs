@@ -30,6 +30,7 @@ pub mod run;
 pub mod settings;
 pub mod smooth;
 mod star;
+mod star_table;
 pub mod topology;
 pub mod wall_spacing;
 pub mod yplus;

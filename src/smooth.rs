@@ -17,6 +17,7 @@ use crate::field::Field;
 use crate::mesh::{corner_areas, corner_areas_of, edge_vectors, QuadMesh};
 use crate::pillow::{is_wall_edge, left_normal, pillow, restack, wall_offsets};
 use crate::star::Star;
+use crate::star_table::StarTable;
 use crate::topology::{BoundaryRing, PointQuads, Topology};
 use crate::wall_spacing::{count_of, spread_bunched_corners, Spread};
 use glam::DVec2;
@@ -680,32 +681,48 @@ fn sweep(
     // One buffer for every class's outcomes: a fresh one per class was a
     // megabyte-sized allocation, its pages faulted in again each time.
     let mut moves: Vec<Outcome> = Vec::new();
+    let table = StarTable::new(mesh, around, classes);
     for _ in 0..opts.iterations {
-        for class in classes {
+        for (c, class) in classes.iter().enumerate() {
             let tick = memo.next_tick();
+            let stars = table.class(c);
             class
                 .par_iter()
-                .map_init(Star::empty, |star, &v| {
-                    if memo.unchanged_since_last_look(mesh, around, v) {
+                .enumerate()
+                .map_init(Star::empty, |star, (i, &v)| {
+                    let quads = stars.quads_of(i);
+                    if memo.unchanged_since_last_look(quads, v) {
                         return Outcome::Same;
                     }
-                    star.refill(mesh, around, v);
-                    let star = &*star;
-                    let centroid = || star.area_weighted_centroid();
-                    let Some(target) = target_of(mesh, ring, field, v, centroid) else {
-                        return Outcome::Stays;
-                    };
-                    if has_converged(star, target, opts.converged_step, opts.optimise_below) {
-                        return Outcome::Stays;
-                    }
-                    match accepted_move(star, target, opts.accept_quality) {
-                        Some(p) => Outcome::Moves(p),
-                        None => Outcome::Refused,
-                    }
+                    star.refill_from(&mesh.points, quads, v);
+                    look(star, mesh, ring, field, v, opts)
                 })
                 .collect_into_vec(&mut moves);
             memo.record_class(class, &moves, tick, &mut mesh.points, stats);
         }
+    }
+}
+
+/// One look at v, its star filled: where it moves, or why it stays.
+#[inline]
+fn look(
+    star: &Star,
+    mesh: &QuadMesh,
+    ring: &BoundaryRing,
+    field: Option<&Field>,
+    v: u32,
+    opts: &SmoothOptions,
+) -> Outcome {
+    let centroid = || star.area_weighted_centroid();
+    let Some(target) = target_of(mesh, ring, field, v, centroid) else {
+        return Outcome::Stays;
+    };
+    if has_converged(star, target, opts.converged_step, opts.optimise_below) {
+        return Outcome::Stays;
+    }
+    match accepted_move(star, target, opts.accept_quality) {
+        Some(p) => Outcome::Moves(p),
+        None => Outcome::Refused,
     }
 }
 
@@ -779,15 +796,14 @@ impl SweepMemo {
     /// look. A point of v's own class cannot have moved in v's tick
     /// (classes share no quad), and v itself moving at its look makes
     /// `moved == looked`, which is not before it: v is looked at again.
-    fn unchanged_since_last_look(&self, mesh: &QuadMesh, around: &PointQuads, v: u32) -> bool {
+    /// `quads`: the corner ids of v's quads.
+    fn unchanged_since_last_look(&self, quads: &[[u32; 4]], v: u32) -> bool {
         let last = self.looked[v as usize];
         self.remembers
             && last != 0
-            && around.of(v).iter().all(|&q| {
-                mesh.quads[q as usize]
-                    .iter()
-                    .all(|&w| self.moved[w as usize] < last)
-            })
+            && quads
+                .iter()
+                .all(|ids| ids.iter().all(|&w| self.moved[w as usize] < last))
     }
 
     /// Writes back one class's outcomes (`moves[i]` is `class[i]`'s), in

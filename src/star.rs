@@ -65,6 +65,19 @@ impl Star {
         }
     }
 
+    /// [`Star::refill`] from the corner ids of v's quads, in the point →
+    /// quads map's order (a sweep's [`crate::star_table::StarTable`]).
+    #[inline]
+    pub(crate) fn refill_from(&mut self, points: &[DVec2], quads: &[[u32; 4]], v: u32) {
+        self.quads.clear();
+        self.slots.clear();
+        self.at = points[v as usize];
+        for &ids in quads {
+            self.quads.push(ids.map(|w| points[w as usize]));
+            self.slots.push(slot_of(ids, v));
+        }
+    }
+
     /// Where the point stands.
     pub(crate) fn at(&self) -> DVec2 {
         self.at
@@ -268,12 +281,21 @@ mod tests {
         }
         let around = PointQuads::new(&mesh);
         let mut kept = Star::empty();
+        let mut from_ids = Star::empty();
         for v in [5, 0, 6, 15, 9] {
             kept.refill(&mesh, &around, v);
+            let ids: Vec<[u32; 4]> = around
+                .of(v)
+                .iter()
+                .map(|&q| mesh.quads[q as usize])
+                .collect();
+            from_ids.refill_from(&mesh.points, &ids, v);
             let fresh = Star::gather(&mesh, &around, v);
-            assert_eq!(kept.quads.as_slice(), fresh.quads.as_slice(), "point {v}");
-            assert_eq!(kept.slots.as_slice(), fresh.slots.as_slice(), "point {v}");
-            assert_eq!(kept.at(), fresh.at());
+            for star in [&kept, &from_ids] {
+                assert_eq!(star.quads.as_slice(), fresh.quads.as_slice(), "point {v}");
+                assert_eq!(star.slots.as_slice(), fresh.slots.as_slice(), "point {v}");
+                assert_eq!(star.at(), fresh.at());
+            }
         }
     }
 
