@@ -186,6 +186,7 @@ pub fn points_within_rings(
     use rayon::prelude::*;
     use std::sync::atomic::{AtomicBool, Ordering};
     let on: Vec<AtomicBool> = (0..mesh.points.len())
+        .into_par_iter()
         .map(|_| AtomicBool::new(false))
         .collect();
     // A point joins the front once: the first to set its mark takes it.
@@ -200,11 +201,22 @@ pub fn points_within_rings(
     let mut front: Vec<u32> = seeds.par_iter().copied().filter(|&v| join(v)).collect();
     for _ in 0..rings {
         if front.len() * FRONT_PER_SCAN < mesh.quads.len() {
-            front = front
-                .par_iter()
-                .flat_map_iter(|&v| around.of(v).iter().flat_map(|&q| mesh.quads[q as usize]))
-                .filter(|&w| join(w))
+            // Each piece of the front lists its joiners in a vector of its
+            // own, then the pieces are joined: a flat map's collect chains
+            // many small pieces and copies them twice.
+            let pieces: Vec<Vec<u32>> = front
+                .par_chunks(FRONT_PIECE)
+                .map(|piece| {
+                    let mut joined = Vec::new();
+                    for &v in piece {
+                        for &q in around.of(v) {
+                            joined.extend(mesh.quads[q as usize].into_iter().filter(|&w| join(w)));
+                        }
+                    }
+                    joined
+                })
                 .collect();
+            front = pieces.concat();
         } else {
             // The quads to grow through are found before any point joins,
             // so the scan adds one ring, not more.
@@ -215,15 +227,21 @@ pub fn points_within_rings(
                     c.iter().any(|&w| marked(w)) && !c.iter().all(|&w| marked(w))
                 })
                 .collect();
-            front = rim
-                .par_iter()
-                .flat_map_iter(|&q| mesh.quads[q as usize])
-                .filter(|&w| join(w))
+            let pieces: Vec<Vec<u32>> = rim
+                .par_chunks(FRONT_PIECE)
+                .map(|piece| {
+                    let corners = piece.iter().flat_map(|&q| mesh.quads[q as usize]);
+                    corners.filter(|&w| join(w)).collect()
+                })
                 .collect();
+            front = pieces.concat();
         }
     }
-    on.into_iter().map(AtomicBool::into_inner).collect()
+    on.into_par_iter().map(AtomicBool::into_inner).collect()
 }
+
+/// Front points (or rim quads) per piece of a ring's spread.
+const FRONT_PIECE: usize = 2048;
 
 /// A front spreads through the quads around its points, about sixteen
 /// corner visits a point; a scan reads four marks a quad. Counted in
@@ -266,6 +284,27 @@ mod tests {
                 let (i, j) = (v % 13, v / 13);
                 let near = seeds.iter().any(|&(a, b)| i.abs_diff(a).max(j.abs_diff(b)) <= rings);
                 prop_assert_eq!(marked, near, "point ({}, {})", i, j);
+            }
+        }
+
+        /// Fronts of more than one piece, both ways: eleven rows of a
+        /// 200 × 200 grid are a front of 2,211 points (spread through their
+        /// quads), and their rings a front large enough for the scan.
+        #[test]
+        fn rings_of_a_front_of_many_pieces_reach_the_chebyshev_ball(
+            first_row in 0usize..190,
+            rings in 1usize..4,
+        ) {
+            let n = 201;
+            let m = crate::mesh::unit_grid(n - 1, |_, _| false);
+            let rows = first_row..first_row + 11;
+            let ids: Vec<u32> = rows.clone().flat_map(|j| (0..n).map(move |i| (j * n + i) as u32)).collect();
+            prop_assert!(ids.len() > FRONT_PIECE && ids.len() * FRONT_PER_SCAN < m.quads.len());
+            let on = points_within_rings(&m, &PointQuads::new(&m), &ids, rings);
+            for (v, &marked) in on.iter().enumerate() {
+                let j = v / n;
+                let near = j + rings >= rows.start && j <= rows.end - 1 + rings;
+                prop_assert_eq!(marked, near, "row {}", j);
             }
         }
 
