@@ -50,9 +50,7 @@ impl Star {
         }
     }
 
-    /// [`Star::gather`] into this star: a sweep keeps one star per piece
-    /// of work and refills it, because a star returned by value is a
-    /// 560-byte copy per look.
+    /// [`Star::gather`] into this star, its quads found through the maps.
     #[inline]
     pub(crate) fn refill(&mut self, mesh: &QuadMesh, around: &PointQuads, v: u32) {
         self.quads.clear();
@@ -66,7 +64,9 @@ impl Star {
     }
 
     /// [`Star::refill`] from the corner ids of v's quads, in the point →
-    /// quads map's order (a sweep's [`crate::star_table::StarTable`]).
+    /// quads map's order (a sweep's [`crate::star_table::StarTable`]). A
+    /// sweep keeps one star per piece of work and refills it, because a
+    /// star returned by value is a 560-byte copy per look.
     #[inline]
     pub(crate) fn refill_from(&mut self, points: &[DVec2], quads: &[[u32; 4]], v: u32) {
         self.quads.clear();
