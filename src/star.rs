@@ -53,14 +53,8 @@ impl Star {
     /// [`Star::gather`] into this star, its quads found through the maps.
     #[inline]
     pub(crate) fn refill(&mut self, mesh: &QuadMesh, around: &PointQuads, v: u32) {
-        self.quads.clear();
-        self.slots.clear();
-        self.at = mesh.points[v as usize];
-        for &q in around.of(v) {
-            let ids = mesh.quads[q as usize];
-            self.quads.push(mesh.corners(q as usize));
-            self.slots.push(slot_of(ids, v));
-        }
+        let ids = around.of(v).iter().map(|&q| mesh.quads[q as usize]);
+        self.fill(&mesh.points, ids, v);
     }
 
     /// [`Star::refill`] from the corner ids of v's quads, in the point →
@@ -69,10 +63,16 @@ impl Star {
     /// star returned by value is a 560-byte copy per look.
     #[inline]
     pub(crate) fn refill_from(&mut self, points: &[DVec2], quads: &[[u32; 4]], v: u32) {
+        self.fill(points, quads.iter().copied(), v);
+    }
+
+    /// The star of v over the quads of corner ids `quads`, in their order.
+    #[inline]
+    fn fill(&mut self, points: &[DVec2], quads: impl Iterator<Item = [u32; 4]>, v: u32) {
         self.quads.clear();
         self.slots.clear();
         self.at = points[v as usize];
-        for &ids in quads {
+        for ids in quads {
             self.quads.push(ids.map(|w| points[w as usize]));
             self.slots.push(slot_of(ids, v));
         }

@@ -74,7 +74,7 @@ impl Piece {
         starts.push(0);
         for &v in points {
             corners.extend(around.of(v).iter().map(|&q| mesh.quads[q as usize]));
-            // At most 4 · PIECE_LOOKS · (quads a point has): far below 2³².
+            // At most PIECE_LOOKS · (quads a point has): far below 2³².
             starts.push(corners.len() as u32);
         }
         Piece { starts, corners }

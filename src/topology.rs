@@ -201,22 +201,9 @@ pub fn points_within_rings(
     let mut front: Vec<u32> = seeds.par_iter().copied().filter(|&v| join(v)).collect();
     for _ in 0..rings {
         if front.len() * FRONT_PER_SCAN < mesh.quads.len() {
-            // Each piece of the front lists its joiners in a vector of its
-            // own, then the pieces are joined: a flat map's collect chains
-            // many small pieces and copies them twice.
-            let pieces: Vec<Vec<u32>> = front
-                .par_chunks(FRONT_PIECE)
-                .map(|piece| {
-                    let mut joined = Vec::new();
-                    for &v in piece {
-                        for &q in around.of(v) {
-                            joined.extend(mesh.quads[q as usize].into_iter().filter(|&w| join(w)));
-                        }
-                    }
-                    joined
-                })
-                .collect();
-            front = pieces.concat();
+            front = joiners_by_pieces(&front, &join, |v| {
+                around.of(v).iter().flat_map(|&q| mesh.quads[q as usize])
+            });
         } else {
             // The quads to grow through are found before any point joins,
             // so the scan adds one ring, not more.
@@ -227,14 +214,7 @@ pub fn points_within_rings(
                     c.iter().any(|&w| marked(w)) && !c.iter().all(|&w| marked(w))
                 })
                 .collect();
-            let pieces: Vec<Vec<u32>> = rim
-                .par_chunks(FRONT_PIECE)
-                .map(|piece| {
-                    let corners = piece.iter().flat_map(|&q| mesh.quads[q as usize]);
-                    corners.filter(|&w| join(w)).collect()
-                })
-                .collect();
-            front = pieces.concat();
+            front = joiners_by_pieces(&rim, &join, |q| mesh.quads[q as usize]);
         }
     }
     on.into_par_iter().map(AtomicBool::into_inner).collect()
@@ -242,6 +222,29 @@ pub fn points_within_rings(
 
 /// Front points (or rim quads) per piece of a ring's spread.
 const FRONT_PIECE: usize = 2048;
+
+/// The points of `items`' `corners` that `join` takes, found in parallel.
+/// Each piece of the items lists its joiners in a vector of its own, then
+/// the pieces are joined: a flat map's collect chains many small pieces
+/// and copies them twice.
+fn joiners_by_pieces<I>(
+    items: &[u32],
+    join: &(impl Fn(u32) -> bool + Sync),
+    corners: impl Fn(u32) -> I + Sync,
+) -> Vec<u32>
+where
+    I: IntoIterator<Item = u32>,
+{
+    use rayon::prelude::*;
+    let pieces: Vec<Vec<u32>> = items
+        .par_chunks(FRONT_PIECE)
+        .map(|piece| {
+            let points = piece.iter().flat_map(|&item| corners(item));
+            points.filter(|&w| join(w)).collect()
+        })
+        .collect();
+    pieces.concat()
+}
 
 /// A front spreads through the quads around its points, about sixteen
 /// corner visits a point; a scan reads four marks a quad. Counted in
