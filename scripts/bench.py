@@ -15,7 +15,8 @@ quads:
   layers from a 0.01 m first height with growth 1.2, no extension.
 
 Each size is meshed with 1 and with 2 threads (``RAYON_NUM_THREADS``), in
-turn, ``--repeats`` times each (default 3). The fastest run of each gives
+turn, ``--repeats`` times each (default 3; a size whose 2-thread runs add
+up to less than 2 s takes more turns, up to 15). The fastest run of each gives
 the wall time, memory and files, and each stage's fastest time over the
 repeats gives the stage figures: other work on the machine only adds time.
 A run during which the hypervisor took CPU time from the machine (the steal
@@ -562,7 +563,26 @@ def fmt_ascii(ascii_rows: list) -> str:
     return "\n".join(lines) + "\n"
 
 
-def bench_archmesh(family: str, case: Path, cell: float, floor: dict, repeats: int) -> dict:
+# Runs whose turns add up to less than this (seconds of 2-thread wall time)
+# take more turns, up to SHORT_RUN_TURNS: the fastest of three 50 ms runs
+# differed by up to 1.5x between two benches on this machine, a slow spell
+# of a few tens of milliseconds being a third of such a run, while more
+# turns of it cost well under a second.
+SHORT_RUN_SECONDS = 2.0
+SHORT_RUN_TURNS = 15
+
+
+def turns_wanted(repeats: int, walls_2: list[float], extend_short: bool) -> int:
+    """How many turns a size takes, given its 2-thread wall times so far:
+    `repeats`, or with `extend_short` more for a run whose turns add up to
+    less than SHORT_RUN_SECONDS, at most SHORT_RUN_TURNS."""
+    if not extend_short or not walls_2 or sum(walls_2) >= SHORT_RUN_SECONDS:
+        return max(repeats, len(walls_2))
+    return max(repeats, min(SHORT_RUN_TURNS, len(walls_2) + 1))
+
+
+def bench_archmesh(family: str, case: Path, cell: float, floor: dict, repeats: int,
+                   extend_short: bool = False) -> dict:
     row: dict = {"family": family, "cell_size_m": cell, "case": str(case.relative_to(ROOT))}
     digests = set()
     walls: dict[int, list[float]] = {}
@@ -575,9 +595,12 @@ def bench_archmesh(family: str, case: Path, cell: float, floor: dict, repeats: i
     # take turns, so that a slow spell of the machine falls on both and
     # not on one side of the speed-up. Every run's mesh files must be the
     # same bytes.
-    for k in range(repeats):
+    # Short runs take more turns (see `turns_wanted`).
+    k = 0
+    while k < turns_wanted(repeats, walls.get(2, []), extend_short):
+        k += 1
         for threads in (2, 1):
-            print(f"archmesh {family} cell {cell} m, {threads} thread(s), run {k + 1}/{repeats}",
+            print(f"archmesh {family} cell {cell} m, {threads} thread(s), run {k}",
                   flush=True)
             r = run_unstolen(case, cell, outs[threads], threads)
             if "error" in r:
@@ -589,6 +612,7 @@ def bench_archmesh(family: str, case: Path, cell: float, floor: dict, repeats: i
             stage_runs[threads].append(stage_seconds(r["report"]))
             if threads not in best or r["wall_s"] < best[threads]["wall_s"]:
                 best[threads] = r
+    row["turns"] = k
     r2, r1, out2 = best[2], best[1], outs[2]
     st2, st1 = fastest_stages(stage_runs[2]), fastest_stages(stage_runs[1])
     rep = r2["report"]
@@ -848,7 +872,7 @@ def main() -> int:
     ap.add_argument("--small", action="store_true", help="one tiny size per family (CI)")
     ap.add_argument("--no-gmsh", action="store_true", help="skip the Gmsh side")
     ap.add_argument("--repeats", type=int, default=None,
-                    help="runs per size and thread count; the fastest run and each stage's fastest time are kept (default 3, 1 with --small)")
+                    help="runs per size and thread count; the fastest run and each stage's fastest time are kept (default 3, and up to 15 for runs under 2 s in all; 1 with --small)")
     ap.add_argument(
         "--reuse-gmsh",
         action="store_true",
@@ -869,7 +893,10 @@ def main() -> int:
     disk = page_cache_write_speed(OUT / "runs", 256 if args.small else 2048)
     floor = memory_floor()
     repeats = args.repeats if args.repeats is not None else (1 if args.small else 3)
-    rows = [bench_archmesh(f, c, cell, floor, repeats) for f, c, cell in prepare_inputs(args.small)]
+    # A --repeats given is kept to; the CI's small bench stays one turn.
+    extend_short = args.repeats is None and not args.small
+    rows = [bench_archmesh(f, c, cell, floor, repeats, extend_short)
+            for f, c, cell in prepare_inputs(args.small)]
     ascii_rows = [ascii_polymesh_run(rows, family) for family in ("reichstag", "skyline")]
     ascii_rows = [a for a in ascii_rows if a is not None]
     gmsh_rows = []

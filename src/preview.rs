@@ -153,10 +153,11 @@ pub fn render_preview(
         edges: &edges,
     };
 
-    let mut canvas = RgbImage::from_pixel(layout.width, layout.height, Rgb(PAPER));
+    let mut canvas = paper_canvas(layout.width, layout.height);
     // The views are drawn one after the other into the canvas, each in
-    // parallel strips; the inset over the main view and its marker.
-    scene.draw_view(&mut canvas, &layout.main);
+    // parallel strips; the inset over the main view and its marker. The
+    // main view is drawn on the paper as it is.
+    scene.draw_view(&mut canvas, &layout.main, Ground::Paper);
     // Marker of the inset region in the main view.
     let [x0, y0] = layout.main.canvas_of(layout.inset.world_min());
     let [x1, y1] = layout.main.canvas_of(layout.inset.world_max());
@@ -166,11 +167,35 @@ pub fn render_preview(
         MARKER_PX,
         6.0,
     );
-    scene.draw_view(&mut canvas, &layout.inset);
+    scene.draw_view(&mut canvas, &layout.inset, Ground::Painted);
     let (l, t) = (f64::from(layout.inset.left), f64::from(layout.inset.top));
     let (w, h) = (f64::from(layout.inset.w), f64::from(layout.inset.h));
     draw_frame(&mut canvas, [l, t, l + w, t + h], FRAME_PX, 0.0);
     canvas
+}
+
+/// A picture of paper, painted in parallel strips. Its pages are new: one
+/// thread painting them (their page faults with it) took 2.5 ms of a 10⁴-quad
+/// run's preview while the other thread waited.
+fn paper_canvas(width: u32, height: u32) -> RgbImage {
+    // Paper is one byte value thrice, so painting is filling bytes.
+    const _: () = assert!(PAPER[0] == PAPER[1] && PAPER[1] == PAPER[2]);
+    let row = 3 * width as usize;
+    let mut bytes = vec![0u8; row * height as usize];
+    bytes
+        .par_chunks_mut(row * STRIP_ROWS)
+        .for_each(|rows| rows.fill(PAPER[0]));
+    RgbImage::from_raw(width, height, bytes)
+        .unwrap_or_else(|| RgbImage::from_pixel(width, height, Rgb(PAPER)))
+}
+
+/// What a view's rectangle holds before the view is drawn.
+#[derive(Clone, Copy, PartialEq)]
+enum Ground {
+    /// Paper only: nothing to paint over.
+    Paper,
+    /// Something else, to be painted over with paper first.
+    Painted,
 }
 
 /// White picture returned for empty or degenerate meshes.
@@ -504,12 +529,13 @@ struct Scene<'a> {
 
 impl Scene<'_> {
     /// Draws `view` straight into its rectangle of the canvas, strip by
-    /// strip in parallel: paper, the faded drawing, then the edges. There
+    /// strip in parallel: paper (unless the `ground` is paper already),
+    /// the faded drawing, then the edges. There
     /// is no picture of the view in between: an RGBA pixmap per view, then
     /// copied into the canvas, was most of a small run's peak memory.
     /// A view that does not fit the canvas (the layout never makes one) is
     /// not drawn.
-    fn draw_view(&self, canvas: &mut RgbImage, view: &View) {
+    fn draw_view(&self, canvas: &mut RgbImage, view: &View, ground: Ground) {
         let (cw, ch) = (canvas.width() as usize, canvas.height() as usize);
         let (left, top) = (view.left as usize, view.top as usize);
         let (w, h) = (view.w as usize, view.h as usize);
@@ -552,7 +578,9 @@ impl Scene<'_> {
                     left,
                     w,
                 };
-                band.fill(PAPER);
+                if ground == Ground::Painted {
+                    band.fill(PAPER);
+                }
                 if let Some(bg) = &self.background {
                     draw_background(&mut band, view, bg, &columns, s * STRIP_ROWS);
                 }
@@ -1144,6 +1172,30 @@ mod tests {
         );
         assert_eq!((img.width(), img.height()), (320, PINNED_HEIGHT));
         assert_eq!(crc32fast::hash(img.as_raw()), PINNED_CRC32);
+    }
+
+    /// The paper painted in parallel strips is the paper of one fill, on
+    /// canvases of one strip, of a part of one, and of several and a part.
+    #[test]
+    fn a_paper_canvas_is_paper_everywhere() {
+        for threads in [1, 3] {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .expect("pool");
+            for (w, h) in [
+                (1, 1),
+                (17, 3),
+                (320, STRIP_ROWS as u32),
+                (320, 3 * STRIP_ROWS as u32 + 5),
+            ] {
+                let got = pool.install(|| paper_canvas(w, h));
+                assert!(
+                    got == RgbImage::from_pixel(w, h, Rgb(PAPER)),
+                    "{w} x {h}, {threads} threads"
+                );
+            }
+        }
     }
 
     #[test]

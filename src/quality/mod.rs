@@ -51,8 +51,15 @@ pub const METRIC_MAX: f64 = 1.0e30;
 /// count as zero.  (The Verdict metrics use [`VTK_DBL_MIN`] instead.)
 pub const METRIC_MIN: f64 = 1.0e-30;
 
-/// Number of cells per chunk in the deterministic reductions.
-pub const REDUCTION_CHUNK: usize = 16_384;
+/// Number of cells per chunk in the deterministic reductions, which are
+/// also the pieces of the parallel pass. Small enough that a mesh of 10⁴
+/// quads splits into pieces for both threads: at 16,384 the Reichstag's
+/// 17,897 quads at 1.6 m cells were two chunks, one of them a tenth of the
+/// other, so the stage ran as if on one thread (2.7 → 1.8 ms at 4,096).
+/// The chunks fix the order of the sums, so changing this changes the last
+/// bits of the averages and deviations (by about 1e-13), never a cell's
+/// value, a minimum or a maximum.
+pub const REDUCTION_CHUNK: usize = 4096;
 
 /// Quality of one quad: the paper's metrics and Verdict's (VTK's) metrics.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
