@@ -15,8 +15,9 @@ quads:
   layers from a 0.01 m first height with growth 1.2, no extension.
 
 Each size is meshed with 1 and with 2 threads (``RAYON_NUM_THREADS``), in
-turn, ``--repeats`` times each (default 3; a size whose 2-thread runs add
-up to less than 2 s takes more turns, up to 15). The fastest run of each gives
+turn, ``--repeats`` times each (default 3; without ``--repeats`` and
+``--small``, a size takes turns until its 2-thread runs add up to 2 s, at
+most 15). The fastest run of each gives
 the wall time, memory and files, and each stage's fastest time over the
 repeats gives the stage figures: other work on the machine only adds time.
 A run during which the hypervisor took CPU time from the machine (the steal
@@ -563,11 +564,12 @@ def fmt_ascii(ascii_rows: list) -> str:
     return "\n".join(lines) + "\n"
 
 
-# Runs whose turns add up to less than this (seconds of 2-thread wall time)
-# take more turns, up to SHORT_RUN_TURNS: the fastest of three 50 ms runs
-# differed by up to 1.5x between two benches on this machine, a slow spell
-# of a few tens of milliseconds being a third of such a run, while more
-# turns of it cost well under a second.
+# Unless --repeats is given (or --small), a size takes turns until its
+# 2-thread runs add up to this (seconds of wall time), at most
+# SHORT_RUN_TURNS: the fastest of three 50 ms runs differed by up to 1.5x
+# between two benches on this machine, a slow spell of a few tens of
+# milliseconds being a third of such a run, while the extra turns cost a
+# few seconds at most per size.
 SHORT_RUN_SECONDS = 2.0
 SHORT_RUN_TURNS = 15
 
@@ -590,7 +592,7 @@ def bench_archmesh(family: str, case: Path, cell: float, floor: dict, repeats: i
     best: dict[int, dict] = {}
     stage_runs: dict[int, list[dict]] = {2: [], 1: []}
     outs = {t: OUT / "runs" / f"{family}_{cell}_t{t}" for t in (2, 1)}
-    # The fastest of `repeats` runs, as timing tools take the minimum:
+    # The fastest of the turns' runs (`turns_wanted`), as timing tools take the minimum:
     # other work on the machine only ever adds time. The two thread counts
     # take turns, so that a slow spell of the machine falls on both and
     # not on one side of the speed-up. Every run's mesh files must be the
@@ -872,7 +874,7 @@ def main() -> int:
     ap.add_argument("--small", action="store_true", help="one tiny size per family (CI)")
     ap.add_argument("--no-gmsh", action="store_true", help="skip the Gmsh side")
     ap.add_argument("--repeats", type=int, default=None,
-                    help="runs per size and thread count; the fastest run and each stage's fastest time are kept (default 3, and up to 15 for runs under 2 s in all; 1 with --small)")
+                    help="runs per size and thread count, exactly; the fastest run and each stage's fastest time are kept (default 3, or without --repeats more for short runs, until a size's 2-thread runs add up to 2 s, at most 15; 1 with --small)")
     ap.add_argument(
         "--reuse-gmsh",
         action="store_true",

@@ -174,19 +174,25 @@ pub fn render_preview(
     canvas
 }
 
-/// A picture of paper, painted in parallel strips. Its pages are new: one
-/// thread painting them (their page faults with it) took 2.5 ms of a 10⁴-quad
-/// run's preview while the other thread waited.
+/// A picture of paper, painted in parallel strips. Its pages are new, and
+/// their first writes are the cost: one thread painting them took 1.7–1.9 ms
+/// of a 10⁴-quad run's preview while the other waited (0.9–1.1 ms on two).
 fn paper_canvas(width: u32, height: u32) -> RgbImage {
+    RgbImage::from_raw(width, height, paper_bytes(width, height))
+        .unwrap_or_else(|| RgbImage::from_pixel(width, height, Rgb(PAPER)))
+}
+
+/// The RGB bytes of a `width` × `height` picture of paper, in strips of
+/// [`STRIP_ROWS`] rows painted in parallel.
+fn paper_bytes(width: u32, height: u32) -> Vec<u8> {
     // Paper is one byte value thrice, so painting is filling bytes.
     const _: () = assert!(PAPER[0] == PAPER[1] && PAPER[1] == PAPER[2]);
     let row = 3 * width as usize;
     let mut bytes = vec![0u8; row * height as usize];
     bytes
-        .par_chunks_mut(row * STRIP_ROWS)
+        .par_chunks_mut((row * STRIP_ROWS).max(1))
         .for_each(|rows| rows.fill(PAPER[0]));
-    RgbImage::from_raw(width, height, bytes)
-        .unwrap_or_else(|| RgbImage::from_pixel(width, height, Rgb(PAPER)))
+    bytes
 }
 
 /// What a view's rectangle holds before the view is drawn.
@@ -1175,7 +1181,8 @@ mod tests {
     }
 
     /// The paper painted in parallel strips is the paper of one fill, on
-    /// canvases of one strip, of a part of one, and of several and a part.
+    /// canvases of one strip, of a part of one, and of several and a part
+    /// (the bytes themselves, so that the picture is not the fallback's).
     #[test]
     fn a_paper_canvas_is_paper_everywhere() {
         for threads in [1, 3] {
@@ -1189,12 +1196,15 @@ mod tests {
                 (320, STRIP_ROWS as u32),
                 (320, 3 * STRIP_ROWS as u32 + 5),
             ] {
-                let got = pool.install(|| paper_canvas(w, h));
+                let bytes = pool.install(|| paper_bytes(w, h));
+                let want = RgbImage::from_pixel(w, h, Rgb(PAPER));
                 assert!(
-                    got == RgbImage::from_pixel(w, h, Rgb(PAPER)),
+                    bytes == want.as_raw().as_slice(),
                     "{w} x {h}, {threads} threads"
                 );
+                assert!(pool.install(|| paper_canvas(w, h)) == want);
             }
+            assert!(pool.install(|| paper_bytes(0, 5)).is_empty());
         }
     }
 

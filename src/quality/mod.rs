@@ -58,7 +58,8 @@ pub const METRIC_MIN: f64 = 1.0e-30;
 /// other, so the stage ran as if on one thread (2.7 → 1.8 ms at 4,096).
 /// The chunks fix the order of the sums, so changing this changes the last
 /// bits of the averages and deviations (by about 1e-13), never a cell's
-/// value, a minimum or a maximum.
+/// value, nor a minimum or a maximum (up to the sign of a zero minimum;
+/// either way the same whatever the thread count).
 pub const REDUCTION_CHUNK: usize = 4096;
 
 /// Quality of one quad: the paper's metrics and Verdict's (VTK's) metrics.
