@@ -597,7 +597,6 @@ def bench_archmesh(family: str, case: Path, cell: float, floor: dict, repeats: i
     # take turns, so that a slow spell of the machine falls on both and
     # not on one side of the speed-up. Every run's mesh files must be the
     # same bytes.
-    # Short runs take more turns (see `turns_wanted`).
     k = 0
     while k < turns_wanted(repeats, walls.get(2, []), extend_short):
         k += 1

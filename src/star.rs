@@ -53,8 +53,7 @@ impl Star {
     /// [`Star::gather`] into this star, its quads found through the maps.
     #[inline]
     pub(crate) fn refill(&mut self, mesh: &QuadMesh, around: &PointQuads, v: u32) {
-        let ids = around.of(v).iter().map(|&q| mesh.quads[q as usize]);
-        self.fill(&mesh.points, ids, v);
+        self.fill(&mesh.points, around.corner_ids(&mesh.quads, v), v);
     }
 
     /// [`Star::refill`] from the corner ids of v's quads, in the point →
@@ -284,11 +283,7 @@ mod tests {
         let mut from_ids = Star::empty();
         for v in [5, 0, 6, 15, 9] {
             kept.refill(&mesh, &around, v);
-            let ids: Vec<[u32; 4]> = around
-                .of(v)
-                .iter()
-                .map(|&q| mesh.quads[q as usize])
-                .collect();
+            let ids: Vec<[u32; 4]> = around.corner_ids(&mesh.quads, v).collect();
             from_ids.refill_from(&mesh.points, &ids, v);
             let fresh = Star::gather(&mesh, &around, v);
             for star in [&kept, &from_ids] {

@@ -73,7 +73,7 @@ impl Piece {
         let mut corners = Vec::with_capacity(4 * points.len());
         starts.push(0);
         for &v in points {
-            corners.extend(around.of(v).iter().map(|&q| mesh.quads[q as usize]));
+            corners.extend(around.corner_ids(&mesh.quads, v));
             // At most PIECE_LOOKS · (quads a point has): far below 2³².
             starts.push(corners.len() as u32);
         }
@@ -114,11 +114,7 @@ mod tests {
         for (c, class) in classes.iter().enumerate() {
             let stars = table.class(c);
             for (i, &v) in class.iter().enumerate() {
-                let want: Vec<[u32; 4]> = around
-                    .of(v)
-                    .iter()
-                    .map(|&q| mesh.quads[q as usize])
-                    .collect();
+                let want: Vec<[u32; 4]> = around.corner_ids(&mesh.quads, v).collect();
                 assert_eq!(stars.quads_of(i), want.as_slice(), "point {v}");
             }
         }

@@ -87,6 +87,16 @@ impl PointQuads {
     pub fn of(&self, v: u32) -> &[u32] {
         &self.quads[self.offsets[v as usize] as usize..self.offsets[v as usize + 1] as usize]
     }
+
+    /// The corner ids of v's quads, in this map's order; `quads` the mesh's.
+    #[inline]
+    pub(crate) fn corner_ids<'a>(
+        &'a self,
+        quads: &'a [[u32; 4]],
+        v: u32,
+    ) -> impl Iterator<Item = [u32; 4]> + 'a {
+        self.of(v).iter().map(move |&q| quads[q as usize])
+    }
 }
 
 /// For each boundary point, the previous and next point along its loop
@@ -202,7 +212,7 @@ pub fn points_within_rings(
     for _ in 0..rings {
         if front.len() * FRONT_PER_SCAN < mesh.quads.len() {
             front = joiners_by_pieces(&front, &join, |v| {
-                around.of(v).iter().flat_map(|&q| mesh.quads[q as usize])
+                around.corner_ids(&mesh.quads, v).flatten()
             });
         } else {
             // The quads to grow through are found before any point joins,
