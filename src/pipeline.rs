@@ -107,9 +107,16 @@ pub struct CoreReport {
     pub warnings: Vec<String>,
 }
 
-/// Receives the name of each stage as it starts (for progress display).
+/// Receives the name of each stage as it starts (for progress display),
+/// and the moment the run's freed memory can go back to the system.
 pub trait Progress {
     fn stage(&mut self, _name: &'static str) {}
+    /// Called once, after the mesh has been handed to the writers' model
+    /// and before the files are written: the stages' work memory is freed,
+    /// and the writers are about to allocate their own (the face list and
+    /// its edge matching). The binary hands the allocator's free pages
+    /// back to the system here (the library holds no unsafe code to do it).
+    fn release_freed_memory(&mut self) {}
 }
 impl Progress for () {}
 

@@ -281,6 +281,12 @@ pub fn run_mesh(s: &RunSettings, progress: &mut dyn Progress) -> Result<RunOutco
     let t = Instant::now();
     let png = preview_png(&drawn, &around, &ring, &img, s.field.pixel_size)?;
     drop(around);
+    // The picture goes to its (temporary) file now, not at the end: its
+    // bytes (1–1.6 MB at 66k quads) were held through the writes, which
+    // hold the run's peak on small meshes.
+    let mut staged = Staged::new();
+    staged.file(&s.out_dir.join("preview.png"), |w| w.write_all(&png))?;
+    drop(png);
     timings.push(StageTime::since("preview", t));
     drop(img);
     // The boundary edges the patches need: the extension's check finds them,
@@ -388,16 +394,17 @@ pub fn run_mesh(s: &RunSettings, progress: &mut dyn Progress) -> Result<RunOutco
     report.yplus_sizing = s.yplus;
     report.extension = extension;
 
+    progress.release_freed_memory();
     progress.stage("write");
-    let mut staged = Staged::new();
+    let preview_writes = staged.written.len();
     let t = Instant::now();
     stage_mesh_files(&mut staged, &s.out_dir, &model, &s.output, &s.title)?;
     report.timings.push(StageTime::since("write", t));
-    report.writes = staged.written.clone();
+    // The mesh files', for their writers' throughput.
+    report.writes = staged.written[preview_writes..].to_vec();
     let json = serde_json::to_vec_pretty(&report)
         .map_err(|e| ArchmeshError::Model(format!("report.json: {e}")))?;
     staged.file(&s.out_dir.join("report.json"), |w| w.write_all(&json))?;
-    staged.file(&s.out_dir.join("preview.png"), |w| w.write_all(&png))?;
     let files = staged.commit()?;
     Ok(RunOutcome { files, report })
 }
