@@ -502,7 +502,7 @@ def memory_floor() -> dict:
     """Peak resident memory of the smallest run: one 20 x 10 m block on a
     64 x 32 m ground (a few thousand quads), meshed with the skyline's
     settings, all writers and the preview. It is the process's fixed share
-    (binary, thread pool, the 1600 px preview's canvases, the writers'
+    (the program's code pages, thread pool, the preview's band of rows, the writers'
     buffers), which no mesh size pays per quad."""
     inputs = OUT / "inputs"
     inputs.mkdir(parents=True, exist_ok=True)

@@ -116,6 +116,7 @@ impl<'a> PreviewMesh<'a> {
 ///
 /// Returns a blank (white) `width × width/2` picture if there are no valid
 /// quads or the mesh bounding box has zero or non-finite width or height.
+/// [`Picture`] gives the same pixels a band of rows at a time.
 pub fn render_preview(
     background: Option<&GrayImage>,
     background_extent: [f64; 4],
@@ -123,77 +124,155 @@ pub fn render_preview(
     focus: DVec2,
     opts: &PreviewOptions,
 ) -> RgbImage {
-    let PreviewMesh {
-        points,
-        quads,
-        around,
-    } = mesh;
-    let width = opts.width.max(16);
-    let Some(bbox) = mesh_bbox(points, quads) else {
-        return blank(width);
-    };
-    let Some(layout) = Layout::new(width, bbox, focus, opts) else {
-        return blank(width);
-    };
-    let background = background
-        .filter(|img| img.width() > 0 && img.height() > 0)
-        .and_then(|img| Background::new(img, background_extent));
-    let built;
-    let around = match around.filter(|a| a.points() == points.len()) {
-        Some(a) => a,
-        None => {
-            built = PointQuads::of_quads(points.len(), quads);
-            &built
+    let picture = Picture::new(background, background_extent, mesh, focus, opts);
+    let (w, h) = (picture.width(), picture.height());
+    let mut bytes = vec![0u8; 3 * w as usize * h as usize];
+    picture.draw_rows(0, &mut bytes);
+    RgbImage::from_raw(w, h, bytes).unwrap_or_else(|| RgbImage::from_pixel(w, h, Rgb(PAPER)))
+}
+
+/// A preview ready to be drawn, a band of canvas rows at a time: its
+/// size, and each view's edges sorted into its strips. Drawn band by band
+/// and encoded as it goes, the picture is never whole in memory: the
+/// 1600-pixel canvas (3.1 MB of new pages) was the peak of small runs.
+pub struct Picture<'a> {
+    width: u32,
+    height: u32,
+    /// None for a blank picture.
+    scene: Option<Scene<'a>>,
+}
+
+impl<'a> Picture<'a> {
+    /// The picture [`render_preview`] draws (same arguments).
+    pub fn new(
+        background: Option<&'a GrayImage>,
+        background_extent: [f64; 4],
+        mesh: PreviewMesh<'_>,
+        focus: DVec2,
+        opts: &PreviewOptions,
+    ) -> Self {
+        let PreviewMesh {
+            points,
+            quads,
+            around,
+        } = mesh;
+        let width = opts.width.max(16);
+        let blank = Picture {
+            width,
+            height: (width / 2).max(1),
+            scene: None,
+        };
+        let Some(bbox) = mesh_bbox(points, quads) else {
+            return blank;
+        };
+        let Some(layout) = Layout::new(width, bbox, focus, opts) else {
+            return blank;
+        };
+        let background = background
+            .filter(|img| img.width() > 0 && img.height() > 0)
+            .and_then(|img| Background::new(img, background_extent));
+        let built;
+        let around = match around.filter(|a| a.points() == points.len()) {
+            Some(a) => a,
+            None => {
+                built = PointQuads::of_quads(points.len(), quads);
+                &built
+            }
+        };
+        // The edges go once both views have sorted theirs into strips.
+        let edges = unique_edges(points, quads, around);
+        let canvas = (layout.width, layout.height);
+        let main = ViewStrips::new(
+            points,
+            &edges,
+            layout.main,
+            Ground::Paper,
+            &background,
+            canvas,
+        );
+        let inset = ViewStrips::new(
+            points,
+            &edges,
+            layout.inset,
+            Ground::Painted,
+            &background,
+            canvas,
+        );
+        // Marker of the inset region in the main view, then the frame.
+        let [x0, y0] = layout.main.canvas_of(layout.inset.world_min());
+        let [x1, y1] = layout.main.canvas_of(layout.inset.world_max());
+        let marker = Frame {
+            rect: [x0.min(x1), y0.min(y1), x0.max(x1), y0.max(y1)],
+            thickness: MARKER_PX,
+            min_size: 6.0,
+        };
+        let (l, t) = (f64::from(layout.inset.left), f64::from(layout.inset.top));
+        let (w, h) = (f64::from(layout.inset.w), f64::from(layout.inset.h));
+        let frame = Frame {
+            rect: [l, t, l + w, t + h],
+            thickness: FRAME_PX,
+            min_size: 0.0,
+        };
+        Picture {
+            width: layout.width,
+            height: layout.height,
+            scene: Some(Scene {
+                background,
+                main,
+                marker,
+                inset,
+                frame,
+            }),
         }
-    };
-    let edges = unique_edges(points, quads, around);
-    let scene = Scene {
-        background,
-        points,
-        edges: &edges,
-    };
+    }
 
-    let mut canvas = paper_canvas(layout.width, layout.height);
-    // The views are drawn one after the other into the canvas, each in
-    // parallel strips; the inset over the main view and its marker. The
-    // main view is drawn on the paper as it is.
-    scene.draw_view(&mut canvas, &layout.main, Ground::Paper);
-    // Marker of the inset region in the main view.
-    let [x0, y0] = layout.main.canvas_of(layout.inset.world_min());
-    let [x1, y1] = layout.main.canvas_of(layout.inset.world_max());
-    draw_frame(
-        &mut canvas,
-        [x0.min(x1), y0.min(y1), x0.max(x1), y0.max(y1)],
-        MARKER_PX,
-        6.0,
-    );
-    scene.draw_view(&mut canvas, &layout.inset, Ground::Painted);
-    let (l, t) = (f64::from(layout.inset.left), f64::from(layout.inset.top));
-    let (w, h) = (f64::from(layout.inset.w), f64::from(layout.inset.h));
-    draw_frame(&mut canvas, [l, t, l + w, t + h], FRAME_PX, 0.0);
-    canvas
+    pub fn width(&self) -> u32 {
+        self.width
+    }
+
+    pub fn height(&self) -> u32 {
+        self.height
+    }
+
+    /// Draws canvas rows `first..` into `rows` (RGB, `3 · width` bytes a
+    /// row, whole rows): paper, the main view, its marker of the inset,
+    /// the inset over it and the inset's frame, in that order, as the
+    /// whole picture has them. The pixels do not depend on the rows asked
+    /// for or the thread count.
+    pub fn draw_rows(&self, first: usize, rows: &mut [u8]) {
+        rows.fill(PAPER[0]);
+        let Some(scene) = &self.scene else {
+            return;
+        };
+        let width = self.width as usize;
+        let bg = scene.background.as_ref();
+        scene.main.draw(bg, rows, first, width);
+        scene.marker.draw(rows, first, width, self.height);
+        scene.inset.draw(bg, rows, first, width);
+        scene.frame.draw(rows, first, width, self.height);
+    }
+
+    /// The picture's rows to `out`, `band` rows at a time (the last band
+    /// shorter), drawn into one buffer of `band` rows.
+    pub fn in_bands(
+        &self,
+        band: usize,
+        mut out: impl FnMut(&[u8]) -> std::io::Result<()>,
+    ) -> std::io::Result<()> {
+        let (row, height) = (3 * self.width as usize, self.height as usize);
+        let band = band.clamp(1, height.max(1));
+        let mut buffer = vec![0u8; row * band];
+        for first in (0..height).step_by(band) {
+            let rows = &mut buffer[..row * band.min(height - first)];
+            self.draw_rows(first, rows);
+            out(rows)?;
+        }
+        Ok(())
+    }
 }
 
-/// A picture of paper, painted in parallel strips. Its pages are new, and
-/// their first writes are the cost: one thread painting them took 1.7–1.9 ms
-/// of a 10⁴-quad run's preview while the other waited (0.9–1.1 ms on two).
-fn paper_canvas(width: u32, height: u32) -> RgbImage {
-    RgbImage::from_raw(width, height, paper_bytes(width, height))
-        .unwrap_or_else(|| RgbImage::from_pixel(width, height, Rgb(PAPER)))
-}
-
-/// The RGB bytes of a `width` × `height` picture of paper, in strips of
-/// [`STRIP_ROWS`] rows painted in parallel.
-fn paper_bytes(width: u32, height: u32) -> Vec<u8> {
-    // Paper is one byte value thrice, so painting is filling bytes.
-    const _: () = assert!(PAPER[0] == PAPER[1] && PAPER[1] == PAPER[2]);
-    let row = 3 * width as usize;
-    let mut bytes = vec![0u8; row * height as usize];
-    bytes
-        .par_chunks_mut((row * STRIP_ROWS).max(1))
-        .for_each(|rows| rows.fill(PAPER[0]));
-    bytes
-}
+/// Paper is one byte value thrice, so painting is filling bytes.
+const _: () = assert!(PAPER[0] == PAPER[1] && PAPER[1] == PAPER[2]);
 
 /// What a view's rectangle holds before the view is drawn.
 #[derive(Clone, Copy, PartialEq)]
@@ -202,11 +281,6 @@ enum Ground {
     Paper,
     /// Something else, to be painted over with paper first.
     Painted,
-}
-
-/// White picture returned for empty or degenerate meshes.
-fn blank(width: u32) -> RgbImage {
-    RgbImage::from_pixel(width, (width / 2).max(1), Rgb(PAPER))
 }
 
 /// Bounding box `[xmin, ymin, xmax, ymax]` of the vertices used by valid quads.
@@ -526,57 +600,104 @@ impl Tap {
 }
 
 /// Everything a view draws.
+/// What a picture draws: both views, the marker and the frame.
 struct Scene<'a> {
     background: Option<Background<'a>>,
-    points: &'a [DVec2],
-    /// Runs of edges, in (a, b) order across runs.
-    edges: &'a [Vec<Edge>],
+    main: ViewStrips,
+    marker: Frame,
+    inset: ViewStrips,
+    frame: Frame,
 }
 
-impl Scene<'_> {
-    /// Draws `view` straight into its rectangle of the canvas, strip by
-    /// strip in parallel: paper (unless the `ground` is paper already),
-    /// the faded drawing, then the edges. There
-    /// is no picture of the view in between: an RGBA pixmap per view, then
-    /// copied into the canvas, was most of a small run's peak memory.
-    /// A view that does not fit the canvas (the layout never makes one) is
-    /// not drawn.
-    fn draw_view(&self, canvas: &mut RgbImage, view: &View, ground: Ground) {
-        let (cw, ch) = (canvas.width() as usize, canvas.height() as usize);
-        let (left, top) = (view.left as usize, view.top as usize);
-        let (w, h) = (view.w as usize, view.h as usize);
-        if left + w > cw || top + h > ch {
+/// A view and what each of its strips draws: the runs of edges sorted into
+/// the strips (run by run, in parallel: a serial pass over all the runs'
+/// edges into the strips was a tenth of the preview at 4.6M quads), and
+/// the drawing's columns under it.
+struct ViewStrips {
+    view: View,
+    ground: Ground,
+    /// False for a view that does not fit the canvas (the layout never
+    /// makes one): it is not drawn.
+    fits: bool,
+    runs: Vec<Vec<RunEdges>>,
+    columns: Vec<Option<Tap>>,
+}
+
+impl ViewStrips {
+    fn new(
+        points: &[DVec2],
+        edges: &[Vec<Edge>],
+        view: View,
+        ground: Ground,
+        background: &Option<Background>,
+        (cw, ch): (u32, u32),
+    ) -> Self {
+        let fits = u64::from(view.left) + u64::from(view.w) <= u64::from(cw)
+            && u64::from(view.top) + u64::from(view.h) <= u64::from(ch);
+        let clip = ClipRect::for_view(&view);
+        let runs: Vec<Vec<RunEdges>> = if fits {
+            edges
+                .par_iter()
+                .map(|run| view_edges(points, run, &view, &clip))
+                .collect()
+        } else {
+            Vec::new()
+        };
+        let columns: Vec<Option<Tap>> = match background {
+            Some(bg) if fits => (0..view.w)
+                .map(|i| bg.tap_x(view.wx0 + (f64::from(i) + 0.5) / view.scale))
+                .collect(),
+            _ => Vec::new(),
+        };
+        ViewStrips {
+            view,
+            ground,
+            fits,
+            runs,
+            columns,
+        }
+    }
+
+    /// Draws the view's part of canvas rows `first..` (held in `rows`, of
+    /// `width` pixels), strip by strip in parallel: paper (unless the
+    /// ground is paper already), the faded drawing, then the edges. A strip
+    /// the rows cut is drawn in its part, with the strip's own edges, so
+    /// each pixel sees the lines and ink it sees in the whole picture.
+    fn draw(&self, bg: Option<&Background>, rows: &mut [u8], first: usize, width: usize) {
+        let stride = 3 * width;
+        let v = &self.view;
+        let (left, top, w, h) = (v.left as usize, v.top as usize, v.w as usize, v.h as usize);
+        let lo = first.max(top);
+        let hi = (first + rows.len() / stride.max(1)).min(top + h);
+        if !self.fits || lo >= hi {
             return;
         }
-        let clip = ClipRect::for_view(view);
-        // Each run sorts its own edges into strips, in parallel (a serial
-        // pass over all the runs' edges into the strips was a tenth of the
-        // preview at 4.6M quads).
-        let runs: Vec<Vec<RunEdges>> = self
-            .edges
-            .par_iter()
-            .map(|run| view_edges(self.points, run, view, &clip))
-            .collect();
-        let columns: Vec<Option<Tap>> = match &self.background {
-            Some(bg) => (0..w)
-                .map(|i| bg.tap_x(view.wx0 + (i as f64 + 0.5) / view.scale))
-                .collect(),
-            None => Vec::new(),
-        };
-        let stride = 3 * cw;
-        let rows = &mut (**canvas)[stride * top..stride * (top + h)];
+        // The rows of each strip within lo..hi, with the strip and the
+        // view row it starts at.
+        let mut parts: Vec<(usize, usize, &mut [u8])> = Vec::new();
+        let mut rest = &mut rows[stride * (lo - first)..stride * (hi - first)];
+        let mut row = lo;
+        while row < hi {
+            let s = (row - top) / STRIP_ROWS;
+            let end = (top + (s + 1) * STRIP_ROWS).min(hi);
+            let (part, tail) = std::mem::take(&mut rest).split_at_mut(stride * (end - row));
+            parts.push((s, row - top, part));
+            rest = tail;
+            row = end;
+        }
         // Each job's strips share one ink buffer, written with zeros before
         // each use. A fresh (zeroed) buffer per strip was read before it was
         // written, so each of its pages faulted twice, the second time with
         // a TLB flush on the other core: a third of a small run's page faults.
         // How many strips a job takes follows the thread count; the pixels
         // do not, as each strip zeroes what it uses.
-        let strips = h.div_ceil(STRIP_ROWS);
-        let per_job = strips.div_ceil(2 * rayon::current_num_threads()).max(1);
-        rows.par_chunks_mut(stride * STRIP_ROWS)
-            .enumerate()
-            .with_min_len(per_job)
-            .for_each_init(Vec::new, |ink, (s, bytes)| {
+        let per_job = parts
+            .len()
+            .div_ceil(2 * rayon::current_num_threads())
+            .max(1);
+        parts.into_par_iter().with_min_len(per_job).for_each_init(
+            Vec::new,
+            |ink, (s, view_row, bytes)| {
                 let mut band = Band {
                     rows: bytes.len() / stride,
                     bytes,
@@ -584,14 +705,15 @@ impl Scene<'_> {
                     left,
                     w,
                 };
-                if ground == Ground::Painted {
+                if self.ground == Ground::Painted {
                     band.fill(PAPER);
                 }
-                if let Some(bg) = &self.background {
-                    draw_background(&mut band, view, bg, &columns, s * STRIP_ROWS);
+                if let Some(bg) = bg {
+                    draw_background(&mut band, v, bg, &self.columns, view_row);
                 }
-                draw_strip_of_runs(&mut band, &runs, s, ink);
-            });
+                draw_strip_of_runs(&mut band, &self.runs, s, view_row, ink);
+            },
+        );
     }
 }
 
@@ -661,16 +783,27 @@ fn draw_background(
     }
 }
 
-/// Draws strip `s` from every run's strips, in run order: the lines
-/// first, then the ink of every run's drops. That is what one list of the
-/// strip's edges in edge order draws.
-fn draw_strip_of_runs(band: &mut Band, runs: &[Vec<RunEdges>], s: usize, ink: &mut Vec<f64>) {
+/// Draws strip `s` from every run's strips, in run order, into `band`,
+/// which holds the strip's rows from view row `top` on (all of them, or
+/// the part a band of the picture cuts): the lines first, then the ink of
+/// every run's drops in those rows. That is what one list of the strip's
+/// edges in edge order draws.
+fn draw_strip_of_runs(
+    band: &mut Band,
+    runs: &[Vec<RunEdges>],
+    s: usize,
+    top: usize,
+    ink: &mut Vec<f64>,
+) {
     let mine = || runs.iter().filter_map(|r| r.get(s));
     for work in mine() {
-        draw_strip(band, &work.segments, s * STRIP_ROWS);
+        draw_strip(band, &work.segments, top);
     }
-    let drops = mine().flat_map(|work| work.drops.iter().copied());
-    blend_ink(band, drops, s * STRIP_ROWS * band.w, ink);
+    let pixels = top * band.w..(top + band.rows) * band.w;
+    let drops = mine()
+        .flat_map(|work| work.drops.iter().copied())
+        .filter(|(k, _)| pixels.contains(k));
+    blend_ink(band, drops, pixels.start, ink);
 }
 
 /// Sums a band's ink drops (view pixel indices, `first` the band's first
@@ -919,37 +1052,50 @@ impl ClipRect {
     }
 }
 
-/// Draw an axis-aligned rectangular outline `[x0, y0, x1, y1]` (canvas
-/// pixels, edges on pixel boundaries after rounding) of `thickness` pixels
-/// inside the rectangle, in [`FRAME_COLOUR`]. The rectangle is grown about
-/// its centre to at least `min_size` pixels so tiny regions stay visible.
-fn draw_frame(canvas: &mut RgbImage, rect: [f64; 4], thickness: u32, min_size: f64) {
-    let [mut x0, mut y0, mut x1, mut y1] = rect;
-    if !rect.iter().all(|v| v.is_finite()) {
-        return;
-    }
-    for (a, b) in [(&mut x0, &mut x1), (&mut y0, &mut y1)] {
-        let grow = (min_size - (*b - *a)).max(0.0) * 0.5;
-        *a -= grow;
-        *b += grow;
-    }
-    let (cw, ch) = (f64::from(canvas.width()), f64::from(canvas.height()));
-    let (x0, x1) = (x0.round(), x1.round());
-    let (y0, y1) = (y0.round(), y1.round());
-    let t = f64::from(thickness);
-    let mut fill = |ax: f64, ay: f64, bx: f64, by: f64| {
-        let (ax, bx) = (ax.max(0.0).min(cw) as u32, bx.max(0.0).min(cw) as u32);
-        let (ay, by) = (ay.max(0.0).min(ch) as u32, by.max(0.0).min(ch) as u32);
-        for j in ay..by {
-            for i in ax..bx {
-                canvas.put_pixel(i, j, Rgb(FRAME_COLOUR));
-            }
+/// An axis-aligned rectangular outline `[x0, y0, x1, y1]` (canvas pixels,
+/// edges on pixel boundaries after rounding) of `thickness` pixels inside
+/// the rectangle, in [`FRAME_COLOUR`]. The rectangle is grown about its
+/// centre to at least `min_size` pixels so tiny regions stay visible.
+struct Frame {
+    rect: [f64; 4],
+    thickness: u32,
+    min_size: f64,
+}
+
+impl Frame {
+    /// Draws the frame's part of canvas rows `first..` (held in `rows`, of
+    /// `width` pixels) of a `height`-row canvas.
+    fn draw(&self, rows: &mut [u8], first: usize, width: usize, height: u32) {
+        let [mut x0, mut y0, mut x1, mut y1] = self.rect;
+        if !self.rect.iter().all(|v| v.is_finite()) || width == 0 {
+            return;
         }
-    };
-    fill(x0, y0, x1, (y0 + t).min(y1)); // top
-    fill(x0, (y1 - t).max(y0), x1, y1); // bottom
-    fill(x0, y0, (x0 + t).min(x1), y1); // left
-    fill((x1 - t).max(x0), y0, x1, y1); // right
+        for (a, b) in [(&mut x0, &mut x1), (&mut y0, &mut y1)] {
+            let grow = (self.min_size - (*b - *a)).max(0.0) * 0.5;
+            *a -= grow;
+            *b += grow;
+        }
+        let (cw, ch) = (width as f64, f64::from(height));
+        let (x0, x1) = (x0.round(), x1.round());
+        let (y0, y1) = (y0.round(), y1.round());
+        let t = f64::from(self.thickness);
+        let stride = 3 * width;
+        let last = first + rows.len() / stride;
+        let mut fill = |ax: f64, ay: f64, bx: f64, by: f64| {
+            let (ax, bx) = (ax.max(0.0).min(cw) as usize, bx.max(0.0).min(cw) as usize);
+            let (ay, by) = (ay.max(0.0).min(ch) as usize, by.max(0.0).min(ch) as usize);
+            for j in ay.max(first)..by.min(last) {
+                let row = &mut rows[stride * (j - first)..stride * (j - first + 1)];
+                for px in row[3 * ax.min(bx)..3 * bx].chunks_exact_mut(3) {
+                    px.copy_from_slice(&FRAME_COLOUR);
+                }
+            }
+        };
+        fill(x0, y0, x1, (y0 + t).min(y1)); // top
+        fill(x0, (y1 - t).max(y0), x1, y1); // bottom
+        fill(x0, y0, (x0 + t).min(x1), y1); // left
+        fill((x1 - t).max(x0), y0, x1, y1); // right
+    }
 }
 
 #[cfg(test)]
@@ -1045,7 +1191,7 @@ mod tests {
             let per_run: Vec<Vec<RunEdges>> = runs.into_iter().map(|r| by_strip(vec![r], w, h)).collect();
             let mut ink = Vec::new();
             for (s, band) in bands(&mut striped, w, STRIP_ROWS).iter_mut().enumerate() {
-                draw_strip_of_runs(band, &per_run, s, &mut ink);
+                draw_strip_of_runs(band, &per_run, s, s * STRIP_ROWS, &mut ink);
             }
             proptest::prop_assert!(whole == striped);
             proptest::prop_assert!(margins_untouched(&striped, w));
@@ -1157,6 +1303,20 @@ mod tests {
     fn a_scene_draws_the_pinned_picture() {
         const PINNED_HEIGHT: u32 = 166;
         const PINNED_CRC32: u32 = 3_643_287_290;
+        let (pts, quads, bg) = pinned_scene();
+        let img = render_preview(
+            Some(&bg),
+            PINNED_EXTENT,
+            PreviewMesh::new(&pts, &quads),
+            PINNED_FOCUS,
+            &pinned_options(),
+        );
+        assert_eq!((img.width(), img.height()), (320, PINNED_HEIGHT));
+        assert_eq!(crc32fast::hash(img.as_raw()), PINNED_CRC32);
+    }
+
+    /// The pinned scene's mesh (a warped 24 × 24 grid) and drawing.
+    fn pinned_scene() -> (Vec<DVec2>, Vec<[u32; 4]>, GrayImage) {
         let (mut pts, quads) = grid(24);
         for p in &mut pts {
             *p = DVec2::new(
@@ -1165,46 +1325,65 @@ mod tests {
             );
         }
         let bg = GrayImage::from_fn(48, 24, |i, j| image::Luma([((i * 5 + j * 11) % 256) as u8]));
-        let opts = PreviewOptions {
-            width: 320,
-            ..PreviewOptions::default()
-        };
-        let img = render_preview(
-            Some(&bg),
-            [0.0, 0.0, 24.0, 12.0],
-            PreviewMesh::new(&pts, &quads),
-            DVec2::new(12.0, 6.0),
-            &opts,
-        );
-        assert_eq!((img.width(), img.height()), (320, PINNED_HEIGHT));
-        assert_eq!(crc32fast::hash(img.as_raw()), PINNED_CRC32);
+        (pts, quads, bg)
     }
 
-    /// The paper painted in parallel strips is the paper of one fill, on
-    /// canvases of one strip, of a part of one, and of several and a part
-    /// (the bytes themselves, so that the picture is not the fallback's).
+    const PINNED_EXTENT: [f64; 4] = [0.0, 0.0, 24.0, 12.0];
+    const PINNED_FOCUS: DVec2 = DVec2::new(12.0, 6.0);
+
+    fn pinned_options() -> PreviewOptions {
+        PreviewOptions {
+            width: 320,
+            ..PreviewOptions::default()
+        }
+    }
+
+    /// Drawn a band of rows at a time, of any height (bands that cut the
+    /// views' strips, the marker and the frame), on one thread or three,
+    /// the picture is the whole one's, and the whole one is the same on
+    /// any thread count.
     #[test]
-    fn a_paper_canvas_is_paper_everywhere() {
-        for threads in [1, 3] {
-            let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
+    fn bands_of_any_height_draw_the_whole_picture() {
+        let (pts, quads, bg) = pinned_scene();
+        let pool = |n| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(n)
                 .build()
-                .expect("pool");
-            for (w, h) in [
-                (1, 1),
-                (17, 3),
-                (320, STRIP_ROWS as u32),
-                (320, 3 * STRIP_ROWS as u32 + 5),
-            ] {
-                let bytes = pool.install(|| paper_bytes(w, h));
-                let want = RgbImage::from_pixel(w, h, Rgb(PAPER));
+                .expect("pool")
+        };
+        let whole = pool(1).install(|| {
+            render_preview(
+                Some(&bg),
+                PINNED_EXTENT,
+                PreviewMesh::new(&pts, &quads),
+                PINNED_FOCUS,
+                &pinned_options(),
+            )
+        });
+        let picture = Picture::new(
+            Some(&bg),
+            PINNED_EXTENT,
+            PreviewMesh::new(&pts, &quads),
+            PINNED_FOCUS,
+            &pinned_options(),
+        );
+        assert_eq!((picture.width(), picture.height()), whole.dimensions());
+        for threads in [1, 3] {
+            for band in [1, 7, STRIP_ROWS - 1, STRIP_ROWS, STRIP_ROWS + 1, 100, 1000] {
+                let mut bytes = Vec::new();
+                pool(threads)
+                    .install(|| {
+                        picture.in_bands(band, |rows| {
+                            bytes.extend_from_slice(rows);
+                            Ok(())
+                        })
+                    })
+                    .expect("drawn");
                 assert!(
-                    bytes == want.as_raw().as_slice(),
-                    "{w} x {h}, {threads} threads"
+                    bytes == whole.as_raw().as_slice(),
+                    "bands of {band}, {threads} threads"
                 );
-                assert!(pool.install(|| paper_canvas(w, h)) == want);
             }
-            assert!(pool.install(|| paper_bytes(0, 5)).is_empty());
         }
     }
 

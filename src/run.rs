@@ -279,14 +279,16 @@ pub fn run_mesh(s: &RunSettings, progress: &mut dyn Progress) -> Result<RunOutco
     // map, then drops it.
     let Topology { around, ring } = maps.unwrap_or_else(|| Topology::new(&drawn));
     let t = Instant::now();
-    let png = preview_png(&drawn, &around, &ring, &img, s.field.pixel_size)?;
-    drop(around);
-    // The picture goes to its (temporary) file now, not at the end: its
-    // bytes (1–1.6 MB at 66k quads) were held through the writes, which
-    // hold the run's peak on small meshes.
+    // The picture is drawn and encoded a band of rows at a time, straight
+    // into its (temporary) file, now rather than at the end: neither the
+    // canvas nor the PNG's bytes are held (3.1 and 1–1.6 MB at 66k quads,
+    // beside the mesh; the PNG's bytes were also held through the writes).
     let mut staged = Staged::new();
-    staged.file(&s.out_dir.join("preview.png"), |w| w.write_all(&png))?;
-    drop(png);
+    let grey = grey_of(&img);
+    let picture = preview_picture(&drawn, &around, &ring, &grey, s.field.pixel_size);
+    staged.file(&s.out_dir.join("preview.png"), |w| write_png(&picture, w))?;
+    drop(picture);
+    drop(around);
     timings.push(StageTime::since("preview", t));
     drop(img);
     // The boundary edges the patches need: the extension's check finds them,
@@ -468,23 +470,22 @@ fn build_report(
     }
 }
 
+/// The drawing in grey: its own pixels when it is grey already.
+fn grey_of(img: &image::DynamicImage) -> std::borrow::Cow<'_, image::GrayImage> {
+    match img.as_luma8() {
+        Some(grey) => std::borrow::Cow::Borrowed(grey),
+        None => std::borrow::Cow::Owned(img.to_luma8()),
+    }
+}
+
 /// The preview, zoomed on the wall point with the sharpest turn.
-fn preview_png(
+fn preview_picture<'a>(
     mesh: &QuadMesh,
     around: &PointQuads,
     ring: &BoundaryRing,
-    img: &image::DynamicImage,
+    grey: &'a image::GrayImage,
     pixel_size: f64,
-) -> Result<Vec<u8>, ArchmeshError> {
-    // A grey drawing is drawn from its own pixels, not from a copy.
-    let converted;
-    let grey = match img.as_luma8() {
-        Some(grey) => grey,
-        None => {
-            converted = img.to_luma8();
-            &converted
-        }
-    };
+) -> crate::preview::Picture<'a> {
     let extent = [
         0.0,
         0.0,
@@ -493,7 +494,7 @@ fn preview_png(
     ];
     let focus = sharpest_wall_point(mesh, ring)
         .unwrap_or(glam::DVec2::new(0.5 * extent[2], 0.5 * extent[3]));
-    let pic = crate::preview::render_preview(
+    crate::preview::Picture::new(
         Some(grey),
         extent,
         crate::preview::PreviewMesh {
@@ -503,22 +504,34 @@ fn preview_png(
         },
         focus,
         &Default::default(),
-    );
-    // One filter for every row: the default tries all five per row, which
-    // took 40 % more time for the same size (Paeth suits the flat colour
-    // and thin lines; Up or Sub alone gave files half as large again).
-    use image::codecs::png::{CompressionType, FilterType, PngEncoder};
-    use image::ImageEncoder;
-    let mut png = Vec::new();
-    PngEncoder::new_with_quality(&mut png, CompressionType::Fast, FilterType::Paeth)
-        .write_image(
-            pic.as_raw(),
-            pic.width(),
-            pic.height(),
-            image::ExtendedColorType::Rgb8,
-        )
-        .map_err(|e| ArchmeshError::Model(format!("preview.png: {e}")))?;
-    Ok(png)
+    )
+}
+
+/// Canvas rows drawn and encoded at a time: the buffer is 3 · 1600 · 128
+/// bytes (0.6 MB) at the default width, where the canvas was 3.1 MB.
+const PREVIEW_BAND_ROWS: usize = 128;
+
+/// The picture as a PNG into `w`, drawn and compressed a band of rows at
+/// a time. One filter for every row: the default tries all five per row,
+/// which took 40 % more time for the same size (Paeth suits the flat
+/// colour and thin lines; Up or Sub alone gave files half as large again).
+fn write_png(
+    picture: &crate::preview::Picture<'_>,
+    w: &mut dyn std::io::Write,
+) -> std::io::Result<()> {
+    use std::io::Write;
+    let mut encoder = png::Encoder::new(w, picture.width(), picture.height());
+    encoder.set_color(png::ColorType::Rgb);
+    encoder.set_depth(png::BitDepth::Eight);
+    encoder.set_compression(png::Compression::Fast);
+    encoder.set_filter(png::Filter::Paeth);
+    let mut writer = encoder.write_header().map_err(std::io::Error::other)?;
+    // Chunks of 1 MiB, not the crate's 4 KiB: fewer IDAT headers.
+    let mut stream = writer
+        .stream_writer_with_size(1 << 20)
+        .map_err(std::io::Error::other)?;
+    picture.in_bands(PREVIEW_BAND_ROWS, |rows| stream.write_all(rows))?;
+    stream.finish().map_err(std::io::Error::other)
 }
 
 fn sharpest_wall_point(
