@@ -75,21 +75,23 @@ impl archmesh::pipeline::Progress for Shown {
 }
 
 /// Hands the heap's free pages back to the system (glibc's `malloc_trim`).
-/// Before the files are written, the stages' freed work memory (the
-/// preview's canvas, the smoother's tables, the extension's lists) stayed
+/// Before the mesh files are written, the stages' freed work memory (the
+/// smoother's tables, the layers' maps, the extension's lists) stayed
 /// resident, and the writers' face list and buffers came on top of it: the
 /// peak resident memory fell by 10–12 % on mid sizes (the Reichstag at
 /// 0.1 m: 136–146 → 122–125 MiB, 7 runs each; the skyline at 0.5 m
 /// 227–233 → 215–220 MiB, 5 runs), with the write stage's time unchanged
 /// (151–175 → 159–178 ms and 251–256 → 245–259 ms). A trim before the
-/// preview as well saved nothing more at 0.1 m and slowed the preview by
-/// two thirds (44 → 75 ms: its canvas faulted the trimmed pages back in);
-/// before every stage, it cost a tenth of the run.
+/// preview as well (measured while the preview still drew a whole canvas)
+/// saved nothing more at 0.1 m and slowed the preview by two thirds
+/// (44 → 75 ms: its canvas faulted the trimmed pages back in); before
+/// every stage, it cost a tenth of the run.
 #[cfg(all(target_os = "linux", target_env = "gnu"))]
 #[allow(unsafe_code)]
 fn trim_heap() {
     // SAFETY: malloc_trim only returns free memory to the system; it is
-    // thread-safe (it takes the arena's lock) and touches no live block.
+    // thread-safe (it takes each arena's lock in turn) and touches no live
+    // block.
     // Its result (whether memory was released) needs no answer.
     unsafe {
         libc::malloc_trim(0);

@@ -247,14 +247,18 @@ impl Staged {
         Ok(tmp)
     }
 
-    /// Renames every staged file to its final name.
+    /// Renames every staged file to its final name, in staging order. A
+    /// file leaves the pending list only once renamed, so if a rename
+    /// fails, the drop removes the temporary files not yet renamed.
     pub fn commit(mut self) -> Result<Vec<PathBuf>, ArchmeshError> {
         let mut done = Vec::new();
-        for (tmp, fin) in std::mem::take(&mut self.pending) {
-            std::fs::rename(&tmp, &fin).map_err(|source| ArchmeshError::Write {
-                path: fin.clone(),
-                source,
-            })?;
+        let pending = std::mem::take(&mut self.pending);
+        let mut left = pending.into_iter();
+        while let Some((tmp, fin)) = left.next() {
+            if let Err(source) = std::fs::rename(&tmp, &fin) {
+                self.pending = std::iter::once((tmp, fin.clone())).chain(left).collect();
+                return Err(ArchmeshError::Write { path: fin, source });
+            }
             done.push(fin);
         }
         Ok(done)
@@ -683,6 +687,32 @@ mod tests {
         }
         assert_eq!(fields[0].name, "aspect_ratio");
         approx::assert_relative_eq!(fields[0].values[2], 1.0 / 3.0, max_relative = 1e-15);
+    }
+
+    /// A rename that fails part way through the commit (the second file's
+    /// final name is a directory that holds a file) is the run's error,
+    /// and the temporary files not yet renamed are removed.
+    #[test]
+    fn a_failed_rename_leaves_no_temporary_file() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let blocked = dir.path().join("b");
+        std::fs::create_dir(&blocked).expect("dir");
+        std::fs::write(blocked.join("inside"), b"x").expect("file");
+        let mut staged = Staged::new();
+        for name in ["a", "b", "c"] {
+            staged
+                .file(&dir.path().join(name), |w| w.write_all(name.as_bytes()))
+                .expect("staged");
+        }
+        let err = staged.commit().expect_err("b cannot be replaced");
+        assert!(err.to_string().contains('b'), "{err}");
+        let mut left: Vec<String> = std::fs::read_dir(dir.path())
+            .expect("dir")
+            .flatten()
+            .map(|e| e.file_name().to_string_lossy().into_owned())
+            .collect();
+        left.sort();
+        assert_eq!(left, ["a", "b"], "a renamed, b the directory it was");
     }
 
     /// A model whose face list cannot be built (a boundary edge left out)

@@ -112,7 +112,7 @@ pub struct CoreReport {
 pub trait Progress {
     fn stage(&mut self, _name: &'static str) {}
     /// Called once, after the mesh has been handed to the writers' model
-    /// and before the files are written: the stages' work memory is freed,
+    /// and before the mesh files are written: the stages' work memory is freed,
     /// and the writers are about to allocate their own (the face list and
     /// its edge matching). The binary hands the allocator's free pages
     /// back to the system here (the library holds no unsafe code to do it).

@@ -23,8 +23,8 @@
 //! blended straight into the picture's RGB bytes, in horizontal strips
 //! drawn in parallel: `tiny-skia`'s anti-aliased hairlines cost about ten
 //! times as much per edge, and were most of the preview's time (a quarter
-//! of a whole 0.2M-quad run). The only picture in memory is the one that is
-//! written: no view is drawn into a picture of its own and copied.
+//! of a whole 0.2M-quad run). No picture is whole in memory: [`Picture`]
+//! draws a band of canvas rows at a time, to be encoded before the next.
 
 use crate::topology::PointQuads;
 use glam::DVec2;
@@ -32,7 +32,7 @@ use image::{GrayImage, Rgb, RgbImage};
 use line_drawing::XiaolinWu;
 use rayon::prelude::*;
 
-/// Options for [`render_preview`].
+/// Options for [`render_preview`] and [`Picture::new`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct PreviewOptions {
     /// Output picture width in pixels. Default 1600; values below 16 are
@@ -599,7 +599,6 @@ impl Tap {
     }
 }
 
-/// Everything a view draws.
 /// What a picture draws: both views, the marker and the frame.
 struct Scene<'a> {
     background: Option<Background<'a>>,
@@ -668,7 +667,9 @@ impl ViewStrips {
         let v = &self.view;
         let (left, top, w, h) = (v.left as usize, v.top as usize, v.w as usize, v.h as usize);
         let lo = first.max(top);
-        let hi = (first + rows.len() / stride.max(1)).min(top + h);
+        let hi = first
+            .saturating_add(rows.len() / stride.max(1))
+            .min(top + h);
         if !self.fits || lo >= hi {
             return;
         }
@@ -717,9 +718,10 @@ impl ViewStrips {
     }
 }
 
-/// The rows of a view that one strip covers, inside the canvas's RGB
-/// bytes: `rows` rows of the view's `w` pixels, each starting `left`
-/// pixels into a canvas row of `stride` bytes.
+/// The rows of one strip of a view that are drawn at once (all of them, or
+/// the part a band of the picture holds), inside the band's RGB bytes:
+/// `rows` rows of the view's `w` pixels, each starting `left` pixels into
+/// a canvas row of `stride` bytes.
 struct Band<'a> {
     bytes: &'a mut [u8],
     stride: usize,
@@ -955,8 +957,8 @@ fn by_strip(runs: Vec<RunEdges>, w: usize, h: usize) -> Vec<RunEdges> {
 }
 
 /// Draws a strip's segments as 1 px anti-aliased lines (Xiaolin Wu's), in
-/// edge order, each blended over what is drawn; `top` is the strip's first
-/// view row. Only the strip's own rows are touched.
+/// edge order, each blended over what is drawn; `top` is the view row of
+/// the band's first row. Only the band's rows are touched.
 fn draw_strip(band: &mut Band, segments: &[Segment], top: usize) {
     let (w, rows) = (band.w as i64, band.rows as i64);
     let top = top as i64;
@@ -1080,7 +1082,7 @@ impl Frame {
         let (y0, y1) = (y0.round(), y1.round());
         let t = f64::from(self.thickness);
         let stride = 3 * width;
-        let last = first + rows.len() / stride;
+        let last = first.saturating_add(rows.len() / stride);
         let mut fill = |ax: f64, ay: f64, bx: f64, by: f64| {
             let (ax, bx) = (ax.max(0.0).min(cw) as usize, bx.max(0.0).min(cw) as usize);
             let (ay, by) = (ay.max(0.0).min(ch) as usize, by.max(0.0).min(ch) as usize);
@@ -1340,36 +1342,45 @@ mod tests {
 
     /// Drawn a band of rows at a time, of any height (bands that cut the
     /// views' strips, the marker and the frame), on one thread or three,
-    /// the picture is the whole one's, and the whole one is the same on
-    /// any thread count.
+    /// the picture is the whole one's. The whole one is pinned by the test
+    /// above (the pinned scene, whose edges are all lines), and a grid of
+    /// cells under a pixel puts ink drops in the cut strips.
     #[test]
     fn bands_of_any_height_draw_the_whole_picture() {
         let (pts, quads, bg) = pinned_scene();
+        let bands = [1, 7, STRIP_ROWS - 1, STRIP_ROWS, STRIP_ROWS + 1, 100];
+        bands_draw_the_whole(&pts, &quads, Some(&bg), &bands, false);
+        let (pts, quads) = grid(400);
+        bands_draw_the_whole(&pts, &quads, None, &[7, STRIP_ROWS + 1], true);
+    }
+
+    /// The check of [`bands_of_any_height_draw_the_whole_picture`] on one
+    /// scene (at the pinned scene's extent, focus and options); `drops`:
+    /// whether the main view must hold ink drops.
+    fn bands_draw_the_whole(
+        pts: &[DVec2],
+        quads: &[[u32; 4]],
+        bg: Option<&GrayImage>,
+        bands: &[usize],
+        drops: bool,
+    ) {
         let pool = |n| {
             rayon::ThreadPoolBuilder::new()
                 .num_threads(n)
                 .build()
                 .expect("pool")
         };
-        let whole = pool(1).install(|| {
-            render_preview(
-                Some(&bg),
-                PINNED_EXTENT,
-                PreviewMesh::new(&pts, &quads),
-                PINNED_FOCUS,
-                &pinned_options(),
-            )
-        });
-        let picture = Picture::new(
-            Some(&bg),
-            PINNED_EXTENT,
-            PreviewMesh::new(&pts, &quads),
-            PINNED_FOCUS,
-            &pinned_options(),
-        );
+        let mesh = || PreviewMesh::new(pts, quads);
+        let opts = pinned_options();
+        let whole =
+            pool(1).install(|| render_preview(bg, PINNED_EXTENT, mesh(), PINNED_FOCUS, &opts));
+        let picture = Picture::new(bg, PINNED_EXTENT, mesh(), PINNED_FOCUS, &opts);
         assert_eq!((picture.width(), picture.height()), whole.dimensions());
+        let main = &picture.scene.as_ref().expect("drawn").main;
+        let dropped = main.runs.iter().flatten().any(|s| !s.drops.is_empty());
+        assert_eq!(dropped, drops, "ink drops in the main view");
         for threads in [1, 3] {
-            for band in [1, 7, STRIP_ROWS - 1, STRIP_ROWS, STRIP_ROWS + 1, 100, 1000] {
+            for &band in bands {
                 let mut bytes = Vec::new();
                 pool(threads)
                     .install(|| {

@@ -38,8 +38,8 @@ pub struct RunReport {
     pub yplus_sizing: Option<crate::yplus::YplusResult>,
     /// The extension to the ambient domain, if any.
     pub extension: Option<crate::extend::ExtendReport>,
-    /// Each mesh file's size and writer time (report.json and the preview
-    /// are written after this list is made, so they are not in it).
+    /// Each mesh file's size and writer time (the preview, staged before
+    /// them, and report.json, after, are not in it).
     pub writes: Vec<crate::output::FileWrite>,
 }
 
@@ -284,11 +284,13 @@ pub fn run_mesh(s: &RunSettings, progress: &mut dyn Progress) -> Result<RunOutco
     // canvas nor the PNG's bytes are held (3.1 and 1–1.6 MB at 66k quads,
     // beside the mesh; the PNG's bytes were also held through the writes).
     let mut staged = Staged::new();
-    let grey = grey_of(&img);
-    let picture = preview_picture(&drawn, &around, &ring, &grey, s.field.pixel_size);
-    staged.file(&s.out_dir.join("preview.png"), |w| write_png(&picture, w))?;
-    drop(picture);
-    drop(around);
+    {
+        // The grey copy of a colour drawing goes with the picture.
+        let grey = grey_of(&img);
+        let picture = preview_picture(&drawn, &around, &ring, &grey, s.field.pixel_size);
+        drop(around);
+        staged.file(&s.out_dir.join("preview.png"), |w| write_png(&picture, w))?;
+    }
     timings.push(StageTime::since("preview", t));
     drop(img);
     // The boundary edges the patches need: the extension's check finds them,
@@ -525,13 +527,24 @@ fn write_png(
     encoder.set_depth(png::BitDepth::Eight);
     encoder.set_compression(png::Compression::Fast);
     encoder.set_filter(png::Filter::Paeth);
-    let mut writer = encoder.write_header().map_err(std::io::Error::other)?;
-    // Chunks of 1 MiB, not the crate's 4 KiB: fewer IDAT headers.
-    let mut stream = writer
-        .stream_writer_with_size(1 << 20)
-        .map_err(std::io::Error::other)?;
+    let mut writer = encoder.write_header().map_err(io_error)?;
+    // Chunks of 64 KiB, not the crate's 4 KiB: fewer IDAT headers, and a
+    // buffer well below the band's.
+    let mut stream = writer.stream_writer_with_size(1 << 16).map_err(io_error)?;
     picture.in_bands(PREVIEW_BAND_ROWS, |rows| stream.write_all(rows))?;
-    stream.finish().map_err(std::io::Error::other)
+    stream.finish().map_err(io_error)?;
+    // The stream ends the image data; the writer writes the IEND chunk
+    // (its drop would too, but would drop a failure with it).
+    writer.finish().map_err(io_error)
+}
+
+/// The encoder's error as an I/O error, keeping a write's own (a full disk
+/// stays one).
+fn io_error(e: png::EncodingError) -> std::io::Error {
+    match e {
+        png::EncodingError::IoError(io) => io,
+        other => std::io::Error::other(other),
+    }
 }
 
 fn sharpest_wall_point(

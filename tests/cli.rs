@@ -854,8 +854,15 @@ fn final_files(dir: &Path) -> std::collections::BTreeMap<String, Vec<u8>> {
         .collect()
 }
 
+/// A mesh file is being staged: a temporary file other than the preview's
+/// (staged at the preview stage, well before the mesh files).
 fn has_staging_file(dir: &Path) -> bool {
-    files_under(dir).iter().any(|p| is_staging(p))
+    files_under(dir).iter().any(|p| {
+        let preview = p
+            .file_name()
+            .is_some_and(|n| n.to_string_lossy().starts_with(".preview.png."));
+        is_staging(p) && !preview
+    })
 }
 
 #[test]

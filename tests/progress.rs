@@ -37,22 +37,43 @@ fn freed_memory_is_released_once_right_before_the_files() {
         .filter(|&i| calls.0[i] == "release")
         .collect();
     assert_eq!(releases.len(), 1, "one release in {:?}", calls.0);
-    assert_eq!(
-        calls.0.get(releases[0] + 1),
-        Some(&"write"),
-        "{:?}",
-        calls.0
-    );
-    assert!(calls.0.contains(&"preview"), "{:?}", calls.0);
-    // The preview is staged early but committed with the rest, and the
-    // report's writes stay the mesh files'.
+    // The write stage is the last, right after the release, and the
+    // preview's came before it.
+    assert_eq!(releases[0] + 2, calls.0.len(), "{:?}", calls.0);
+    assert_eq!(calls.0.last(), Some(&"write"), "{:?}", calls.0);
+    assert!(calls.0[..releases[0]].contains(&"preview"), "{:?}", calls.0);
+    // The preview is staged early but committed with the rest; the
+    // report's writes are the mesh files', every file but those two.
     let out = tmp.path().join("out");
     assert!(out.join("preview.png").is_file());
-    assert!(outcome.files.iter().any(|f| f.ends_with("preview.png")));
-    assert!(!outcome.report.writes.is_empty());
-    assert!(outcome
+    let written: Vec<&Path> = outcome
         .report
         .writes
         .iter()
-        .all(|w| !w.path.ends_with("preview.png")));
+        .map(|w| w.path.as_path())
+        .collect();
+    let mesh_files: Vec<&Path> = outcome
+        .files
+        .iter()
+        .map(|f| f.as_path())
+        .filter(|f| !f.ends_with("preview.png") && !f.ends_with("report.json"))
+        .collect();
+    assert!(!written.is_empty());
+    assert_eq!(written, mesh_files);
+    assert_eq!(outcome.files.len(), mesh_files.len() + 2);
+    // Nothing is left under a temporary name.
+    let mut dirs = vec![out];
+    while let Some(d) = dirs.pop() {
+        for entry in std::fs::read_dir(&d).unwrap().flatten() {
+            let p = entry.path();
+            assert!(
+                !p.to_string_lossy().ends_with(".tmp"),
+                "{} left",
+                p.display()
+            );
+            if p.is_dir() {
+                dirs.push(p);
+            }
+        }
+    }
 }
