@@ -5,7 +5,9 @@ Usage: validation_extras.py OUT   (OUT = out/validation)
 
 For every run OUT/<case>/<run>/:
   - <case>_<run>_mesh.png: the mesh over the drawing with its zoomed inset at
-    the sharpest wall corner, where the boundary layer shows (paper Fig. 6a/8a);
+    the sharpest wall corner, where the boundary layer shows (paper Fig. 6a/8a),
+    after its preview.png has been read whole by Pillow (a decoder other than
+    the one that wrote it) and found to hold paper, frame and edges;
   - <case>_<run>_histograms.png: the four quality histograms of report.json;
   - with cfd.json (written by run_openfoam_case.py): <case>_<run>_yplus.png,
     the wall y+ along the wall against x with the 30 and 300 lines (Fig. 7),
@@ -77,6 +79,35 @@ def cfd_markdown(case, run, cfd, fig7):
     return lines
 
 
+# The preview's colours (src/preview.rs): paper, the inset's frame.
+PAPER = (255, 255, 255)
+FRAME = (220, 30, 30)
+
+
+def check_preview(png):
+    """The preview read by an independent decoder (Pillow, not the png crate
+    that wrote it): every chunk's CRC and the image data whole, 8-bit RGB,
+    1600 px wide, with paper, the inset's frame and dark edge pixels."""
+    import numpy as np
+    from PIL import Image
+
+    try:
+        with Image.open(png) as im:
+            im.verify()
+        with Image.open(png) as im:
+            im.load()
+            mode, width, height, a = im.mode, im.width, im.height, np.asarray(im)
+    except (OSError, SyntaxError, ValueError) as e:
+        sys.exit(f"{png}: not a readable PNG ({e}); rerun the case")
+    if mode != "RGB" or width != 1600 or height < 16:
+        sys.exit(f"{png}: a {mode} picture of {width} x {height} px, not a 1600 px wide RGB preview")
+    paper = np.any(np.all(a == PAPER, axis=2))
+    frame = np.any(np.all(a == FRAME, axis=2))
+    edges = np.any(a.max(axis=2) < 100)
+    if not (paper and frame and edges):
+        sys.exit(f"{png}: no paper, inset frame or edge pixels; the preview is not drawn")
+
+
 def main():
     out = Path(sys.argv[1])
     report_json = json.loads((out / "report.json").read_text())
@@ -90,6 +121,7 @@ def main():
         for run in case["runs"]:
             d = out / name / run["name"]
             stem = f"{name}_{run['name']}"
+            check_preview(d / "preview.png")
             shutil.copy(d / "preview.png", out / f"{stem}_mesh.png")
             histograms(d / "report.json", out / f"{stem}_histograms.png")
             plots = [f"{stem}_mesh.png", f"{stem}_histograms.png"]
