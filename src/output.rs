@@ -75,7 +75,7 @@ pub fn to_model(
         cell_zone: vec![0; quads.len()],
         cells: quads,
         zones: vec![CellZone {
-            name: "fluid".into(),
+            name: crate::patches::FLUID_ZONE.into(),
         }],
         boundary: patches
             .edges

@@ -4,9 +4,15 @@
 //! per connected run of wall edges (per object) when asked; wall edges next
 //! to a colour-coded patch's pixels take that patch (`patch_colors`).
 
+use crate::error::ArchmeshError;
 use crate::mesh::{QuadMesh, Side};
 use crate::pillow::is_wall_edge;
+use archmesh_writers::names::{is_valid_name, RESERVED_NAMES};
 use archmesh_writers::PatchKind;
+
+/// The name of the mesh's one cell zone. Fluent's zones and patches share
+/// one namespace, so no patch may take it.
+pub const FLUID_ZONE: &str = "fluid";
 
 /// A patch's name and type.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -74,6 +80,102 @@ impl PatchOptions {
         .map(|(s, _)| s)
         .collect()
     }
+}
+
+impl PatchOptions {
+    /// Checks every patch name before any meshing, so that a bad one is
+    /// refused at once with the case key that sets it (the writers' model
+    /// checks again, but only after the whole mesh is made, and cannot name
+    /// the key). Two entries may share a name (their faces make one patch)
+    /// only with the same type: otherwise one side would silently take the
+    /// other's type, e.g. a symmetry top turned into a wall.
+    pub fn check_names(&self) -> Result<(), ArchmeshError> {
+        if self.walls_per_object {
+            // Not in `named`, but it starts every per-object name.
+            check_name("patches.wall", &self.wall.name)?;
+        }
+        let named = self.named();
+        for (k, (key, spec)) in named.iter().enumerate() {
+            check_name(key, &spec.name)?;
+            let clash = named[..k]
+                .iter()
+                .find(|(_, s)| s.name == spec.name && s.kind != spec.kind);
+            if let Some((first, s)) = clash {
+                return Err(ArchmeshError::Option {
+                    key: format!("{key}.name"),
+                    why: format!(
+                        "{:?} is also {first}'s name, whose type is {}, not {}; give the two patches different names or the same type",
+                        spec.name,
+                        kind_word(s.kind),
+                        kind_word(spec.kind)
+                    ),
+                });
+            }
+            if self.walls_per_object && is_per_object_name(&spec.name, &self.wall.name) {
+                return Err(ArchmeshError::Option {
+                    key: format!("{key}.name"),
+                    why: format!(
+                        "{:?} is the name of one of the per-object wall patches ({w}_1, {w}_2, …); choose another",
+                        spec.name,
+                        w = self.wall.name
+                    ),
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// The named patches with their case keys, in the order patch ids are
+    /// made. With `walls_per_object` the wall's own name names no patch
+    /// (its runs are `<wall>_1`, …), so it is left out.
+    fn named(&self) -> Vec<(String, &PatchSpec)> {
+        let mut named: Vec<(String, &PatchSpec)> = vec![
+            ("patches.left".into(), &self.left),
+            ("patches.right".into(), &self.right),
+            ("patches.bottom".into(), &self.bottom),
+            ("patches.top".into(), &self.top),
+        ];
+        if !self.walls_per_object {
+            named.push(("patches.wall".into(), &self.wall));
+        }
+        named.extend(
+            self.by_color
+                .iter()
+                .enumerate()
+                .map(|(k, c)| (format!("patches.by_color[{k}]"), &c.patch)),
+        );
+        named
+    }
+}
+
+/// A name the writers will take: an identifier, none of theirs.
+fn check_name(key: &str, name: &str) -> Result<(), ArchmeshError> {
+    let why = if !is_valid_name(name) {
+        format!("{name:?} is not a valid patch name; use an ASCII letter or '_' first, then letters, digits, '_', '-' or '.'")
+    } else if RESERVED_NAMES.contains(&name) || name == FLUID_ZONE {
+        format!("{name:?} is a name the writers use themselves; choose another")
+    } else {
+        return Ok(());
+    };
+    Err(ArchmeshError::Option {
+        key: format!("{key}.name"),
+        why,
+    })
+}
+
+/// A patch type as the case file spells it (its serde name).
+fn kind_word(kind: PatchKind) -> String {
+    match serde_json::to_value(kind) {
+        Ok(serde_json::Value::String(w)) => w,
+        _ => format!("{kind:?}"),
+    }
+}
+
+/// True for `<wall>_<digits>`, a name `walls_per_object` makes.
+fn is_per_object_name(name: &str, wall: &str) -> bool {
+    name.strip_prefix(wall)
+        .and_then(|rest| rest.strip_prefix('_'))
+        .is_some_and(|n| !n.is_empty() && n.bytes().all(|b| b.is_ascii_digit()))
 }
 
 /// The patch of each boundary edge.
@@ -266,4 +368,84 @@ fn wall_runs(mesh: &QuadMesh, edges: &[[u32; 2]]) -> Vec<u32> {
     run.iter()
         .map(|&r| if r == u32::MAX { 0 } else { rank[r as usize] })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn refusal(opts: &PatchOptions) -> String {
+        opts.check_names().unwrap_err().to_string()
+    }
+
+    #[test]
+    fn the_defaults_pass() {
+        PatchOptions::default().check_names().unwrap();
+    }
+
+    #[test]
+    fn a_shared_name_needs_a_shared_type() {
+        let mut opts = PatchOptions {
+            right: PatchSpec::new("inlet", PatchKind::PressureOutlet),
+            ..PatchOptions::default()
+        };
+        let e = refusal(&opts);
+        assert!(e.starts_with("option `patches.right.name`: \"inlet\" is also patches.left's name, whose type is velocity-inlet, not pressure-outlet"), "{e}");
+        opts.right.kind = PatchKind::VelocityInlet;
+        opts.check_names().unwrap();
+    }
+
+    #[test]
+    fn a_colour_patch_clashing_with_the_wall_is_named() {
+        let mut opts = PatchOptions::default();
+        opts.by_color.push(crate::patch_colors::ColorPatch {
+            color: [255, 0, 0],
+            tolerance: 40.0,
+            patch: PatchSpec::new("wall", PatchKind::VelocityInlet),
+        });
+        let e = refusal(&opts);
+        assert!(e.contains("`patches.by_color[0].name`"), "{e}");
+        assert!(e.contains("patches.wall's name"), "{e}");
+    }
+
+    #[test]
+    fn names_the_writers_refuse_are_refused_first() {
+        for bad in [
+            "",
+            "9lives",
+            "a b",
+            "x(y)",
+            "zone",
+            "frontAndBack",
+            FLUID_ZONE,
+        ] {
+            let opts = PatchOptions {
+                top: PatchSpec::new(bad, PatchKind::Symmetry),
+                ..PatchOptions::default()
+            };
+            let e = refusal(&opts);
+            assert!(e.starts_with("option `patches.top.name`"), "{bad:?}: {e}");
+        }
+    }
+
+    #[test]
+    fn per_object_wall_names_are_kept_free() {
+        let mut opts = PatchOptions {
+            walls_per_object: true,
+            ..PatchOptions::default()
+        };
+        // The wall's own name names no patch then: a side may take it.
+        opts.top = PatchSpec::new("wall", PatchKind::Symmetry);
+        opts.check_names().unwrap();
+        opts.top = PatchSpec::new("wall_12", PatchKind::Symmetry);
+        assert!(refusal(&opts).contains("per-object wall patches (wall_1, wall_2"));
+        opts.wall.name = "my wall".into();
+        assert!(refusal(&opts).starts_with("option `patches.wall.name`"));
+        opts.wall.name = "wall".into();
+        assert!(refusal(&opts).contains("per-object wall patches (wall_1, wall_2"));
+        for free in ["wall_", "wall_1a", "walls_1"] {
+            opts.top = PatchSpec::new(free, PatchKind::Symmetry);
+            opts.check_names().unwrap();
+        }
+    }
 }

@@ -152,6 +152,7 @@ pub fn resolve(
         walls_per_object: p.walls_per_object.unwrap_or(d.walls_per_object),
         by_color: color_patches(p.by_color.as_deref().unwrap_or_default())?,
     };
+    patches.check_names()?;
     let mut output = output_options(&case.output, &o)?;
     if o.openfoam_case || case.output.openfoam_case.unwrap_or(false) {
         if !output.foam {
@@ -452,12 +453,6 @@ fn color_patches(
                 return Err(ArchmeshError::Option {
                     key: format!("patches.by_color[{k}].tolerance"),
                     why: format!("{tolerance} must be an RGB distance between 0 and 442"),
-                });
-            }
-            if c.name.trim().is_empty() {
-                return Err(ArchmeshError::Option {
-                    key: format!("patches.by_color[{k}].name"),
-                    why: "is empty; give the patch a name".into(),
                 });
             }
             Ok(ColorPatch {

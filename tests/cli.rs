@@ -201,6 +201,18 @@ fn bad_values_are_named() {
     );
 }
 
+/// Writes `text` to `case`, then [`assert_refused`] on meshing it into `out`.
+fn assert_case_refused(case: &Path, text: &str, out: &Path, needle: &str) {
+    std::fs::write(case, text).unwrap();
+    let args = [
+        "mesh",
+        case.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    assert_refused(&args, out, needle);
+}
+
 #[test]
 fn case_file_errors_name_the_key() {
     let tmp = scratch("case");
@@ -208,16 +220,7 @@ fn case_file_errors_name_the_key() {
     box_png(d);
     let out = d.join("out");
     let case = d.join("case.toml");
-    let refused = |text: &str, needle: &str| {
-        std::fs::write(&case, text).unwrap();
-        let args = [
-            "mesh",
-            case.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ];
-        assert_refused(&args, &out, needle);
-    };
+    let refused = |text: &str, needle: &str| assert_case_refused(&case, text, &out, needle);
     refused(
         &format!("{BOX_CASE_LINES}[mesh]\nrefine_levles = 2\n"),
         "refine_levles",
@@ -227,6 +230,57 @@ fn case_file_errors_name_the_key() {
         "retry_below_quality",
     );
     refused("image = \"box.png\"\npixel_size = \"big\"\n", "line 2");
+}
+
+/// Patch names are refused before any meshing, with the key that sets
+/// them; two sides may share a name only with the same type (the second
+/// side took the first one's type before: a symmetry top became a wall).
+#[test]
+fn patch_names_are_checked_before_meshing() {
+    let tmp = scratch("patch-names");
+    let d = tmp.path();
+    box_png(d);
+    let out = d.join("out");
+    let case = d.join("case.toml");
+    let refused = |patches: &str, needle: &str| {
+        let text = format!("{BOX_CASE_LINES}[patches]\n{patches}");
+        assert_case_refused(&case, &text, &out, needle);
+    };
+    refused(
+        "bottom = { name = \"ground\", type = \"wall\" }\ntop = { name = \"ground\", type = \"symmetry\" }\n",
+        "option `patches.top.name`: \"ground\" is also patches.bottom's name, whose type is wall, not symmetry",
+    );
+    refused(
+        "left = { name = \"my inlet\", type = \"velocity-inlet\" }\n",
+        "option `patches.left.name`: \"my inlet\" is not a valid patch name",
+    );
+    refused(
+        "wall = { name = \"fluid\", type = \"wall\" }\n",
+        "option `patches.wall.name`: \"fluid\" is a name the writers use",
+    );
+    refused(
+        "walls_per_object = true\ntop = { name = \"wall_2\", type = \"symmetry\" }\n",
+        "option `patches.top.name`: \"wall_2\" is the name of one of the per-object wall patches",
+    );
+    // The same name and type: one patch of both sides' faces.
+    std::fs::write(
+        &case,
+        format!("{BOX_CASE_LINES}[patches]\nleft = {{ name = \"sides\", type = \"symmetry\" }}\nright = {{ name = \"sides\", type = \"symmetry\" }}\n"),
+    )
+    .unwrap();
+    let (code, err) = mesh_case(&case, &out, &["--formats", "vtu"]);
+    assert_eq!(code, 0, "{err}");
+    let names: Vec<String> = report_in(&out)["patches"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p["name"].as_str().unwrap().to_string())
+        .collect();
+    assert_eq!(
+        names.iter().filter(|n| *n == "sides").count(),
+        1,
+        "{names:?}"
+    );
 }
 
 #[test]
