@@ -78,6 +78,10 @@ pub struct SideExtension {
     pub first: f64,
     /// Ratio of consecutive layer thicknesses.
     pub ratio: f64,
+    /// The thickness the layers stop growing at, m, when the graded ones
+    /// would pass it (see [`capped`]); absent when they do not.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub capped_at: Option<f64>,
 }
 
 /// Diagnostics of stage 7.
@@ -234,6 +238,39 @@ pub fn grading(first: f64, distance: f64, max_ratio: f64) -> (Vec<f64>, f64, f64
     (d, first, r)
 }
 
+/// The longest a side block's cell may be against the thinnest row (or
+/// column) it carries out from the frame. The rows beside ground layers
+/// are a first-layer height thick (millimetres), and a block graded out to
+/// 15H would make cells of 10⁴ times that, past `checkMesh`'s aspect-ratio
+/// limit of 1000; cells of the frame's own size are never near it.
+pub const MAX_BLOCK_ASPECT: f64 = 500.0;
+
+/// `offsets` (cumulative, from [`grading`]) with no layer thicker than
+/// `cap`: the graded layers up to the first one that would be, then the
+/// rest of the distance in equal layers of at most `cap`. Unchanged, with
+/// None, when no layer passes it.
+pub fn capped(offsets: Vec<f64>, cap: f64) -> (Vec<f64>, Option<f64>) {
+    let thickness = |k: usize| offsets[k] - if k == 0 { 0.0 } else { offsets[k - 1] };
+    let Some(first_thick) = (0..offsets.len()).find(|&k| thickness(k) > cap) else {
+        return (offsets, None);
+    };
+    let distance = offsets.last().copied().unwrap_or(0.0);
+    let start = if first_thick == 0 {
+        0.0
+    } else {
+        offsets[first_thick - 1]
+    };
+    let n = ((distance - start) / cap).ceil().max(1.0) as usize;
+    let h = (distance - start) / n as f64;
+    let mut out = offsets[..first_thick].to_vec();
+    out.extend((1..=n).map(|i| start + h * i as f64));
+    // The last offset is the extent itself, not a rounding of it.
+    if let Some(last) = out.last_mut() {
+        *last = distance;
+    }
+    (out, Some(cap))
+}
+
 /// More layers than this on a side is a typo in the extents.
 const MAX_LAYERS: usize = 10_000;
 
@@ -337,12 +374,25 @@ pub fn extend_owned_with(
         let chain = side_chain(&mesh, ring, side)?;
         let first = mean_edge(&mesh, &chain);
         let (offsets, first, ratio) = grading(first, distance, opts.max_ratio);
+        let cap = MAX_BLOCK_ASPECT * shortest_edge(&mesh, &chain);
+        let (offsets, capped_at) = capped(offsets, cap);
+        if offsets.len() > MAX_LAYERS {
+            return Err(ArchmeshError::Option {
+                key: format!("extension.{}", extent_key(side)),
+                why: format!(
+                    "the frame's thinnest row on the {side:?} side is {:.3e} m, so keeping its cells within {MAX_BLOCK_ASPECT} times that out to {distance:.1} m takes {} layers, more than {MAX_LAYERS}; shorten the extent or thicken the first layer",
+                    cap / MAX_BLOCK_ASPECT,
+                    offsets.len()
+                ),
+            });
+        }
         sides.push(SideExtension {
             side,
             distance,
             layers: offsets.len(),
             first,
             ratio,
+            capped_at,
         });
         blocks[k] = Some(SideBlock { chain, offsets });
     }
@@ -402,6 +452,13 @@ fn check(opts: &ExtendOptions) -> Result<(), ArchmeshError> {
         }
     }
     Ok(())
+}
+
+fn shortest_edge(mesh: &QuadMesh, chain: &[u32]) -> f64 {
+    chain
+        .windows(2)
+        .map(|w| mesh.points[w[0] as usize].distance(mesh.points[w[1] as usize]))
+        .fold(f64::INFINITY, f64::min)
 }
 
 fn mean_edge(mesh: &QuadMesh, chain: &[u32]) -> f64 {

@@ -3,7 +3,7 @@
 //! whole, refusals, and random shapes staying valid.
 mod common;
 
-use archmesh::extend::{extend, grading, ExtendOptions, Extent};
+use archmesh::extend::{capped, extend, grading, ExtendOptions, Extent, MAX_BLOCK_ASPECT};
 use archmesh::mesh::Side;
 use archmesh::patches::{assign, PatchOptions};
 use archmesh::pipeline::{mesh_field, CoreOptions};
@@ -30,6 +30,73 @@ fn grading_reaches_the_distance_with_a_ratio_under_the_cap() {
     let (d, first, r) = grading(1.0, 1.5, 1.2);
     assert_eq!((d.len(), r), (2, 1.0));
     approx::assert_relative_eq!(first, 0.75);
+}
+
+#[test]
+fn capped_layers_stop_growing_and_still_end_at_the_distance() {
+    // first 1 m to 100 m: 15 layers at r < 1.2, the last ones over 10 m.
+    let (d, _, r) = grading(1.0, 100.0, 1.2);
+    assert!(d.windows(2).any(|w| w[1] - w[0] > 10.0));
+    let (c, at) = capped(d.clone(), 10.0);
+    assert_eq!(at, Some(10.0));
+    assert_eq!(*c.last().unwrap(), 100.0);
+    let t: Vec<f64> = std::iter::once(c[0])
+        .chain(c.windows(2).map(|w| w[1] - w[0]))
+        .collect();
+    // The graded layers under the cap are kept as they were, the rest of
+    // the distance is split evenly, each layer at most the cap.
+    let kept = t
+        .iter()
+        .take_while(|&&h| h < 10.0 * (1.0 - 1e-9) / r)
+        .count();
+    assert_eq!(&c[..kept], &d[..kept]);
+    let tail = &t[kept + 1..];
+    for h in &t {
+        assert!(*h <= 10.0 * (1.0 + 1e-12), "{t:?}");
+    }
+    for w in tail.windows(2) {
+        approx::assert_relative_eq!(w[0], w[1], max_relative = 1e-9);
+    }
+    // Hand count: the graded part ends at the first layer over 10 m, the
+    // rest ((100 − that start) / 10, rounded up) in equal layers.
+    let first_over = (0..d.len())
+        .find(|&k| d[k] - if k == 0 { 0.0 } else { d[k - 1] } > 10.0)
+        .unwrap();
+    let start = d[first_over - 1];
+    assert_eq!(
+        c.len(),
+        first_over + ((100.0 - start) / 10.0).ceil() as usize
+    );
+    // A cap no layer reaches changes nothing.
+    assert_eq!(capped(d.clone(), 1e3), (d, None));
+}
+
+/// The block's cells against the thinnest frame row they continue: a
+/// graded block out to 15H made cells of 1149 times their row's height at
+/// a 0.1 m Reichstag, past checkMesh's limit of 1000. Here 3 km
+/// downstream of a 40 m drawing, so that the cap must bite.
+#[test]
+fn block_cells_stay_within_the_aspect_cap() {
+    let core = block_core();
+    let opts = ExtendOptions {
+        downstream: Extent::Metres(3000.0),
+        ..ExtendOptions::default()
+    };
+    let (mesh, report) = extend(&core, &opts, &[Side::Bottom]).expect("extended");
+    mesh.sanity_check().expect("valid");
+    assert!(
+        report.sides.iter().any(|s| s.capped_at.is_some()),
+        "{report:?}"
+    );
+    for q in core.quads.len()..mesh.quads.len() {
+        let p = mesh.corners(q);
+        let (a, b) = (p[0].distance(p[1]), p[1].distance(p[2]));
+        let aspect = a.max(b) / a.min(b);
+        assert!(
+            aspect <= MAX_BLOCK_ASPECT * (1.0 + 1e-9),
+            "quad {q}: {aspect}"
+        );
+    }
 }
 
 fn block_core() -> archmesh::mesh::QuadMesh {
