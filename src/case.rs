@@ -112,6 +112,9 @@ pub struct LayerTable {
     pub correlation: Option<String>,
     /// The paper's mode: [steps, step size] per layer, the first at the wall.
     pub paper_steps: Option<Vec<(u32, f64)>>,
+    /// Layers on the frame sides whose patch is a wall (the ground) too.
+    /// Default false.
+    pub frame_walls: Option<bool>,
 }
 
 #[derive(Debug, Clone, Default, PartialEq, serde::Deserialize)]

@@ -165,6 +165,9 @@ pub struct MeshArgs {
     /// that many smoothing steps moving points SIZE of the way (0–1).
     #[arg(long, value_delimiter = ',', value_parser = parse_paper_step)]
     pub paper_steps: Option<Vec<PaperStep>>,
+    /// Boundary layers on the frame sides whose patch is a wall (the ground) too, not only on the solids.
+    #[arg(long)]
+    pub frame_wall_layers: bool,
     /// Write a runnable OpenFOAM case (fields, properties, solver settings from the case's [openfoam] table).
     #[arg(long)]
     pub openfoam_case: bool,
@@ -203,6 +206,7 @@ impl MeshArgs {
             layers: self.layers,
             growth: self.growth,
             paper_steps: self.paper_steps,
+            frame_wall_layers: self.frame_wall_layers,
             openfoam_case: self.openfoam_case,
             extend: self.extend,
             no_extend: self.no_extend,

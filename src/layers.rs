@@ -10,7 +10,7 @@
 
 use crate::mesh::QuadMesh;
 use crate::pillow::{
-    is_wall_edge, pillow, wall_offsets, with_corner_blocks, with_leaning_neighbours, WallOffsets,
+    pillow, wall_offsets_with, with_corner_blocks, with_leaning_neighbours, WallOffsets,
 };
 use crate::quality::{paper_stats, skew_within, PaperStats, PerCell};
 use crate::room::{make_room, WallSegment};
@@ -37,6 +37,11 @@ pub struct LayerOptions {
     /// `growth` are then unused and `first_height` is only the report's
     /// target. Empty (the default): the direct mode.
     pub paper_steps: Vec<crate::paper_layers::PaperStep>,
+    /// Frame sides that take layers as the solids' walls do (a bit set of
+    /// `Side` bits; the settings set those whose patch is a wall, the
+    /// ground, when `boundary_layer.frame_walls` is on). Default 0: the
+    /// layers grow on the solids' contours only. Direct mode only.
+    pub frame_walls: u8,
 }
 
 impl Default for LayerOptions {
@@ -47,6 +52,7 @@ impl Default for LayerOptions {
             growth: 1.2,
             smoothing_iterations: 10,
             paper_steps: Vec::new(),
+            frame_walls: 0,
         }
     }
 }
@@ -180,7 +186,7 @@ fn insert(
     let offsets = with_corner_blocks(
         mesh,
         &topo.ring,
-        wall_offsets(mesh, &topo.ring),
+        wall_offsets_with(mesh, &topo.ring, opts.frame_walls),
         BLOCK_MAX_OFF_SQUARE_DEG,
     );
     let offsets = with_leaning_neighbours(mesh, &topo.ring, offsets, LEAN_MAX_TURN_DEG);
@@ -448,7 +454,7 @@ fn make_room_for_stack(
     let walls: Vec<WallSegment> = topo
         .ring
         .edges()
-        .filter(|&[a, b]| is_wall_edge(&core.tags, a, b))
+        .filter(|&[a, b]| offsets.is_layer_edge(&core.tags, a, b))
         .filter(|&[a, b]| outer[a as usize] != u32::MAX && outer[b as usize] != u32::MAX)
         .map(|[a, b]| WallSegment {
             a: core.points[a as usize],

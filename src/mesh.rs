@@ -17,7 +17,7 @@ pub enum Side {
 
 impl Side {
     pub const ALL: [Side; 4] = [Side::Left, Side::Right, Side::Bottom, Side::Top];
-    pub(crate) fn bit(self) -> u8 {
+    pub fn bit(self) -> u8 {
         match self {
             Side::Left => 1,
             Side::Right => 2,

@@ -26,6 +26,13 @@ pub fn is_wall_edge(tags: &[PointTag], a: u32, b: u32) -> bool {
     tags[a as usize].frame & tags[b as usize].frame == 0
 }
 
+/// A boundary edge takes layers if it lies on a wall, or on one of the
+/// frame sides in `frame_walls` (a bit set of `Side` bits).
+pub fn is_layer_edge(tags: &[PointTag], a: u32, b: u32, frame_walls: u8) -> bool {
+    let shared = tags[a as usize].frame & tags[b as usize].frame;
+    shared == 0 || shared & frame_walls != 0
+}
+
 /// Left normal of a→b (into the fluid for a counter-clockwise boundary).
 pub fn left_normal(a: DVec2, b: DVec2) -> DVec2 {
     (b - a).perp().normalize_or_zero()
@@ -58,17 +65,29 @@ pub struct WallOffsets {
     slot: Vec<u32>,
     /// The wall points' offsets, ascending by point.
     list: Vec<(u32, Offset)>,
+    /// The frame sides that take layers too (`Side` bits; 0: none).
+    frame_walls: u8,
 }
 
 const NO_SLOT: u32 = u32::MAX;
 
 impl WallOffsets {
-    fn from_sorted(points: usize, list: Vec<(u32, Offset)>) -> Self {
+    fn from_sorted(points: usize, list: Vec<(u32, Offset)>, frame_walls: u8) -> Self {
         let mut slot = vec![NO_SLOT; points];
         for (k, (v, _)) in list.iter().enumerate() {
             slot[*v as usize] = k as u32;
         }
-        WallOffsets { slot, list }
+        WallOffsets {
+            slot,
+            list,
+            frame_walls,
+        }
+    }
+
+    /// Boundary edge a → b takes layers ([`is_layer_edge`] with these
+    /// offsets' frame sides).
+    pub fn is_layer_edge(&self, tags: &[PointTag], a: u32, b: u32) -> bool {
+        is_layer_edge(tags, a, b, self.frame_walls)
     }
 
     /// The offset of point v, if it stands on a wall edge.
@@ -102,6 +121,14 @@ impl WallOffsets {
 
 /// Offsets for all points on wall edges.
 pub fn wall_offsets(mesh: &QuadMesh, ring: &BoundaryRing) -> WallOffsets {
+    wall_offsets_with(mesh, ring, 0)
+}
+
+/// Offsets for all points on the edges that take layers: the walls and
+/// the frame sides in `frame_walls` (`Side` bits). Where a layered frame
+/// side meets one without layers the point is a foot: its duplicates
+/// slide along the side without layers, as a wall's foot does.
+pub fn wall_offsets_with(mesh: &QuadMesh, ring: &BoundaryRing, frame_walls: u8) -> WallOffsets {
     let tags = &mesh.tags;
     // Every wall point has a boundary edge: walk the edges, not the points.
     let mut on_boundary: Vec<u32> = ring.edges().map(|[a, _]| a).collect();
@@ -111,7 +138,10 @@ pub fn wall_offsets(mesh: &QuadMesh, ring: &BoundaryRing) -> WallOffsets {
         .into_iter()
         .filter_map(|v| {
             let (p, w) = (ring.prev[v as usize], ring.next[v as usize]);
-            let (in_wall, out_wall) = (is_wall_edge(tags, p, v), is_wall_edge(tags, v, w));
+            let (in_wall, out_wall) = (
+                is_layer_edge(tags, p, v, frame_walls),
+                is_layer_edge(tags, v, w, frame_walls),
+            );
             let pos = |i: u32| mesh.points[i as usize];
             match (in_wall, out_wall) {
                 (false, false) => None,
@@ -134,7 +164,7 @@ pub fn wall_offsets(mesh: &QuadMesh, ring: &BoundaryRing) -> WallOffsets {
             .map(|o| (v, o))
         })
         .collect();
-    WallOffsets::from_sorted(mesh.points.len(), list)
+    WallOffsets::from_sorted(mesh.points.len(), list, frame_walls)
 }
 
 fn foot_offset(mesh: &QuadMesh, v: u32, along: u32) -> Offset {
@@ -303,7 +333,7 @@ pub fn pillow(
     };
     let wall_edges = ring
         .edges()
-        .filter(|&[a, b]| is_wall_edge(&mesh.tags, a, b))
+        .filter(|&[a, b]| offsets.is_layer_edge(&mesh.tags, a, b))
         .count();
     let new_quads = (wall_edges + blocks.len() * n_layers) * n_layers;
     let mut quads = Vec::with_capacity(mesh.quads.len() + new_quads);
@@ -328,7 +358,7 @@ pub fn pillow(
         }
     };
     for [a, b] in ring.edges() {
-        if !is_wall_edge(&mesh.tags, a, b) {
+        if !offsets.is_layer_edge(&mesh.tags, a, b) {
             continue;
         }
         // The edge's ends inside a block stand on the block's outer column.
@@ -533,6 +563,18 @@ fn corner_blocks(
             let at = squeezed(distances, scale[v]);
             let coord = |k: usize| if k == 0 { 0.0 } else { at[k - 1] / sin };
             let base = pos(v as u32);
+            // A block's points on its walls lie on the corner's wall edges:
+            // on a contour (a wall point) or on a layered frame side.
+            let on_edge = |o: u32| match mesh.tags[o as usize].frame & mesh.tags[v].frame {
+                0 => PointTag {
+                    frame: 0,
+                    wall: true,
+                },
+                side => PointTag {
+                    frame: side,
+                    wall: false,
+                },
+            };
             let mut points = Vec::with_capacity((n + 1) * (n + 1));
             let mut tags = Vec::with_capacity((n + 1) * (n + 1));
             for i in 0..=n {
@@ -540,13 +582,10 @@ fn corner_blocks(
                     // Distance from the incoming wall runs along the
                     // outgoing one, and the other way round.
                     points.push(base + to_p * coord(i) + to_w * coord(j));
-                    tags.push(if (i == 0) != (j == 0) {
-                        PointTag {
-                            frame: 0,
-                            wall: true,
-                        }
-                    } else {
-                        PointTag::INTERIOR
+                    tags.push(match (i, j) {
+                        (_, 0) => on_edge(p),
+                        (0, _) => on_edge(w),
+                        _ => PointTag::INTERIOR,
                     });
                 }
             }

@@ -547,7 +547,7 @@ fn build(
     // Without refinement the quads stay the untangled ones: keep their
     // maps for the smoothing (and drop them before a refinement).
     let known = (levels == 0).then_some(untangled_topo);
-    let (mesh, refine_res) = refine(mesh, levels);
+    let (mesh, refine_res) = refine(mesh, levels, opts.refine.frame_walls);
     timed("refine", t);
     check(opts, "refine", &mesh)?;
 
@@ -582,7 +582,7 @@ fn refuse_oversized(
 ) -> Result<(), ArchmeshError> {
     let cell_px = grid.h;
     let levels = levels_for(&opts.refine, cell_px * field.pixel_size);
-    let estimate = crate::estimate::estimate_cells(grid, levels);
+    let estimate = crate::estimate::estimate_cells(grid, levels, opts.refine.frame_walls);
     if estimate <= opts.max_cells {
         return Ok(());
     }

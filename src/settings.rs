@@ -55,6 +55,9 @@ pub struct Overrides {
     pub growth: Option<f64>,
     /// The paper's layer mode (replaces the case's `paper_steps`).
     pub paper_steps: Option<Vec<crate::paper_layers::PaperStep>>,
+    /// Layers on the frame's wall sides too (sets the case's
+    /// `boundary_layer.frame_walls`).
+    pub frame_wall_layers: bool,
     /// Write the runnable OpenFOAM case.
     pub openfoam_case: bool,
     pub max_cells: Option<u64>,
@@ -166,7 +169,17 @@ pub fn resolve(
             case.boundary_layer.as_ref(),
         )?);
     }
-    let (layers, yplus) = layer_options(case.boundary_layer.as_ref(), &o)?;
+    let (mut layers, yplus) = layer_options(case.boundary_layer.as_ref(), &o)?;
+    let frame_walls = o.frame_wall_layers
+        || case
+            .boundary_layer
+            .as_ref()
+            .and_then(|t| t.frame_walls)
+            .unwrap_or(false);
+    if frame_walls {
+        layers.frame_walls = frame_wall_bits(&layers, &patches)?;
+        core.refine.frame_walls = layers.frame_walls;
+    }
     if sweeps.is_none() && !layers.paper_steps.is_empty() {
         // The paper's layer mode keeps the core its Table 1 bounds were
         // checked on: its worst cells swing with the smallest change of the
@@ -362,6 +375,31 @@ fn layer_options(
         });
     }
     Ok((opts, sizing))
+}
+
+/// The `Side` bits of the frame sides whose patch is a wall, for
+/// `boundary_layer.frame_walls`; an error if there are none or if the
+/// layers cannot take them.
+fn frame_wall_bits(layers: &LayerOptions, patches: &PatchOptions) -> Result<u8, ArchmeshError> {
+    let bad = |why: &str| {
+        Err(ArchmeshError::Option {
+            key: "boundary_layer.frame_walls".into(),
+            why: why.into(),
+        })
+    };
+    if layers.first_height.is_none() {
+        return bad("needs boundary layers: give a first height or a y+ target");
+    }
+    if !layers.paper_steps.is_empty() {
+        return bad(
+            "is for the direct mode; the paper's mode (paper_steps) layers the solids only",
+        );
+    }
+    let sides = patches.wall_sides();
+    if sides.is_empty() {
+        return bad("no frame side's patch is a wall; give the ground side the type wall");
+    }
+    Ok(sides.iter().fold(0, |bits, s| bits | s.bit()))
 }
 
 fn yplus_input(t: &crate::case::LayerTable, yplus: f64) -> Result<YplusInput, ArchmeshError> {

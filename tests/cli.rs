@@ -424,6 +424,63 @@ fn yplus_reproduces_the_worked_example() {
     );
 }
 
+/// `boundary_layer.frame_walls` (and `--frame-wall-layers`): refused
+/// without layers, in the paper's mode and with no wall side; on, the
+/// ground's faces all stand under first-layer cells of the target height.
+#[test]
+fn frame_wall_layers_are_checked_and_layer_the_ground() {
+    let tmp = scratch("frame-walls");
+    let d = tmp.path();
+    let out = d.join("out");
+    let case = d.join("case.toml");
+    box_png(d);
+    let needle = "option `boundary_layer.frame_walls`";
+    assert_case_refused(
+        &case,
+        &format!("{BOX_CASE_LINES}[boundary_layer]\nframe_walls = true\n"),
+        &out,
+        needle,
+    );
+    assert_case_refused(
+        &case,
+        &format!("{BOX_CASE_LINES}[boundary_layer]\nframe_walls = true\npaper_steps = [[100, 0.01]]\nfirst_height = 0.01\n"),
+        &out,
+        needle,
+    );
+    assert_case_refused(
+        &case,
+        &format!("{BOX_CASE_LINES}[patches]\nbottom = {{ name = \"floor\", type = \"symmetry\" }}\n[boundary_layer]\nfirst_height = 0.01\nlayers = 3\nframe_walls = true\n"),
+        &out,
+        needle,
+    );
+    let layered = |flag: &[&str]| {
+        let text = format!("{BOX_CASE_LINES}[boundary_layer]\nfirst_height = 0.01\nlayers = 3\n");
+        std::fs::write(&case, text).unwrap();
+        let mut extra = vec!["--formats", "vtu"];
+        extra.extend_from_slice(flag);
+        let (code, err) = mesh_case(&case, &out, &extra);
+        assert_eq!(code, 0, "{err}");
+        report_in(&out)
+    };
+    let plain = layered(&[]);
+    let grounded = layered(&["--frame-wall-layers"]);
+    let cells = |r: &serde_json::Value| r["boundary_layer"]["cells"].as_u64().unwrap();
+    let ground_faces = grounded["patches"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|p| p["name"] == "ground")
+        .and_then(|p| p["faces"].as_u64())
+        .unwrap();
+    // Three layers over (at least) every ground face.
+    assert!(
+        cells(&grounded) >= cells(&plain) + 3 * (ground_faces - 2),
+        "{grounded}"
+    );
+    let first = &grounded["boundary_layer"]["first_height"];
+    assert!(first["within_5pct"].as_f64().unwrap() > 0.95, "{first}");
+}
+
 #[test]
 fn layer_options_are_checked() {
     let tmp = scratch("layers");

@@ -82,6 +82,84 @@ fn a_block_gets_its_first_height_on_the_straight_walls() {
     assert!(per_layer[3] > 0);
 }
 
+/// With `frame_walls` the ground takes the layers too: every ground face
+/// under a first-layer cell of the target height, the block's feet turned
+/// into concave corners, and the ground's stack carried up the side
+/// frames at the layer heights (where the extension continues it).
+#[test]
+fn the_ground_takes_layers_when_asked() {
+    use archmesh::mesh::Side;
+    let field = common::block_with_dome(400, 200);
+    let (core, _, _) = mesh_field(field, &CoreOptions::default(), &mut ()).expect("core");
+    let opts = |frame_walls: u8| LayerOptions {
+        first_height: Some(0.004),
+        layers: 4,
+        growth: 1.2,
+        frame_walls,
+        ..Default::default()
+    };
+    let on_ground = |l: &Layered| -> Vec<(u32, u32)> {
+        l.mesh
+            .boundary_edges()
+            .iter()
+            .filter(|e| {
+                e.nodes
+                    .iter()
+                    .all(|&v| l.mesh.tags[v as usize].on_side(Side::Bottom))
+            })
+            .map(|e| (e.quad, l.layer[e.quad as usize]))
+            .collect()
+    };
+    let plain = add_layers(&core, 0.004, &opts(0)).expect("layers fit");
+    // By default only the solids' stacks at the block's two feet lie on
+    // the ground (they slide along it), one face per layer.
+    let by_default = on_ground(&plain);
+    assert_eq!(
+        by_default.iter().filter(|&&(_, k)| k > 0).count(),
+        2 * 4,
+        "{by_default:?}"
+    );
+    let l = add_layers(&core, 0.004, &opts(Side::Bottom.bit())).expect("layers fit");
+    l.mesh.sanity_check().expect("valid");
+    let ground = on_ground(&l);
+    assert!(!ground.is_empty());
+    assert!(
+        ground.iter().all(|&(_, k)| k == 1),
+        "every ground face under layer 1"
+    );
+    // Their first heights are the target (a foot's block cells too).
+    let heights: Vec<f64> = l
+        .first_layer
+        .iter()
+        .filter(|(q, _)| ground.iter().any(|(g, _)| g == q))
+        .map(|&(q, e)| first_height_of(&l.mesh, q, e))
+        .collect();
+    assert_eq!(heights.len(), ground.len());
+    for h in &heights {
+        approx::assert_relative_eq!(*h, 0.004, max_relative = 1e-6);
+    }
+    // The ground's stack at each bottom corner slides up the side frame:
+    // the side's points below the stack top are at the layer tops.
+    let tops = layer_heights(0.004, 1.2, 4);
+    for side in [Side::Left, Side::Right] {
+        let mut low: Vec<f64> = l
+            .mesh
+            .points
+            .iter()
+            .zip(&l.mesh.tags)
+            .filter(|(p, t)| t.on_side(side) && p.y > 0.0 && p.y < 0.05)
+            .map(|(p, _)| p.y)
+            .collect();
+        low.sort_by(f64::total_cmp);
+        assert_eq!(low.len(), 4, "{side:?}: {low:?}");
+        for (got, want) in low.iter().zip(&tops) {
+            approx::assert_relative_eq!(*got, *want, max_relative = 1e-9);
+        }
+    }
+    // Layers on the ground add its faces' stacks and the feet's blocks.
+    assert!(l.result.cells >= plain.result.cells + 4 * ground.len() - 8 * 4);
+}
+
 #[test]
 fn a_square_concave_corner_gets_a_block_of_square_cells() {
     // An L-shaped solid at 0.1 m per pixel: the ground slab below y = 4 m

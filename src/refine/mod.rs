@@ -36,6 +36,11 @@ pub struct RefineOptions {
     /// levels: set from the boundary-layer thickness, so that the layers fit
     /// and hand over to core cells of a similar size. Default: unset.
     pub min_wall_cell: Option<f64>,
+    /// Frame sides refined as the walls are (a bit set of `Side` bits): the
+    /// ground, when it takes boundary layers too (see
+    /// `LayerOptions::frame_walls`), so that its layers hand over to cells
+    /// of the walls' size rather than to the starting cells. Default 0.
+    pub frame_walls: u8,
 }
 
 impl Default for RefineOptions {
@@ -44,6 +49,7 @@ impl Default for RefineOptions {
             levels: 2,
             wall_cell_size: None,
             min_wall_cell: None,
+            frame_walls: 0,
         }
     }
 }
@@ -83,14 +89,15 @@ pub fn levels_for(opts: &RefineOptions, start_cell_m: f64) -> u32 {
     }
 }
 
-/// Refines at the wall `levels` times.
-pub fn refine(mut mesh: QuadMesh, levels: u32) -> (QuadMesh, RefineResult) {
+/// Refines at the wall, and at the frame sides in `frame_walls` (`Side`
+/// bits), `levels` times.
+pub fn refine(mut mesh: QuadMesh, levels: u32, frame_walls: u8) -> (QuadMesh, RefineResult) {
     let mut res = RefineResult {
         levels,
         ..Default::default()
     };
     for _ in 0..levels {
-        let mut marks = band_marks(&mesh);
+        let mut marks = band_marks(&mesh, frame_walls);
         res.closure_added.push(close_marks(&mesh, &mut marks));
         let refined;
         (mesh, refined) = refine_once(mesh, &marks);
@@ -100,13 +107,19 @@ pub fn refine(mut mesh: QuadMesh, levels: u32) -> (QuadMesh, RefineResult) {
 }
 
 /// Marks every vertex of the quads that touch the wall (as LBIE marks the
-/// cells the contour crosses): the refined band is then a whole cell thick
-/// and the transition templates sit away from the wall. In parallel over
-/// the quads; every write stores `true`, so their order does not matter.
-fn band_marks(mesh: &QuadMesh) -> Vec<bool> {
-    let marks: Vec<AtomicBool> = mesh.tags.iter().map(|t| AtomicBool::new(t.wall)).collect();
+/// cells the contour crosses), or a frame side in `frame_walls`: the
+/// refined band is then a whole cell thick and the transition templates
+/// sit away from the wall. In parallel over the quads; every write stores
+/// `true`, so their order does not matter.
+fn band_marks(mesh: &QuadMesh, frame_walls: u8) -> Vec<bool> {
+    let on_wall = |t: &PointTag| t.wall || t.frame & frame_walls != 0;
+    let marks: Vec<AtomicBool> = mesh
+        .tags
+        .iter()
+        .map(|t| AtomicBool::new(on_wall(t)))
+        .collect();
     mesh.quads.par_iter().for_each(|c| {
-        if c.iter().any(|&v| mesh.tags[v as usize].wall) {
+        if c.iter().any(|&v| on_wall(&mesh.tags[v as usize])) {
             for &v in c {
                 marks[v as usize].store(true, Ordering::Relaxed);
             }

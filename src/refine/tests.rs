@@ -120,7 +120,7 @@ proptest! {
     fn refinement_is_the_serial_one((mesh, _) in grids()) {
         let (mut par, mut ser) = (mesh.clone(), mesh);
         for _ in 0..2 {
-            let mut marks = band_marks(&par);
+            let mut marks = band_marks(&par, 0);
             close_marks(&par, &mut marks);
             let (next, refined) = refine_once(par, &marks);
             let (expected, expected_refined) = serial::refine_once(&ser, &marks);
@@ -150,7 +150,7 @@ fn blocks_split_a_large_mesh_as_the_serial_order_does() {
     let n = 300;
     let m = unit_grid(n, |i, j| (i * 7 + j * 3) % 29 == 0 || j == 150);
     assert!(m.quads.len() > 2 * BLOCK);
-    let mut marks = band_marks(&m);
+    let mut marks = band_marks(&m, 0);
     close_marks(&m, &mut marks);
     let (expected, _) = serial::refine_once(&m, &marks);
     let (got, refined) = refine_once(m, &marks);
@@ -158,4 +158,37 @@ fn blocks_split_a_large_mesh_as_the_serial_order_does() {
     assert_eq!(got.quads, expected.quads);
     assert_eq!(got.tags, expected.tags);
     assert_eq!(got.points, expected.points);
+}
+
+/// A frame side in `frame_walls` is refined as a wall is: its quads get
+/// the 3×3 template and the row above them the 2-mark transition.
+#[test]
+fn a_frame_wall_side_is_refined_like_a_wall() {
+    use crate::mesh::Side;
+    let mut m = unit_grid(4, |_, _| false);
+    for (p, t) in m.points.iter().zip(m.tags.iter_mut()) {
+        let on = |s: Side, yes: bool| if yes { s.bit() } else { 0 };
+        t.frame = on(Side::Left, p.x == 0.0)
+            | on(Side::Right, p.x == 4.0)
+            | on(Side::Bottom, p.y == 0.0)
+            | on(Side::Top, p.y == 4.0);
+    }
+    let (plain, res) = refine(m.clone(), 1, 0);
+    assert_eq!(res.refined_per_level, vec![0]);
+    assert_eq!(plain.quads.len(), 16);
+    let (r, res) = refine(m, 1, Side::Bottom.bit());
+    r.sanity_check().expect("conforming, convex");
+    approx::assert_relative_eq!(r.area(), 16.0, max_relative = 1e-12);
+    // 4 quads on the ground × 9, 4 above them × 7 (two adjacent marks),
+    // the 8 others whole.
+    assert_eq!(r.quads.len(), 4 * 9 + 4 * 7 + 8, "{res:?}");
+    // The ground's new points are on the ground's side.
+    let ground: Vec<_> = r
+        .points
+        .iter()
+        .zip(&r.tags)
+        .filter(|(p, _)| p.y == 0.0)
+        .collect();
+    assert_eq!(ground.len(), 13);
+    assert!(ground.iter().all(|(_, t)| t.on_side(Side::Bottom)));
 }

@@ -105,6 +105,9 @@ pub struct RunSpec {
     /// the wall (replaces the case's layers).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub paper_steps: Option<Vec<(u32, f64)>>,
+    /// Layers on the ground too (`boundary_layer.frame_walls`).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub frame_walls: bool,
 }
 
 /// Our figures for one run, as last acknowledged.

@@ -13,6 +13,7 @@ pub fn mesh_run(case_dir: &Path, spec: &RunSpec, out: &Path) -> Result<Figures, 
         layers: spec.layers,
         yplus: spec.yplus,
         openfoam_case: spec.openfoam_case,
+        frame_wall_layers: spec.frame_walls,
         fluent_binary: true,
         paper_steps: spec.paper_steps.as_ref().map(|steps| {
             steps
