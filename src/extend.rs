@@ -53,6 +53,9 @@ pub struct ExtendOptions {
     pub below: Extent,
     /// Largest ratio of consecutive layer thicknesses. Default 1.2.
     pub max_ratio: f64,
+    /// Refuse an extension that would take the mesh past this many cells
+    /// (the run's `max_cells`). Default 20 million.
+    pub max_cells: u64,
 }
 
 impl Default for ExtendOptions {
@@ -63,6 +66,7 @@ impl Default for ExtendOptions {
             above: Extent::Heights(5.0),
             below: Extent::None,
             max_ratio: 1.2,
+            max_cells: crate::estimate::DEFAULT_MAX_CELLS,
         }
     }
 }
@@ -78,8 +82,9 @@ pub struct SideExtension {
     pub first: f64,
     /// Ratio of consecutive layer thicknesses.
     pub ratio: f64,
-    /// The thickness the layers stop growing at, m, when the graded ones
-    /// would pass it (see [`capped`]); absent when they do not.
+    /// The bound the layers stop growing at, m (the equal layers after the
+    /// graded ones are at most this thick; see [`capped`]); absent when no
+    /// graded layer passes it.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub capped_at: Option<f64>,
 }
@@ -238,32 +243,41 @@ pub fn grading(first: f64, distance: f64, max_ratio: f64) -> (Vec<f64>, f64, f64
     (d, first, r)
 }
 
-/// The longest a side block's cell may be against the thinnest row (or
-/// column) it carries out from the frame. The rows beside ground layers
-/// are a first-layer height thick (millimetres), and a block graded out to
-/// 15H would make cells of 10⁴ times that, past `checkMesh`'s aspect-ratio
-/// limit of 1000; cells of the frame's own size are never near it.
+/// The longest a block's cell may be against the thinnest row (or column)
+/// it carries out from the frame, or meets in a corner block. Graded on
+/// with a ratio of 1.2 out to 15H, the Reichstag's 0.1 m frame cells grew
+/// into 116 m columns, 1149 times their height, past `checkMesh`'s
+/// aspect-ratio limit of 1000; a ground's first layers (millimetres high)
+/// carried up the inlet need the cap far sooner.
 pub const MAX_BLOCK_ASPECT: f64 = 500.0;
 
 /// `offsets` (cumulative, from [`grading`]) with no layer thicker than
 /// `cap`: the graded layers up to the first one that would be, then the
-/// rest of the distance in equal layers of at most `cap`. Unchanged, with
-/// None, when no layer passes it.
-pub fn capped(offsets: Vec<f64>, cap: f64) -> (Vec<f64>, Option<f64>) {
+/// rest of the distance in equal layers of at most `cap`, as few as
+/// reach. Where the last graded layer would be more than `max_ratio` times
+/// an equal one, graded layers are given up to the equal ones until it is
+/// not, so no two neighbours differ by more than `max_ratio`. Unchanged,
+/// with None, when no layer passes the cap; else `Some(cap)`, the bound
+/// (the equal layers are at most that thick).
+pub fn capped(offsets: Vec<f64>, cap: f64, max_ratio: f64) -> (Vec<f64>, Option<f64>) {
     let thickness = |k: usize| offsets[k] - if k == 0 { 0.0 } else { offsets[k - 1] };
-    let Some(first_thick) = (0..offsets.len()).find(|&k| thickness(k) > cap) else {
+    let Some(mut kept) = (0..offsets.len()).find(|&k| thickness(k) > cap) else {
         return (offsets, None);
     };
     let distance = offsets.last().copied().unwrap_or(0.0);
-    let start = if first_thick == 0 {
-        0.0
-    } else {
-        offsets[first_thick - 1]
+    let start = |kept: usize| if kept == 0 { 0.0 } else { offsets[kept - 1] };
+    let equal = |kept: usize| {
+        let rest = distance - start(kept);
+        let n = (rest / cap).ceil().max(1.0);
+        (n as usize, rest / n)
     };
-    let n = ((distance - start) / cap).ceil().max(1.0) as usize;
-    let h = (distance - start) / n as f64;
-    let mut out = offsets[..first_thick].to_vec();
-    out.extend((1..=n).map(|i| start + h * i as f64));
+    while kept > 0 && thickness(kept - 1) > max_ratio * equal(kept).1 {
+        kept -= 1;
+    }
+    let (n, h) = equal(kept);
+    let from = start(kept);
+    let mut out = offsets[..kept].to_vec();
+    out.extend((1..=n).map(|i| from + h * i as f64));
     // The last offset is the extent itself, not a rounding of it.
     if let Some(last) = out.last_mut() {
         *last = distance;
@@ -356,8 +370,9 @@ pub fn extend_owned_with(
         (Side::Bottom, opts.below),
         (Side::Top, opts.above),
     ];
-    let mut blocks: [Option<SideBlock>; 4] = [None, None, None, None];
-    let mut sides = Vec::new();
+    // Each extended side's chain and graded layers, and the most its
+    // layers may be thick: 500 times its own thinnest row.
+    let mut plans: [Option<Plan>; 4] = [None, None, None, None];
     for (k, (side, extent)) in extents.into_iter().enumerate() {
         let distance = side_distance(side, extent, &b, height)?;
         if distance <= 0.0 {
@@ -372,30 +387,63 @@ pub fn extend_owned_with(
             });
         }
         let chain = side_chain(&mesh, ring, side)?;
-        let first = mean_edge(&mesh, &chain);
-        let (offsets, first, ratio) = grading(first, distance, opts.max_ratio);
-        let cap = MAX_BLOCK_ASPECT * shortest_edge(&mesh, &chain);
-        let (offsets, capped_at) = capped(offsets, cap);
+        let (graded, first, ratio) = grading(mean_edge(&mesh, &chain), distance, opts.max_ratio);
+        let thinnest_row = shortest_edge(&mesh, &chain);
+        let longest_row = longest_edge(&mesh, &chain);
+        let thinnest_layer = thicknesses(&graded).fold(f64::INFINITY, f64::min);
+        if longest_row > MAX_BLOCK_ASPECT * thinnest_layer {
+            // An extent just beyond the frame: a sliver of a layer.
+            return Err(ArchmeshError::Option {
+                key: format!("extension.{}", extent_key(side)),
+                why: format!(
+                    "reaches {distance:.3e} m beyond the frame, so its cells would be {:.0} times longer than wide; set it to 0, or to at least {:.3e} m beyond the frame",
+                    longest_row / thinnest_layer,
+                    longest_row / MAX_BLOCK_ASPECT
+                ),
+            });
+        }
+        plans[k] = Some(Plan {
+            side,
+            distance,
+            chain,
+            graded,
+            first,
+            ratio,
+            cap: MAX_BLOCK_ASPECT * thinnest_row,
+        });
+    }
+    cap_at_corners(&mut plans, opts.max_ratio);
+    let mut blocks: [Option<SideBlock>; 4] = [None, None, None, None];
+    let mut sides = Vec::new();
+    for (k, plan) in plans.into_iter().enumerate() {
+        let Some(plan) = plan else { continue };
+        let (offsets, capped_at) = capped(plan.graded, plan.cap, opts.max_ratio);
+        let side = plan.side;
         if offsets.len() > MAX_LAYERS {
             return Err(ArchmeshError::Option {
                 key: format!("extension.{}", extent_key(side)),
                 why: format!(
-                    "the frame's thinnest row on the {side:?} side is {:.3e} m, so keeping its cells within {MAX_BLOCK_ASPECT} times that out to {distance:.1} m takes {} layers, more than {MAX_LAYERS}; shorten the extent or thicken the first layer",
-                    cap / MAX_BLOCK_ASPECT,
+                    "its cells may be at most {:.3e} m thick ({MAX_BLOCK_ASPECT} times the thinnest row or column they meet: a first layer on the ground, or a corner block's), so {:.1} m takes {} layers, more than {MAX_LAYERS}; shorten the extent, or thicken the first layer",
+                    plan.cap,
+                    plan.distance,
                     offsets.len()
                 ),
             });
         }
         sides.push(SideExtension {
             side,
-            distance,
+            distance: plan.distance,
             layers: offsets.len(),
-            first,
-            ratio,
+            first: plan.first,
+            ratio: plan.ratio,
             capped_at,
         });
-        blocks[k] = Some(SideBlock { chain, offsets });
+        blocks[k] = Some(SideBlock {
+            chain: plan.chain,
+            offsets,
+        });
     }
+    refuse_too_many_cells(mesh.quads.len(), &blocks, opts.max_cells)?;
     let mut out = mesh;
     let ext_bits = sides.iter().fold(0u8, |m, s| m | s.side.bit());
     out.tags.par_iter_mut().for_each(|t| t.frame &= !ext_bits);
@@ -416,6 +464,89 @@ pub fn extend_owned_with(
         sides,
     };
     Ok((out, report))
+}
+
+/// One extended side before its blocks are built.
+struct Plan {
+    side: Side,
+    distance: f64,
+    chain: Vec<u32>,
+    /// Cumulative offsets from [`grading`].
+    graded: Vec<f64>,
+    first: f64,
+    ratio: f64,
+    /// The thickest its layers may be.
+    cap: f64,
+}
+
+/// Lowers each side's cap to 500 times the thinnest layer of each
+/// extended side it shares a corner block with: a corner cell is one
+/// side's layer wide and the other's high, so a side capped at thin rows
+/// (a ground's first layers carried up the inlet) beside one graded out to
+/// 15H would make corner cells far longer than the cap.
+fn cap_at_corners(plans: &mut [Option<Plan>; 4], max_ratio: f64) {
+    let thinnest: Vec<Option<f64>> = plans
+        .iter()
+        .map(|p| {
+            p.as_ref().map(|p| {
+                let (offsets, _) = capped(p.graded.clone(), p.cap, max_ratio);
+                thicknesses(&offsets).fold(f64::INFINITY, f64::min)
+            })
+        })
+        .collect();
+    for (k, plan) in plans.iter_mut().enumerate() {
+        let Some(plan) = plan else { continue };
+        let (low, high) = ends(plan.side);
+        for across in [low, high] {
+            if let Some(t) = thinnest[side_index(across)] {
+                plan.cap = plan.cap.min(MAX_BLOCK_ASPECT * t);
+            }
+        }
+        debug_assert_eq!(SIDES[k], plan.side);
+    }
+}
+
+/// The layer thicknesses of cumulative `offsets`.
+fn thicknesses(offsets: &[f64]) -> impl Iterator<Item = f64> + '_ {
+    offsets
+        .iter()
+        .scan(0.0, |at, &d| Some(d - std::mem::replace(at, d)))
+}
+
+/// Refuses, before any block is built, an extension that would take the
+/// mesh past `max_cells`: with layers on the ground, the blocks' cells are
+/// capped at 500 first-layer heights, so their count grows as the first
+/// layer thins (the Reichstag case: 33,215 cells at y+ 30, 508,095 at y+ 1).
+fn refuse_too_many_cells(
+    cells: usize,
+    blocks: &[Option<SideBlock>; 4],
+    max_cells: u64,
+) -> Result<(), ArchmeshError> {
+    let layers = |s: Side| {
+        blocks[side_index(s)]
+            .as_ref()
+            .map_or(0, |b| b.offsets.len())
+    };
+    let sides: usize = blocks
+        .iter()
+        .flatten()
+        .map(|b| (b.chain.len() - 1) * b.offsets.len())
+        .sum();
+    let corners: usize = [Side::Left, Side::Right]
+        .iter()
+        .flat_map(|&v| [Side::Bottom, Side::Top].map(|h| layers(v) * layers(h)))
+        .sum();
+    let total = (cells + sides + corners) as u64;
+    if total <= max_cells {
+        return Ok(());
+    }
+    Err(ArchmeshError::Option {
+        key: "max_cells".into(),
+        why: format!(
+            "the extension would take the mesh to {total} cells ({} added), more than {max_cells}; shorten the extents, thicken the first layer (with layers on the ground its cells are at most {MAX_BLOCK_ASPECT} first layers long) or raise --max-cells",
+            sides + corners
+        ),
+    })
 }
 
 fn extent_key(side: Side) -> &'static str {
@@ -459,6 +590,13 @@ fn shortest_edge(mesh: &QuadMesh, chain: &[u32]) -> f64 {
         .windows(2)
         .map(|w| mesh.points[w[0] as usize].distance(mesh.points[w[1] as usize]))
         .fold(f64::INFINITY, f64::min)
+}
+
+fn longest_edge(mesh: &QuadMesh, chain: &[u32]) -> f64 {
+    chain
+        .windows(2)
+        .map(|w| mesh.points[w[0] as usize].distance(mesh.points[w[1] as usize]))
+        .fold(0.0, f64::max)
 }
 
 fn mean_edge(mesh: &QuadMesh, chain: &[u32]) -> f64 {

@@ -90,9 +90,16 @@ impl PatchOptions {
     /// only with the same type: otherwise one side would silently take the
     /// other's type, e.g. a symmetry top turned into a wall.
     pub fn check_names(&self) -> Result<(), ArchmeshError> {
-        if self.walls_per_object {
-            // Not in `named`, but it starts every per-object name.
-            check_name("patches.wall", &self.wall.name)?;
+        if self.walls_per_object && !is_valid_name(&self.wall.name) {
+            // Not in `named` (no patch takes it), but it starts every
+            // per-object name, which must be valid.
+            return Err(ArchmeshError::Option {
+                key: "patches.wall.name".into(),
+                why: format!(
+                    "{:?} is not a valid patch name; use an ASCII letter or '_' first, then letters, digits, '_', '-' or '.'",
+                    self.wall.name
+                ),
+            });
         }
         let named = self.named();
         for (k, (key, spec)) in named.iter().enumerate() {
@@ -171,11 +178,15 @@ fn kind_word(kind: PatchKind) -> String {
     }
 }
 
-/// True for `<wall>_<digits>`, a name `walls_per_object` makes.
+/// True for `<wall>_<n>`, n = 1, 2, … without leading zeros: the names
+/// `walls_per_object` makes.
 fn is_per_object_name(name: &str, wall: &str) -> bool {
     name.strip_prefix(wall)
         .and_then(|rest| rest.strip_prefix('_'))
-        .is_some_and(|n| !n.is_empty() && n.bytes().all(|b| b.is_ascii_digit()))
+        .is_some_and(|n| {
+            n.bytes().next().is_some_and(|b| (b'1'..=b'9').contains(&b))
+                && n.bytes().all(|b| b.is_ascii_digit())
+        })
 }
 
 /// The patch of each boundary edge.
@@ -441,9 +452,14 @@ mod tests {
         assert!(refusal(&opts).contains("per-object wall patches (wall_1, wall_2"));
         opts.wall.name = "my wall".into();
         assert!(refusal(&opts).starts_with("option `patches.wall.name`"));
+        // Only `fluid_1`, … are written, so the wall may be called `fluid`.
+        opts.wall.name = FLUID_ZONE.into();
+        opts.top = PatchSpec::new("top", PatchKind::Symmetry);
+        opts.check_names().unwrap();
         opts.wall.name = "wall".into();
+        opts.top = PatchSpec::new("wall_12", PatchKind::Symmetry);
         assert!(refusal(&opts).contains("per-object wall patches (wall_1, wall_2"));
-        for free in ["wall_", "wall_1a", "walls_1"] {
+        for free in ["wall_", "wall_1a", "walls_1", "wall_0", "wall_07"] {
             opts.top = PatchSpec::new(free, PatchKind::Symmetry);
             opts.check_names().unwrap();
         }

@@ -200,7 +200,10 @@ pub fn resolve(
     let extension = if o.no_extend || !(o.extend || case.extension.is_some()) {
         None
     } else {
-        Some(extension_options(case.extension.as_ref())?)
+        Some(ExtendOptions {
+            max_cells: core.max_cells,
+            ..extension_options(case.extension.as_ref())?
+        })
     };
     Ok(RunSettings {
         extension,
@@ -449,6 +452,7 @@ fn extension_options(t: Option<&ExtensionTable>) -> Result<ExtendOptions, Archme
         above: extent("above", &t.above, d.above)?,
         below: extent("below", &t.below, d.below)?,
         max_ratio: t.max_ratio.unwrap_or(d.max_ratio),
+        ..d
     })
 }
 

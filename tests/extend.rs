@@ -32,43 +32,53 @@ fn grading_reaches_the_distance_with_a_ratio_under_the_cap() {
     approx::assert_relative_eq!(first, 0.75);
 }
 
+/// Consecutive thicknesses of cumulative offsets.
+fn thicknesses(d: &[f64]) -> Vec<f64> {
+    std::iter::once(d[0])
+        .chain(d.windows(2).map(|w| w[1] - w[0]))
+        .collect()
+}
+
 #[test]
 fn capped_layers_stop_growing_and_still_end_at_the_distance() {
     // first 1 m to 100 m: 15 layers at r < 1.2, the last ones over 10 m.
     let (d, _, r) = grading(1.0, 100.0, 1.2);
     assert!(d.windows(2).any(|w| w[1] - w[0] > 10.0));
-    let (c, at) = capped(d.clone(), 10.0);
-    assert_eq!(at, Some(10.0));
-    assert_eq!(*c.last().unwrap(), 100.0);
-    let t: Vec<f64> = std::iter::once(c[0])
-        .chain(c.windows(2).map(|w| w[1] - w[0]))
-        .collect();
-    // The graded layers under the cap are kept as they were, the rest of
-    // the distance is split evenly, each layer at most the cap.
-    let kept = t
-        .iter()
-        .take_while(|&&h| h < 10.0 * (1.0 - 1e-9) / r)
-        .count();
-    assert_eq!(&c[..kept], &d[..kept]);
-    let tail = &t[kept + 1..];
-    for h in &t {
-        assert!(*h <= 10.0 * (1.0 + 1e-12), "{t:?}");
+    for cap in [10.0, 7.3, 4.0] {
+        let (c, at) = capped(d.clone(), cap, 1.2);
+        assert_eq!(at, Some(cap));
+        assert_eq!(*c.last().unwrap(), 100.0);
+        let t = thicknesses(&c);
+        // A graded head kept as it was, then equal layers, none over the
+        // cap, and no neighbours more than 1.2 apart, the join included.
+        let head = (0..d.len()).take_while(|&k| c[k] == d[k]).count();
+        assert!(head > 0 && head < c.len(), "{t:?}");
+        for h in &t {
+            assert!(*h <= cap * (1.0 + 1e-12), "{cap}: {t:?}");
+        }
+        for w in t[head..].windows(2) {
+            approx::assert_relative_eq!(w[0], w[1], max_relative = 1e-9);
+        }
+        for w in t.windows(2) {
+            let ratio = w[1].max(w[0]) / w[1].min(w[0]);
+            assert!(ratio <= 1.2 * (1.0 + 1e-12), "{cap}: {t:?}");
+        }
+        // The equal layers are as few as reach the rest under the cap.
+        let rest = 100.0 - d[head - 1];
+        assert_eq!(c.len() - head, (rest / cap).ceil() as usize, "{cap}: {t:?}");
+        assert!(r < 1.2);
     }
-    for w in tail.windows(2) {
-        approx::assert_relative_eq!(w[0], w[1], max_relative = 1e-9);
+    // A cap just under the last graded layer: equal layers of about half
+    // of it would follow a layer twice their size; graded layers are given
+    // up until the join is within 1.2.
+    let last = *thicknesses(&d).last().unwrap();
+    let (c, _) = capped(d.clone(), 0.99 * last, 1.2);
+    let t = thicknesses(&c);
+    for w in t.windows(2) {
+        assert!(w[0] / w[1] <= 1.2 * (1.0 + 1e-12), "{t:?}");
     }
-    // Hand count: the graded part ends at the first layer over 10 m, the
-    // rest ((100 − that start) / 10, rounded up) in equal layers.
-    let first_over = (0..d.len())
-        .find(|&k| d[k] - if k == 0 { 0.0 } else { d[k - 1] } > 10.0)
-        .unwrap();
-    let start = d[first_over - 1];
-    assert_eq!(
-        c.len(),
-        first_over + ((100.0 - start) / 10.0).ceil() as usize
-    );
     // A cap no layer reaches changes nothing.
-    assert_eq!(capped(d.clone(), 1e3), (d, None));
+    assert_eq!(capped(d.clone(), 1e3, 1.2), (d, None));
 }
 
 /// The block's cells against the thinnest frame row they continue: a
@@ -88,15 +98,79 @@ fn block_cells_stay_within_the_aspect_cap() {
         report.sides.iter().any(|s| s.capped_at.is_some()),
         "{report:?}"
     );
-    for q in core.quads.len()..mesh.quads.len() {
+    assert_added_within_cap(core.quads.len(), &mesh);
+}
+
+/// Every quad from `first` on (the blocks' rectangles) is at most
+/// `MAX_BLOCK_ASPECT` times longer than wide.
+fn assert_added_within_cap(first: usize, mesh: &archmesh::mesh::QuadMesh) {
+    for q in first..mesh.quads.len() {
         let p = mesh.corners(q);
         let (a, b) = (p[0].distance(p[1]), p[1].distance(p[2]));
         let aspect = a.max(b) / a.min(b);
         assert!(
             aspect <= MAX_BLOCK_ASPECT * (1.0 + 1e-9),
-            "quad {q}: {aspect}"
+            "quad {q} {p:?}: {aspect}"
         );
     }
+}
+
+/// Corner blocks too: a ground's 0.1 mm first layers carried up the
+/// inlet cap the upstream block's columns at 5 cm, and the block above,
+/// graded out to 15H, met them in the corner with rows 30 m high. Each
+/// side is now capped at 500 times the thinnest layer of the sides it
+/// shares a corner with. And an extension past `max_cells` is refused
+/// before its blocks are built.
+#[test]
+fn corner_blocks_stay_within_the_aspect_cap_and_max_cells_holds() {
+    use archmesh::layers::{add_layers, LayerOptions};
+    let core = block_core();
+    let opts = LayerOptions {
+        first_height: Some(1e-4),
+        layers: 3,
+        frame_walls: Side::Bottom.bit(),
+        ..Default::default()
+    };
+    let layered = add_layers(&core, 1e-4, &opts).expect("layers fit").mesh;
+    let ext = ExtendOptions {
+        upstream: Extent::Heights(2.0),
+        downstream: Extent::Heights(2.0),
+        above: Extent::Heights(15.0),
+        ..ExtendOptions::default()
+    };
+    let (mesh, report) = extend(&layered, &ext, &[Side::Bottom]).expect("extended");
+    mesh.sanity_check().expect("valid");
+    let top = report.sides.iter().find(|s| s.side == Side::Top).unwrap();
+    assert!(top.capped_at.is_some(), "{report:?}");
+    assert_added_within_cap(layered.quads.len(), &mesh);
+    let small = ExtendOptions {
+        max_cells: (mesh.quads.len() - 1) as u64,
+        ..ext.clone()
+    };
+    let err = extend(&layered, &small, &[Side::Bottom])
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.starts_with(&format!(
+            "option `max_cells`: the extension would take the mesh to {} cells",
+            mesh.quads.len()
+        )),
+        "{err}"
+    );
+    // An extent 0.4 mm beyond the frame (1H from the block, 12 m, against
+    // an 11.9996 m margin) would be a sliver 2,193 times longer than wide.
+    let sliver = ExtendOptions {
+        upstream: Extent::Heights(1.0),
+        ..ext
+    };
+    let err = extend(&layered, &sliver, &[Side::Bottom])
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.starts_with("option `extension.upstream`: reaches 3.92"),
+        "{err}"
+    );
+    assert!(err.contains("set it to 0, or to at least"), "{err}");
 }
 
 fn block_core() -> archmesh::mesh::QuadMesh {
