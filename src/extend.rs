@@ -387,9 +387,9 @@ pub fn extend_owned_with(
             });
         }
         let chain = side_chain(&mesh, ring, side)?;
-        let (graded, first, ratio) = grading(mean_edge(&mesh, &chain), distance, opts.max_ratio);
-        let thinnest_row = shortest_edge(&mesh, &chain);
-        let longest_row = longest_edge(&mesh, &chain);
+        let rows = ChainRows::of(&mesh, &chain);
+        let (graded, first, ratio) = grading(rows.mean, distance, opts.max_ratio);
+        let (thinnest_row, longest_row) = (rows.shortest, rows.longest);
         let thinnest_layer = thicknesses(&graded).fold(f64::INFINITY, f64::min);
         if longest_row > MAX_BLOCK_ASPECT * thinnest_layer {
             // An extent just beyond the frame: a sliver of a layer.
@@ -585,26 +585,29 @@ fn check(opts: &ExtendOptions) -> Result<(), ArchmeshError> {
     Ok(())
 }
 
-fn shortest_edge(mesh: &QuadMesh, chain: &[u32]) -> f64 {
-    chain
-        .windows(2)
-        .map(|w| mesh.points[w[0] as usize].distance(mesh.points[w[1] as usize]))
-        .fold(f64::INFINITY, f64::min)
+/// The edge lengths along a side's frame chain: the rows (or columns) its
+/// block carries out.
+struct ChainRows {
+    shortest: f64,
+    longest: f64,
+    mean: f64,
 }
 
-fn longest_edge(mesh: &QuadMesh, chain: &[u32]) -> f64 {
-    chain
-        .windows(2)
-        .map(|w| mesh.points[w[0] as usize].distance(mesh.points[w[1] as usize]))
-        .fold(0.0, f64::max)
-}
-
-fn mean_edge(mesh: &QuadMesh, chain: &[u32]) -> f64 {
-    let total: f64 = chain
-        .windows(2)
-        .map(|w| mesh.points[w[0] as usize].distance(mesh.points[w[1] as usize]))
-        .sum();
-    total / (chain.len().max(2) - 1) as f64
+impl ChainRows {
+    fn of(mesh: &QuadMesh, chain: &[u32]) -> Self {
+        let (mut shortest, mut longest, mut total) = (f64::INFINITY, 0.0f64, 0.0);
+        for w in chain.windows(2) {
+            let e = mesh.points[w[0] as usize].distance(mesh.points[w[1] as usize]);
+            shortest = shortest.min(e);
+            longest = longest.max(e);
+            total += e;
+        }
+        ChainRows {
+            shortest,
+            longest,
+            mean: total / (chain.len().max(2) - 1) as f64,
+        }
+    }
 }
 
 /// One extended side: its frame chain and layer offsets.

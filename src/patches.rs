@@ -90,16 +90,10 @@ impl PatchOptions {
     /// only with the same type: otherwise one side would silently take the
     /// other's type, e.g. a symmetry top turned into a wall.
     pub fn check_names(&self) -> Result<(), ArchmeshError> {
-        if self.walls_per_object && !is_valid_name(&self.wall.name) {
+        if self.walls_per_object {
             // Not in `named` (no patch takes it), but it starts every
             // per-object name, which must be valid.
-            return Err(ArchmeshError::Option {
-                key: "patches.wall.name".into(),
-                why: format!(
-                    "{:?} is not a valid patch name; use an ASCII letter or '_' first, then letters, digits, '_', '-' or '.'",
-                    self.wall.name
-                ),
-            });
+            check_identifier("patches.wall", &self.wall.name)?;
         }
         let named = self.named();
         for (k, (key, spec)) in named.iter().enumerate() {
@@ -157,16 +151,24 @@ impl PatchOptions {
 
 /// A name the writers will take: an identifier, none of theirs.
 fn check_name(key: &str, name: &str) -> Result<(), ArchmeshError> {
-    let why = if !is_valid_name(name) {
-        format!("{name:?} is not a valid patch name; use an ASCII letter or '_' first, then letters, digits, '_', '-' or '.'")
-    } else if RESERVED_NAMES.contains(&name) || name == FLUID_ZONE {
-        format!("{name:?} is a name the writers use themselves; choose another")
-    } else {
+    check_identifier(key, name)?;
+    if RESERVED_NAMES.contains(&name) || name == FLUID_ZONE {
+        return Err(ArchmeshError::Option {
+            key: format!("{key}.name"),
+            why: format!("{name:?} is a name the writers use themselves; choose another"),
+        });
+    }
+    Ok(())
+}
+
+/// A name every format's reader takes as one word.
+fn check_identifier(key: &str, name: &str) -> Result<(), ArchmeshError> {
+    if is_valid_name(name) {
         return Ok(());
-    };
+    }
     Err(ArchmeshError::Option {
         key: format!("{key}.name"),
-        why,
+        why: format!("{name:?} is not a valid patch name; use an ASCII letter or '_' first, then letters, digits, '_', '-' or '.'"),
     })
 }
 
