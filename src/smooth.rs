@@ -126,6 +126,9 @@ pub struct SmoothResult {
     /// Quads reflex at a point of a smooth wall that the clean-up layer
     /// kept its height over (see `reflex_at_smooth_wall`).
     pub smooth_reflex_spared: usize,
+    /// Quads nearly straight at a wall point that the clean-up layer kept
+    /// its height over (see `straight_at_wall`).
+    pub straight_corners_spared: usize,
 }
 
 /// Right after dual contouring: projection, the clean-up layer and a first
@@ -185,13 +188,14 @@ fn project_and_relax(
     };
     let mut spread = Spread::default();
     let mut corner_sites = Vec::new();
-    let mut smooth_reflex_spared = 0;
+    let (mut smooth_reflex_spared, mut straight_corners_spared) = (0, 0);
     if cleanup {
         spread = spread_bunched_corners(&mut mesh, &topo, field, opts);
         let layer = cleanup_layer(&mesh, &topo.ring, opts);
         mesh = layer.mesh;
         corner_sites = layer.corner_sites;
         smooth_reflex_spared = layer.smooth_reflex_spared;
+        straight_corners_spared = layer.straight_corners_spared;
         topo = maps(&mesh);
     }
     let frozen = vec![false; mesh.points.len()];
@@ -203,6 +207,7 @@ fn project_and_relax(
             spread,
             corner_sites,
             smooth_reflex_spared,
+            straight_corners_spared,
             ..s.into()
         },
         topo,
@@ -211,9 +216,14 @@ fn project_and_relax(
 
 impl SmoothResult {
     /// The untangling repaired a corner: spread a hook or a chamfer, or
-    /// kept the clean-up layer's height over a quad reflex on a smooth wall.
+    /// kept the clean-up layer's height over a quad reflex on a smooth wall
+    /// or nearly straight at a wall point.
     pub fn repaired(&self) -> bool {
-        self.spread.hook_points + self.spread.chamfer_points + self.smooth_reflex_spared > 0
+        self.spread.hook_points
+            + self.spread.chamfer_points
+            + self.smooth_reflex_spared
+            + self.straight_corners_spared
+            > 0
     }
 }
 
@@ -229,6 +239,7 @@ impl From<RelaxStats> for SmoothResult {
             spread: Spread::default(),
             corner_sites: Vec::new(),
             smooth_reflex_spared: 0,
+            straight_corners_spared: 0,
         }
     }
 }
@@ -315,31 +326,45 @@ fn cleanup_layer(mesh: &QuadMesh, ring: &BoundaryRing, opts: &SmoothOptions) -> 
     // Halve the layer where it would invert an old quad; after the last try
     // the smoothing that follows untangles what is left.
     const TRIES: usize = 7;
-    // Quads already inverted before the pillow that the layer leaves to the
-    // smoothing instead of halving under them. Always those reflex at a
-    // point of a smooth wall (see `reflex_at_smooth_wall`). With
+    // Quads that the layer leaves to the smoothing instead of halving under
+    // them. Always those reflex at a point of a smooth wall (see
+    // `reflex_at_smooth_wall`) and those nearly straight at a wall point
+    // (see `straight_at_wall`), which the layer inverts at any useful
+    // height. With
     // `cleanup_keeps_corner_room`, also the one quad around a convex
     // corner's vertex, with its reflex angle there: halving the layer under
     // it would only shrink the two layer quads that give the corner its
     // room. Without it (the first try: better quality where it works), the
     // layer halves under that quad.
-    let (smooth_reflex, corner_reflex): (Vec<bool>, Vec<bool>) = (0..mesh.quads.len())
+    let straight_cos = STRAIGHT_CORNER_DEG.to_radians().cos();
+    let kinds: Vec<Spare> = (0..mesh.quads.len())
         .into_par_iter()
         .map(|q| {
             let areas = corner_areas(mesh.corners(q));
-            let smooth = opts.corner_repairs
-                && reflex_at_smooth_wall(mesh, ring, q, &areas, opts.feature_angle_deg);
-            (smooth, !smooth && areas.iter().any(|a| *a <= 0.0))
+            if opts.corner_repairs
+                && reflex_at_smooth_wall(mesh, ring, q, &areas, opts.feature_angle_deg)
+            {
+                Spare::SmoothReflex
+            } else if areas.iter().any(|a| *a <= 0.0) {
+                Spare::CornerReflex
+            } else if opts.corner_repairs && straight_at_wall(mesh, q, straight_cos) {
+                Spare::Straight
+            } else {
+                Spare::No
+            }
         })
-        .unzip();
-    let smooth_reflex_spared = smooth_reflex.iter().filter(|&&r| r).count();
+        .collect();
+    let count = |kind: Spare| kinds.par_iter().filter(|&&k| k == kind).count();
+    let (smooth_reflex_spared, straight_corners_spared) =
+        (count(Spare::SmoothReflex), count(Spare::Straight));
     let corner_sites: Vec<DVec2> = (0..mesh.quads.len())
-        .filter(|&q| corner_reflex[q])
+        .filter(|&q| kinds[q] == Spare::CornerReflex)
         .map(|q| mesh.corners(q).iter().sum::<DVec2>() / 4.0)
         .collect();
-    let spared = |q: usize| {
-        smooth_reflex.get(q).copied().unwrap_or(false)
-            || (opts.cleanup_keeps_corner_room && corner_reflex.get(q).copied().unwrap_or(false))
+    let spared = |q: usize| match kinds.get(q) {
+        Some(Spare::SmoothReflex | Spare::Straight) => true,
+        Some(Spare::CornerReflex) => opts.cleanup_keeps_corner_room,
+        _ => false,
     };
     let mut out = pillow(mesh, ring, &[fraction], &scale, &offsets);
     // Only the quads the layer touches can change from try to try: the old
@@ -381,6 +406,7 @@ fn cleanup_layer(mesh: &QuadMesh, ring: &BoundaryRing, opts: &SmoothOptions) -> 
         mesh: out.mesh,
         corner_sites,
         smooth_reflex_spared,
+        straight_corners_spared,
     }
 }
 
@@ -390,6 +416,47 @@ struct CleanupLayer {
     mesh: QuadMesh,
     corner_sites: Vec<DVec2>,
     smooth_reflex_spared: usize,
+    straight_corners_spared: usize,
+}
+
+/// Why the clean-up layer may keep its height over an old quad it inverts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Spare {
+    No,
+    /// Reflex at a point of a smooth wall (`reflex_at_smooth_wall`): spared.
+    SmoothReflex,
+    /// Reflex elsewhere before the layer (a convex corner's vertex):
+    /// spared with `cleanup_keeps_corner_room` only.
+    CornerReflex,
+    /// Nearly straight at a wall point (`straight_at_wall`): spared.
+    Straight,
+}
+
+/// A quad's corner at a wall point wider than this (degrees) is nearly
+/// straight (see `straight_at_wall`).
+const STRAIGHT_CORNER_DEG: f64 = 160.0;
+
+/// True if quad q, convex, has a corner wider than `STRAIGHT_CORNER_DEG`
+/// (`straight_cos` is its cosine) at a wall point: the dual quad beside a
+/// chamfered convex corner, whose wall point lies almost on the line of
+/// its two neighbours. The layer's offset there turns that corner reflex
+/// unless it is a small share of the layer's height, so halving pinched
+/// the layer to a sliver (1/32 of its height beside a skyline roof's corner
+/// on 4 px cells), the templates split the sliver into rows 2 mm high under
+/// 1 m cells, and the boundary layer had to be compressed to 4 % of its
+/// height over the whole roof (aspect ratio 1,446: `checkMesh` failed).
+/// The quad's other two points are free, and the smoothing opens the
+/// corner instead. (At 170° the roof kept a layer 1/9 of its height; at
+/// 160° every wall point of the benchmark's meshes keeps its first layer
+/// within 5 % of the target, where the sliver was the cause.)
+fn straight_at_wall(mesh: &QuadMesh, q: usize, straight_cos: f64) -> bool {
+    let p = mesh.corners(q);
+    mesh.quads[q].iter().enumerate().any(|(k, &v)| {
+        let next = p[(k + 1) % 4] - p[k];
+        let prev = p[(k + 3) % 4] - p[k];
+        let wide = next.dot(prev) < straight_cos * next.length() * prev.length();
+        mesh.tags[v as usize].wall && next.perp_dot(prev) > 0.0 && wide
+    })
 }
 
 /// True if quad q has a corner of area ≤ 0 at a wall point whose wall turns
@@ -1619,5 +1686,44 @@ mod tests {
         assert!(!reflex(DVec2::new(1.0, 0.8)));
         // Sagging away from the fluid, the corner at b is convex.
         assert!(!reflex(DVec2::new(1.0, -0.1)));
+    }
+
+    /// A quad [0, 1, 2, 3] with corner 1 at `angle_deg` (the edges to
+    /// corners 0 and 2 both of unit length), point 1 on a wall if `wall`.
+    fn quad_with_corner(angle_deg: f64, wall: bool) -> QuadMesh {
+        let a = angle_deg.to_radians();
+        // Corner 1 at the origin, corner 2 along +x, corner 0 at the angle
+        // from it; corner 3 closes the quad counter-clockwise above.
+        let p1 = DVec2::ZERO;
+        let p2 = DVec2::new(1.0, 0.0);
+        let p0 = DVec2::new(a.cos(), a.sin());
+        let p3 = p0 + p2 + DVec2::new(0.0, 0.5);
+        let mut tags = vec![PointTag::INTERIOR; 4];
+        tags[1].wall = wall;
+        QuadMesh {
+            points: vec![p0, p1, p2, p3],
+            tags,
+            quads: vec![[0, 1, 2, 3]],
+        }
+    }
+
+    #[test]
+    fn straight_corners_are_wider_than_160_degrees_at_a_wall_point() {
+        let cos = STRAIGHT_CORNER_DEG.to_radians().cos();
+        for (angle, wall, straight) in [
+            (165.0, true, true),
+            (150.0, true, false),
+            (165.0, false, false),
+            (90.0, true, false),
+        ] {
+            let m = quad_with_corner(angle, wall);
+            let areas = corner_areas(m.corners(0));
+            assert!(areas.iter().all(|&a| a > 0.0), "{angle}°: {areas:?}");
+            assert_eq!(
+                straight_at_wall(&m, 0, cos),
+                straight,
+                "{angle}° wall {wall}"
+            );
+        }
     }
 }

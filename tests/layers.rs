@@ -82,6 +82,57 @@ fn a_block_gets_its_first_height_on_the_straight_walls() {
     assert!(per_layer[3] > 0);
 }
 
+/// A roof whose corner lies on a starting cell's side: dual contouring
+/// cuts the corner (one wall point just inside the roof, one on the wall
+/// below it), and the dual quad beside the cut is nearly straight at the
+/// roof's point. The clean-up layer used to halve itself there to a
+/// sliver, which the templates split into rows a hundredth of a cell high,
+/// and the boundary layer had to be squeezed to 2 % of its first height
+/// over the roof. Now every wall face keeps the target first height.
+#[test]
+fn a_cut_roof_corner_keeps_the_first_height() {
+    use archmesh::level::LevelOptions;
+    use archmesh::refine::RefineOptions;
+    // 0.1 m pixels: a 0.6 m wide, 1.1 m high block whose right wall lies
+    // on a side of the 0.4 m starting cells (x = 2.8 m) and whose roof is
+    // on a side of the 0.1 m cells two levels down.
+    let field = common::field_from_shape(64, 40, |x, y| (22.0..28.0).contains(&x) && y < 11.0);
+    let core_opts = CoreOptions {
+        level: LevelOptions {
+            cell_size: Some(0.4),
+            ..Default::default()
+        },
+        refine: RefineOptions {
+            levels: 2,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let (core, _, report) = mesh_field(field, &core_opts, &mut ()).expect("core");
+    assert_eq!(report.level.cell_px, 4.0);
+    assert_eq!(
+        report.untangle.straight_corners_spared, 1,
+        "{:?}",
+        report.untangle
+    );
+    let first = 1e-3;
+    let opts = LayerOptions {
+        first_height: Some(first),
+        layers: 5,
+        growth: 1.2,
+        ..Default::default()
+    };
+    let l = add_layers(&core, first, &opts).expect("layers fit");
+    l.mesh.sanity_check().expect("valid");
+    let worst = l
+        .first_layer
+        .iter()
+        .map(|&(q, e)| first_height_of(&l.mesh, q, e))
+        .fold(f64::INFINITY, f64::min);
+    assert!(worst >= 0.95 * first, "thinnest first layer {worst:.3e} m");
+    assert_eq!(l.result.compressed_points, 0);
+}
+
 /// With `frame_walls` the ground takes the layers too: every ground face
 /// under a first-layer cell of the target height, the block's feet turned
 /// into concave corners, and the ground's stack carried up the side
