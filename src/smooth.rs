@@ -262,13 +262,30 @@ pub(crate) fn pinned(mesh: &QuadMesh, ring: &BoundaryRing, feature_deg: f64) -> 
 /// stays above this.
 const PROJECTION_QUALITY: f64 = 0.35;
 
+/// A sharp wall point (pinned: its wall turns past the feature angle) at a
+/// solid's convex corner is projected too when the contour lies farther
+/// from it than this share of its shorter wall edge. At a pixel-aligned
+/// corner the QEF meets the tangents of the bilinear field, whose contour
+/// rounds the corner by up to 0.29 px, so it puts the corner off that
+/// contour, while its neighbours are projected onto it: on 2 and 2.8 px
+/// grids (refined to 0.5–0.7 px wall edges) the corner stood out as a
+/// spike, and the layers wrapped round it had faces `checkMesh` finds
+/// highly skew (5.2–6.3 against its limit of 4) on every one of 16 random
+/// skylines. On coarser grids the wall edges are longer and the same
+/// offset a smaller share: most corners stay where the QEF put them. (At a
+/// fifth of the edge half of the 16 still failed; a twentieth compressed
+/// more first layers on 4 px grids.) Concave corners stay: the layers meet
+/// there in a corner block of square cells, which a rounded corner loses.
+const SHARP_OFF_CONTOUR_SHARE: f64 = 0.1;
+
 fn project_walls(mesh: &mut QuadMesh, topo: &Topology, field: &Field, feature_deg: f64) -> usize {
     let (ring, around) = (&topo.ring, &topo.around);
     let pin = pinned(mesh, ring, feature_deg);
     let mut moved = 0;
     for v in 0..mesh.points.len() as u32 {
         let (p, w) = (ring.prev[v as usize], ring.next[v as usize]);
-        if pin[v as usize] || !ring.is_boundary(v) || !mesh.tags[v as usize].wall {
+        let tag = mesh.tags[v as usize];
+        if tag.is_fixed_corner() || !ring.is_boundary(v) || !tag.wall {
             continue;
         }
         if !is_wall_edge(&mesh.tags, p, v) || !is_wall_edge(&mesh.tags, v, w) {
@@ -276,11 +293,21 @@ fn project_walls(mesh: &mut QuadMesh, topo: &Topology, field: &Field, feature_de
         }
         let pos = |i: u32| mesh.points[i as usize];
         let n = (left_normal(pos(p), pos(v)) + left_normal(pos(v), pos(w))).normalize_or_zero();
-        let reach = 0.5 * (pos(v).distance(pos(p)) + pos(v).distance(pos(w)));
-        if let Some(target) = contour_along(field, pos(v), n, reach) {
-            if try_move(mesh, around, v, target, PROJECTION_QUALITY) {
-                moved += 1;
+        let (to_p, to_w) = (pos(v).distance(pos(p)), pos(v).distance(pos(w)));
+        let Some(target) = contour_along(field, pos(v), n, 0.5 * (to_p + to_w)) else {
+            continue;
+        };
+        if pin[v as usize] {
+            // Fluid on the left of the boundary: a right turn is a solid's
+            // convex corner.
+            let convex = (pos(v) - pos(p)).perp_dot(pos(w) - pos(v)) < 0.0;
+            let off = target.distance(pos(v)) >= SHARP_OFF_CONTOUR_SHARE * to_p.min(to_w);
+            if !(convex && off) {
+                continue;
             }
+        }
+        if try_move(mesh, around, v, target, PROJECTION_QUALITY) {
+            moved += 1;
         }
     }
     moved

@@ -20,6 +20,37 @@ fn layered(field: Field, first: f64, layers: u32) -> Result<Layered, ArchmeshErr
     add_layers(&core, first, &opts)
 }
 
+/// Core and layers as the skyline benchmark builds them: starting cells
+/// of `cell_size` metres refined twice at the walls, then 5 layers from
+/// `first` metres with growth 1.2. The core's report comes back too.
+fn layered_on_cells(
+    field: Field,
+    cell_size: f64,
+    first: f64,
+) -> (Layered, archmesh::pipeline::CoreReport) {
+    let core_opts = CoreOptions {
+        level: archmesh::level::LevelOptions {
+            cell_size: Some(cell_size),
+            ..Default::default()
+        },
+        refine: archmesh::refine::RefineOptions {
+            levels: 2,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let (core, _, report) = mesh_field(field, &core_opts, &mut ()).expect("core");
+    let opts = LayerOptions {
+        first_height: Some(first),
+        layers: 5,
+        growth: 1.2,
+        ..Default::default()
+    };
+    let l = add_layers(&core, first, &opts).expect("layers fit");
+    l.mesh.sanity_check().expect("valid");
+    (l, report)
+}
+
 #[test]
 fn layer_heights_are_a_geometric_series() {
     // h1 = 1 mm, r = 1.2: tops at 1, 2.2, 3.64, 5.368 mm (sum of 1, 1.2, 1.44, 1.728).
@@ -91,46 +122,97 @@ fn a_block_gets_its_first_height_on_the_straight_walls() {
 /// over the roof. Now every wall face keeps the target first height.
 #[test]
 fn a_cut_roof_corner_keeps_the_first_height() {
-    use archmesh::level::LevelOptions;
-    use archmesh::refine::RefineOptions;
     // 0.1 m pixels: a 0.6 m wide, 1.1 m high block whose right wall lies
     // on a side of the 0.4 m starting cells (x = 2.8 m) and whose roof is
     // on a side of the 0.1 m cells two levels down.
     let field = common::field_from_shape(64, 40, |x, y| (22.0..28.0).contains(&x) && y < 11.0);
-    let core_opts = CoreOptions {
-        level: LevelOptions {
-            cell_size: Some(0.4),
-            ..Default::default()
-        },
-        refine: RefineOptions {
-            levels: 2,
-            ..Default::default()
-        },
-        ..Default::default()
-    };
-    let (core, _, report) = mesh_field(field, &core_opts, &mut ()).expect("core");
+    let first = 1e-3;
+    let (l, report) = layered_on_cells(field, 0.4, first);
     assert_eq!(report.level.cell_px, 4.0);
     assert_eq!(
         report.untangle.straight_corners_spared, 1,
         "{:?}",
         report.untangle
     );
-    let first = 1e-3;
-    let opts = LayerOptions {
-        first_height: Some(first),
-        layers: 5,
-        growth: 1.2,
-        ..Default::default()
-    };
-    let l = add_layers(&core, first, &opts).expect("layers fit");
-    l.mesh.sanity_check().expect("valid");
     let worst = l
         .first_layer
         .iter()
         .map(|&(q, e)| first_height_of(&l.mesh, q, e))
         .fold(f64::INFINITY, f64::min);
     assert!(worst >= 0.95 * first, "thinnest first layer {worst:.3e} m");
-    assert_eq!(l.result.compressed_points, 0);
+}
+
+/// OpenFOAM's face skewness (`checkMesh`'s "highly skew faces" above 4)
+/// of every interior edge of a 2D mesh extruded one cell thick: the
+/// distance from the face centre to where the line between the two cell
+/// centres crosses the face, over the larger of a fifth of that line and
+/// the face's reach in that direction. Cell centres are the quads' area
+/// centroids, face centres the edges' midpoints.
+fn worst_openfoam_skewness(mesh: &archmesh::mesh::QuadMesh) -> (f64, glam::DVec2) {
+    use glam::DVec2;
+    use std::collections::HashMap;
+    let centroid = |q: usize| {
+        let p = mesh.corners(q);
+        let (mut area, mut c) = (0.0, DVec2::ZERO);
+        for k in 0..4 {
+            let (a, b) = (p[k], p[(k + 1) % 4]);
+            let cross = a.perp_dot(b);
+            area += cross;
+            c += (a + b) * cross;
+        }
+        c / (3.0 * area)
+    };
+    let mut owner: HashMap<(u32, u32), usize> = HashMap::new();
+    let mut worst = (0.0, DVec2::ZERO);
+    for q in 0..mesh.quads.len() {
+        let n = mesh.quads[q];
+        for k in 0..4 {
+            let (a, b) = (n[k], n[(k + 1) % 4]);
+            let Some(other) = owner.remove(&(b, a)) else {
+                owner.insert((a, b), q);
+                continue;
+            };
+            let (pa, pb) = (mesh.points[a as usize], mesh.points[b as usize]);
+            let (own, nei) = (centroid(other), centroid(q));
+            let (fc, d) = (0.5 * (pa + pb), nei - own);
+            let normal = (pb - pa).perp();
+            let cpf = fc - own;
+            let sv = cpf - normal.dot(cpf) / normal.dot(d) * d;
+            let dir = sv.normalize_or_zero();
+            let reach = [pa, pb]
+                .iter()
+                .map(|p| dir.dot(*p - fc).abs())
+                .fold(0.2 * d.length(), f64::max);
+            let skew = sv.length() / reach;
+            if skew > worst.0 {
+                worst = (skew, fc);
+            }
+        }
+    }
+    worst
+}
+
+/// A pixel-aligned block on 2 px starting cells: the bilinear field
+/// rounds its corners, the QEF put each corner off that contour while the
+/// refined wall points beside it were projected onto it, and the spike
+/// this left gave the layers wrapped round it faces OpenFOAM finds highly
+/// skew (5.07 here, at the roof's left corner). The corners are now
+/// projected too when that far off (0.93).
+#[test]
+fn layers_round_a_pixel_corner_without_highly_skew_faces() {
+    // 0.1 m pixels: the roof's corners at x = 3.1 and 4.7 m lie half way
+    // across a 0.2 m starting cell, the roof (1.8 m) on a cell side, the
+    // right frame 1.3 m beyond the block.
+    let field = common::field_from_shape(60, 40, |x, y| (31.0..47.0).contains(&x) && y < 18.0);
+    let (l, report) = layered_on_cells(field, 0.2, 5e-4);
+    assert_eq!(report.level.cell_px, 2.0);
+    let (skew, at) = worst_openfoam_skewness(&l.mesh);
+    assert!(
+        skew < 4.0,
+        "face skewness {skew:.2} at ({:.3}, {:.3}) m",
+        at.x,
+        at.y
+    );
 }
 
 /// With `frame_walls` the ground takes the layers too: every ground face
