@@ -278,6 +278,17 @@ const PROJECTION_QUALITY: f64 = 0.35;
 /// there in a corner block of square cells, which a rounded corner loses.
 const SHARP_OFF_CONTOUR_SHARE: f64 = 0.1;
 
+/// A wall point looks this far (pixels) for the contour at least, however
+/// short its wall edges. A pixel corner's bilinear contour is rounded: it
+/// leaves the pixel boundaries half a pixel before the corner and passes
+/// 0.29 px from it (at α = 128). Where the wall edges are shorter than
+/// that (1.6 and 2.4 px grids, refined to 0.18 and 0.27 px), the searches,
+/// half the edges long, stopped short of the rounding for the corner or a
+/// point beside it while others reached it, and the notch or spike left
+/// had layers whose faces `checkMesh` finds highly skew (4.1–5.3 on 66 of
+/// 104 random skylines at those sizes).
+const ROUNDING_REACH: f64 = 0.75;
+
 fn project_walls(mesh: &mut QuadMesh, topo: &Topology, field: &Field, feature_deg: f64) -> usize {
     let (ring, around) = (&topo.ring, &topo.around);
     let pin = pinned(mesh, ring, feature_deg);
@@ -294,7 +305,8 @@ fn project_walls(mesh: &mut QuadMesh, topo: &Topology, field: &Field, feature_de
         let pos = |i: u32| mesh.points[i as usize];
         let n = (left_normal(pos(p), pos(v)) + left_normal(pos(v), pos(w))).normalize_or_zero();
         let (to_p, to_w) = (pos(v).distance(pos(p)), pos(v).distance(pos(w)));
-        let Some(target) = contour_along(field, pos(v), n, 0.5 * (to_p + to_w)) else {
+        let reach = (0.5 * (to_p + to_w)).max(ROUNDING_REACH);
+        let Some(target) = contour_along(field, pos(v), n, reach) else {
             continue;
         };
         if pin[v as usize] {

@@ -605,7 +605,7 @@ fn a_case_with_layers_reports_them() {
 
 /// The rebuild without spread chamfers (the layered mesh's worst quad below
 /// `retry_below_quality`, near a spread chamfer) derives the field again
-/// from the drawing: with the bound raised to 0.95 the Reichstag at 0.65 m
+/// from the drawing: with the bound raised to 0.95 the Reichstag at 1.05 m
 /// cells takes that path, and the rebuilt mesh must come out.
 #[test]
 fn the_rebuild_without_spread_chamfers_runs_and_is_reported() {
@@ -628,7 +628,7 @@ fn the_rebuild_without_spread_chamfers_runs_and_is_reported() {
         "mesh",
         case.to_str().unwrap(),
         "--cell-size",
-        "0.65",
+        "1.05",
         "--out",
         out.to_str().unwrap(),
         "--quiet",

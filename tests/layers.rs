@@ -215,6 +215,41 @@ fn layers_round_a_pixel_corner_without_highly_skew_faces() {
     );
 }
 
+/// Pixel-aligned blocks on 2.4 and 1.6 px starting cells, refined to wall
+/// edges (0.27 and 0.18 px) shorter than the 0.29 px by which the bilinear
+/// field rounds a pixel corner: the projection's search, half a wall edge
+/// long, stopped short of that rounding for some points while others
+/// reached it, and the notch left gave the layers faces OpenFOAM finds
+/// highly skew (4.76 and 4.87 here, as on the random skylines these
+/// windows come from). The search now reaches 0.75 px at least.
+#[test]
+fn layers_round_pixel_corners_on_fine_wall_edges_without_highly_skew_faces() {
+    // (starting cell px, field width and height, block's left and right
+    // x, roof y), 0.1 m pixels: windows of random skylines (seeds 39 and
+    // 36 of scripts/skyline_sweep.py).
+    let blocks = [
+        (2.4, 36, 36, 6.0, 21.0, 14.0),
+        (1.6, 40, 64, 5.0, 23.0, 48.0),
+    ];
+    for (cell_px, w, h, x0, x1, top) in blocks {
+        let field = common::field_from_shape(w, h, |x, y| (x0..x1).contains(&x) && y < top);
+        let cell = cell_px * 0.1;
+        let (l, report) = layered_on_cells(field, cell, 0.0025 * cell);
+        assert!(
+            (report.start_cell_px - cell_px).abs() < 1e-9,
+            "{}",
+            report.start_cell_px
+        );
+        let (skew, at) = worst_openfoam_skewness(&l.mesh);
+        assert!(
+            skew < 4.0,
+            "{cell_px} px cells, {w}x{h}: face skewness {skew:.2} at ({:.3}, {:.3}) m",
+            at.x,
+            at.y
+        );
+    }
+}
+
 /// With `frame_walls` the ground takes the layers too: every ground face
 /// under a first-layer cell of the target height, the block's feet turned
 /// into concave corners, and the ground's stack carried up the side
