@@ -1,0 +1,162 @@
+"""Random skylines meshed at coarse starting cells, judged by checkMesh.
+
+The validation cases are two drawings; a mesher's weak spots show on
+others. A building's roof corner that falls two or three pixels into a
+starting cell, a street one cell wide, a roof cut by a cell side: each
+made meshes that OpenFOAM's checkMesh failed (highly skew faces, aspect
+ratios over 1000) while the two cases passed. This draws skylines of 20
+buildings from several seeds (scripts/bench.py's generator, whole-metre
+sizes on 1 m pixels), meshes each at several starting cell sizes with
+the release binary and its boundary layers (the bench's case file), and
+requires of every mesh:
+
+  - checkMesh prints "Mesh OK." (OpenFOAM's own judgement of the polyMesh),
+  - VTK finds no inverted cell (scaled Jacobian > 0 by vtkMeshQuality).
+
+A run whose starting grid cannot keep the drawing's topology (a street
+narrower than a starting cell is filled; archmesh warns and reports
+`stages.level.topology_preserved = false`) is listed as not judged, since
+its walls are not the drawing's; at least --min-judged runs must be
+judged. The outputs of the runs that pass are removed (--keep keeps
+them); out/skylines/skylines.json lists every run's figures. Exits
+non-zero when a check fails.
+
+    python scripts/skyline_sweep.py --out out/skylines [--seeds 1-8] [--cells 4.0,3.3,2.8,2.4,2.0,1.6,1.3] [--keep]
+"""
+
+from __future__ import annotations
+
+import argparse
+import concurrent.futures
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pyvista as pv
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT / "scripts"))
+import bench  # noqa: E402  (the skyline generator and its case file)
+
+BINARY = ROOT / "target" / "release" / "archmesh"
+PIXEL = 1.0
+BUILDINGS = 20
+
+
+def seed_range(text: str) -> list[int]:
+    """'1-6' or '1,3,5' → seeds."""
+    if "-" in text:
+        lo, hi = (int(v) for v in text.split("-", 1))
+        return list(range(lo, hi + 1))
+    return [int(v) for v in text.split(",")]
+
+
+def write_case(seed: int, cell: float, folder: Path) -> Path:
+    """The skyline's image and the bench's case file at this cell size."""
+    folder.mkdir(parents=True, exist_ok=True)
+    buildings, domain = bench.skyline(seed, BUILDINGS)
+    image = folder / "skyline.png"
+    bench.draw_skyline(buildings, domain, PIXEL, image)
+    case = folder / "case.toml"
+    case.write_text(
+        bench.SKYLINE_CASE.format(
+            seed=seed,
+            n=len(buildings),
+            image=image.name,
+            px=PIXEL,
+            cell=cell,
+            h1=bench.SKYLINE_FIRST_HEIGHT_PER_CELL * cell,
+            layers=bench.SKYLINE_LAYERS,
+            growth=bench.SKYLINE_GROWTH,
+        )
+    )
+    return case
+
+
+def check_mesh_failures(case: Path) -> tuple[bool, list[str]]:
+    """checkMesh's verdict and its failed-check lines ("***...")."""
+    done = subprocess.run(["checkMesh", "-case", str(case)], capture_output=True, text=True)
+    text = done.stdout + done.stderr
+    failed = [line.strip() for line in text.splitlines() if line.strip().startswith("***")]
+    return done.returncode == 0 and "Mesh OK." in text, failed
+
+
+def judge(seed: int, cell: float, out: Path, keep: bool) -> dict:
+    run = out / f"s{seed}_{cell}"
+    if run.exists():
+        shutil.rmtree(run)
+    case = write_case(seed, cell, run / "input")
+    mesh = run / "mesh"
+    cmd = [str(BINARY), "mesh", str(case), "--out", str(mesh), "--quiet", "--formats", "foam,vtu"]
+    env = dict(os.environ, RAYON_NUM_THREADS="1")
+    done = subprocess.run(cmd, capture_output=True, text=True, env=env)
+    row = {"seed": seed, "cell_size": cell}
+    if done.returncode != 0:
+        return {**row, "error": done.stderr.strip()}
+    report = json.loads((mesh / "report.json").read_text())
+    row["topology_preserved"] = bool(report["stages"]["level"]["topology_preserved"])
+    grid = pv.read(mesh / "mesh.vtu")
+    sj = grid.cell_quality("scaled_jacobian")["scaled_jacobian"]
+    row["cells"] = int(grid.n_cells)
+    row["min_scaled_jacobian"] = float(np.min(sj))
+    row["mesh_ok"], row["failed"] = check_mesh_failures(mesh / "openfoam")
+    if not keep and verdict(row) == "ok":
+        # Tens of MB each; the failures stay to be looked at.
+        shutil.rmtree(run)
+    return row
+
+
+def verdict(row: dict) -> str:
+    if "error" in row:
+        return "FAIL: " + row["error"]
+    if not row["topology_preserved"]:
+        return "not judged: the starting grid fills a street (warned)"
+    problems = []
+    if not row["mesh_ok"]:
+        problems.append("checkMesh: " + ("; ".join(row["failed"]) or "no 'Mesh OK.'"))
+    if row["min_scaled_jacobian"] <= 0.0:
+        problems.append(f"VTK: inverted cell (min scaled Jacobian {row['min_scaled_jacobian']:.3f})")
+    return "FAIL: " + " | ".join(problems) if problems else "ok"
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, default=ROOT / "out" / "skylines")
+    parser.add_argument("--seeds", default="1-8", help="seeds, '1-8' or '1,3,5'")
+    parser.add_argument("--cells", default="4.0,3.3,2.8,2.4,2.0,1.6,1.3", help="starting cell sizes in metres")
+    parser.add_argument("--min-judged", type=int, default=45, help="fewest runs that must be judged")
+    parser.add_argument("--keep", action="store_true", help="keep the outputs of the runs that pass")
+    args = parser.parse_args()
+    if shutil.which("checkMesh") is None:
+        print("skyline sweep: checkMesh is not on PATH; source OpenFOAM's etc/bashrc", file=sys.stderr)
+        return 2
+    jobs = [(s, float(c)) for s in seed_range(args.seeds) for c in args.cells.split(",")]
+    args.out.mkdir(parents=True, exist_ok=True)
+    with concurrent.futures.ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
+        rows = list(pool.map(lambda job: judge(*job, args.out, args.keep), jobs))
+    print(f"{'seed':>5} {'cell m':>6} {'cells':>8} {'min SJ':>7}  verdict")
+    judged = failed = 0
+    for row in rows:
+        text = verdict(row)
+        judged += not text.startswith("not judged")
+        failed += text.startswith("FAIL")
+        cells = row.get("cells", 0)
+        sj = row.get("min_scaled_jacobian", float("nan"))
+        print(f"{row['seed']:>5} {row['cell_size']:>6} {cells:>8} {sj:>7.3f}  {text}")
+    (args.out / "skylines.json").write_text(json.dumps(rows, indent=1) + "\n")
+    print(f"{judged} of {len(rows)} runs judged, {failed} failed")
+    if failed:
+        return 1
+    if judged < args.min_judged:
+        print(f"skyline sweep: only {judged} runs judged, fewer than {args.min_judged}", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
