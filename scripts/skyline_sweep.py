@@ -42,6 +42,7 @@ import pyvista as pv
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "scripts"))
 import bench  # noqa: E402  (the skyline generator and its case file)
+import check_openfoam  # noqa: E402  (checkMesh's verdict)
 
 BINARY = ROOT / "target" / "release" / "archmesh"
 PIXEL = 1.0
@@ -79,11 +80,10 @@ def write_case(seed: int, cell: float, folder: Path) -> Path:
 
 
 def check_mesh_failures(case: Path) -> tuple[bool, list[str]]:
-    """checkMesh's verdict and its failed-check lines ("***...")."""
-    done = subprocess.run(["checkMesh", "-case", str(case)], capture_output=True, text=True)
-    text = done.stdout + done.stderr
+    """checkMesh's verdict (check_openfoam's) and its failed-check lines ("***...")."""
+    ok, _, text = check_openfoam.check_mesh(case)
     failed = [line.strip() for line in text.splitlines() if line.strip().startswith("***")]
-    return done.returncode == 0 and "Mesh OK." in text, failed
+    return ok, failed
 
 
 def judge(seed: int, cell: float, out: Path, keep: bool) -> dict:

@@ -305,18 +305,18 @@ fn project_walls(mesh: &mut QuadMesh, topo: &Topology, field: &Field, feature_de
         let pos = |i: u32| mesh.points[i as usize];
         let n = (left_normal(pos(p), pos(v)) + left_normal(pos(v), pos(w))).normalize_or_zero();
         let (to_p, to_w) = (pos(v).distance(pos(p)), pos(v).distance(pos(w)));
+        // Fluid on the left of the boundary: a right turn is a solid's
+        // convex corner. Sharp concave corners stay, so are not searched.
+        let sharp = pin[v as usize];
+        if sharp && (pos(v) - pos(p)).perp_dot(pos(w) - pos(v)) >= 0.0 {
+            continue;
+        }
         let reach = (0.5 * (to_p + to_w)).max(ROUNDING_REACH);
         let Some(target) = contour_along(field, pos(v), n, reach) else {
             continue;
         };
-        if pin[v as usize] {
-            // Fluid on the left of the boundary: a right turn is a solid's
-            // convex corner.
-            let convex = (pos(v) - pos(p)).perp_dot(pos(w) - pos(v)) < 0.0;
-            let off = target.distance(pos(v)) >= SHARP_OFF_CONTOUR_SHARE * to_p.min(to_w);
-            if !(convex && off) {
-                continue;
-            }
+        if sharp && target.distance(pos(v)) < SHARP_OFF_CONTOUR_SHARE * to_p.min(to_w) {
+            continue;
         }
         if try_move(mesh, around, v, target, PROJECTION_QUALITY) {
             moved += 1;

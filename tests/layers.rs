@@ -206,10 +206,15 @@ fn layers_round_a_pixel_corner_without_highly_skew_faces() {
     let field = common::field_from_shape(60, 40, |x, y| (31.0..47.0).contains(&x) && y < 18.0);
     let (l, report) = layered_on_cells(field, 0.2, 5e-4);
     assert_eq!(report.level.cell_px, 2.0);
-    let (skew, at) = worst_openfoam_skewness(&l.mesh);
+    assert_no_highly_skew_faces(&l.mesh, "2 px cells");
+}
+
+/// `checkMesh`'s limit for highly skew faces, 4, on `mesh`.
+fn assert_no_highly_skew_faces(mesh: &archmesh::mesh::QuadMesh, what: &str) {
+    let (skew, at) = worst_openfoam_skewness(mesh);
     assert!(
         skew < 4.0,
-        "face skewness {skew:.2} at ({:.3}, {:.3}) m",
+        "{what}: face skewness {skew:.2} at ({:.3}, {:.3}) m",
         at.x,
         at.y
     );
@@ -240,13 +245,7 @@ fn layers_round_pixel_corners_on_fine_wall_edges_without_highly_skew_faces() {
             "{}",
             report.start_cell_px
         );
-        let (skew, at) = worst_openfoam_skewness(&l.mesh);
-        assert!(
-            skew < 4.0,
-            "{cell_px} px cells, {w}x{h}: face skewness {skew:.2} at ({:.3}, {:.3}) m",
-            at.x,
-            at.y
-        );
+        assert_no_highly_skew_faces(&l.mesh, &format!("{cell_px} px cells, {w}x{h}"));
     }
 }
 
