@@ -100,6 +100,11 @@ def judge(seed: int, cell: float, out: Path, keep: bool) -> dict:
         return {**row, "error": done.stderr.strip()}
     report = json.loads((mesh / "report.json").read_text())
     row["topology_preserved"] = bool(report["stages"]["level"]["topology_preserved"])
+    # Recorded, not judged: a layer compressed to fit a narrow street is
+    # archmesh's design, one compressed over an open roof is a defect to see.
+    first = report["boundary_layer"]["first_height"]
+    row["first_height_min_share"] = first["min"] / first["target"]
+    row["first_height_within_5pct"] = first["within_5pct"]
     grid = pv.read(mesh / "mesh.vtu")
     sj = grid.cell_quality("scaled_jacobian")["scaled_jacobian"]
     row["cells"] = int(grid.n_cells)
@@ -139,7 +144,7 @@ def main() -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     with concurrent.futures.ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
         rows = list(pool.map(lambda job: judge(*job, args.out, args.keep), jobs))
-    print(f"{'seed':>5} {'cell m':>6} {'cells':>8} {'min SJ':>7}  verdict")
+    print(f"{'seed':>5} {'cell m':>6} {'cells':>8} {'min SJ':>7} {'h1 min':>6}  verdict")
     judged = failed = 0
     for row in rows:
         text = verdict(row)
@@ -147,7 +152,8 @@ def main() -> int:
         failed += text.startswith("FAIL")
         cells = row.get("cells", 0)
         sj = row.get("min_scaled_jacobian", float("nan"))
-        print(f"{row['seed']:>5} {row['cell_size']:>6} {cells:>8} {sj:>7.3f}  {text}")
+        h1 = row.get("first_height_min_share", float("nan"))
+        print(f"{row['seed']:>5} {row['cell_size']:>6} {cells:>8} {sj:>7.3f} {h1:>6.3f}  {text}")
     (args.out / "skylines.json").write_text(json.dumps(rows, indent=1) + "\n")
     print(f"{judged} of {len(rows)} runs judged, {failed} failed")
     if failed:

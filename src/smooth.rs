@@ -189,17 +189,20 @@ fn project_and_relax(
     let mut spread = Spread::default();
     let mut corner_sites = Vec::new();
     let (mut smooth_reflex_spared, mut straight_corners_spared) = (0, 0);
+    let mut floor = None;
     if cleanup {
         spread = spread_bunched_corners(&mut mesh, &topo, field, opts);
         let layer = cleanup_layer(&mesh, &topo.ring, opts);
+        let first_layer_point = mesh.points.len();
         mesh = layer.mesh;
+        floor = Some(HeightFloor::new(&mesh, first_layer_point, layer.owner));
         corner_sites = layer.corner_sites;
         smooth_reflex_spared = layer.smooth_reflex_spared;
         straight_corners_spared = layer.straight_corners_spared;
         topo = maps(&mesh);
     }
     let frozen = vec![false; mesh.points.len()];
-    let s = relax(&mut mesh, &topo, Some(field), &frozen, opts);
+    let s = relax_kept(&mut mesh, &topo, Some(field), &frozen, floor.as_ref(), opts);
     (
         mesh,
         SmoothResult {
@@ -443,6 +446,7 @@ fn cleanup_layer(mesh: &QuadMesh, ring: &BoundaryRing, opts: &SmoothOptions) -> 
     }
     CleanupLayer {
         mesh: out.mesh,
+        owner: out.owner,
         corner_sites,
         smooth_reflex_spared,
         straight_corners_spared,
@@ -453,9 +457,67 @@ fn cleanup_layer(mesh: &QuadMesh, ring: &BoundaryRing, opts: &SmoothOptions) -> 
 /// inverted before it at convex corners (see `SmoothResult::corner_sites`).
 struct CleanupLayer {
     mesh: QuadMesh,
+    /// The wall point each new point stands on (pillow's `owner`).
+    owner: Vec<u32>,
     corner_sites: Vec<DVec2>,
     smooth_reflex_spared: usize,
     straight_corners_spared: usize,
+}
+
+/// Share of its height at insertion below which the hill climb may not
+/// lower a clean-up layer point (unless it already stands lower). The
+/// climb serves the worst quad around a point and reads corner sines,
+/// which a flat but square-cornered layer quad keeps: left free, it
+/// lowered the layer over a 56 m roof (a skyline on 3.3 m cells, 1 m
+/// pixels) from 0.48 to 0.023 px, the templates split that sliver, and the
+/// boundary layer there had to be compressed to 3 % of its first height
+/// (aspect ratio 1,913: `checkMesh` failed). At a half, 60 random
+/// skylines at 7 starting cell sizes (scripts/skyline_sweep.py) all pass
+/// `checkMesh` (5 failed before); three quarters kept that roof's layer
+/// higher but moved the Reichstag's paper-mode layers' worst corner cell
+/// from 0.47 to 0.39 (those cells swing with any change of the core).
+const LAYER_HEIGHT_FLOOR: f64 = 0.5;
+
+/// The clean-up layer's points, their wall points and heights at
+/// insertion, for the hill climb's floor ([`LAYER_HEIGHT_FLOOR`]).
+struct HeightFloor {
+    /// Index of the first layer point; the points before are the old mesh's.
+    first: usize,
+    /// Per layer point: its wall point.
+    owner: Vec<u32>,
+    /// Per layer point: the unit direction from its wall point at
+    /// insertion, and the least height along it the climb may leave.
+    keep: Vec<(DVec2, f64)>,
+}
+
+impl HeightFloor {
+    fn new(mesh: &QuadMesh, first: usize, owner: Vec<u32>) -> Self {
+        let keep = owner
+            .par_iter()
+            .enumerate()
+            .map(|(i, &w)| {
+                let off = mesh.points[first + i] - mesh.points[w as usize];
+                let height = off.length();
+                let dir = if height > 0.0 {
+                    off / height
+                } else {
+                    DVec2::ZERO
+                };
+                (dir, LAYER_HEIGHT_FLOOR * height)
+            })
+            .collect();
+        HeightFloor { first, owner, keep }
+    }
+
+    /// For a layer point v: which positions keep its height at or above
+    /// the floor, or at or above where it stands if that is lower.
+    fn of(&self, mesh: &QuadMesh, v: u32) -> Option<impl Fn(DVec2) -> bool> {
+        let i = (v as usize).checked_sub(self.first)?;
+        let foot = mesh.points[self.owner[i] as usize];
+        let (dir, least) = self.keep[i];
+        let least = least.min((mesh.points[v as usize] - foot).dot(dir));
+        Some(move |p: DVec2| (p - foot).dot(dir) >= least)
+    }
 }
 
 /// Why the clean-up layer may keep its height over an old quad it inverts.
@@ -750,6 +812,18 @@ pub fn relax(
     frozen: &[bool],
     opts: &SmoothOptions,
 ) -> RelaxStats {
+    relax_kept(mesh, topo, field, frozen, None, opts)
+}
+
+/// [`relax`], with the hill climb kept above `floor`'s heights.
+fn relax_kept(
+    mesh: &mut QuadMesh,
+    topo: &Topology,
+    field: Option<&Field>,
+    frozen: &[bool],
+    floor: Option<&HeightFloor>,
+    opts: &SmoothOptions,
+) -> RelaxStats {
     let (ring, around) = (&topo.ring, &topo.around);
     let pin = pinned(mesh, ring, opts.feature_angle_deg);
     let mut stats = RelaxStats {
@@ -767,7 +841,11 @@ pub fn relax(
     let classes = independent_classes(mesh, around, &movable);
     let mut memo = SweepMemo::new(mesh.points.len(), true);
     sweep(mesh, topo, field, &classes, opts, &mut memo, &mut stats);
-    let fixed = Fixed { frozen, pin: &pin };
+    let fixed = Fixed {
+        frozen,
+        pin: &pin,
+        floor,
+    };
     stats.poor_quads_left = optimise_worst(mesh, around, ring, &near, fixed, opts.optimise_below);
     stats
 }
@@ -1045,6 +1123,7 @@ fn optimise_worst(
     fixed: Fixed,
     threshold: f64,
 ) -> usize {
+    let floor = fixed.floor;
     let poor = |mesh: &QuadMesh, quads: &[u32]| -> Vec<u32> {
         quads
             .par_iter()
@@ -1069,7 +1148,10 @@ fn optimise_worst(
         for class in independent_classes(mesh, around, &bad) {
             let moved: Vec<DVec2> = class
                 .par_iter()
-                .map(|&v| hill_climb(mesh, around, v))
+                .map(|&v| match floor.and_then(|f| f.of(mesh, v)) {
+                    Some(keep) => hill_climb_kept(mesh, around, v, keep),
+                    None => hill_climb(mesh, around, v),
+                })
                 .collect();
             for (&v, p) in class.iter().zip(moved) {
                 mesh.points[v as usize] = p;
@@ -1104,11 +1186,12 @@ fn touched_since(
 }
 
 /// The points the hill climb must leave: frozen by the caller, or pinned
-/// sharp corners.
+/// sharp corners; and the clean-up layer's height floors, if any.
 #[derive(Clone, Copy)]
 struct Fixed<'a> {
     frozen: &'a [bool],
     pin: &'a [bool],
+    floor: Option<&'a HeightFloor>,
 }
 
 /// Hill-climbing sweeps over the worst quads.
@@ -1127,19 +1210,31 @@ fn climb_directions() -> &'static [DVec2; 8] {
 
 /// The position the hill climb takes v to (the mesh is not touched).
 fn hill_climb(mesh: &QuadMesh, around: &PointQuads, v: u32) -> DVec2 {
+    hill_climb_kept(mesh, around, v, |_| true)
+}
+
+/// [`hill_climb`] through the positions `allowed` admits only.
+fn hill_climb_kept(
+    mesh: &QuadMesh,
+    around: &PointQuads,
+    v: u32,
+    allowed: impl Fn(DVec2) -> bool,
+) -> DVec2 {
     let star = Star::gather(mesh, around, v);
     // A trial is taken only above the best so far by 1e-9. Once that is at
     // or above what the corners opposite v allow, no trial can be (a
     // quarter of the climbs start there, next to a poor corner v cannot
-    // reach), so the climb stops where all 192 trials would leave it.
+    // reach), so the climb stops where all 192 trials would leave it. (A
+    // narrower choice of positions only lowers what can be reached.)
     let ceiling = star.opposite_corners_floor();
-    climb(star, ceiling)
+    climb(star, ceiling, allowed)
 }
 
 /// Eight directions at a shrinking step, 24 rounds, keeping each trial that
-/// raises the star's worst quality by more than 1e-9; stops early once
-/// `ceiling` (a bound on that quality) leaves no room for such a trial.
-fn climb(mut star: Star, ceiling: f64) -> DVec2 {
+/// `allowed` admits and that raises the star's worst quality by more than
+/// 1e-9; stops early once `ceiling` (a bound on that quality) leaves no
+/// room for such a trial.
+fn climb(mut star: Star, ceiling: f64, allowed: impl Fn(DVec2) -> bool) -> DVec2 {
     // Start from a quarter of the mean edge length around v: slivers have a
     // tiny shortest edge, and a step scaled by it could not travel far
     // enough to open them.
@@ -1154,6 +1249,9 @@ fn climb(mut star: Star, ceiling: f64) -> DVec2 {
         let mut improved = false;
         for dir in dirs {
             let cand = at + *dir * step;
+            if !allowed(cand) {
+                continue;
+            }
             if let Some(q) = star.quality_above(cand, best + 1e-9) {
                 best = q;
                 at = cand;
@@ -1352,7 +1450,11 @@ mod tests {
             let star = Star::gather(&mesh, &topo.around, v);
             early += (star.opposite_corners_floor() <= star.quality() + 1e-9) as usize;
             with.push(hill_climb(&mesh, &topo.around, v));
-            without.push(climb(Star::gather(&mesh, &topo.around, v), f64::INFINITY));
+            without.push(climb(
+                Star::gather(&mesh, &topo.around, v),
+                f64::INFINITY,
+                |_| true,
+            ));
         }
         (with, without, early)
     }
@@ -1515,7 +1617,11 @@ mod tests {
             let candidates: Vec<u32> = (0..mesh.quads.len() as u32).filter(|&q| kept[q as usize]).collect();
             let frozen = &frozen_mask[..mesh.points.len()];
             let pin = vec![false; mesh.points.len()];
-            let fixed = Fixed { frozen, pin: &pin };
+            let fixed = Fixed {
+                frozen,
+                pin: &pin,
+                floor: None,
+            };
             let mut reference = mesh.clone();
             let want = optimise_worst_recounting(&mut reference, &topo, &candidates, fixed, threshold);
             let got = optimise_worst(&mut mesh, &topo.around, &topo.ring, &candidates, fixed, threshold);
@@ -1764,5 +1870,25 @@ mod tests {
                 "{angle}° wall {wall}"
             );
         }
+    }
+
+    #[test]
+    fn the_height_floor_admits_positions_at_half_the_height_or_where_the_point_stands() {
+        // A wall point at the origin and its layer point one unit above it.
+        let mut m = QuadMesh {
+            points: vec![DVec2::ZERO, DVec2::new(0.0, 1.0)],
+            tags: vec![PointTag::INTERIOR; 2],
+            quads: Vec::new(),
+        };
+        let floor = HeightFloor::new(&m, 1, vec![0]);
+        assert!(floor.of(&m, 0).is_none(), "the old mesh's points are free");
+        let keep = floor.of(&m, 1).expect("a layer point");
+        assert!(keep(DVec2::new(0.3, 0.5)) && keep(DVec2::new(5.0, 0.6)));
+        assert!(!keep(DVec2::new(0.0, 0.49)));
+        // Already lower than half (the sweeps moved it): it may stay, not sink.
+        m.points[1] = DVec2::new(0.0, 0.3);
+        let keep = floor.of(&m, 1).expect("a layer point");
+        assert!(keep(DVec2::new(0.1, 0.3)));
+        assert!(!keep(DVec2::new(0.0, 0.29)));
     }
 }

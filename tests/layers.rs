@@ -142,6 +142,50 @@ fn a_cut_roof_corner_keeps_the_first_height() {
     assert!(worst >= 0.95 * first, "thinnest first layer {worst:.3e} m");
 }
 
+/// A roof 7 px wide on 3.3 px starting cells (a window of the random
+/// skyline of seed 12 at 3.3 m, scripts/skyline_sweep.py): the
+/// untangling's hill climb, serving a poor quad at the roof's corner,
+/// lowered the clean-up layer's points over the roof from 0.48 to 0.023 px
+/// (flat quads, but square-cornered, which its corner sines do not mind),
+/// the templates split that sliver, and the boundary layer over the roof
+/// was compressed to 3 % of its first height (on the full skyline: aspect
+/// ratio 1,913, `checkMesh` failed). The climb now keeps a layer point at
+/// half its height at least: the layer's rows, a ninth of it after two
+/// refinements, then hold a stack compressed to a fifth of its height
+/// (0.21 of the first height here), not to 3 %.
+#[test]
+fn the_hill_climb_keeps_the_cleanup_layer_over_a_narrow_roof() {
+    // 0.1 m pixels: the block spans x = 3.9–4.6 m, its roof at 5.6 m.
+    let field = common::field_from_shape(66, 80, |x, y| (39.0..46.0).contains(&x) && y < 56.0);
+    let cell = 0.33;
+    let first = 0.0025 * cell;
+    let (l, report) = layered_on_cells(field, cell, first);
+    assert!(
+        (report.start_cell_px - 3.3).abs() < 1e-9,
+        "{}",
+        report.start_cell_px
+    );
+    // The roof's faces a pixel or more from its corners (the bilinear
+    // field rounds those, and the stack may be compressed there).
+    let on_roof_middle = |e: &[u32; 2]| {
+        let mid = 0.5 * (l.mesh.points[e[0] as usize] + l.mesh.points[e[1] as usize]);
+        (4.0..4.5).contains(&mid.x) && (mid.y - 5.6).abs() < 1e-3
+    };
+    let roof: Vec<f64> = l
+        .first_layer
+        .iter()
+        .filter(|(_, e)| on_roof_middle(e))
+        .map(|&(q, e)| first_height_of(&l.mesh, q, e))
+        .collect();
+    assert!(roof.len() >= 8, "{} roof faces", roof.len());
+    let worst = roof.iter().copied().fold(f64::INFINITY, f64::min);
+    assert!(
+        worst >= 0.15 * first,
+        "thinnest first layer on the roof {:.3} of the target",
+        worst / first
+    );
+}
+
 /// OpenFOAM's face skewness (`checkMesh`'s "highly skew faces" above 4)
 /// of every interior edge of a 2D mesh extruded one cell thick: the
 /// distance from the face centre to where the line between the two cell
