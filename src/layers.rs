@@ -192,7 +192,8 @@ fn insert(
     let offsets = with_leaning_neighbours(mesh, &topo.ring, offsets, LEAN_MAX_TURN_DEG);
     let heights = layer_heights(first, opts.growth, opts.layers);
     let total = heights.last().copied().unwrap_or(0.0);
-    let (mut scale, _) = fit_scale(mesh, topo, &offsets, total)?;
+    refuse_unfit(mesh, topo, &offsets, total)?;
+    let mut scale = vec![1.0; mesh.points.len()];
     let old_points = mesh.points.len();
     let smooth = SmoothOptions {
         iterations: opts.smoothing_iterations,
@@ -363,8 +364,16 @@ fn wall_points_to_compress(
     out
 }
 
-/// The stack may take this share of the first core cell's height before it
-/// is compressed up front; smoothing makes room for the rest.
+/// A stack taller than this share of its first core cell's height does not
+/// fit there (`refuse_unfit`). It used to be compressed to that share up
+/// front, but the core makes room: `make_room_for_stack` moves a point h
+/// above a straight wall to s + 2h/3 under a stack s (`room::REACH` = 3),
+/// above the stack for any h > 0. The refined rows of the clean-up layer
+/// are thin where it was halved (a ninth of it after two refinements), and
+/// the up-front share had compressed the first layer to under half its
+/// height somewhere on 223 of 404 random skylines (to 8 % at worst);
+/// without it, the thinnest first layer of each is within 1.5 % of the
+/// target and `checkMesh` passes all 404 as before.
 const FIT: f64 = 0.8;
 /// A core cell whose worst corner sine stays below this behind the layers
 /// has the stack compressed at its wall points.
@@ -387,20 +396,19 @@ const MAX_ATTEMPTS: usize = 6;
 /// stack heights, less than a cell.
 const RELAX_AGAIN_RINGS: usize = 6;
 
-/// Per wall point, the factor that makes the stack fit: the first core
-/// cell next to a wall point must stay at least half its height, so where it
-/// is lower the whole stack is compressed there (and reported). A stack
-/// compressed at more than half of the wall points is refused: the y+
-/// target does not fit this mesh.
-fn fit_scale(
+/// Refuses a stack that does not fit next to more than half of the wall
+/// points (taller than `FIT` of the first core cell there): the y+ target
+/// does not fit this mesh. The stacks that do not fit are not compressed
+/// up front: `make_room_for_stack` moves the core out of their way, and
+/// only the cells still poor after the relax compress theirs (see `FIT`).
+fn refuse_unfit(
     mesh: &QuadMesh,
     topo: &Topology,
     offsets: &WallOffsets,
     total: f64,
-) -> Result<(Vec<f64>, usize), ArchmeshError> {
-    let mut scale = vec![1.0; mesh.points.len()];
+) -> Result<(), ArchmeshError> {
     let room = wall_room(mesh, topo, offsets);
-    let (mut walls, mut squeezed) = (0usize, 0usize);
+    let (mut walls, mut unfit) = (0usize, 0usize);
     let mut worst: Option<(f64, usize, f64)> = None;
     for (v, off) in offsets.iter() {
         walls += 1;
@@ -410,26 +418,26 @@ fn fit_scale(
         let reach = total * off.mitre;
         let room = room[v];
         if reach > FIT * room {
-            scale[v] = FIT * room / reach;
-            squeezed += 1;
-            if worst.is_none_or(|w| scale[v] < w.0) {
-                worst = Some((scale[v], v, room));
+            unfit += 1;
+            let share = FIT * room / reach;
+            if worst.is_none_or(|w| share < w.0) {
+                worst = Some((share, v, room));
             }
         }
     }
-    if let Some((_, v, room)) = worst {
-        if 2 * squeezed > walls {
+    match worst {
+        Some((_, v, room)) if 2 * unfit > walls => {
             let p = mesh.points[v];
-            return Err(ArchmeshError::Option {
+            Err(ArchmeshError::Option {
                 key: "boundary_layer".into(),
                 why: format!(
-                    "the layers ({total:.3e} m thick) do not fit next to {squeezed} of {walls} wall points (e.g. at ({:.3}, {:.3}) m the cell is {room:.3e} m high); use fewer layers, a thinner first layer or fewer refine_levels",
+                    "the layers ({total:.3e} m thick) do not fit next to {unfit} of {walls} wall points (e.g. at ({:.3}, {:.3}) m the cell is {room:.3e} m high); use fewer layers, a thinner first layer or fewer refine_levels",
                     p.x, p.y
                 ),
-            });
+            })
         }
+        _ => Ok(()),
     }
-    Ok((scale, squeezed))
 }
 
 /// Moves the core points near the walls out of the stack's way (see
@@ -475,8 +483,9 @@ fn make_room_for_stack(
     make_room(layered, movable, slide, &walls);
 }
 
-/// Per wall point, the height its stack may take before compression: the
-/// height of its own quads, except at convex corners. There the quads at
+/// Per wall point, the height its stack may take and still count as
+/// fitting (`refuse_unfit`): the height of its own quads, except at convex
+/// corners. There the quads at
 /// the corner point are the smallest template pieces of the refined
 /// corner cell, while the stack fans out into open fluid; the corner takes
 /// the lesser room of its two wall neighbours instead, so the layer keeps

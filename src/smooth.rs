@@ -468,14 +468,15 @@ struct CleanupLayer {
 /// lower a clean-up layer point (unless it already stands lower). The
 /// climb serves the worst quad around a point and reads corner sines,
 /// which a flat but square-cornered layer quad keeps: left free, it
-/// lowered the layer over a 56 m roof (a skyline on 3.3 m cells, 1 m
-/// pixels) from 0.48 to 0.023 px, the templates split that sliver, and the
-/// boundary layer there had to be compressed to 3 % of its first height
-/// (aspect ratio 1,913: `checkMesh` failed). At a half, 60 random
-/// skylines at 7 starting cell sizes (scripts/skyline_sweep.py) all pass
-/// `checkMesh` (5 failed before); three quarters kept that roof's layer
-/// higher but moved the Reichstag's paper-mode layers' worst corner cell
-/// from 0.47 to 0.39 (those cells swing with any change of the core).
+/// lowered the layer over a 7 m roof (a skyline on 3.3 m cells, 1 m
+/// pixels) from 0.48 to 0.023 px, and the templates split that sliver into
+/// core cells a 1,700th of a starting cell high (a 320th with the floor).
+/// While stacks were compressed up front to fit the first core cell, the
+/// boundary layer there had 3 % of its first height and `checkMesh`
+/// failed (aspect ratio 1,913; 5 of 404 random skylines failed, none with
+/// the floor). Three quarters moved the Reichstag's paper-mode layers'
+/// worst corner cell from 0.47 to 0.39 (those cells swing with any change
+/// of the core); a half moved it to 0.60.
 const LAYER_HEIGHT_FLOOR: f64 = 0.5;
 
 /// The clean-up layer's points, their wall points and heights at

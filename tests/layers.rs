@@ -20,14 +20,12 @@ fn layered(field: Field, first: f64, layers: u32) -> Result<Layered, ArchmeshErr
     add_layers(&core, first, &opts)
 }
 
-/// Core and layers as the skyline benchmark builds them: starting cells
-/// of `cell_size` metres refined twice at the walls, then 5 layers from
-/// `first` metres with growth 1.2. The core's report comes back too.
-fn layered_on_cells(
+/// The core as the skyline benchmark builds it: starting cells of
+/// `cell_size` metres refined twice at the walls.
+fn core_on_cells(
     field: Field,
     cell_size: f64,
-    first: f64,
-) -> (Layered, archmesh::pipeline::CoreReport) {
+) -> (archmesh::mesh::QuadMesh, archmesh::pipeline::CoreReport) {
     let core_opts = CoreOptions {
         level: archmesh::level::LevelOptions {
             cell_size: Some(cell_size),
@@ -40,6 +38,18 @@ fn layered_on_cells(
         ..Default::default()
     };
     let (core, _, report) = mesh_field(field, &core_opts, &mut ()).expect("core");
+    (core, report)
+}
+
+/// Core and layers as the skyline benchmark builds them (`core_on_cells`),
+/// then 5 layers from `first` metres with growth 1.2. The core's report
+/// comes back too.
+fn layered_on_cells(
+    field: Field,
+    cell_size: f64,
+    first: f64,
+) -> (Layered, archmesh::pipeline::CoreReport) {
+    let (core, report) = core_on_cells(field, cell_size);
     let opts = LayerOptions {
         first_height: Some(first),
         layers: 5,
@@ -142,45 +152,103 @@ fn a_cut_roof_corner_keeps_the_first_height() {
     assert!(worst >= 0.95 * first, "thinnest first layer {worst:.3e} m");
 }
 
+/// A block on 2.8 px starting cells (a window of the random skyline of
+/// seed 2 at 2.8 m): at its rounded roof corners the clean-up layer had
+/// been halved, its first refined row was thinner than the stack (on the
+/// full skyline 0.013 m under a 0.052 m stack), and the stack was
+/// compressed up front to 0.8 of that row: a quarter of the first height
+/// here (0.24). The core now makes room for the whole stack (the band
+/// within three stack heights moves out with it), and every first-layer
+/// face keeps its height.
+#[test]
+fn rounded_roof_corners_keep_the_first_height() {
+    // 0.1 m pixels: the block spans x = 0.3–2.0 m, its roof at 2.2 m.
+    let field = common::field_from_shape(28, 40, |x, y| (3.0..20.0).contains(&x) && y < 22.0);
+    let cell = 0.28;
+    let first = 0.0025 * cell;
+    let (l, report) = layered_on_cells(field, cell, first);
+    assert!(
+        (report.start_cell_px - 2.8).abs() < 1e-9,
+        "{}",
+        report.start_cell_px
+    );
+    let (worst, at) = l
+        .first_layer
+        .iter()
+        .map(|&(q, e)| (first_height_of(&l.mesh, q, e), l.mesh.points[e[0] as usize]))
+        .fold((f64::INFINITY, glam::DVec2::ZERO), |a, b| {
+            if b.0 < a.0 {
+                b
+            } else {
+                a
+            }
+        });
+    assert!(
+        worst >= 0.95 * first,
+        "thinnest first layer {:.3} of the target at ({:.3}, {:.3}) m",
+        worst / first,
+        at.x,
+        at.y
+    );
+    assert_eq!(l.result.compressed_points, 0, "{:?}", l.result);
+}
+
 /// A roof 7 px wide on 3.3 px starting cells (a window of the random
 /// skyline of seed 12 at 3.3 m, scripts/skyline_sweep.py): the
 /// untangling's hill climb, serving a poor quad at the roof's corner,
 /// lowered the clean-up layer's points over the roof from 0.48 to 0.023 px
 /// (flat quads, but square-cornered, which its corner sines do not mind),
-/// the templates split that sliver, and the boundary layer over the roof
-/// was compressed to 3 % of its first height (on the full skyline: aspect
-/// ratio 1,913, `checkMesh` failed). The climb now keeps a layer point at
-/// half its height at least: the layer's rows, a ninth of it after two
-/// refinements, then hold a stack compressed to a fifth of its height
-/// (0.21 of the first height here), not to 3 %.
+/// and the templates split that sliver into core cells a 1,700th of a
+/// starting cell high. (The boundary layer over the roof, compressed up
+/// front to fit them, had 3 % of its first height; on the full skyline
+/// `checkMesh` failed with an aspect ratio of 1,913.) The climb now keeps
+/// a layer point at half its height at least: the thinnest core cell there
+/// is a 320th of a starting cell, and the first layer keeps its height.
 #[test]
 fn the_hill_climb_keeps_the_cleanup_layer_over_a_narrow_roof() {
     // 0.1 m pixels: the block spans x = 3.9–4.6 m, its roof at 5.6 m.
-    let field = common::field_from_shape(66, 80, |x, y| (39.0..46.0).contains(&x) && y < 56.0);
+    let field = || common::field_from_shape(66, 80, |x, y| (39.0..46.0).contains(&x) && y < 56.0);
     let cell = 0.33;
-    let first = 0.0025 * cell;
-    let (l, report) = layered_on_cells(field, cell, first);
+    let (core, report) = core_on_cells(field(), cell);
     assert!(
         (report.start_cell_px - 3.3).abs() < 1e-9,
         "{}",
         report.start_cell_px
     );
-    // The roof's faces a pixel or more from its corners (the bilinear
-    // field rounds those, and the stack may be compressed there).
-    let on_roof_middle = |e: &[u32; 2]| {
-        let mid = 0.5 * (l.mesh.points[e[0] as usize] + l.mesh.points[e[1] as usize]);
-        (4.0..4.5).contains(&mid.x) && (mid.y - 5.6).abs() < 1e-3
-    };
+    // Over the roof a pixel or more from its corners (the bilinear field
+    // rounds those), in the refined clean-up layer.
+    let over_roof_middle = |c: glam::DVec2| (4.0..4.5).contains(&c.x) && (5.6..5.8).contains(&c.y);
+    let thinnest_core = (0..core.quads.len())
+        .filter(|&q| over_roof_middle(core.corners(q).iter().sum::<glam::DVec2>() / 4.0))
+        .map(|q| {
+            let p = core.corners(q);
+            let area = 0.5 * (p[2] - p[0]).perp_dot(p[3] - p[1]);
+            let longest = (0..4)
+                .map(|k| p[k].distance(p[(k + 1) % 4]))
+                .fold(0.0, f64::max);
+            area / longest
+        })
+        .fold(f64::INFINITY, f64::min);
+    assert!(
+        thinnest_core >= cell / 600.0,
+        "thinnest core cell over the roof: 1/{:.0} of a starting cell",
+        cell / thinnest_core
+    );
+    let first = 0.0025 * cell;
+    let (l, _) = layered_on_cells(field(), cell, first);
     let roof: Vec<f64> = l
         .first_layer
         .iter()
-        .filter(|(_, e)| on_roof_middle(e))
+        .filter(|(_, e)| {
+            let mid = 0.5 * (l.mesh.points[e[0] as usize] + l.mesh.points[e[1] as usize]);
+            over_roof_middle(mid + glam::DVec2::new(0.0, 1e-3))
+        })
         .map(|&(q, e)| first_height_of(&l.mesh, q, e))
         .collect();
     assert!(roof.len() >= 8, "{} roof faces", roof.len());
     let worst = roof.iter().copied().fold(f64::INFINITY, f64::min);
     assert!(
-        worst >= 0.15 * first,
+        worst >= 0.95 * first,
         "thinnest first layer on the roof {:.3} of the target",
         worst / first
     );
