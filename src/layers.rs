@@ -352,7 +352,15 @@ fn wall_points_to_compress(
                     .filter_map(|k| owner.get(k).copied())
                     .collect()
             } else if min_corner_sine(p) < POOR_CELL {
-                wall_edge[q - core_quads].to_vec()
+                // The ends of a wall edge beside a corner block are the
+                // block's points on the wall: their stacks are the corner's.
+                wall_edge[q - core_quads]
+                    .iter()
+                    .map(|&w| match (w as usize).checked_sub(old_points) {
+                        Some(k) => owner[k],
+                        None => w,
+                    })
+                    .collect()
             } else {
                 Vec::new()
             };

@@ -193,6 +193,57 @@ fn rounded_roof_corners_keep_the_first_height() {
     assert_eq!(l.result.compressed_points, 0, "{:?}", l.result);
 }
 
+/// Overlapping ellipses (a random blob drawn on 400×500 pixels) with five
+/// layers on 6 px starting cells: a layer cell beside a concave corner's
+/// block went poor, and the compression read its wall edge's ends, the
+/// block's own points, as wall points: the index ran past the core's
+/// points and archmesh panicked. Those ends now stand for the corner.
+#[test]
+fn a_poor_cell_beside_a_corner_block_compresses_the_corners_stack() {
+    // (centre x, centre y, semi-axes, angle) in image pixels, rows from the
+    // top, as the blob was drawn; 0.1 m pixels here.
+    let ellipses: [(f64, f64, f64, f64, f64); 4] = [
+        (174.923, 215.957, 39.342, 59.372, 1.9879),
+        (227.892, 205.790, 59.195, 16.149, 0.1625),
+        (256.031, 122.313, 78.620, 51.350, 2.4668),
+        (127.693, 173.934, 70.241, 31.625, 1.9712),
+    ];
+    let (w, h) = (400, 500);
+    let field = common::field_from_shape(w, h, |x, y| {
+        // The drawing tested each pixel's index against the ellipses.
+        let (col, row) = (x.floor(), (h - 1) as f64 - y.floor());
+        ellipses.iter().any(|&(cx, cy, a, b, t)| {
+            let (dx, dy) = (col - cx, row - cy);
+            let u = dx * t.cos() + dy * t.sin();
+            let v = -dx * t.sin() + dy * t.cos();
+            (u / a).powi(2) + (v / b).powi(2) <= 1.0
+        })
+    });
+    // No refinement: archmesh limits it to 0 levels for this stack.
+    let core_opts = CoreOptions {
+        level: archmesh::level::LevelOptions {
+            cell_size: Some(0.6),
+            ..Default::default()
+        },
+        refine: archmesh::refine::RefineOptions {
+            levels: 0,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let (core, _, _) = mesh_field(field, &core_opts, &mut ()).expect("core");
+    let first = 0.040047;
+    let opts = LayerOptions {
+        first_height: Some(first),
+        layers: 5,
+        growth: 1.2,
+        ..Default::default()
+    };
+    let l = add_layers(&core, first, &opts).expect("layers fit");
+    l.mesh.sanity_check().expect("valid");
+    assert!(l.result.compressed_points > 0, "{:?}", l.result);
+}
+
 /// A roof 7 px wide on 3.3 px starting cells (a window of the random
 /// skyline of seed 12 at 3.3 m, scripts/skyline_sweep.py): the
 /// untangling's hill climb, serving a poor quad at the roof's corner,
