@@ -23,13 +23,51 @@ fn main() -> ExitCode {
             return ExitCode::from(1);
         }
     };
-    match run(cli) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
+    // With RUST_BACKTRACE set, the default hook prints the panic and its
+    // backtrace too.
+    let default_hook = std::env::var_os("RUST_BACKTRACE").map(|_| std::panic::take_hook());
+    std::panic::set_hook(Box::new(move |info| {
+        record_panic(info);
+        if let Some(hook) = &default_hook {
+            hook(info);
+        }
+    }));
+    match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| run(cli))) {
+        Ok(Ok(())) => ExitCode::SUCCESS,
+        Ok(Err(e)) => {
             eprintln!("archmesh: error: {e}");
             ExitCode::from(1)
         }
+        // A panic is a bug, never the input's fault, but the user still
+        // gets one line and no partial output: unwinding drops the staged
+        // files (`output::Staged`) before anything was renamed.
+        Err(_) => {
+            let what = PANIC.get().map_or("unknown", String::as_str);
+            eprintln!(
+                "archmesh: internal error ({what}); nothing was written. This is a bug in archmesh: please report it with the input (RUST_BACKTRACE=1 shows where)"
+            );
+            ExitCode::from(70)
+        }
     }
+}
+
+/// The first panic's message and place, for the one-line report.
+static PANIC: std::sync::OnceLock<String> = std::sync::OnceLock::new();
+
+/// A panic hook that records instead of printing (a worker thread's panic
+/// reaches `main` through rayon, which re-raises it there).
+fn record_panic(info: &std::panic::PanicHookInfo<'_>) {
+    let message = info
+        .payload()
+        .downcast_ref::<&str>()
+        .map(|s| s.to_string())
+        .or_else(|| info.payload().downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "no message".into());
+    let place = info
+        .location()
+        .map(|l| format!(" at {}:{}", l.file(), l.line()))
+        .unwrap_or_default();
+    let _ = PANIC.set(format!("{message}{place}"));
 }
 
 /// One malloc arena for every thread (glibc), unless the user chose the
