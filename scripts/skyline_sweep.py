@@ -154,12 +154,18 @@ def main() -> int:
         sj = row.get("min_scaled_jacobian", float("nan"))
         h1 = row.get("first_height_min_share", float("nan"))
         print(f"{row['seed']:>5} {row['cell_size']:>6} {cells:>8} {sj:>7.3f} {h1:>6.3f}  {text}")
-    (args.out / "skylines.json").write_text(json.dumps(rows, indent=1) + "\n")
+    return finish("skyline sweep", args.out / "skylines.json", rows, judged, failed, args.min_judged)
+
+
+def finish(name: str, listing: Path, rows: list[dict], judged: int, failed: int, min_judged: int) -> int:
+    """Writes every run's row to `listing`, prints the tally, and gives the
+    exit status: 1 if a run failed or too few were judged."""
+    listing.write_text(json.dumps(rows, indent=1) + "\n")
     print(f"{judged} of {len(rows)} runs judged, {failed} failed")
     if failed:
         return 1
-    if judged < args.min_judged:
-        print(f"skyline sweep: only {judged} runs judged, fewer than {args.min_judged}", file=sys.stderr)
+    if judged < min_judged:
+        print(f"{name}: only {judged} runs judged, fewer than {min_judged}", file=sys.stderr)
         return 1
     return 0
 
