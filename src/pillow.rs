@@ -149,7 +149,12 @@ pub fn wall_offsets_with(mesh: &QuadMesh, ring: &BoundaryRing, frame_walls: u8) 
                     let n1 = left_normal(pos(p), pos(v));
                     let n2 = left_normal(pos(v), pos(w));
                     let dir = (n1 + n2).normalize_or(n1);
-                    let mitre = 1.0 / dir.dot(n1).max(0.5);
+                    // Exact up to a turn of 151° (a mitre of 4). Capped at
+                    // 2 (120°), the tip of a narrow fluid wedge stood short
+                    // of its neighbours' stacks, and their layer faces were
+                    // highly skew (random blobs: 3 of 85 runs failed
+                    // `checkMesh` for it).
+                    let mitre = 1.0 / dir.dot(n1).max(0.25);
                     Some(Offset {
                         dir,
                         mitre,

@@ -193,24 +193,12 @@ fn rounded_roof_corners_keep_the_first_height() {
     assert_eq!(l.result.compressed_points, 0, "{:?}", l.result);
 }
 
-/// Overlapping ellipses (a random blob drawn on 400×500 pixels) with five
-/// layers on 6 px starting cells: a layer cell beside a concave corner's
-/// block went poor, and the compression read its wall edge's ends, the
-/// block's own points, as wall points: the index ran past the core's
-/// points and archmesh panicked. Those ends now stand for the corner.
-#[test]
-fn a_poor_cell_beside_a_corner_block_compresses_the_corners_stack() {
-    // (centre x, centre y, semi-axes, angle) in image pixels, rows from the
-    // top, as the blob was drawn; 0.1 m pixels here.
-    let ellipses: [(f64, f64, f64, f64, f64); 4] = [
-        (174.923, 215.957, 39.342, 59.372, 1.9879),
-        (227.892, 205.790, 59.195, 16.149, 0.1625),
-        (256.031, 122.313, 78.620, 51.350, 2.4668),
-        (127.693, 173.934, 70.241, 31.625, 1.9712),
-    ];
+/// A blob of ellipses (centre x, centre y, semi-axes, angle) in image
+/// pixels, rows from the top, as scripts/blob_sweep.py draws them on 400 ×
+/// 500 pixels (each pixel judged at its index); 0.1 m pixels here.
+fn blob_field(ellipses: &[(f64, f64, f64, f64, f64)]) -> Field {
     let (w, h) = (400, 500);
-    let field = common::field_from_shape(w, h, |x, y| {
-        // The drawing tested each pixel's index against the ellipses.
+    common::field_from_shape(w, h, |x, y| {
         let (col, row) = (x.floor(), (h - 1) as f64 - y.floor());
         ellipses.iter().any(|&(cx, cy, a, b, t)| {
             let (dx, dy) = (col - cx, row - cy);
@@ -218,11 +206,17 @@ fn a_poor_cell_beside_a_corner_block_compresses_the_corners_stack() {
             let v = -dx * t.sin() + dy * t.cos();
             (u / a).powi(2) + (v / b).powi(2) <= 1.0
         })
-    });
-    // No refinement: archmesh limits it to 0 levels for this stack.
+    })
+}
+
+/// The blob sweep's layers on 4 or 6 px starting cells (0.4 or 0.6 m)
+/// without refinement (archmesh limits it to 0 levels for these stacks):
+/// `layers` from the occupant's first height (2.0 mm on 5 mm pixels, so
+/// 0.040 m on 0.1 m pixels), growth 1.2.
+fn layered_blob(field: Field, cell: f64, layers: u32) -> Layered {
     let core_opts = CoreOptions {
         level: archmesh::level::LevelOptions {
-            cell_size: Some(0.6),
+            cell_size: Some(cell),
             ..Default::default()
         },
         refine: archmesh::refine::RefineOptions {
@@ -235,13 +229,53 @@ fn a_poor_cell_beside_a_corner_block_compresses_the_corners_stack() {
     let first = 0.040047;
     let opts = LayerOptions {
         first_height: Some(first),
-        layers: 5,
+        layers,
         growth: 1.2,
         ..Default::default()
     };
     let l = add_layers(&core, first, &opts).expect("layers fit");
     l.mesh.sanity_check().expect("valid");
+    l
+}
+
+/// Overlapping ellipses (the random blob of seed 6) with five layers on
+/// 6 px starting cells: a layer cell beside a concave corner's block went
+/// poor, and the compression read its wall edge's ends, the block's own
+/// points, as wall points: the index ran past the core's points and
+/// archmesh panicked. Those ends now stand for the corner.
+#[test]
+fn a_poor_cell_beside_a_corner_block_compresses_the_corners_stack() {
+    let l = layered_blob(
+        blob_field(&[
+            (174.923, 215.957, 39.342, 59.372, 1.9879),
+            (227.892, 205.790, 59.195, 16.149, 0.1625),
+            (256.031, 122.313, 78.620, 51.350, 2.4668),
+            (127.693, 173.934, 70.241, 31.625, 1.9712),
+        ]),
+        0.6,
+        5,
+    );
     assert!(l.result.compressed_points > 0, "{:?}", l.result);
+}
+
+/// A narrow fluid wedge between two ellipses (the random blob of seed 1,
+/// its tip turning the wall by more than 120°) with two layers on 4 px cells:
+/// the tip's mitre was capped at 2, so its stack stood short of its
+/// neighbours' and the layer faces beside it were highly skew (4.15 by
+/// `checkMesh`). The mitre is now exact up to 4 (a turn of 151°).
+#[test]
+fn layers_reach_into_a_narrow_fluid_wedge_without_highly_skew_faces() {
+    let l = layered_blob(
+        blob_field(&[
+            (272.074, 157.481, 76.662, 25.592, 1.3299),
+            (252.432, 226.392, 50.724, 11.378, 2.3672),
+            (206.103, 205.730, 66.248, 25.160, 1.4247),
+            (141.447, 224.809, 28.225, 23.116, 2.3573),
+        ]),
+        0.4,
+        2,
+    );
+    assert_no_highly_skew_faces(&l.mesh, "blob of seed 1");
 }
 
 /// A roof 7 px wide on 3.3 px starting cells (a window of the random
