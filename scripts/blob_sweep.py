@@ -18,7 +18,7 @@ layers, and requires of every run:
 
 Exits non-zero when a check fails. out/blobs/blobs.json lists every run.
 
-    python scripts/blob_sweep.py --out out/blobs [--seeds 1-40] [--keep]
+    python scripts/blob_sweep.py --out out/blobs [--seeds 1-80] [--keep]
 """
 
 from __future__ import annotations
@@ -160,8 +160,8 @@ def verdict(row: dict, known: dict) -> tuple[str, bool]:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=ROOT / "out" / "blobs")
-    parser.add_argument("--seeds", default="1-40", help="seeds, '1-40' or '1,3,5'")
-    parser.add_argument("--min-judged", type=int, default=70, help="fewest runs that must be judged")
+    parser.add_argument("--seeds", default="1-80", help="seeds, '1-80' or '1,3,5'")
+    parser.add_argument("--min-judged", type=int, default=150, help="fewest runs that must be judged")
     parser.add_argument("--keep", action="store_true", help="keep the outputs of the runs that pass")
     args = parser.parse_args()
     if shutil.which("checkMesh") is None:

@@ -188,6 +188,7 @@ fn insert(
         &topo.ring,
         wall_offsets_with(mesh, &topo.ring, opts.frame_walls),
         BLOCK_MAX_OFF_SQUARE_DEG,
+        BLOCK_MAX_ACUTE_DEG,
     );
     let offsets = with_leaning_neighbours(mesh, &topo.ring, offsets, LEAN_MAX_TURN_DEG);
     let heights = layer_heights(first, opts.growth, opts.layers);
@@ -393,6 +394,14 @@ const POOR_CELL: f64 = 0.3;
 /// through: its 36 block cells at 15° took the 6-layer run from 90.9 % to
 /// 87.5 % within ±10°).
 const BLOCK_MAX_OFF_SQUARE_DEG: f64 = 8.0;
+/// Concave wall corners whose fluid angle is this or less (a narrow fluid
+/// wedge) get a corner block too. Over random blobs of overlapping
+/// ellipses (scripts/blob_sweep.py, seeds 1–40), 6 of the 7 runs that
+/// failed `checkMesh` had highly skew faces at a wedge's tip, and 70°
+/// mended all 6 (60° mended 3); the blocks' parallelograms are off square
+/// by more than the report's ±10°, so the margin stays clear of the
+/// occupant's 75° lap corner (see above; both cases are byte-identical).
+const BLOCK_MAX_ACUTE_DEG: f64 = 70.0;
 /// Stacks beside corners turning up to this much lean against the corner's
 /// (`pillow::with_leaning_neighbours`), degrees.
 const LEAN_MAX_TURN_DEG: f64 = 75.0;

@@ -150,10 +150,11 @@ pub fn wall_offsets_with(mesh: &QuadMesh, ring: &BoundaryRing, frame_walls: u8) 
                     let n2 = left_normal(pos(v), pos(w));
                     let dir = (n1 + n2).normalize_or(n1);
                     // Exact up to a turn of 151° (a mitre of 4). Capped at
-                    // 2 (120°), the tip of a narrow fluid wedge stood short
-                    // of its neighbours' stacks, and their layer faces were
-                    // highly skew (random blobs: 3 of 85 runs failed
-                    // `checkMesh` for it).
+                    // 2 (120°), the stack at the tip of an acute solid
+                    // spike stood short of its neighbours', and their layer
+                    // faces were highly skew (random blobs, 80 seeds: 2 of
+                    // 175 judged runs failed `checkMesh`, 1 with the exact
+                    // mitre).
                     let mitre = 1.0 / dir.dot(n1).max(0.25);
                     Some(Offset {
                         dir,
@@ -241,11 +242,18 @@ pub fn with_leaning_neighbours(
 /// splits both wall edges at the layer heights next to the corner and fills
 /// the corner with an N × N grid whose lines run parallel to the walls, so
 /// every cell there and beside it is square to its wall.
+///
+/// Corners whose fluid angle is `max_acute_deg` or less get a block too: a
+/// mitred stack at the tip of a narrow fluid wedge leaves the two layer
+/// cells there as kites whose centres lie far off the line through the
+/// face between them (`checkMesh` skewness 4–7), while the block's cells
+/// are parallelograms with the wedge's angle.
 pub fn with_corner_blocks(
     mesh: &QuadMesh,
     ring: &BoundaryRing,
     mut offsets: WallOffsets,
     max_off_square_deg: f64,
+    max_acute_deg: f64,
 ) -> WallOffsets {
     let pos = |i: u32| mesh.points[i as usize];
     for (v, off) in offsets.iter_mut() {
@@ -260,7 +268,8 @@ pub fn with_corner_blocks(
         // Fluid on the left: a left turn closes the fluid into the corner.
         let left_turn = (pos(c) - pos(p)).perp_dot(pos(w) - pos(c)) > 0.0;
         let fluid_angle = to_p.angle_to(to_w).abs().to_degrees();
-        if left_turn && (fluid_angle - 90.0).abs() <= max_off_square_deg {
+        let near_square = (fluid_angle - 90.0).abs() <= max_off_square_deg;
+        if left_turn && (near_square || fluid_angle <= max_acute_deg) {
             off.block = Some([to_p, to_w]);
         }
     }

@@ -209,18 +209,18 @@ fn blob_field(ellipses: &[(f64, f64, f64, f64, f64)]) -> Field {
     })
 }
 
-/// The blob sweep's layers on 4 or 6 px starting cells (0.4 or 0.6 m)
-/// without refinement (archmesh limits it to 0 levels for these stacks):
-/// `layers` from the occupant's first height (2.0 mm on 5 mm pixels, so
-/// 0.040 m on 0.1 m pixels), growth 1.2.
-fn layered_blob(field: Field, cell: f64, layers: u32) -> Layered {
+/// The blob sweep's layers on starting cells of `cell` metres refined
+/// `levels` times (archmesh limits refinement so that these stacks fit:
+/// the levels it chose for the run): `layers` from the occupant's first
+/// height (2.0 mm on 5 mm pixels, so 0.040 m on 0.1 m pixels), growth 1.2.
+fn layered_blob(field: Field, cell: f64, levels: u32, layers: u32) -> Layered {
     let core_opts = CoreOptions {
         level: archmesh::level::LevelOptions {
             cell_size: Some(cell),
             ..Default::default()
         },
         refine: archmesh::refine::RefineOptions {
-            levels: 0,
+            levels,
             ..Default::default()
         },
         ..Default::default()
@@ -253,29 +253,49 @@ fn a_poor_cell_beside_a_corner_block_compresses_the_corners_stack() {
             (127.693, 173.934, 70.241, 31.625, 1.9712),
         ]),
         0.6,
+        0,
         5,
     );
     assert!(l.result.compressed_points > 0, "{:?}", l.result);
 }
 
-/// A narrow fluid wedge between two ellipses (the random blob of seed 1,
-/// its tip turning the wall by more than 120°) with two layers on 4 px cells:
-/// the tip's mitre was capped at 2, so its stack stood short of its
-/// neighbours' and the layer faces beside it were highly skew (4.15 by
-/// `checkMesh`). The mitre is now exact up to 4 (a turn of 151°).
+/// An acute solid spike where two ellipses meet (the random blob of seed
+/// 24, its tip turning the wall by more than 120°) with two layers on 12 px
+/// cells refined once: the tip's mitre was capped at 2, so its stack stood
+/// short of its neighbours' and the layer faces beside it were highly skew
+/// (4.24 by `checkMesh`). The mitre is now exact up to 4 (a turn of 151°).
 #[test]
-fn layers_reach_into_a_narrow_fluid_wedge_without_highly_skew_faces() {
+fn layers_round_an_acute_spike_without_highly_skew_faces() {
     let l = layered_blob(
         blob_field(&[
-            (272.074, 157.481, 76.662, 25.592, 1.3299),
-            (252.432, 226.392, 50.724, 11.378, 2.3672),
-            (206.103, 205.730, 66.248, 25.160, 1.4247),
-            (141.447, 224.809, 28.225, 23.116, 2.3573),
+            (184.828, 269.432, 47.916, 38.211, 1.7897),
+            (259.859, 142.472, 63.261, 51.018, 2.2373),
+            (185.588, 365.168, 17.012, 50.147, 1.8914),
+            (126.580, 206.424, 39.588, 18.802, 2.0188),
         ]),
-        0.4,
+        1.2,
+        1,
         2,
     );
-    assert_no_highly_skew_faces(&l.mesh, "blob of seed 1");
+    assert_no_highly_skew_faces(&l.mesh, "blob of seed 24");
+}
+
+#[test]
+fn a_narrow_fluid_wedge_gets_a_corner_block_without_highly_skew_faces() {
+    let l = layered_blob(
+        blob_field(&[
+            (234.786, 193.014, 20.377, 58.489, 1.7716),
+            (223.091, 269.987, 45.898, 16.120, 0.9852),
+            (237.793, 355.921, 72.759, 57.416, 0.0798),
+            (238.086, 294.876, 55.637, 41.881, 0.3967),
+            (220.187, 324.644, 15.481, 56.052, 0.4104),
+            (180.113, 263.182, 54.537, 37.471, 1.2181),
+        ]),
+        0.6,
+        0,
+        2,
+    );
+    assert_no_highly_skew_faces(&l.mesh, "blob of seed 18");
 }
 
 /// A roof 7 px wide on 3.3 px starting cells (a window of the random
