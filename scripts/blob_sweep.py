@@ -33,12 +33,11 @@ import sys
 from pathlib import Path
 
 import numpy as np
-import pyvista as pv
 from PIL import Image
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "scripts"))
-from skyline_sweep import check_mesh_failures, finish, seed_range  # noqa: E402
+from skyline_sweep import finish, measure, mesh_problems, seed_range  # noqa: E402
 
 BINARY = ROOT / "target" / "release" / "archmesh"
 KNOWN = ROOT / "cases" / "blob_sweep.json"
@@ -108,14 +107,7 @@ def judge(seed: int, cell: float, layers: int, out: Path, keep: bool) -> dict:
     if done.returncode != 0:
         row["error"] = done.stderr.strip()
     else:
-        report = json.loads((mesh / "report.json").read_text())
-        row["topology_preserved"] = bool(report["stages"]["level"]["topology_preserved"])
-        first = report["boundary_layer"]["first_height"]
-        row["first_height_min_share"] = first["min"] / first["target"]
-        grid = pv.read(mesh / "mesh.vtu")
-        row["cells"] = int(grid.n_cells)
-        row["min_scaled_jacobian"] = float(np.min(grid.cell_quality("scaled_jacobian")["scaled_jacobian"]))
-        row["mesh_ok"], row["failed"] = check_mesh_failures(mesh / "openfoam")
+        row.update(measure(mesh))
     if not keep and not problems(row):
         shutil.rmtree(run)
     return row
@@ -130,12 +122,7 @@ def problems(row: dict) -> list[str]:
         return [f"exit {row['exit']}: {row['error'].splitlines()[0] if row['error'] else 'no message'}"]
     if not row["topology_preserved"]:
         return []
-    found = []
-    if not row["mesh_ok"]:
-        found.append("checkMesh: " + ("; ".join(row["failed"]) or "no 'Mesh OK.'"))
-    if row["min_scaled_jacobian"] <= 0.0:
-        found.append(f"VTK: inverted cell (min scaled Jacobian {row['min_scaled_jacobian']:.3f})")
-    return found
+    return mesh_problems(row)
 
 
 def verdict(row: dict, known: dict) -> tuple[str, bool]:

@@ -30,7 +30,6 @@ import argparse
 import concurrent.futures
 import json
 import os
-import re
 import shutil
 import subprocess
 import sys
@@ -86,6 +85,37 @@ def check_mesh_failures(case: Path) -> tuple[bool, list[str]]:
     return ok, failed
 
 
+def measure(mesh: Path) -> dict:
+    """A written mesh's figures: from report.json, VTK's (cells, minimum
+    scaled Jacobian) and checkMesh's verdict."""
+    report = json.loads((mesh / "report.json").read_text())
+    # The first layer is recorded, not judged: a layer compressed to fit a
+    # narrow street is archmesh's design, one compressed over an open roof
+    # is a defect to see.
+    first = report["boundary_layer"]["first_height"]
+    grid = pv.read(mesh / "mesh.vtu")
+    ok, failed = check_mesh_failures(mesh / "openfoam")
+    return {
+        "topology_preserved": bool(report["stages"]["level"]["topology_preserved"]),
+        "first_height_min_share": first["min"] / first["target"],
+        "first_height_within_5pct": first["within_5pct"],
+        "cells": int(grid.n_cells),
+        "min_scaled_jacobian": float(np.min(grid.cell_quality("scaled_jacobian")["scaled_jacobian"])),
+        "mesh_ok": ok,
+        "failed": failed,
+    }
+
+
+def mesh_problems(row: dict) -> list[str]:
+    """What checkMesh and VTK find wrong with a judged run's mesh."""
+    problems = []
+    if not row["mesh_ok"]:
+        problems.append("checkMesh: " + ("; ".join(row["failed"]) or "no 'Mesh OK.'"))
+    if row["min_scaled_jacobian"] <= 0.0:
+        problems.append(f"VTK: inverted cell (min scaled Jacobian {row['min_scaled_jacobian']:.3f})")
+    return problems
+
+
 def judge(seed: int, cell: float, out: Path, keep: bool) -> dict:
     run = out / f"s{seed}_{cell}"
     if run.exists():
@@ -98,18 +128,7 @@ def judge(seed: int, cell: float, out: Path, keep: bool) -> dict:
     row = {"seed": seed, "cell_size": cell}
     if done.returncode != 0:
         return {**row, "error": done.stderr.strip()}
-    report = json.loads((mesh / "report.json").read_text())
-    row["topology_preserved"] = bool(report["stages"]["level"]["topology_preserved"])
-    # Recorded, not judged: a layer compressed to fit a narrow street is
-    # archmesh's design, one compressed over an open roof is a defect to see.
-    first = report["boundary_layer"]["first_height"]
-    row["first_height_min_share"] = first["min"] / first["target"]
-    row["first_height_within_5pct"] = first["within_5pct"]
-    grid = pv.read(mesh / "mesh.vtu")
-    sj = grid.cell_quality("scaled_jacobian")["scaled_jacobian"]
-    row["cells"] = int(grid.n_cells)
-    row["min_scaled_jacobian"] = float(np.min(sj))
-    row["mesh_ok"], row["failed"] = check_mesh_failures(mesh / "openfoam")
+    row.update(measure(mesh))
     if not keep and verdict(row) == "ok":
         # Tens of MB each; the failures stay to be looked at.
         shutil.rmtree(run)
@@ -121,11 +140,7 @@ def verdict(row: dict) -> str:
         return "FAIL: " + row["error"]
     if not row["topology_preserved"]:
         return "not judged: the starting grid fills a street (warned)"
-    problems = []
-    if not row["mesh_ok"]:
-        problems.append("checkMesh: " + ("; ".join(row["failed"]) or "no 'Mesh OK.'"))
-    if row["min_scaled_jacobian"] <= 0.0:
-        problems.append(f"VTK: inverted cell (min scaled Jacobian {row['min_scaled_jacobian']:.3f})")
+    problems = mesh_problems(row)
     return "FAIL: " + " | ".join(problems) if problems else "ok"
 
 

@@ -20,11 +20,12 @@ fn layered(field: Field, first: f64, layers: u32) -> Result<Layered, ArchmeshErr
     add_layers(&core, first, &opts)
 }
 
-/// The core as the skyline benchmark builds it: starting cells of
-/// `cell_size` metres refined twice at the walls.
+/// The core on starting cells of `cell_size` metres refined `levels` times
+/// at the walls (the skyline benchmark refines twice).
 fn core_on_cells(
     field: Field,
     cell_size: f64,
+    levels: u32,
 ) -> (archmesh::mesh::QuadMesh, archmesh::pipeline::CoreReport) {
     let core_opts = CoreOptions {
         level: archmesh::level::LevelOptions {
@@ -32,7 +33,7 @@ fn core_on_cells(
             ..Default::default()
         },
         refine: archmesh::refine::RefineOptions {
-            levels: 2,
+            levels,
             ..Default::default()
         },
         ..Default::default()
@@ -41,15 +42,15 @@ fn core_on_cells(
     (core, report)
 }
 
-/// Core and layers as the skyline benchmark builds them (`core_on_cells`),
-/// then 5 layers from `first` metres with growth 1.2. The core's report
-/// comes back too.
+/// Core and layers as the skyline benchmark builds them (`core_on_cells`,
+/// two levels), then 5 layers from `first` metres with growth 1.2. The
+/// core's report comes back too.
 fn layered_on_cells(
     field: Field,
     cell_size: f64,
     first: f64,
 ) -> (Layered, archmesh::pipeline::CoreReport) {
-    let (core, report) = core_on_cells(field, cell_size);
+    let (core, report) = core_on_cells(field, cell_size, 2);
     let opts = LayerOptions {
         first_height: Some(first),
         layers: 5,
@@ -214,18 +215,7 @@ fn blob_field(ellipses: &[(f64, f64, f64, f64, f64)]) -> Field {
 /// the levels it chose for the run): `layers` from the occupant's first
 /// height (2.0 mm on 5 mm pixels, so 0.040 m on 0.1 m pixels), growth 1.2.
 fn layered_blob(field: Field, cell: f64, levels: u32, layers: u32) -> Layered {
-    let core_opts = CoreOptions {
-        level: archmesh::level::LevelOptions {
-            cell_size: Some(cell),
-            ..Default::default()
-        },
-        refine: archmesh::refine::RefineOptions {
-            levels,
-            ..Default::default()
-        },
-        ..Default::default()
-    };
-    let (core, _, _) = mesh_field(field, &core_opts, &mut ()).expect("core");
+    let (core, _) = core_on_cells(field, cell, levels);
     let first = 0.040047;
     let opts = LayerOptions {
         first_height: Some(first),
@@ -280,6 +270,11 @@ fn layers_round_an_acute_spike_without_highly_skew_faces() {
     assert_no_highly_skew_faces(&l.mesh, "blob of seed 24");
 }
 
+/// The tip of a narrow fluid wedge between two ellipses (the random blob
+/// of seed 18) with two layers on 6 px cells: the mitred stack left the
+/// two layer cells at the tip as kites, and the face between them was
+/// highly skew (4.34 by `checkMesh`, 4.27 with the exact mitre alone).
+/// Wedges of 70° or less now get a corner block of parallelograms.
 #[test]
 fn a_narrow_fluid_wedge_gets_a_corner_block_without_highly_skew_faces() {
     let l = layered_blob(
@@ -314,7 +309,7 @@ fn the_hill_climb_keeps_the_cleanup_layer_over_a_narrow_roof() {
     // 0.1 m pixels: the block spans x = 3.9–4.6 m, its roof at 5.6 m.
     let field = || common::field_from_shape(66, 80, |x, y| (39.0..46.0).contains(&x) && y < 56.0);
     let cell = 0.33;
-    let (core, report) = core_on_cells(field(), cell);
+    let (core, report) = core_on_cells(field(), cell, 2);
     assert!(
         (report.start_cell_px - 3.3).abs() < 1e-9,
         "{}",
