@@ -83,6 +83,9 @@ pub struct LayerResult {
     /// Wall points whose cells were still poor when the bounded insertion
     /// attempts ran out (0 when the insertion converged).
     pub unresolved_points: usize,
+    /// Wall points beside the tips of acute solid spikes moved towards the
+    /// tip before the layers went in (`spike::slide_to_tips`).
+    pub tip_points_slid: usize,
     /// The paper's mode: the thickness each layer reached (layer 1 first).
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub paper: Vec<crate::paper_layers::PaperLayerThickness>,
@@ -183,6 +186,15 @@ fn insert(
     opts: &LayerOptions,
     converged_step: f64,
 ) -> Result<Layered, ArchmeshError> {
+    let heights = layer_heights(first, opts.growth, opts.layers);
+    let total = heights.last().copied().unwrap_or(0.0);
+    // The wall points beside spike tips move first: the stacks' directions
+    // and the core the layers stand on are those of the moved points.
+    let slid = crate::spike::slide_to_tips(mesh, topo, total, opts.frame_walls);
+    let (mesh, tip_points_slid) = match &slid {
+        Some((moved, count)) => (moved, *count),
+        None => (mesh, 0),
+    };
     let offsets = with_corner_blocks(
         mesh,
         &topo.ring,
@@ -191,8 +203,6 @@ fn insert(
         BLOCK_MAX_ACUTE_DEG,
     );
     let offsets = with_leaning_neighbours(mesh, &topo.ring, offsets, LEAN_MAX_TURN_DEG);
-    let heights = layer_heights(first, opts.growth, opts.layers);
-    let total = heights.last().copied().unwrap_or(0.0);
     refuse_unfit(mesh, topo, &offsets, total)?;
     let mut scale = vec![1.0; mesh.points.len()];
     let old_points = mesh.points.len();
@@ -314,6 +324,7 @@ fn insert(
         cells,
         compressed_points: squeezed,
         unresolved_points: unresolved,
+        tip_points_slid,
         paper: Vec::new(),
         smoother_looks,
     };
@@ -570,6 +581,8 @@ pub struct LayerReport {
     pub paper_steps: Vec<crate::paper_layers::PaperLayerThickness>,
     /// Points the smoother looked at behind the layers (`LayerResult`).
     pub smoother_looks: usize,
+    /// Wall points moved towards spike tips (`LayerResult`).
+    pub tip_points_slid: usize,
 }
 
 #[derive(Debug, Clone, serde::Serialize)]
@@ -645,6 +658,7 @@ pub fn layer_report(
         yplus: yplus_stats,
         paper_steps: l.result.paper.clone(),
         smoother_looks: l.result.smoother_looks,
+        tip_points_slid: l.result.tip_points_slid,
     };
     (report, yplus_cells)
 }

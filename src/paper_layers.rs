@@ -155,6 +155,7 @@ pub fn add_paper_layers(
         compressed_points: 0,
         unresolved_points: relaxed.poor_quads_left,
         paper: per_layer,
+        tip_points_slid: 0,
         smoother_looks: relaxed.looks,
     };
     Ok(Layered {

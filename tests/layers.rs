@@ -270,6 +270,28 @@ fn layers_round_an_acute_spike_without_highly_skew_faces() {
     assert_no_highly_skew_faces(&l.mesh, "blob of seed 24");
 }
 
+/// A sharper solid spike where two ellipses meet (the random blob of seed
+/// 35, its tip turning the wall by about 140°) with two layers on 12 px
+/// cells refined once: the exact mitre alone left the kites either side of
+/// the tip's stack as wide as the wall edges there, 6.6 stack heights, and
+/// the face between them highly skew (4.30 by `checkMesh`). The wall
+/// points beside the tip now slide to 1.5 stack heights from it.
+#[test]
+fn the_wall_points_beside_a_sharp_spike_slide_to_its_tip() {
+    let l = layered_blob(
+        blob_field(&[
+            (193.359, 363.102, 76.544, 14.839, 0.0028),
+            (192.526, 356.165, 67.686, 55.218, 2.5539),
+            (146.041, 374.535, 38.264, 10.051, 0.1371),
+        ]),
+        1.2,
+        1,
+        2,
+    );
+    assert!(l.result.tip_points_slid >= 2, "{:?}", l.result);
+    assert_no_highly_skew_faces(&l.mesh, "blob of seed 35");
+}
+
 /// The tip of a narrow fluid wedge between two ellipses (the random blob
 /// of seed 18) with two layers on 6 px cells: the mitred stack left the
 /// two layer cells at the tip as kites, and the face between them was
@@ -458,6 +480,8 @@ fn layers_round_pixel_corners_on_fine_wall_edges_without_highly_skew_faces() {
             report.start_cell_px
         );
         assert_no_highly_skew_faces(&l.mesh, &format!("{cell_px} px cells, {w}x{h}"));
+        // Square corners are no spikes: no wall point moves to them.
+        assert_eq!(l.result.tip_points_slid, 0, "{cell_px} px cells");
     }
 }
 
