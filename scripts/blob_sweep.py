@@ -9,12 +9,14 @@ layers, and requires of every run:
 
   - archmesh exits 0, or 1 with a one-line error (never a panic: exit
     code 70, or a thread dump);
-  - where the starting grid keeps the drawing's topology
-    (`stages.level.topology_preserved`; the others are not judged, their
-    walls are not the drawing's): checkMesh's "Mesh OK." and no inverted
-    cell by VTK, unless the run is listed in cases/blob_sweep.json as a
-    known failure with its reason. A listed run that now passes fails the
-    step too, so that the list stays true (remove it).
+  - every mesh it writes: checkMesh's "Mesh OK." and no inverted cell by
+    VTK, unless the run is listed in cases/blob_sweep.json as a known
+    failure with its reason. A listed run that now passes fails the step
+    too, so that the list stays true (remove it). Where the starting grid
+    does not keep the drawing's topology (`stages.level.topology_preserved`,
+    warned) the walls are not all the drawing's, but the mesh written is
+    still a CFD mesh and is judged alike; the table says which runs those
+    are.
 
 Exits non-zero when a check fails. out/blobs/blobs.json lists every run.
 
@@ -120,8 +122,6 @@ def problems(row: dict) -> list[str]:
         if row["exit"] == 1 and one_line:
             return []
         return [f"exit {row['exit']}: {row['error'].splitlines()[0] if row['error'] else 'no message'}"]
-    if not row["topology_preserved"]:
-        return []
     return mesh_problems(row)
 
 
@@ -140,7 +140,7 @@ def verdict(row: dict, known: dict) -> tuple[str, bool]:
     if row["exit"] != 0:
         return "refused: " + row["error"].removeprefix("archmesh: error: ")[:90], False
     if not row["topology_preserved"]:
-        return "not judged: the starting grid does not keep the topology (warned)", False
+        return "ok (the starting grid does not keep the topology: warned)", False
     return "ok", False
 
 
@@ -148,7 +148,7 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=ROOT / "out" / "blobs")
     parser.add_argument("--seeds", default="1-80", help="seeds, '1-80' or '1,3,5'")
-    parser.add_argument("--min-judged", type=int, default=150, help="fewest runs that must be judged")
+    parser.add_argument("--min-judged", type=int, default=500, help="fewest runs that must be judged")
     parser.add_argument("--keep", action="store_true", help="keep the outputs of the runs that pass")
     args = parser.parse_args()
     if shutil.which("checkMesh") is None:
@@ -164,7 +164,7 @@ def main() -> int:
     for row in rows:
         text, fails = verdict(row, known)
         failed += fails
-        judged += row["exit"] == 0 and row["topology_preserved"]
+        judged += row["exit"] == 0
         sj = row.get("min_scaled_jacobian", float("nan"))
         print(f"{row['seed']:>5} {row['cell_size']:>6} {row['layers']:>6} {row.get('cells', 0):>7} {sj:>7.3f}  {text}")
     return finish("blob sweep", args.out / "blobs.json", rows, judged, failed, args.min_judged)

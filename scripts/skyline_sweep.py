@@ -15,9 +15,10 @@ requires of every mesh:
 
 A run whose starting grid cannot keep the drawing's topology (a street
 narrower than a starting cell is filled; archmesh warns and reports
-`stages.level.topology_preserved = false`) is listed as not judged, since
-its walls are not the drawing's; at least --min-judged runs must be
-judged. The outputs of the runs that pass are removed (--keep keeps
+`stages.level.topology_preserved = false`) has walls that are not all the
+drawing's, but its mesh is still a CFD mesh and is judged alike; the table
+says which runs those are. At least --min-judged runs must be judged (a
+run that exits non-zero is a failure). The outputs of the runs that pass are removed (--keep keeps
 them); out/skylines/skylines.json lists every run's figures. Exits
 non-zero when a check fails.
 
@@ -129,7 +130,7 @@ def judge(seed: int, cell: float, out: Path, keep: bool) -> dict:
     if done.returncode != 0:
         return {**row, "error": done.stderr.strip()}
     row.update(measure(mesh))
-    if not keep and verdict(row) == "ok":
+    if not keep and verdict(row).startswith("ok"):
         # Tens of MB each; the failures stay to be looked at.
         shutil.rmtree(run)
     return row
@@ -138,10 +139,10 @@ def judge(seed: int, cell: float, out: Path, keep: bool) -> dict:
 def verdict(row: dict) -> str:
     if "error" in row:
         return "FAIL: " + row["error"]
-    if not row["topology_preserved"]:
-        return "not judged: the starting grid fills a street (warned)"
     problems = mesh_problems(row)
-    return "FAIL: " + " | ".join(problems) if problems else "ok"
+    if problems:
+        return "FAIL: " + " | ".join(problems)
+    return "ok" if row["topology_preserved"] else "ok (the starting grid fills a street: warned)"
 
 
 def main() -> int:
@@ -149,7 +150,7 @@ def main() -> int:
     parser.add_argument("--out", type=Path, default=ROOT / "out" / "skylines")
     parser.add_argument("--seeds", default="1-8", help="seeds, '1-8' or '1,3,5'")
     parser.add_argument("--cells", default="4.0,3.3,2.8,2.4,2.0,1.6,1.3", help="starting cell sizes in metres")
-    parser.add_argument("--min-judged", type=int, default=45, help="fewest runs that must be judged")
+    parser.add_argument("--min-judged", type=int, default=56, help="fewest runs that must be judged")
     parser.add_argument("--keep", action="store_true", help="keep the outputs of the runs that pass")
     args = parser.parse_args()
     if shutil.which("checkMesh") is None:
@@ -163,7 +164,7 @@ def main() -> int:
     judged = failed = 0
     for row in rows:
         text = verdict(row)
-        judged += not text.startswith("not judged")
+        judged += "error" not in row
         failed += text.startswith("FAIL")
         cells = row.get("cells", 0)
         sj = row.get("min_scaled_jacobian", float("nan"))

@@ -409,10 +409,16 @@ const BLOCK_MAX_OFF_SQUARE_DEG: f64 = 8.0;
 /// wedge) get a corner block too. Over random blobs of overlapping
 /// ellipses (scripts/blob_sweep.py, seeds 1–40), 6 of the 7 runs that
 /// failed `checkMesh` had highly skew faces at a wedge's tip, and 70°
-/// mended all 6 (60° mended 3); the blocks' parallelograms are off square
-/// by more than the report's ±10°, so the margin stays clear of the
-/// occupant's 75° lap corner (see above; both cases are byte-identical).
-const BLOCK_MAX_ACUTE_DEG: f64 = 70.0;
+/// mended all 6 (60° mended 3). Judging every mesh the blob sweep writes
+/// (seeds 1–80, 560 of them, also where the starting grid does not keep
+/// the topology) found two more wedges, of 73° and of 75–80°, whose five
+/// mitred layers met at the tip with faces of skewness 4.8; 75° mended
+/// one, 80° both. The blocks' parallelograms are off square by up to 90°
+/// less this; the occupant's lap corner, about 75°, took its 6-layer run
+/// from 90.9 % to 87.5 % of layer cells within ±10° when a block went in
+/// there once, but both cases, the validation's variants and the
+/// resolution sweep's 20 runs come out the same at 80° as at 70°.
+const BLOCK_MAX_ACUTE_DEG: f64 = 80.0;
 /// Stacks beside corners turning up to this much lean against the corner's
 /// (`pillow::with_leaning_neighbours`), degrees.
 const LEAN_MAX_TURN_DEG: f64 = 75.0;

@@ -315,6 +315,27 @@ fn a_narrow_fluid_wedge_gets_a_corner_block_without_highly_skew_faces() {
     assert_no_highly_skew_faces(&l.mesh, "blob of seed 18");
 }
 
+/// A fluid wedge of about 73° between two ellipses (the random blob of
+/// seed 31) with five layers on 6 px cells: the mitred column at its tip
+/// left faces between the two walls' layer cells that `checkMesh` found
+/// highly skew (4.82). Wedges of 80° or less now get a corner block.
+#[test]
+fn a_wedge_of_73_degrees_gets_a_corner_block_without_highly_skew_faces() {
+    let l = layered_blob(
+        blob_field(&[
+            (130.829, 294.910, 45.715, 43.871, 0.1246),
+            (128.194, 165.898, 78.614, 25.108, 1.8544),
+            (277.413, 303.322, 28.652, 31.220, 0.3259),
+            (165.577, 198.579, 16.256, 52.123, 2.8177),
+            (202.816, 285.206, 53.696, 43.060, 3.1240),
+        ]),
+        0.6,
+        0,
+        5,
+    );
+    assert_no_highly_skew_faces(&l.mesh, "blob of seed 31");
+}
+
 /// A roof 7 px wide on 3.3 px starting cells (a window of the random
 /// skyline of seed 12 at 3.3 m, scripts/skyline_sweep.py): the
 /// untangling's hill climb, serving a poor quad at the roof's corner,
