@@ -10,7 +10,8 @@
 
 use crate::mesh::QuadMesh;
 use crate::pillow::{
-    pillow, wall_offsets_with, with_corner_blocks, with_leaning_neighbours, WallOffsets,
+    pillow, wall_offsets_with, with_corner_blocks, with_fan_tips, with_leaning_neighbours,
+    WallOffsets,
 };
 use crate::quality::{paper_stats, skew_within, PaperStats, PerCell};
 use crate::room::{make_room, WallSegment};
@@ -86,6 +87,8 @@ pub struct LayerResult {
     /// Wall points beside the tips of acute solid spikes moved towards the
     /// tip before the layers went in (`spike::slide_to_tips`).
     pub tip_points_slid: usize,
+    /// Spike tips whose stacks make a fan with their neighbours' (no mitre).
+    pub fan_tips: usize,
     /// The paper's mode: the thickness each layer reached (layer 1 first).
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub paper: Vec<crate::paper_layers::PaperLayerThickness>,
@@ -190,11 +193,8 @@ fn insert(
     let total = heights.last().copied().unwrap_or(0.0);
     // The wall points beside spike tips move first: the stacks' directions
     // and the core the layers stand on are those of the moved points.
-    let slid = crate::spike::slide_to_tips(mesh, topo, total, opts.frame_walls);
-    let (mesh, tip_points_slid) = match &slid {
-        Some((moved, count)) => (moved, *count),
-        None => (mesh, 0),
-    };
+    let tips = crate::spike::slide_to_tips(mesh, topo, first, opts.frame_walls);
+    let mesh = tips.moved.as_ref().unwrap_or(mesh);
     let offsets = with_corner_blocks(
         mesh,
         &topo.ring,
@@ -203,6 +203,7 @@ fn insert(
         BLOCK_MAX_ACUTE_DEG,
     );
     let offsets = with_leaning_neighbours(mesh, &topo.ring, offsets, LEAN_MAX_TURN_DEG);
+    let offsets = with_fan_tips(offsets, &tips.fans);
     refuse_unfit(mesh, topo, &offsets, total)?;
     let mut scale = vec![1.0; mesh.points.len()];
     let old_points = mesh.points.len();
@@ -324,7 +325,8 @@ fn insert(
         cells,
         compressed_points: squeezed,
         unresolved_points: unresolved,
-        tip_points_slid,
+        tip_points_slid: tips.slid,
+        fan_tips: tips.fans.len(),
         paper: Vec::new(),
         smoother_looks,
     };
@@ -589,6 +591,8 @@ pub struct LayerReport {
     pub smoother_looks: usize,
     /// Wall points moved towards spike tips (`LayerResult`).
     pub tip_points_slid: usize,
+    /// Spike tips whose layers round them as a fan (`LayerResult`).
+    pub fan_tips: usize,
 }
 
 #[derive(Debug, Clone, serde::Serialize)]
@@ -665,6 +669,7 @@ pub fn layer_report(
         paper_steps: l.result.paper.clone(),
         smoother_looks: l.result.smoother_looks,
         tip_points_slid: l.result.tip_points_slid,
+        fan_tips: l.result.fan_tips,
     };
     (report, yplus_cells)
 }

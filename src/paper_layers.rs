@@ -156,6 +156,7 @@ pub fn add_paper_layers(
         unresolved_points: relaxed.poor_quads_left,
         paper: per_layer,
         tip_points_slid: 0,
+        fan_tips: 0,
         smoother_looks: relaxed.looks,
     };
     Ok(Layered {

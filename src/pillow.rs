@@ -235,6 +235,18 @@ pub fn with_leaning_neighbours(
     offsets
 }
 
+/// Takes the mitre off the stacks of the spike tips `tips` whose
+/// neighbours stand next to them (`spike::slide_to_tips`): the three
+/// stacks there make a fan, and each layer rounds the tip at its height.
+pub fn with_fan_tips(mut offsets: WallOffsets, tips: &[u32]) -> WallOffsets {
+    for &t in tips {
+        if let Some(o) = offsets.get_mut(t as usize) {
+            o.mitre = 1.0;
+        }
+    }
+    offsets
+}
+
 /// Marks the concave wall corners whose fluid angle is within
 /// `max_off_square_deg` of 90° for a corner block. A mitred stack leaves
 /// the two layer cells beside such a corner with one side on the bisector,

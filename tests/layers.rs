@@ -215,8 +215,12 @@ fn blob_field(ellipses: &[(f64, f64, f64, f64, f64)]) -> Field {
 /// the levels it chose for the run): `layers` from the occupant's first
 /// height (2.0 mm on 5 mm pixels, so 0.040 m on 0.1 m pixels), growth 1.2.
 fn layered_blob(field: Field, cell: f64, levels: u32, layers: u32) -> Layered {
+    layered_blob_from(field, cell, levels, layers, 0.040047)
+}
+
+/// [`layered_blob`] from a first height of `first` metres.
+fn layered_blob_from(field: Field, cell: f64, levels: u32, layers: u32, first: f64) -> Layered {
     let (core, _) = core_on_cells(field, cell, levels);
-    let first = 0.040047;
     let opts = LayerOptions {
         first_height: Some(first),
         layers,
@@ -275,7 +279,8 @@ fn layers_round_an_acute_spike_without_highly_skew_faces() {
 /// cells refined once: the exact mitre alone left the kites either side of
 /// the tip's stack as wide as the wall edges there, 6.6 stack heights, and
 /// the face between them highly skew (4.30 by `checkMesh`). The wall
-/// points beside the tip now slide to 1.5 stack heights from it.
+/// points beside the tip now slide to it, and its stack and theirs make a
+/// fan.
 #[test]
 fn the_wall_points_beside_a_sharp_spike_slide_to_its_tip() {
     let l = layered_blob(
@@ -289,7 +294,54 @@ fn the_wall_points_beside_a_sharp_spike_slide_to_its_tip() {
         2,
     );
     assert!(l.result.tip_points_slid >= 2, "{:?}", l.result);
+    assert!(l.result.fan_tips >= 1, "{:?}", l.result);
     assert_no_highly_skew_faces(&l.mesh, "blob of seed 35");
+}
+
+/// A solid spike turning the wall by about 130° (the random blob of seed
+/// 111) with five layers on 12 px cells: with the tip's neighbours slid to
+/// 1.5 stack heights, the thin inner layers' faces at the tip were still
+/// highly skew (4.62 by `checkMesh`).
+#[test]
+fn five_layers_at_a_spike_tip_have_its_neighbours_beside_it() {
+    let l = layered_blob(
+        blob_field(&[
+            (147.089, 251.551, 57.778, 48.379, 0.3431),
+            (247.615, 371.874, 31.052, 19.876, 1.0627),
+            (234.467, 140.544, 42.041, 29.887, 2.9495),
+            (168.868, 278.331, 63.130, 13.893, 2.6861),
+        ]),
+        1.2,
+        0,
+        5,
+    );
+    assert!(l.result.fan_tips >= 1, "{:?}", l.result);
+    assert_no_highly_skew_faces(&l.mesh, "blob of seed 111");
+}
+
+/// Twelve layers sized for y+ = 1 (0.67 mm on 5 mm pixels) round a solid
+/// spike (the random blob of seed 130) on 12 px cells. With the tip's
+/// neighbours beside it but the tip's stack mitred, it stands 2.4 times as
+/// high as theirs, the kites' centres lie far inside their faces, and the
+/// thin layers' faces at the tip were highly skew (4.78 by `checkMesh`);
+/// without the mitre the three stacks make a fan.
+#[test]
+fn many_thin_layers_round_a_spike_tip_as_a_fan() {
+    let l = layered_blob_from(
+        blob_field(&[
+            (132.485, 199.545, 41.459, 47.666, 1.4339),
+            (121.517, 251.752, 61.479, 10.023, 1.3075),
+            (241.681, 301.563, 26.338, 57.833, 1.5071),
+            (196.635, 208.575, 65.962, 49.942, 0.1366),
+            (190.025, 278.522, 69.322, 29.002, 0.5259),
+        ]),
+        1.2,
+        0,
+        12,
+        0.013349,
+    );
+    assert!(l.result.fan_tips >= 1, "{:?}", l.result);
+    assert_no_highly_skew_faces(&l.mesh, "blob of seed 130, 12 layers");
 }
 
 /// The tip of a narrow fluid wedge between two ellipses (the random blob
