@@ -5,7 +5,7 @@ boundaries; the occupant is the one curved drawing. This draws blobs of
 3 to 6 rotated ellipses (400 x 500 pixels of 5 mm, the occupant's scale),
 where ellipses meet in cusps and narrow fluid wedges, meshes each at
 several starting cell sizes with the occupant's y+ = 3 sizing and 2 or 5
-layers, and requires of every run:
+layers, and with 12 layers sized for y+ = 1, and requires of every run:
 
   - archmesh exits 0, or 1 with a one-line error (never a panic: exit
     code 70, or a thread dump);
@@ -45,7 +45,9 @@ BINARY = ROOT / "target" / "release" / "archmesh"
 KNOWN = ROOT / "cases" / "blob_sweep.json"
 WIDTH, HEIGHT = 400, 500
 CELLS = (0.02, 0.03, 0.045, 0.06)
-LAYERS = (2, 5)
+# (layers, y+): two and five layers at the occupant's y+ = 3, and twelve
+# thin ones at y+ = 1 (0.67 mm), as a low-Re wall-resolved mesh has.
+LAYERS = {2: 3, 5: 3, 12: 1}
 CASE = """# Random blob (scripts/blob_sweep.py), seed {seed}.
 title = "Random blob, seed {seed}"
 image = "blob.png"
@@ -63,7 +65,7 @@ top = {{ name = "ceiling", type = "wall" }}
 wall = {{ name = "body", type = "wall" }}
 
 [boundary_layer]
-yplus = 3
+yplus = {yplus}
 velocity = 0.81
 length = 1.0
 density = 1.138
@@ -100,7 +102,8 @@ def judge(seed: int, cell: float, layers: int, out: Path, keep: bool) -> dict:
         shutil.rmtree(run)
     run.mkdir(parents=True)
     draw_blob(seed, run / "blob.png")
-    (run / "case.toml").write_text(CASE.format(seed=seed, cell=cell, layers=layers))
+    case = CASE.format(seed=seed, cell=cell, layers=layers, yplus=LAYERS[layers])
+    (run / "case.toml").write_text(case)
     mesh = run / "mesh"
     cmd = [str(BINARY), "mesh", str(run / "case.toml"), "--out", str(mesh), "--quiet", "--formats", "foam,vtu"]
     env = {k: v for k, v in os.environ.items() if k != "RUST_BACKTRACE"}
@@ -148,7 +151,7 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=ROOT / "out" / "blobs")
     parser.add_argument("--seeds", default="1-80", help="seeds, '1-80' or '1,3,5'")
-    parser.add_argument("--min-judged", type=int, default=500, help="fewest runs that must be judged")
+    parser.add_argument("--min-judged", type=int, default=650, help="fewest runs that must be judged")
     parser.add_argument("--keep", action="store_true", help="keep the outputs of the runs that pass")
     args = parser.parse_args()
     if shutil.which("checkMesh") is None:
