@@ -83,6 +83,15 @@ def main():
     reichstag = Image.open(case)
     reichstag.crop((200, reichstag.height - 360, 400, reichstag.height)).save(out / "tower_corner.png")
 
+    # A random skyline (scripts/skyline_sweep.py's seed 160: 20 buildings,
+    # 1 m pixels), 714 px wide: on 2.8 px cells a whole number of cells in
+    # exact arithmetic, 255.00000000000003 in floating point.
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    import bench  # noqa: E402
+
+    buildings, domain = bench.skyline(160, 20)
+    bench.draw_skyline(buildings, domain, 1.0, out / "skyline_714px.png")
+
 
 if __name__ == "__main__":
     main()

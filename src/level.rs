@@ -183,6 +183,24 @@ fn auto_cell(
     (grid, keeps)
 }
 
+/// Starting cells of `h` pixels that cover `pixels` (at least 2). A
+/// quotient a rounding above a whole number counts as that number: 714 px
+/// on 2.8 px cells is 255.00000000000003 in floating point, and a 256th
+/// column of cells 3e-14 px wide beyond the image, clamped to its edge,
+/// left the cells before it off the frame, untagged on the boundary, and
+/// the clean-up layer's walk of the boundary ran off its ring (a random
+/// skyline of seed 160 on 2.8 m cells panicked).
+fn cells_across(pixels: usize, h: f64) -> usize {
+    let exact = pixels as f64 / h;
+    let whole = exact.round();
+    let n = if (exact - whole).abs() <= 1e-9 * whole.max(1.0) {
+        whole
+    } else {
+        exact.ceil()
+    };
+    (n as usize).max(2)
+}
+
 /// The sign of F − α at the grid points (i·h, j·h), i ∈ 0..=nx, j ∈ 0..=ny.
 #[derive(Debug, Clone)]
 pub struct GridSigns {
@@ -194,8 +212,8 @@ pub struct GridSigns {
 
 impl GridSigns {
     pub fn new(field: &Field, h: f64) -> Self {
-        let nx = ((field.width as f64 / h).ceil() as usize).max(2);
-        let ny = ((field.height as f64 / h).ceil() as usize).max(2);
+        let nx = cells_across(field.width, h);
+        let ny = cells_across(field.height, h);
         let mut fluid = vec![false; (nx + 1) * (ny + 1)];
         fluid
             .par_chunks_mut(nx + 1)
@@ -533,8 +551,22 @@ fn note(warnings: &mut Vec<String>, what: &str, c: &ComponentInfo, px: f64, h: u
 
 #[cfg(test)]
 mod tests {
-    use super::label_components;
+    use super::{cells_across, label_components};
     use proptest::prelude::*;
+
+    #[test]
+    fn cells_across_counts_a_rounding_above_a_whole_number_as_that_number() {
+        assert_eq!(
+            cells_across(714, 2.8),
+            255,
+            "714 / 2.8 = 255.00000000000003"
+        );
+        assert_eq!(cells_across(84, 2.8), 30, "30.000000000000004");
+        assert_eq!(cells_across(118, 2.8), 43, "42.14: a partial row counts");
+        assert_eq!(cells_across(64, 4.0), 16);
+        assert_eq!(cells_across(65, 4.0), 17);
+        assert_eq!(cells_across(3, 4.0), 2, "at least 2");
+    }
 
     /// The plain flood fill the run-based labelling replaced: the oracle.
     fn flood_labels(cells: &[bool], w: usize, h: usize, want: bool) -> (Vec<u32>, usize) {

@@ -197,3 +197,28 @@ fn a_solid_reaching_a_side_refuses_that_sides_extension() {
     );
     assert!(!out.exists(), "nothing written");
 }
+
+/// A random skyline 714 px wide on 2.8 px starting cells (1 m pixels):
+/// 714 / 2.8 is 255.00000000000003 in floating point, and a 256th column
+/// of cells beyond the image left the last column's vertices off the
+/// frame and untagged, so the clean-up layer's walk of the boundary ran
+/// off its ring and archmesh panicked (exit 70). The grid now counts 255.
+#[test]
+fn a_drawing_a_whole_number_of_cells_wide_in_rounding_meshes() {
+    let name = "skyline_714px.png";
+    let tmp = scratch(name);
+    let out = tmp.path().join("out");
+    let run = Command::new(env!("CARGO_BIN_EXE_archmesh"))
+        .args(["mesh", image(name).to_str().unwrap(), "--pixel-size", "1"])
+        .args(["--cell-size", "2.8", "--quiet", "--out"])
+        .arg(&out)
+        .output()
+        .expect("runs");
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(run.status.success(), "{name}: {stderr}");
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    assert_eq!(report["inverted_cells"], 0);
+    assert_eq!(report["stages"]["start_cell_px"], 2.8);
+    check_mesh(name, &out);
+}
