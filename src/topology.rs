@@ -143,6 +143,13 @@ impl BoundaryRing {
         self.next[v as usize] != u32::MAX
     }
 
+    /// Every boundary edge's start has a previous point and its end a
+    /// next one: the edges close into loops.
+    pub fn is_closed(&self) -> bool {
+        self.edges()
+            .all(|[a, b]| self.prev[a as usize] != u32::MAX && self.next[b as usize] != u32::MAX)
+    }
+
     /// Boundary edges a→b (fluid on the left), in quad order.
     pub fn edges(&self) -> impl Iterator<Item = [u32; 2]> + '_ {
         self.scan.boundary.iter().map(|e| e.nodes)
@@ -173,10 +180,21 @@ impl Topology {
     }
 
     /// The maps, with the ring of [`BoundaryRing::with_tagged`]: for a stage
-    /// whose mesh is checked afresh later, not through these maps.
+    /// whose mesh is checked afresh later, not through these maps. Where
+    /// the tags miss a boundary point, that ring would not close (a point
+    /// after the missed one has no previous point, and a walk of the ring
+    /// runs off it): then the ring of the full scan. Meshes whose tags hold
+    /// get the tagged ring, so the result is theirs; the one known case of
+    /// missing tags (a grid column beyond the image, `level::cells_across`)
+    /// panicked the clean-up layer.
     pub fn from_tags(mesh: &QuadMesh) -> Self {
         let around = PointQuads::new(mesh);
-        let ring = BoundaryRing::with_tagged(mesh, &around);
+        let tagged = BoundaryRing::with_tagged(mesh, &around);
+        let ring = if tagged.is_closed() {
+            tagged
+        } else {
+            BoundaryRing::with(mesh, &around)
+        };
         Topology { around, ring }
     }
 }
@@ -279,6 +297,21 @@ pub fn turn_deg(mesh: &QuadMesh, ring: &BoundaryRing, v: u32) -> f64 {
 mod tests {
     use super::*;
     use proptest::prelude::*;
+
+    #[test]
+    fn a_boundary_point_the_tags_miss_falls_back_to_the_full_ring() {
+        let mut m = crate::mesh::unit_grid(3, |_, _| false);
+        let full = Topology::new(&m);
+        assert!(Topology::from_tags(&m).ring.is_closed());
+        // Point (3, 1), on the right side, loses its frame tag.
+        m.tags[7].frame = 0;
+        let tagged = BoundaryRing::with_tagged(&m, &PointQuads::new(&m));
+        assert!(!tagged.is_closed(), "the tagged ring runs off at (3, 1)");
+        let topo = Topology::from_tags(&m);
+        assert!(topo.ring.is_closed());
+        assert_eq!(topo.ring.prev, full.ring.prev);
+        assert_eq!(topo.ring.next, full.ring.next);
+    }
 
     proptest! {
         /// On a grid, k quad rings around a point are the points within
