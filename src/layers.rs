@@ -177,24 +177,27 @@ pub fn add_layers_with(
     first: f64,
     opts: &LayerOptions,
 ) -> Result<Layered, ArchmeshError> {
-    insert(mesh, &topo, first, opts, CORE_CONVERGED_STEP)
-        .or_else(|_| insert(mesh, &topo, first, opts, 0.0))
+    // The wall points beside spike tips move first, once for both
+    // insertions: the stacks' directions and the core the layers stand on
+    // are those of the moved points.
+    let tips = crate::spike::slide_to_tips(mesh, &topo, first, opts.frame_walls);
+    let mesh = tips.moved.as_ref().unwrap_or(mesh);
+    insert(mesh, &topo, &tips, first, opts, CORE_CONVERGED_STEP)
+        .or_else(|_| insert(mesh, &topo, &tips, first, opts, 0.0))
 }
 
-/// One insertion, the core relaxing with `converged_step`.
+/// One insertion into `mesh` (the core with `tips`' points moved), the core
+/// relaxing with `converged_step`.
 fn insert(
     mesh: &QuadMesh,
     topo: &Topology,
+    tips: &crate::spike::Tips,
     first: f64,
     opts: &LayerOptions,
     converged_step: f64,
 ) -> Result<Layered, ArchmeshError> {
     let heights = layer_heights(first, opts.growth, opts.layers);
     let total = heights.last().copied().unwrap_or(0.0);
-    // The wall points beside spike tips move first: the stacks' directions
-    // and the core the layers stand on are those of the moved points.
-    let tips = crate::spike::slide_to_tips(mesh, topo, first, opts.frame_walls);
-    let mesh = tips.moved.as_ref().unwrap_or(mesh);
     let offsets = with_corner_blocks(
         mesh,
         &topo.ring,
