@@ -807,8 +807,9 @@ def fmt_table(rows, gmsh_rows) -> str:
 
 
 # Every stage in the order a run takes them: the preview is drawn from the
-# drawn mesh, before the extension and the quality stage.
-STAGES = MESHING[:-2] + ["preview"] + MESHING[-2:] + ["model", "write"]
+# drawn mesh, before the extension and the quality stage; the solvers'
+# checks read the face list the writers wrote from.
+STAGES = MESHING[:-2] + ["preview"] + MESHING[-2:] + ["model", "write", "checks"]
 
 
 def fmt_stage_table(rows) -> str:

@@ -5,13 +5,21 @@ Usage: check_openfoam.py DIR
 
 1. checkMesh on DIR/openfoam must print "Mesh OK" and two solution
    directions (1 1 0).
-2. fluentMeshToFoam DIR/mesh.msh into a scratch case, then checkMesh there:
+2. The figures checkMesh prints (non-orthogonality max and average, max
+   skewness, the count of highly skew faces) must be those archmesh
+   predicted in DIR/report.json's `solver_checks`, and Fluent's minimum
+   orthogonal quality there can be no better than the cosine of the worst
+   non-orthogonality (a cell's quality is at most the cosine of each of its
+   internal faces' angles).
+3. fluentMeshToFoam DIR/mesh.msh into a scratch case, then checkMesh there:
    "Mesh OK", the same cell count, and the same patch names and face counts
    as DIR/openfoam (apart from the front/back patch each route names itself).
 
 OpenFOAM's environment must be loaded (source its etc/bashrc). Exits 1 on
 any failure; exits 2 if the tools are missing.
 """
+import json
+import math
 import re
 import shutil
 import subprocess
@@ -30,6 +38,56 @@ def check_mesh(case):
     cells = re.search(r"^\s*cells:\s+(\d+)", out, re.M)
     ok = code == 0 and "Mesh OK." in out
     return ok, int(cells.group(1)) if cells else -1, out
+
+
+# A number as checkMesh prints it, ending at its exponent.
+NUM = r"(-?\d+(?:\.\d+)?(?:[eE][-+]?\d+)?)"
+# checkMesh prints 12 significant digits; the polyMesh holds archmesh's
+# doubles; the two agree to 1e-11 where the centres are taken about
+# each cell (not from absolute coordinates, which lose digits far out).
+REL_TOL = 1e-8
+
+
+def checkmesh_figures(log: str) -> dict:
+    """The solver figures of a checkMesh log (a missing line is left out)."""
+    figures = {}
+    m = re.search(r"Mesh non-orthogonality Max: " + NUM + r" average: " + NUM, log)
+    if m:
+        figures["non_orthogonality_max_deg"] = float(m.group(1))
+        figures["non_orthogonality_avg_deg"] = float(m.group(2))
+    m = re.search(r"Max skewness = " + NUM, log)
+    if m:
+        figures["skewness_max"] = float(m.group(1))
+    m = re.search(r"Max skewness = " + NUM + r", (\d+) highly skew faces", log)
+    figures["highly_skew_faces"] = int(m.group(2)) if m else 0
+    m = re.search(r"Number of severely non-orthogonal \(> 70 degrees\) faces: (\d+)", log)
+    figures["severely_non_orthogonal_faces"] = int(m.group(1)) if m else 0
+    return figures
+
+
+def solver_check_problems(report: dict, log: str) -> list[str]:
+    """Where report.json's solver_checks disagree with checkMesh's log."""
+    ours = report.get("solver_checks")
+    if not ours:
+        return ["report.json has no solver_checks"]
+    foam = ours["openfoam"]
+    theirs = checkmesh_figures(log)
+    problems = []
+    for key in ("non_orthogonality_max_deg", "non_orthogonality_avg_deg", "skewness_max"):
+        if key not in theirs:
+            problems.append(f"checkMesh printed no {key}")
+        elif not math.isclose(foam[key], theirs[key], rel_tol=REL_TOL, abs_tol=1e-9):
+            problems.append(f"{key}: archmesh {foam[key]:.9g}, checkMesh {theirs[key]:.9g}")
+    for key in ("highly_skew_faces", "severely_non_orthogonal_faces"):
+        if foam[key] != theirs[key]:
+            problems.append(f"{key}: archmesh {foam[key]}, checkMesh {theirs[key]}")
+    bound = math.cos(math.radians(foam["non_orthogonality_max_deg"]))
+    if ours["fluent"]["orthogonal_quality_min"] > bound + 1e-9:
+        problems.append(
+            f"Fluent orthogonal quality {ours['fluent']['orthogonal_quality_min']:.6f} above "
+            f"cos(max non-orthogonality) {bound:.6f}"
+        )
+    return problems
 
 
 def patches(case):
@@ -52,6 +110,18 @@ def main():
     if "Mesh has 2 solution (non-empty) directions (1 1 0)" not in log:
         failures.append("checkMesh did not find a 2D mesh with solution directions (1 1 0)")
     print(f"checkMesh openfoam/: cells={cells} {'Mesh OK' if ok else 'FAILED'}")
+    report = json.loads((out / "report.json").read_text())
+    disagree = solver_check_problems(report, log)
+    figures = checkmesh_figures(log)
+    print(
+        "solver checks: checkMesh non-orthogonality max {:.6g} average {:.6g}, max skewness {:.6g}; {}".format(
+            figures.get("non_orthogonality_max_deg", float("nan")),
+            figures.get("non_orthogonality_avg_deg", float("nan")),
+            figures.get("skewness_max", float("nan")),
+            "report.json agrees" if not disagree else "report.json DISAGREES",
+        )
+    )
+    failures += ["solver_checks: " + d for d in disagree]
     with tempfile.TemporaryDirectory() as scratch:
         shutil.copytree(out / "openfoam" / "system", Path(scratch) / "system")
         code, conv = run(["fluentMeshToFoam", str(out / "mesh.msh"), "-case", scratch])

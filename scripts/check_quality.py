@@ -27,6 +27,11 @@ Checks:
      connectivity alone; they must agree per cell with the arrays and, as
      statistics (avg, population std, max, min), with report.json quality.*
      within tol_stats (relative).
+ (c) Fluent's orthogonal quality (its manual: per cell, the smallest cosine
+     between each face's outward normal and the vectors from the cell's
+     centroid to the face's centroid and to the neighbour's centroid) is
+     recomputed with numpy, the neighbours found from the connectivity; its
+     min and avg must be report.json solver_checks.fluent's within tol_stats.
 
 Exit status 0 if everything agrees, 1 on a mismatch (each one is listed),
 2 on unusable input.
@@ -122,6 +127,39 @@ def paper_metrics(p):
     }
 
 
+def orthogonal_quality(p):
+    """Fluent's orthogonal quality of quads p (n,4,2), counter-clockwise."""
+    n = p.shape[0]
+    # Area centroids, taken about the mean corner (digits survive far out).
+    mean = p.mean(axis=1, keepdims=True)
+    q = p - mean
+    a, b = q, np.roll(q, -1, axis=1)
+    c = cross(a, b)
+    centroid = mean[:, 0] + np.sum((a + b) * c[..., None], axis=1) / (3.0 * c.sum(axis=1))[:, None]
+    start, end = p, np.roll(p, -1, axis=1)  # edge k: corner k -> k+1
+    edge = end - start
+    normal = np.stack([edge[..., 1], -edge[..., 0]], axis=-1)  # outward (right-hand)
+    mid = 0.5 * (start + end)
+
+    def cosine(u, v):
+        return np.sum(u * v, axis=-1) / (np.linalg.norm(u, axis=-1) * np.linalg.norm(v, axis=-1))
+
+    worst = cosine(normal, mid - centroid[:, None, :]).min(axis=1)
+    # Neighbours: the same edge, reversed, in another quad.
+    keys = {}
+    conn = p  # coordinates identify points exactly (archmesh shares them)
+    for cell in range(n):
+        for k in range(4):
+            keys[(tuple(conn[cell, k]), tuple(conn[cell, (k + 1) % 4]))] = (cell, k)
+    for (s0, s1), (cell, k) in keys.items():
+        other = keys.get((s1, s0))
+        if other is None:
+            continue
+        d = centroid[other[0]] - centroid[cell]
+        worst[cell] = min(worst[cell], float(cosine(normal[cell, k], d)))
+    return worst
+
+
 def stats(x):
     x = np.asarray(x, dtype=float)
     if x.size == 0:
@@ -215,6 +253,18 @@ def main():
             f"(b) {m:<17} avg {ref['avg']:.6g} std {ref['std']:.6g} max {ref['max']:.6g} "
             f"min {ref['min']:.6g}; per-cell worst diff {worst:.3e}"
         )
+
+    # (c) Fluent's orthogonal quality, from points and connectivity.
+    fluent = report.get("solver_checks", {}).get("fluent")
+    if fluent is None:
+        fail.add("report.json has no solver_checks.fluent")
+    else:
+        oq = orthogonal_quality(quad_corners(mesh))
+        for s, want in (("min", float(oq.min())), ("avg", float(oq.mean()))):
+            got = float(fluent[f"orthogonal_quality_{s}"])
+            if not rel_ok(got, want, args.tol_stats):
+                fail.add(f"solver_checks.fluent.orthogonal_quality_{s} = {got!r}, numpy gives {want!r}")
+        print(f"(c) Fluent orthogonal quality min {oq.min():.6g} avg {oq.mean():.6g} (numpy)")
 
     if fail.items:
         print(f"FAILED: {len(fail.items)} mismatch(es)")

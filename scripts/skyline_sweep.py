@@ -11,7 +11,10 @@ the release binary and its boundary layers (the bench's case file), and
 requires of every mesh:
 
   - checkMesh prints "Mesh OK." (OpenFOAM's own judgement of the polyMesh),
-  - VTK finds no inverted cell (scaled Jacobian > 0 by vtkMeshQuality).
+  - VTK finds no inverted cell (scaled Jacobian > 0 by vtkMeshQuality),
+  - report.json's `solver_checks` predicted checkMesh's figures
+    (non-orthogonality, skewness, the faces over its limits; see
+    check_openfoam.py).
 
 A run whose starting grid cannot keep the drawing's topology (a street
 narrower than a starting cell is filled; archmesh warns and reports
@@ -79,11 +82,11 @@ def write_case(seed: int, cell: float, folder: Path) -> Path:
     return case
 
 
-def check_mesh_failures(case: Path) -> tuple[bool, list[str]]:
-    """checkMesh's verdict (check_openfoam's) and its failed-check lines ("***...")."""
+def check_mesh_failures(case: Path) -> tuple[bool, list[str], str]:
+    """checkMesh's verdict (check_openfoam's), its failed-check lines ("***...") and its log."""
     ok, _, text = check_openfoam.check_mesh(case)
     failed = [line.strip() for line in text.splitlines() if line.strip().startswith("***")]
-    return ok, failed
+    return ok, failed, text
 
 
 def measure(mesh: Path) -> dict:
@@ -95,7 +98,7 @@ def measure(mesh: Path) -> dict:
     # is a defect to see.
     first = report["boundary_layer"]["first_height"]
     grid = pv.read(mesh / "mesh.vtu")
-    ok, failed = check_mesh_failures(mesh / "openfoam")
+    ok, failed, log = check_mesh_failures(mesh / "openfoam")
     return {
         "topology_preserved": bool(report["stages"]["level"]["topology_preserved"]),
         "first_height_min_share": first["min"] / first["target"],
@@ -104,6 +107,9 @@ def measure(mesh: Path) -> dict:
         "min_scaled_jacobian": float(np.min(grid.cell_quality("scaled_jacobian")["scaled_jacobian"])),
         "mesh_ok": ok,
         "failed": failed,
+        # report.json's prediction of checkMesh's figures, against them.
+        "solver_checks_disagree": check_openfoam.solver_check_problems(report, log),
+        "skewness_max": report["solver_checks"]["openfoam"]["skewness_max"],
     }
 
 
@@ -112,6 +118,8 @@ def mesh_problems(row: dict) -> list[str]:
     problems = []
     if not row["mesh_ok"]:
         problems.append("checkMesh: " + ("; ".join(row["failed"]) or "no 'Mesh OK.'"))
+    if row["solver_checks_disagree"]:
+        problems.append("report.json's solver_checks against checkMesh: " + "; ".join(row["solver_checks_disagree"]))
     if row["min_scaled_jacobian"] <= 0.0:
         problems.append(f"VTK: inverted cell (min scaled Jacobian {row['min_scaled_jacobian']:.3f})")
     return problems

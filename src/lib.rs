@@ -29,6 +29,7 @@ pub mod room;
 pub mod run;
 pub mod settings;
 pub mod smooth;
+pub mod solver_checks;
 pub mod spike;
 mod star;
 mod star_table;

@@ -6,6 +6,7 @@
 use crate::mesh::QuadMesh;
 use crate::patches::Assignment;
 use crate::quality::{Metric, PerCell};
+use crate::solver_checks::{solver_checks, SolverChecks};
 use crate::ArchmeshError;
 use archmesh_writers::{
     fluent, foam, foam_case, vtk, BoundaryEdge, CellField, CellMesh, CellZone, FaceMesh, Mesh2d,
@@ -377,14 +378,15 @@ fn tmp_name(path: &Path) -> PathBuf {
 /// others start on the files that need no faces (the VTU's cells and the
 /// polyMesh points), and the writers of faces start once it is there. A
 /// face list that cannot be built is the run's error, and nothing is
-/// renamed into place.
+/// renamed into place. Once the files are staged, the solvers' checks are
+/// taken on the same face list (built for them if no file needed it).
 pub fn stage_mesh_files(
     staged: &mut Staged,
     dir: &Path,
     model: &Mesh2d,
     opts: &OutputOptions,
     title: &str,
-) -> Result<(), ArchmeshError> {
+) -> Result<CheckedFaces, ArchmeshError> {
     let not_writable =
         |e| ArchmeshError::Model(format!("the mesh could not be handed to the writers: {e}"));
     let cells = model.check().map_err(not_writable)?;
@@ -437,7 +439,20 @@ pub fn stage_mesh_files(
         }
         staged.file(&case.join("case.foam"), |_| Ok(()))?;
     }
-    Ok(())
+    let started = std::time::Instant::now();
+    let faces = face_list().as_ref().map_err(|e| not_writable(e.clone()))?;
+    Ok(CheckedFaces {
+        checks: solver_checks(faces),
+        started,
+    })
+}
+
+/// What [`stage_mesh_files`] found on the face list it wrote from.
+#[derive(Debug, Clone)]
+pub struct CheckedFaces {
+    pub checks: SolverChecks,
+    /// When the checks started (the files were staged by then).
+    pub started: std::time::Instant,
 }
 
 /// The face list, built once by whichever job asks first.

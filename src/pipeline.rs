@@ -73,6 +73,15 @@ impl StageTime {
             peak_rss_bytes: peak_resident_bytes(),
         }
     }
+
+    /// The stage that ran from `start` to `end` (its peak memory read now).
+    pub fn between(stage: &'static str, start: Instant, end: Instant) -> StageTime {
+        StageTime {
+            stage,
+            seconds: end.saturating_duration_since(start).as_secs_f64(),
+            peak_rss_bytes: peak_resident_bytes(),
+        }
+    }
 }
 
 /// The process's peak resident memory so far, in bytes (getrusage's

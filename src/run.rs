@@ -38,6 +38,9 @@ pub struct RunReport {
     pub yplus_sizing: Option<crate::yplus::YplusResult>,
     /// The extension to the ambient domain, if any.
     pub extension: Option<crate::extend::ExtendReport>,
+    /// What OpenFOAM's `checkMesh` and Fluent's orthogonal quality will say
+    /// of the written mesh (see `solver_checks`).
+    pub solver_checks: Option<crate::solver_checks::SolverChecks>,
     /// Each mesh file's size and writer time (the preview, staged before
     /// them, and report.json, after, are not in it).
     pub writes: Vec<crate::output::FileWrite>,
@@ -402,8 +405,15 @@ pub fn run_mesh(s: &RunSettings, progress: &mut dyn Progress) -> Result<RunOutco
     progress.stage("write");
     let preview_writes = staged.written.len();
     let t = Instant::now();
-    stage_mesh_files(&mut staged, &s.out_dir, &model, &s.output, &s.title)?;
-    report.timings.push(StageTime::since("write", t));
+    let checked = stage_mesh_files(&mut staged, &s.out_dir, &model, &s.output, &s.title)?;
+    report
+        .timings
+        .push(StageTime::between("write", t, checked.started));
+    report
+        .timings
+        .push(StageTime::since("checks", checked.started));
+    report.warnings.extend(checked.checks.warnings());
+    report.solver_checks = Some(checked.checks);
     // The mesh files', for their writers' throughput.
     report.writes = staged.written[preview_writes..].to_vec();
     let json = serde_json::to_vec_pretty(&report)
@@ -453,6 +463,7 @@ fn build_report(
         boundary_layer: None,
         yplus_sizing: None,
         extension: None,
+        solver_checks: None,
         writes: Vec::new(),
         worst_cells,
         archmesh_version: env!("CARGO_PKG_VERSION"),

@@ -63,7 +63,8 @@ fn scratch(name: &str) -> tempfile::TempDir {
         .expect("scratch dir")
 }
 
-/// checkMesh on the OpenFOAM case when OpenFOAM's environment is loaded;
+/// checkMesh on the OpenFOAM case when OpenFOAM's environment is loaded
+/// (and the figures it prints must be report.json's `solver_checks`);
 /// reported as skipped otherwise, a failure with ARCHMESH_REQUIRE_TOOLS=1.
 fn check_mesh(name: &str, out: &Path) {
     if std::env::var_os("WM_PROJECT_DIR").is_none() {
@@ -84,6 +85,31 @@ fn check_mesh(name: &str, out: &Path) {
         run.status.success() && log.contains("Mesh OK."),
         "{name}: {log}"
     );
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    let foam = &report["solver_checks"]["openfoam"];
+    for (printed, key) in [
+        ("Mesh non-orthogonality Max: ", "non_orthogonality_max_deg"),
+        (" average: ", "non_orthogonality_avg_deg"),
+        ("Max skewness = ", "skewness_max"),
+    ] {
+        let theirs = checkmesh_figure(&log, printed);
+        let ours = foam[key].as_f64().unwrap();
+        assert!(
+            (ours - theirs).abs() <= 1e-8 * theirs.abs().max(1e-3),
+            "{name}: {key} {ours} in report.json, checkMesh printed {theirs}"
+        );
+    }
+}
+
+/// The number checkMesh prints after `label` (its first occurrence).
+fn checkmesh_figure(log: &str, label: &str) -> f64 {
+    let at = log
+        .find(label)
+        .unwrap_or_else(|| panic!("no {label:?} in {log}"))
+        + label.len();
+    let number = log[at..].split_whitespace().next().unwrap();
+    number.trim_end_matches([',', '.']).parse().unwrap()
 }
 
 fn warnings(report: &serde_json::Value) -> Vec<String> {

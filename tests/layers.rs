@@ -454,21 +454,13 @@ fn the_hill_climb_keeps_the_cleanup_layer_over_a_narrow_roof() {
 /// distance from the face centre to where the line between the two cell
 /// centres crosses the face, over the larger of a fifth of that line and
 /// the face's reach in that direction. Cell centres are the quads' area
-/// centroids, face centres the edges' midpoints.
+/// centroids, face centres the edges' midpoints. (The runs report it over
+/// every face, checked against `checkMesh`, as `solver_checks`; this reads
+/// a mesh that has not been handed to the writers.)
 fn worst_openfoam_skewness(mesh: &archmesh::mesh::QuadMesh) -> (f64, glam::DVec2) {
     use glam::DVec2;
     use std::collections::HashMap;
-    let centroid = |q: usize| {
-        let p = mesh.corners(q);
-        let (mut area, mut c) = (0.0, DVec2::ZERO);
-        for k in 0..4 {
-            let (a, b) = (p[k], p[(k + 1) % 4]);
-            let cross = a.perp_dot(b);
-            area += cross;
-            c += (a + b) * cross;
-        }
-        c / (3.0 * area)
-    };
+    let centroid = |q: usize| archmesh::solver_checks::area_centroid(mesh.corners(q));
     let mut owner: HashMap<(u32, u32), usize> = HashMap::new();
     let mut worst = (0.0, DVec2::ZERO);
     for q in 0..mesh.quads.len() {

@@ -5,6 +5,7 @@
 use crate::reference::{Reference, Regression};
 use archmesh::layers::LayerReport;
 use archmesh::quality::PaperStats;
+use archmesh::solver_checks::SolverChecks;
 use serde::Serialize;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -32,6 +33,7 @@ pub struct Figures {
     pub cells: usize,
     pub quality: PaperStats,
     pub boundary_layer: Option<LayerReport>,
+    pub solver_checks: SolverChecks,
 }
 
 impl Figures {
@@ -46,6 +48,9 @@ impl Figures {
             bl_skew_within_5deg: bl.map_or(0.0, |b| b.skew_within_5deg),
             bl_skew_within_10deg: bl.map_or(0.0, |b| b.skew_within_10deg),
             first_height_within_5pct: bl.map_or(0.0, |b| b.first_height.within_5pct),
+            non_orthogonality_max_deg: self.solver_checks.openfoam.non_orthogonality_max_deg,
+            skewness_max: self.solver_checks.openfoam.skewness_max,
+            orthogonal_quality_min: self.solver_checks.fluent.orthogonal_quality_min,
             first_layer_mean: bl.and_then(|b| b.paper_steps.first()).map(|t| t.mean),
         }
     }
@@ -213,6 +218,25 @@ fn regression_checks(reference: &Reference, run: &str, f: &Figures) -> Vec<Check
             r.first_height_within_5pct,
             tol.metric,
         ),
+        near(
+            "max non-orthogonality (checkMesh), °",
+            now.non_orthogonality_max_deg,
+            r.non_orthogonality_max_deg,
+            tol.angle,
+        ),
+        // Relative above 1, like the metrics below it.
+        near(
+            "max skewness (checkMesh)",
+            now.skewness_max,
+            r.skewness_max,
+            tol.metric * r.skewness_max.max(1.0),
+        ),
+        near(
+            "min orthogonal quality (Fluent)",
+            now.orthogonal_quality_min,
+            r.orthogonal_quality_min,
+            tol.metric,
+        ),
     ];
     // The paper's mode: its first-layer thickness, relative like the cells.
     if let (Some(now), Some(then)) = (now.first_layer_mean, r.first_layer_mean) {
@@ -288,6 +312,23 @@ mod tests {
                 condition_number: stats(1.0, 2.0),
             },
             boundary_layer: None,
+            solver_checks: SolverChecks {
+                openfoam: archmesh::solver_checks::FoamChecks {
+                    non_orthogonality_max_deg: 30.0,
+                    non_orthogonality_avg_deg: 5.0,
+                    severely_non_orthogonal_faces: 0,
+                    non_orthogonality_max_at: [0.0, 0.0],
+                    skewness_max: 1.0,
+                    highly_skew_faces: 0,
+                    skewness_max_at: [0.0, 0.0],
+                },
+                fluent: archmesh::solver_checks::FluentChecks {
+                    orthogonal_quality_min: 0.6,
+                    orthogonal_quality_avg: 0.9,
+                    cells_below_limit: 0,
+                    orthogonal_quality_min_at: [0.0, 0.0],
+                },
+            },
         }
     }
 
@@ -308,6 +349,28 @@ mod tests {
         // Below the paper's minimum scaled Jacobian: a paper failure.
         let checks = check_run(&r, "run", &figures(1000, 0.1));
         assert!(failing(&checks).any(|c| c.kind == Kind::Paper));
+    }
+
+    /// A face of skewness 1.2 where 1.0 was acknowledged (20 %, past the
+    /// 2 % allowed) fails, as a worse orthogonal quality does; a skewness
+    /// within 2 % does not.
+    #[test]
+    fn a_drift_of_the_solver_checks_fails() {
+        let mut r = reference();
+        r.regression
+            .insert("run".into(), figures(1000, 0.6).regression());
+        let with = |skew: f64, quality: f64| {
+            let mut f = figures(1000, 0.6);
+            f.solver_checks.openfoam.skewness_max = skew;
+            f.solver_checks.fluent.orthogonal_quality_min = quality;
+            check_run(&r, "run", &f)
+        };
+        assert_eq!(failing(&with(1.015, 0.6)).count(), 0);
+        let failed = |checks: Vec<Check>| -> Vec<String> {
+            failing(&checks).map(|c| c.name.clone()).collect()
+        };
+        assert_eq!(failed(with(1.2, 0.6)), ["max skewness (checkMesh)"]);
+        assert_eq!(failed(with(1.0, 0.5)), ["min orthogonal quality (Fluent)"]);
     }
 
     #[test]

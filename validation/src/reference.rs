@@ -122,6 +122,12 @@ pub struct Regression {
     pub bl_skew_within_5deg: f64,
     pub bl_skew_within_10deg: f64,
     pub first_height_within_5pct: f64,
+    /// `checkMesh`'s worst non-orthogonality, degrees (`solver_checks`).
+    pub non_orthogonality_max_deg: f64,
+    /// `checkMesh`'s max skewness.
+    pub skewness_max: f64,
+    /// Fluent's minimum orthogonal quality.
+    pub orthogonal_quality_min: f64,
     /// The paper's mode: mean thickness of the first layer, metres.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub first_layer_mean: Option<f64>,

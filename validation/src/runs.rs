@@ -31,5 +31,8 @@ pub fn mesh_run(case_dir: &Path, spec: &RunSpec, out: &Path) -> Result<Figures, 
         cells: r.cells,
         quality: r.quality.paper,
         boundary_layer: r.boundary_layer,
+        solver_checks: r
+            .solver_checks
+            .ok_or("the run wrote no face list, so it has no solver checks")?,
     })
 }

@@ -1,0 +1,610 @@
+//! What the solvers' own mesh checks will say of the written mesh: OpenFOAM's
+//! `checkMesh` (face non-orthogonality and face skewness, with its limits)
+//! and Fluent's orthogonal quality, from the face list the writers read.
+//!
+//! The shape metrics of stage 6 judge each quad alone; a finite-volume
+//! solver's errors come from pairs of cells: the line between two cell
+//! centres should cross their face at its centre (skewness) and along its
+//! normal (non-orthogonality). A mesh can have every scaled Jacobian above
+//! 0.5 and still fail `checkMesh`, so the run reports these beside the
+//! quality and warns where a solver's check will fail.
+//!
+//! The definitions are OpenFOAM's `primitiveMeshTools` and Fluent's manual,
+//! reduced to a 2D mesh extruded one cell thick (the polyMesh archmesh
+//! writes): every cell centre is its quad's area centroid (the prism's
+//! volume centroid), every side face centre its edge's midpoint, and the
+//! front and back faces have no skewness (their centres lie straight above
+//! and below the cell's). The nightly validation compares these figures
+//! with `checkMesh`'s own on every mesh it judges.
+
+use archmesh_writers::facemesh::{Face, FaceMesh};
+use glam::DVec2;
+use rayon::prelude::*;
+use std::sync::atomic::{AtomicU64, Ordering::Relaxed};
+
+/// `checkMesh` warns ("severely non-orthogonal") above this angle, degrees;
+/// it fails a face only at 90° or more.
+pub const SEVERE_NON_ORTHOGONALITY_DEG: f64 = 70.0;
+/// `checkMesh` fails a mesh with a face skewness above this.
+pub const MAX_SKEWNESS: f64 = 4.0;
+/// Fluent's manual: the minimum orthogonal quality should stay above this
+/// (0 is worst, 1 best).
+pub const MIN_ORTHOGONAL_QUALITY: f64 = 0.01;
+
+/// Figures of [`solver_checks`], as `report.json`'s `solver_checks`.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct SolverChecks {
+    pub openfoam: FoamChecks,
+    pub fluent: FluentChecks,
+}
+
+/// What `checkMesh` prints for the polyMesh.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct FoamChecks {
+    /// "Mesh non-orthogonality Max", degrees, over the internal faces (0
+    /// with none).
+    pub non_orthogonality_max_deg: f64,
+    /// "… average", degrees: as `checkMesh` takes it, the angle whose
+    /// cosine is the mean cosine of the internal faces (close to their
+    /// root-mean-square angle, not their mean angle).
+    pub non_orthogonality_avg_deg: f64,
+    /// Internal faces above [`SEVERE_NON_ORTHOGONALITY_DEG`].
+    pub severely_non_orthogonal_faces: usize,
+    /// Where the most non-orthogonal face's centre lies, metres.
+    pub non_orthogonality_max_at: [f64; 2],
+    /// "Max skewness", over every face (internal and boundary).
+    pub skewness_max: f64,
+    /// Faces above [`MAX_SKEWNESS`] ("highly skew faces", a failed check).
+    pub highly_skew_faces: usize,
+    /// Where the most skew face's centre lies, metres.
+    pub skewness_max_at: [f64; 2],
+}
+
+/// Fluent's orthogonal quality of the cells (1 best, 0 worst).
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct FluentChecks {
+    pub orthogonal_quality_min: f64,
+    pub orthogonal_quality_avg: f64,
+    /// Cells below [`MIN_ORTHOGONAL_QUALITY`].
+    pub cells_below_limit: usize,
+    /// The worst cell's centre, metres.
+    pub orthogonal_quality_min_at: [f64; 2],
+}
+
+/// One face's figures.
+#[derive(Clone, Copy)]
+struct FaceFigures {
+    /// cos of the angle between the centres' line and the face normal
+    /// (internal faces).
+    orthogonality: Option<f64>,
+    skewness: f64,
+    /// The smallest cosine of Fluent's orthogonal quality the face gives
+    /// its owner, and its neighbour (internal faces).
+    owner_cosine: f64,
+    neighbour_cosine: f64,
+    centre: DVec2,
+}
+
+/// Faces (and cells) per partial result: the partials are combined in
+/// order, so sums do not depend on how the runs fall to threads.
+const RUN: usize = 4096;
+
+/// The solvers' checks of `faces`. Every figure is the same whatever the
+/// thread count: maxima and minima are exact, and the sums are taken over
+/// fixed runs of faces and cells, added in order. Beside the face list it
+/// holds 24 bytes per cell (the centres and the qualities), no per-face
+/// array.
+pub fn solver_checks(faces: &FaceMesh<'_>) -> SolverChecks {
+    let point = |i: u32| DVec2::from(faces.point(i));
+    let centres: Vec<DVec2> = (0..faces.n_cells() as u32)
+        .into_par_iter()
+        .map(|c| area_centroid(faces.cell(c).map(point)))
+        .collect();
+    let quality: Vec<AtomicU64> = (0..centres.len())
+        .map(|_| AtomicU64::new(order_key(f64::INFINITY)))
+        .collect();
+    let partials: Vec<FacePartial> = faces
+        .faces()
+        .par_chunks(RUN)
+        .enumerate()
+        .map(|(k, run)| {
+            let mut partial = FacePartial::default();
+            for (i, f) in run.iter().enumerate() {
+                let ends = [point(f.nodes[0]), point(f.nodes[1])];
+                let fig = face_figures(f, ends, &centres);
+                lower(&quality[f.owner as usize], fig.owner_cosine);
+                if let Some(n) = f.neighbour_cell() {
+                    lower(&quality[n as usize], fig.neighbour_cosine);
+                }
+                partial.add(k * RUN + i, &fig);
+            }
+            partial
+        })
+        .collect();
+    let total = partials
+        .into_iter()
+        .fold(FacePartial::default(), FacePartial::then);
+    let quality: Vec<f64> = quality
+        .into_iter()
+        .map(|q| from_order_key(q.into_inner()))
+        .collect();
+    SolverChecks {
+        openfoam: total.foam_checks(),
+        fluent: fluent_checks(&quality, &centres),
+    }
+}
+
+/// The area centroid of a quad (counter-clockwise corners), its mean
+/// corner if it has no area. Taken about the mean corner: the shoelace sum
+/// of absolute coordinates cancels catastrophically for a thin cell far
+/// from the origin (a 0.1 mm layer cell 300 m out lost 7 digits of its
+/// area that way).
+pub fn area_centroid(p: [DVec2; 4]) -> DVec2 {
+    let mean = 0.25 * (p[0] + p[1] + p[2] + p[3]);
+    let (mut twice_area, mut sum) = (0.0, DVec2::ZERO);
+    for k in 0..4 {
+        let (a, b) = (p[k] - mean, p[(k + 1) % 4] - mean);
+        let cross = a.perp_dot(b);
+        twice_area += cross;
+        sum += (a + b) * cross;
+    }
+    if twice_area.abs() > 0.0 {
+        mean + sum / (3.0 * twice_area)
+    } else {
+        mean
+    }
+}
+
+fn face_figures(face: &Face, [a, b]: [DVec2; 2], centres: &[DVec2]) -> FaceFigures {
+    // The owner lies on the left of a → b: the right-hand normal points
+    // out of it. Its length is the edge's (the area vector per unit depth).
+    let normal = DVec2::new(b.y - a.y, a.x - b.x);
+    let centre = 0.5 * (a + b);
+    let own = centres[face.owner as usize];
+    let to_face = cosine(normal, centre - own);
+    match face.neighbour_cell() {
+        Some(n) => {
+            let nei = centres[n as usize];
+            let across = cosine(normal, nei - own);
+            FaceFigures {
+                orthogonality: Some(across),
+                skewness: internal_skewness([a, b], normal, own, nei),
+                owner_cosine: to_face.min(across),
+                neighbour_cosine: cosine(-normal, centre - nei).min(across),
+                centre,
+            }
+        }
+        None => FaceFigures {
+            orthogonality: None,
+            skewness: boundary_skewness([a, b], normal, own),
+            owner_cosine: to_face,
+            neighbour_cosine: f64::INFINITY,
+            centre,
+        },
+    }
+}
+
+/// The cosine of the angle between u and v (0 if either vanishes).
+fn cosine(u: DVec2, v: DVec2) -> f64 {
+    let d = u.length() * v.length();
+    if d > 0.0 {
+        u.dot(v) / d
+    } else {
+        0.0
+    }
+}
+
+/// OpenFOAM's skewness of an internal face: the distance from the face
+/// centre to where the line between the cell centres crosses the face,
+/// over the larger of a fifth of that line and the face's reach in the
+/// direction of the miss.
+fn internal_skewness(ends: [DVec2; 2], normal: DVec2, own: DVec2, nei: DVec2) -> f64 {
+    let d = nei - own;
+    skewness(ends, normal, own, d, 0.2 * d.length())
+}
+
+/// OpenFOAM's skewness of a boundary face, as if a mirror cell lay beyond
+/// it: the tangential offset of the face centre from the cell centre, over
+/// the larger of 0.4 times the normal distance and the face's reach.
+fn boundary_skewness(ends: [DVec2; 2], normal: DVec2, own: DVec2) -> f64 {
+    let centre = 0.5 * (ends[0] + ends[1]);
+    let n = normal.normalize_or_zero();
+    let d = n * n.dot(centre - own);
+    skewness(ends, normal, own, d, 0.4 * d.length())
+}
+
+/// |sv| / max(floor, the face's reach along sv), sv being the miss of the
+/// line own + t·d at the face (OpenFOAM's tiny guards against division by
+/// zero kept).
+fn skewness(ends: [DVec2; 2], normal: DVec2, own: DVec2, d: DVec2, floor: f64) -> f64 {
+    const ROOT_VSMALL: f64 = 1e-150;
+    let centre = 0.5 * (ends[0] + ends[1]);
+    let cpf = centre - own;
+    let sv = cpf - (normal.dot(cpf) / (normal.dot(d) + ROOT_VSMALL)) * d;
+    let dir = sv / (sv.length() + ROOT_VSMALL);
+    let reach = ends
+        .iter()
+        .map(|&p| dir.dot(p - centre).abs())
+        .fold(floor + ROOT_VSMALL, f64::max);
+    sv.length() / reach
+}
+
+/// The running figures of a run of faces.
+#[derive(Clone, Copy, Default)]
+struct FacePartial {
+    internal: usize,
+    cosine_sum: f64,
+    /// The least orthogonality (kept as its negative, the largest).
+    least_cosine: Largest,
+    severe: usize,
+    skewness: Largest,
+    highly_skew: usize,
+}
+
+impl FacePartial {
+    fn add(&mut self, index: usize, f: &FaceFigures) {
+        if let Some(c) = f.orthogonality {
+            self.internal += 1;
+            self.cosine_sum += c;
+            self.least_cosine.offer(-c, index, f.centre);
+            self.severe += usize::from(c < SEVERE_NON_ORTHOGONALITY_DEG.to_radians().cos());
+        }
+        self.skewness.offer(f.skewness, index, f.centre);
+        self.highly_skew += usize::from(f.skewness > MAX_SKEWNESS);
+    }
+
+    /// This run followed by `later` (partials are combined in face order).
+    fn then(self, later: FacePartial) -> FacePartial {
+        FacePartial {
+            internal: self.internal + later.internal,
+            cosine_sum: self.cosine_sum + later.cosine_sum,
+            least_cosine: self.least_cosine.merge(later.least_cosine),
+            severe: self.severe + later.severe,
+            skewness: self.skewness.merge(later.skewness),
+            highly_skew: self.highly_skew + later.highly_skew,
+        }
+    }
+
+    fn foam_checks(&self) -> FoamChecks {
+        let degrees = |cosine: f64| cosine.clamp(-1.0, 1.0).acos().to_degrees();
+        let any = self.internal > 0;
+        FoamChecks {
+            non_orthogonality_max_deg: if any {
+                degrees(-self.least_cosine.value)
+            } else {
+                0.0
+            },
+            non_orthogonality_avg_deg: if any {
+                degrees(self.cosine_sum / self.internal as f64)
+            } else {
+                0.0
+            },
+            severely_non_orthogonal_faces: self.severe,
+            non_orthogonality_max_at: self.least_cosine.at.to_array(),
+            skewness_max: self.skewness.value,
+            highly_skew_faces: self.highly_skew,
+            skewness_max_at: self.skewness.at.to_array(),
+        }
+    }
+}
+
+fn fluent_checks(quality: &[f64], centres: &[DVec2]) -> FluentChecks {
+    let runs: Vec<(f64, Largest, usize)> = quality
+        .par_chunks(RUN)
+        .enumerate()
+        .map(|(k, run)| {
+            let (mut sum, mut worst, mut below) = (0.0, Largest::default(), 0);
+            for (i, &q) in run.iter().enumerate() {
+                let c = k * RUN + i;
+                sum += q;
+                worst.offer(-q, c, centres[c]);
+                below += usize::from(q < MIN_ORTHOGONAL_QUALITY);
+            }
+            (sum, worst, below)
+        })
+        .collect();
+    let (sum, worst, below) = runs
+        .into_iter()
+        .fold((0.0, Largest::default(), 0), |(s, w, b), (s2, w2, b2)| {
+            (s + s2, w.merge(w2), b + b2)
+        });
+    let any = !quality.is_empty();
+    FluentChecks {
+        orthogonal_quality_min: if any { -worst.value } else { 0.0 },
+        orthogonal_quality_avg: if any { sum / quality.len() as f64 } else { 0.0 },
+        cells_below_limit: below,
+        orthogonal_quality_min_at: worst.at.to_array(),
+    }
+}
+
+/// The largest value offered and where it is: the first of equals by
+/// index, a NaN above any number (so that it shows). The choice is a
+/// total order, so the grouping of merges cannot change it.
+#[derive(Clone, Copy)]
+struct Largest {
+    value: f64,
+    index: usize,
+    at: DVec2,
+}
+
+impl Default for Largest {
+    fn default() -> Self {
+        Largest {
+            value: f64::NEG_INFINITY,
+            index: usize::MAX,
+            at: DVec2::ZERO,
+        }
+    }
+}
+
+impl Largest {
+    fn offer(&mut self, value: f64, index: usize, at: DVec2) {
+        *self = self.merge(Largest { value, index, at });
+    }
+
+    fn merge(self, other: Largest) -> Largest {
+        let other_wins = match (self.value.is_nan(), other.value.is_nan()) {
+            (true, false) => false,
+            (false, true) => true,
+            (true, true) => other.index < self.index,
+            (false, false) => {
+                other.value > self.value || (other.value == self.value && other.index < self.index)
+            }
+        };
+        if other_wins {
+            other
+        } else {
+            self
+        }
+    }
+}
+
+/// A u64 whose order is the f64's (negative numbers below positive), so
+/// that an atomic minimum of keys is the minimum of the numbers, exact in
+/// any order of updates.
+fn order_key(x: f64) -> u64 {
+    let bits = x.to_bits();
+    if bits >> 63 == 1 {
+        !bits
+    } else {
+        bits | (1 << 63)
+    }
+}
+
+fn from_order_key(key: u64) -> f64 {
+    f64::from_bits(if key >> 63 == 1 {
+        key & !(1 << 63)
+    } else {
+        !key
+    })
+}
+
+/// Lowers the cell's quality to `cosine` if that is lower.
+fn lower(cell: &AtomicU64, cosine: f64) {
+    cell.fetch_min(order_key(cosine), Relaxed);
+}
+
+impl SolverChecks {
+    /// One line for each check a solver will fail or warn about, naming
+    /// the worst place and what to do.
+    pub fn warnings(&self) -> Vec<String> {
+        let (foam, fluent) = (&self.openfoam, &self.fluent);
+        let mut lines = Vec::new();
+        if foam.highly_skew_faces > 0 {
+            let [x, y] = foam.skewness_max_at;
+            lines.push(format!(
+                "{} faces have an OpenFOAM skewness above {MAX_SKEWNESS} (worst {:.2} at ({x:.3}, {y:.3}) m): checkMesh fails the mesh; a finer cell_size or refine_levels near that wall usually mends it",
+                foam.highly_skew_faces, foam.skewness_max
+            ));
+        }
+        if foam.severely_non_orthogonal_faces > 0 {
+            let [x, y] = foam.non_orthogonality_max_at;
+            lines.push(format!(
+                "{} faces are non-orthogonal by more than {SEVERE_NON_ORTHOGONALITY_DEG}° (worst {:.1}° at ({x:.3}, {y:.3}) m): give OpenFOAM's solver nNonOrthogonalCorrectors and limited laplacian schemes",
+                foam.severely_non_orthogonal_faces, foam.non_orthogonality_max_deg
+            ));
+        }
+        if fluent.cells_below_limit > 0 {
+            let [x, y] = fluent.orthogonal_quality_min_at;
+            lines.push(format!(
+                "{} cells have a Fluent orthogonal quality below {MIN_ORTHOGONAL_QUALITY} (worst {:.4} at ({x:.3}, {y:.3}) m): Fluent's mesh check will report them",
+                fluent.cells_below_limit, fluent.orthogonal_quality_min
+            ));
+        }
+        lines
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use approx::assert_relative_eq;
+    use archmesh_writers::model::{BoundaryEdge, CellZone, Mesh2d, Patch, PatchKind};
+
+    /// A mesh of the given quads (counter-clockwise), every unshared edge
+    /// on one wall patch.
+    fn mesh_of(points: Vec<[f64; 2]>, cells: Vec<[u32; 4]>) -> Mesh2d {
+        let edges: Vec<[u32; 2]> = cells
+            .iter()
+            .flat_map(|c| (0..4).map(move |k| [c[k], c[(k + 1) % 4]]))
+            .collect();
+        let boundary = edges
+            .iter()
+            .filter(|e| !edges.contains(&[e[1], e[0]]))
+            .map(|&nodes| BoundaryEdge { nodes, patch: 0 })
+            .collect();
+        Mesh2d {
+            points,
+            cell_zone: vec![0; cells.len()],
+            cells,
+            zones: vec![CellZone {
+                name: "fluid".into(),
+            }],
+            boundary,
+            patches: vec![Patch {
+                name: "walls".into(),
+                kind: PatchKind::Wall,
+            }],
+            cell_fields: Vec::new(),
+        }
+    }
+
+    /// Two parallelograms side by side, their sides leaning by θ = 30°:
+    /// the line between their centres is horizontal and meets the shared
+    /// face at its centre, so that face is θ off orthogonal with no
+    /// skewness. A bottom face's centre lies tan θ / 2 beside its cell's
+    /// centre, half its length away: skewness tan θ (the largest; a leaning
+    /// side's is sin θ cos θ). Every cosine of Fluent's orthogonal quality
+    /// is cos θ.
+    #[test]
+    fn leaning_cells_give_their_angle_by_hand() {
+        let s = 30f64.to_radians().tan();
+        let at = |i: u32, j: u32| [f64::from(i) + s * f64::from(j), f64::from(j)];
+        let points = vec![at(0, 0), at(1, 0), at(2, 0), at(0, 1), at(1, 1), at(2, 1)];
+        let model = mesh_of(points, vec![[0, 1, 4, 3], [1, 2, 5, 4]]);
+        let c = solver_checks(&model.validate().unwrap());
+        let (foam, fluent) = (&c.openfoam, &c.fluent);
+        assert_relative_eq!(foam.non_orthogonality_max_deg, 30.0, epsilon = 1e-12);
+        assert_relative_eq!(foam.non_orthogonality_avg_deg, 30.0, epsilon = 1e-12);
+        assert_relative_eq!(foam.skewness_max, s, epsilon = 1e-12);
+        assert_relative_eq!(
+            fluent.orthogonal_quality_min,
+            30f64.to_radians().cos(),
+            epsilon = 1e-12
+        );
+        assert_relative_eq!(
+            fluent.orthogonal_quality_avg,
+            30f64.to_radians().cos(),
+            epsilon = 1e-12
+        );
+        assert_eq!(
+            (
+                foam.severely_non_orthogonal_faces,
+                foam.highly_skew_faces,
+                fluent.cells_below_limit
+            ),
+            (0, 0, 0)
+        );
+        assert!(c.warnings().is_empty());
+    }
+
+    /// A unit square beside a trapezoid over x ∈ [1, 2] rising from height
+    /// 1 to 2: the trapezoid's centroid is (14/9, 7/9), so the line from the
+    /// square's centre (1/2, 1/2) runs along (19, 5) and meets the shared
+    /// face x = 1 at y = 1/2 + 5/38: a miss of 5/38 over the half face
+    /// 1/2 (a fifth of the line, 0.22, is less) is a skewness of 5/19, and
+    /// the angle is atan(5/19).
+    #[test]
+    fn a_trapezoid_beside_a_square_skews_their_face_by_hand() {
+        let (own, nei) = (
+            area_centroid([0.0, 0.0, 1.0, 0.0, 1.0, 1.0, 0.0, 1.0].map_pairs()),
+            area_centroid([1.0, 0.0, 2.0, 0.0, 2.0, 2.0, 1.0, 1.0].map_pairs()),
+        );
+        assert_relative_eq!(nei.x, 14.0 / 9.0, epsilon = 1e-15);
+        assert_relative_eq!(nei.y, 7.0 / 9.0, epsilon = 1e-15);
+        let ends = [DVec2::new(1.0, 0.0), DVec2::new(1.0, 1.0)];
+        let normal = DVec2::new(1.0, 0.0);
+        assert_relative_eq!(
+            internal_skewness(ends, normal, own, nei),
+            5.0 / 19.0,
+            epsilon = 1e-15
+        );
+        let model = mesh_of(
+            vec![
+                [0.0, 0.0],
+                [1.0, 0.0],
+                [2.0, 0.0],
+                [0.0, 1.0],
+                [1.0, 1.0],
+                [2.0, 2.0],
+            ],
+            vec![[0, 1, 4, 3], [1, 2, 5, 4]],
+        );
+        let foam = solver_checks(&model.validate().unwrap()).openfoam;
+        let angle = (5.0f64 / 19.0).atan().to_degrees();
+        assert_relative_eq!(foam.non_orthogonality_max_deg, angle, epsilon = 1e-12);
+        assert_relative_eq!(foam.non_orthogonality_avg_deg, angle, epsilon = 1e-12);
+    }
+
+    /// A face past checkMesh's skewness limit: the warnings name the
+    /// failed check and where it is.
+    #[test]
+    fn a_face_past_checkmeshs_skewness_limit_is_warned_about() {
+        // A square and, beside it, a sliver standing 13 high on the shared
+        // face: the line between the centres runs nearly along the face
+        // and meets its line 7.33 above the face's middle, over a fifth of
+        // the line, 1.54: skewness 4.773071054. The sliver's short top
+        // face, 4.3 beside its centre, is worse: 8.665872807. (Both by
+        // numpy, as OpenFOAM computes them.)
+        let model = mesh_of(
+            vec![
+                [0.0, 0.0],
+                [1.0, 0.0],
+                [1.05, 12.0],
+                [0.0, 1.0],
+                [1.0, 1.0],
+                [1.02, 13.0],
+            ],
+            vec![[0, 1, 4, 3], [1, 2, 5, 4]],
+        );
+        let c = solver_checks(&model.validate().unwrap());
+        assert_relative_eq!(c.openfoam.skewness_max, 8.665872807496507, epsilon = 1e-9);
+        let [own, nei] = [
+            [0.0, 0.0, 1.0, 0.0, 1.0, 1.0, 0.0, 1.0],
+            [1.0, 0.0, 1.05, 12.0, 1.02, 13.0, 1.0, 1.0],
+        ]
+        .map(|p| area_centroid(p.map_pairs()));
+        let shared = [DVec2::new(1.0, 0.0), DVec2::new(1.0, 1.0)];
+        let internal = internal_skewness(shared, DVec2::new(1.0, 0.0), own, nei);
+        assert_relative_eq!(internal, 4.773071054117837, epsilon = 1e-9);
+        assert_eq!(c.openfoam.highly_skew_faces, 2);
+        let lines = c.warnings();
+        assert!(
+            lines
+                .iter()
+                .any(|l| l.contains("skewness above 4") && l.contains("checkMesh fails")),
+            "{lines:?}"
+        );
+    }
+
+    /// Same figures, to the bit, on one thread and on two.
+    #[test]
+    fn the_checks_do_not_depend_on_the_thread_count() {
+        let n = 120u32;
+        let id = |i: u32, j: u32| j * (n + 1) + i;
+        let points = (0..=n)
+            .flat_map(|j| {
+                (0..=n).map(move |i| {
+                    let wobble = 0.2 * (f64::from(i * 7 + j * 13) * 0.37).sin();
+                    [f64::from(i) + wobble, f64::from(j) + 0.5 * wobble]
+                })
+            })
+            .collect();
+        let cells = (0..n)
+            .flat_map(|j| {
+                (0..n).map(move |i| [id(i, j), id(i + 1, j), id(i + 1, j + 1), id(i, j + 1)])
+            })
+            .collect();
+        let model = mesh_of(points, cells);
+        let on = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            pool.install(|| solver_checks(&model.validate().unwrap()))
+        };
+        let (one, two) = (on(1), on(2));
+        assert_eq!(format!("{one:?}"), format!("{two:?}"));
+        assert!(one.openfoam.non_orthogonality_max_deg > 1.0);
+    }
+
+    trait Pairs {
+        fn map_pairs(self) -> [DVec2; 4];
+    }
+
+    impl Pairs for [f64; 8] {
+        fn map_pairs(self) -> [DVec2; 4] {
+            std::array::from_fn(|k| DVec2::new(self[2 * k], self[2 * k + 1]))
+        }
+    }
+}
