@@ -92,6 +92,13 @@ def main():
     buildings, domain = bench.skyline(160, 20)
     bench.draw_skyline(buildings, domain, 1.0, out / "skyline_714px.png")
 
+    # A random blob (scripts/blob_sweep.py's seed 152: 400 x 500 px of 5 mm)
+    # whose two lobes pinch a fluid gap that 12 px starting cells cannot
+    # keep: with two layers its mesh has faces checkMesh finds highly skew.
+    import blob_sweep  # noqa: E402
+
+    blob_sweep.draw_blob(152, out / "blob_pinch.png")
+
 
 if __name__ == "__main__":
     main()

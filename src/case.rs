@@ -194,6 +194,8 @@ pub struct OutputTable {
     pub extrusion: Option<f64>,
     /// Write the runnable OpenFOAM case (see `[openfoam]`).
     pub openfoam_case: Option<bool>,
+    /// Refuse a mesh that checkMesh or Fluent's check would fail.
+    pub require_solver_checks: Option<bool>,
 }
 
 /// Reads and parses a case file; errors name the file, key and line.

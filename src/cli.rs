@@ -171,6 +171,9 @@ pub struct MeshArgs {
     /// Write a runnable OpenFOAM case (fields, properties, solver settings from the case's [openfoam] table).
     #[arg(long)]
     pub openfoam_case: bool,
+    /// Refuse (exit 3, nothing written) a mesh that OpenFOAM's checkMesh or Fluent's orthogonal quality check would fail, instead of writing it with warnings.
+    #[arg(long)]
+    pub require_solver_checks: bool,
     /// Extend to the ambient domain: the case's [extension], or 5H upstream, 15H downstream, 5H above.
     #[arg(long, conflicts_with = "no_extend")]
     pub extend: bool,
@@ -208,6 +211,7 @@ impl MeshArgs {
             paper_steps: self.paper_steps,
             frame_wall_layers: self.frame_wall_layers,
             openfoam_case: self.openfoam_case,
+            require_solver_checks: self.require_solver_checks,
             extend: self.extend,
             no_extend: self.no_extend,
             max_cells: self.max_cells,

@@ -23,6 +23,10 @@ pub enum ArchmeshError {
     },
     #[error("{0}")]
     Model(String),
+    /// The mesh would fail a solver's own check and the run was asked to
+    /// refuse such meshes (`require_solver_checks`); nothing is written.
+    #[error("{0}")]
+    SolverChecks(String),
     #[error("{0}")]
     Geometry(String),
 }

@@ -36,7 +36,12 @@ fn main() -> ExitCode {
         Ok(Ok(())) => ExitCode::SUCCESS,
         Ok(Err(e)) => {
             eprintln!("archmesh: error: {e}");
-            ExitCode::from(1)
+            // A mesh refused by its own quality gate is not bad input: its
+            // own code, so that pipelines can tell the two apart.
+            match e {
+                archmesh::ArchmeshError::SolverChecks(_) => ExitCode::from(3),
+                _ => ExitCode::from(1),
+            }
         }
         // A panic is a bug, never the input's fault, but the user still
         // gets one line and no partial output: unwinding drops the staged

@@ -38,6 +38,10 @@ pub struct OutputOptions {
     /// A runnable case (`0/`, `constant/`, solver `system/`) around the
     /// polyMesh. Default None: only what checkMesh needs.
     pub foam_case: Option<foam_case::CaseSetup>,
+    /// Refuse (exit 3, nothing written) a mesh that a solver's own check
+    /// fails (see `SolverChecks::failures`) instead of writing it with
+    /// warnings. Default false.
+    pub require_solver_checks: bool,
 }
 
 impl Default for OutputOptions {
@@ -51,6 +55,7 @@ impl Default for OutputOptions {
             legacy_vtk: false,
             extrusion: None,
             foam_case: None,
+            require_solver_checks: false,
         }
     }
 }
@@ -280,8 +285,14 @@ impl Drop for Staged {
         }
         if !self.pending.is_empty() {
             // remove_dir only removes empty directories: anything that was
-            // there before, or holds other files, stays.
-            for dir in &self.created {
+            // there before, or holds other files, stays. Deepest first over
+            // all of them: each staging listed its own deepest first, but a
+            // later one can add a directory below an earlier one's (the
+            // polyMesh's `system/` beside `constant/`), which left the
+            // output directory and `openfoam/` behind.
+            let mut dirs = self.created.clone();
+            dirs.sort_by_key(|d| std::cmp::Reverse(d.components().count()));
+            for dir in &dirs {
                 let _ = std::fs::remove_dir(dir);
             }
         }
@@ -748,5 +759,33 @@ mod tests {
             assert!(text.contains("boundary"), "{text}");
             assert_eq!(every_file(dir.path()), Vec::new(), "{threads} thread(s)");
         }
+    }
+
+    /// A run dropped before its commit (a refused mesh) removes the
+    /// directories it made, nested ones too: the output directory, and
+    /// `openfoam/` with its `constant/polyMesh` and `system`, staged by
+    /// different files.
+    #[test]
+    fn an_uncommitted_run_leaves_no_directory_it_made() {
+        let scratch = tempfile::tempdir().expect("tempdir");
+        let out = scratch.path().join("run");
+        {
+            let mut staged = Staged::new();
+            stage_mesh_files(
+                &mut staged,
+                &out,
+                &grid(),
+                &OutputOptions::default(),
+                "grid",
+            )
+            .expect("staged");
+            assert!(out.join("openfoam/system").is_dir());
+        }
+        assert!(
+            !out.exists(),
+            "left behind: {:?}",
+            every_file(scratch.path())
+        );
+        assert_eq!(std::fs::read_dir(scratch.path()).unwrap().count(), 0);
     }
 }

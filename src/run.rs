@@ -412,6 +412,16 @@ pub fn run_mesh(s: &RunSettings, progress: &mut dyn Progress) -> Result<RunOutco
     report
         .timings
         .push(StageTime::since("checks", checked.started));
+    if s.output.require_solver_checks {
+        let failed = checked.checks.failures();
+        if !failed.is_empty() {
+            // Returning drops `staged`: no file is renamed into place.
+            return Err(ArchmeshError::SolverChecks(format!(
+                "the mesh fails the solvers' own checks ({}); nothing was written. A finer cell_size or more refine_levels near that wall usually mends it; without require_solver_checks the mesh is written with warnings",
+                failed.join("; ")
+            )));
+        }
+    }
     report.warnings.extend(checked.checks.warnings());
     report.solver_checks = Some(checked.checks);
     // The mesh files', for their writers' throughput.

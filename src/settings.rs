@@ -60,6 +60,9 @@ pub struct Overrides {
     pub frame_wall_layers: bool,
     /// Write the runnable OpenFOAM case.
     pub openfoam_case: bool,
+    /// Refuse a mesh a solver's own check fails (sets the case's
+    /// `output.require_solver_checks`).
+    pub require_solver_checks: bool,
     pub max_cells: Option<u64>,
     /// Extend to the ambient domain (the case's [extension] or the defaults).
     pub extend: bool,
@@ -281,6 +284,7 @@ fn output_options(
         fluent_binary: o.fluent_binary || t.fluent_binary.unwrap_or(false),
         foam_format: o.foam_format.or(t.foam_format).unwrap_or_default(),
         extrusion: t.extrusion,
+        require_solver_checks: o.require_solver_checks || t.require_solver_checks.unwrap_or(false),
         ..Default::default()
     };
     if let Some(formats) = o.formats.clone().or_else(|| t.formats.clone()) {

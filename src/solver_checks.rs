@@ -385,6 +385,41 @@ fn lower(cell: &AtomicU64, cosine: f64) {
 }
 
 impl SolverChecks {
+    /// The checks a solver fails, one phrase each naming the worst place
+    /// (empty if none): `checkMesh`'s skewness above [`MAX_SKEWNESS`] and
+    /// non-orthogonality of 90° or more, and Fluent's orthogonal quality
+    /// below [`MIN_ORTHOGONAL_QUALITY`]. `checkMesh` only warns of the
+    /// severe non-orthogonality between 70° and 90°.
+    pub fn failures(&self) -> Vec<String> {
+        let (foam, fluent) = (&self.openfoam, &self.fluent);
+        let place = |[x, y]: [f64; 2]| format!("({x:.3}, {y:.3}) m");
+        let mut out = Vec::new();
+        if foam.highly_skew_faces > 0 {
+            out.push(format!(
+                "checkMesh: {} faces of skewness above {MAX_SKEWNESS}, worst {:.2} at {}",
+                foam.highly_skew_faces,
+                foam.skewness_max,
+                place(foam.skewness_max_at)
+            ));
+        }
+        if foam.non_orthogonality_max_deg >= 90.0 {
+            out.push(format!(
+                "checkMesh: a face {:.1}° off orthogonal at {}",
+                foam.non_orthogonality_max_deg,
+                place(foam.non_orthogonality_max_at)
+            ));
+        }
+        if fluent.cells_below_limit > 0 {
+            out.push(format!(
+                "Fluent: {} cells of orthogonal quality below {MIN_ORTHOGONAL_QUALITY}, worst {:.4} at {}",
+                fluent.cells_below_limit,
+                fluent.orthogonal_quality_min,
+                place(fluent.orthogonal_quality_min_at)
+            ));
+        }
+        out
+    }
+
     /// One line for each check a solver will fail or warn about, naming
     /// the worst place and what to do.
     pub fn warnings(&self) -> Vec<String> {

@@ -1053,3 +1053,24 @@ fn killing_a_run_leaves_previous_or_complete_files_only() {
         assert_eq!(archmesh(&refs).0, 0);
     }
 }
+
+/// `[output] require_solver_checks` is read: a sound mesh passes its gate
+/// (exit 0, report.json's solver checks clear), and a value of the wrong
+/// type is a one-line error naming the key.
+#[test]
+fn the_solver_checks_gate_is_a_case_key() {
+    let tmp = scratch("solver-gate");
+    let d = tmp.path();
+    let case = box_case(d, "gate.toml", "[output]\nrequire_solver_checks = true\n");
+    let out = d.join("out");
+    let (code, err) = mesh_case(&case, &out, &[]);
+    assert_eq!(code, 0, "{err}");
+    let checks = &report_in(&out)["solver_checks"];
+    assert!(checks["openfoam"]["skewness_max"].as_f64().unwrap() < 4.0);
+    assert!(checks["fluent"]["orthogonal_quality_min"].as_f64().unwrap() > 0.01);
+    let bad = box_case(d, "bad.toml", "[output]\nrequire_solver_checks = \"yes\"\n");
+    let (code, err) = mesh_case(&bad, &d.join("bad"), &[]);
+    assert_eq!(code, 1, "{err}");
+    assert!(err.contains("require_solver_checks"), "{err}");
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+}

@@ -67,24 +67,10 @@ fn scratch(name: &str) -> tempfile::TempDir {
 /// (and the figures it prints must be report.json's `solver_checks`);
 /// reported as skipped otherwise, a failure with ARCHMESH_REQUIRE_TOOLS=1.
 fn check_mesh(name: &str, out: &Path) {
-    if std::env::var_os("WM_PROJECT_DIR").is_none() {
-        assert!(
-            std::env::var("ARCHMESH_REQUIRE_TOOLS").as_deref() != Ok("1"),
-            "OpenFOAM is required but not loaded"
-        );
-        eprintln!("SKIPPED: checkMesh for {name} (OpenFOAM not loaded)");
+    let Some((success, log)) = checkmesh_log(name, out) else {
         return;
-    }
-    let run = Command::new("checkMesh")
-        .arg("-case")
-        .arg(out.join("openfoam"))
-        .output()
-        .expect("checkMesh runs");
-    let log = String::from_utf8_lossy(&run.stdout);
-    assert!(
-        run.status.success() && log.contains("Mesh OK."),
-        "{name}: {log}"
-    );
+    };
+    assert!(success && log.contains("Mesh OK."), "{name}: {log}");
     let report: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
     let foam = &report["solver_checks"]["openfoam"];
@@ -100,6 +86,29 @@ fn check_mesh(name: &str, out: &Path) {
             "{name}: {key} {ours} in report.json, checkMesh printed {theirs}"
         );
     }
+}
+
+/// checkMesh's exit status and log on `out`'s OpenFOAM case; None (and
+/// "SKIPPED" printed) when OpenFOAM's environment is not loaded, a failure
+/// with ARCHMESH_REQUIRE_TOOLS=1.
+fn checkmesh_log(name: &str, out: &Path) -> Option<(bool, String)> {
+    if std::env::var_os("WM_PROJECT_DIR").is_none() {
+        assert!(
+            std::env::var("ARCHMESH_REQUIRE_TOOLS").as_deref() != Ok("1"),
+            "OpenFOAM is required but not loaded"
+        );
+        eprintln!("SKIPPED: checkMesh for {name} (OpenFOAM not loaded)");
+        return None;
+    }
+    let run = Command::new("checkMesh")
+        .arg("-case")
+        .arg(out.join("openfoam"))
+        .output()
+        .expect("checkMesh runs");
+    Some((
+        run.status.success(),
+        String::from_utf8_lossy(&run.stdout).into_owned(),
+    ))
 }
 
 /// The number checkMesh prints after `label` (its first occurrence).
@@ -247,4 +256,90 @@ fn a_drawing_a_whole_number_of_cells_wide_in_rounding_meshes() {
     assert_eq!(report["inverted_cells"], 0);
     assert_eq!(report["stages"]["start_cell_px"], 2.8);
     check_mesh(name, &out);
+}
+
+/// A blob (the blob sweep's seed 152, 5 mm pixels) meshed on 0.06 m
+/// starting cells, which cannot keep the fluid gap its two lobes pinch,
+/// with two boundary layers: two faces come out highly skew (17.4). The
+/// run warns where, and report.json says what checkMesh then prints; with
+/// `--require-solver-checks` the run refuses the mesh (exit 3, one line)
+/// and writes nothing, not even its directory.
+#[test]
+fn a_mesh_checkmesh_would_fail_is_warned_about_or_refused() {
+    let name = "blob_pinch.png";
+    let tmp = scratch(name);
+    let run = |out: &Path, extra: &[&str]| {
+        Command::new(env!("CARGO_BIN_EXE_archmesh"))
+            .args([
+                "mesh",
+                image(name).to_str().unwrap(),
+                "--pixel-size",
+                "0.005",
+            ])
+            .args([
+                "--cell-size",
+                "0.06",
+                "--refine-levels",
+                "2",
+                "--layers",
+                "2",
+            ])
+            .args(["--first-height", "0.002", "--growth", "1.2", "--quiet"])
+            .args(extra)
+            .arg("--out")
+            .arg(out)
+            .output()
+            .expect("runs")
+    };
+    let written = tmp.path().join("written");
+    let done = run(&written, &[]);
+    assert!(
+        done.status.success(),
+        "{}",
+        String::from_utf8_lossy(&done.stderr)
+    );
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(written.join("report.json")).unwrap()).unwrap();
+    let foam = &report["solver_checks"]["openfoam"];
+    assert!(foam["skewness_max"].as_f64().unwrap() > 4.0, "{foam}");
+    assert!(foam["highly_skew_faces"].as_u64().unwrap() >= 1, "{foam}");
+    assert!(
+        warnings(&report)
+            .iter()
+            .any(|w| w.contains("OpenFOAM skewness above 4") && w.contains("checkMesh fails")),
+        "{:?}",
+        warnings(&report)
+    );
+    checkmesh_fails_as_predicted(&written, foam);
+
+    let refused = tmp.path().join("refused");
+    let done = run(&refused, &["--require-solver-checks"]);
+    let stderr = String::from_utf8_lossy(&done.stderr);
+    assert_eq!(done.status.code(), Some(3), "{stderr}");
+    assert_eq!(stderr.trim_end().lines().count(), 1, "{stderr}");
+    assert!(
+        stderr.starts_with("archmesh: error: the mesh fails the solvers' own checks (checkMesh: "),
+        "{stderr}"
+    );
+    assert!(!refused.exists(), "the refused run left {refused:?}");
+}
+
+/// Where OpenFOAM is loaded: checkMesh fails the mesh on its skewness, with
+/// the maximum and count report.json gave.
+fn checkmesh_fails_as_predicted(out: &Path, foam: &serde_json::Value) {
+    let Some((_, log)) = checkmesh_log("the pinched blob", out) else {
+        return;
+    };
+    assert!(!log.contains("Mesh OK."), "{log}");
+    let theirs = checkmesh_figure(&log, "***Max skewness = ");
+    let ours = foam["skewness_max"].as_f64().unwrap();
+    assert!(
+        (ours - theirs).abs() <= 1e-8 * theirs,
+        "{ours} against checkMesh's {theirs}"
+    );
+    let before = &log[..log
+        .find(" highly skew faces")
+        .expect("a count of skew faces")];
+    let count: u64 = before.split_whitespace().last().unwrap().parse().unwrap();
+    assert_eq!(Some(count), foam["highly_skew_faces"].as_u64(), "{log}");
 }
