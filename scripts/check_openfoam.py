@@ -42,22 +42,33 @@ def check_mesh(case):
 
 # A number as checkMesh prints it, ending at its exponent.
 NUM = r"(-?\d+(?:\.\d+)?(?:[eE][-+]?\d+)?)"
-# checkMesh prints 12 significant digits; the polyMesh holds archmesh's
-# doubles; the two agree to 1e-11 where the centres are taken about
-# each cell (not from absolute coordinates, which lose digits far out).
+# The polyMesh holds archmesh's doubles, and the two computations agree to
+# 1e-11 where the centres are taken about each cell (not from absolute
+# coordinates, which lose digits far out). checkMesh prints as many
+# significant digits as the case's controlDict writes (writePrecision: 12
+# for the mesh alone, 8 in a runnable case), so a figure is compared to
+# half a unit of its last printed digit as well.
 REL_TOL = 1e-8
 
 
+def printed_tolerance(text: str) -> float:
+    """Half a unit in the last digit of a number as printed ("2.1426706": 5e-8)."""
+    mantissa, _, exponent = text.lower().partition("e")
+    decimals = len(mantissa.partition(".")[2])
+    return 0.5 * 10.0 ** (int(exponent or 0) - decimals)
+
+
 def checkmesh_figures(log: str) -> dict:
-    """The solver figures of a checkMesh log (a missing line is left out)."""
+    """The solver figures of a checkMesh log (a missing line is left out),
+    the measured ones as printed (text), the counts as numbers."""
     figures = {}
     m = re.search(r"Mesh non-orthogonality Max: " + NUM + r" average: " + NUM, log)
     if m:
-        figures["non_orthogonality_max_deg"] = float(m.group(1))
-        figures["non_orthogonality_avg_deg"] = float(m.group(2))
+        figures["non_orthogonality_max_deg"] = m.group(1)
+        figures["non_orthogonality_avg_deg"] = m.group(2)
     m = re.search(r"Max skewness = " + NUM, log)
     if m:
-        figures["skewness_max"] = float(m.group(1))
+        figures["skewness_max"] = m.group(1)
     m = re.search(r"Max skewness = " + NUM + r", (\d+) highly skew faces", log)
     figures["highly_skew_faces"] = int(m.group(2)) if m else 0
     m = re.search(r"Number of severely non-orthogonal \(> 70 degrees\) faces: (\d+)", log)
@@ -76,8 +87,8 @@ def solver_check_problems(report: dict, log: str) -> list[str]:
     for key in ("non_orthogonality_max_deg", "non_orthogonality_avg_deg", "skewness_max"):
         if key not in theirs:
             problems.append(f"checkMesh printed no {key}")
-        elif not math.isclose(foam[key], theirs[key], rel_tol=REL_TOL, abs_tol=1e-9):
-            problems.append(f"{key}: archmesh {foam[key]:.9g}, checkMesh {theirs[key]:.9g}")
+        elif not math.isclose(foam[key], float(theirs[key]), rel_tol=REL_TOL, abs_tol=printed_tolerance(theirs[key])):
+            problems.append(f"{key}: archmesh {foam[key]:.12g}, checkMesh {theirs[key]}")
     for key in ("highly_skew_faces", "severely_non_orthogonal_faces"):
         if foam[key] != theirs[key]:
             problems.append(f"{key}: archmesh {foam[key]}, checkMesh {theirs[key]}")
@@ -114,10 +125,10 @@ def main():
     disagree = solver_check_problems(report, log)
     figures = checkmesh_figures(log)
     print(
-        "solver checks: checkMesh non-orthogonality max {:.6g} average {:.6g}, max skewness {:.6g}; {}".format(
-            figures.get("non_orthogonality_max_deg", float("nan")),
-            figures.get("non_orthogonality_avg_deg", float("nan")),
-            figures.get("skewness_max", float("nan")),
+        "solver checks: checkMesh non-orthogonality max {} average {}, max skewness {}; {}".format(
+            figures.get("non_orthogonality_max_deg", "?"),
+            figures.get("non_orthogonality_avg_deg", "?"),
+            figures.get("skewness_max", "?"),
             "report.json agrees" if not disagree else "report.json DISAGREES",
         )
     )

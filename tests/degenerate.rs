@@ -79,10 +79,10 @@ fn check_mesh(name: &str, out: &Path) {
         (" average: ", "non_orthogonality_avg_deg"),
         ("Max skewness = ", "skewness_max"),
     ] {
-        let theirs = checkmesh_figure(&log, printed);
+        let (theirs, printed_to) = checkmesh_figure(&log, printed);
         let ours = foam[key].as_f64().unwrap();
         assert!(
-            (ours - theirs).abs() <= 1e-8 * theirs.abs().max(1e-3),
+            (ours - theirs).abs() <= 1e-8 * theirs.abs() + printed_to,
             "{name}: {key} {ours} in report.json, checkMesh printed {theirs}"
         );
     }
@@ -111,14 +111,20 @@ fn checkmesh_log(name: &str, out: &Path) -> Option<(bool, String)> {
     ))
 }
 
-/// The number checkMesh prints after `label` (its first occurrence).
-fn checkmesh_figure(log: &str, label: &str) -> f64 {
+/// The number checkMesh prints after `label` (its first occurrence), and
+/// half a unit of its last printed digit (checkMesh prints as many digits
+/// as the case's writePrecision).
+fn checkmesh_figure(log: &str, label: &str) -> (f64, f64) {
     let at = log
         .find(label)
         .unwrap_or_else(|| panic!("no {label:?} in {log}"))
         + label.len();
-    let number = log[at..].split_whitespace().next().unwrap();
-    number.trim_end_matches([',', '.']).parse().unwrap()
+    let text = log[at..].split_whitespace().next().unwrap();
+    let text = text.trim_end_matches([',', '.']);
+    let (mantissa, exponent) = text.split_once(['e', 'E']).unwrap_or((text, "0"));
+    let decimals = mantissa.split_once('.').map_or(0, |(_, d)| d.len()) as i32;
+    let half_unit = 0.5 * 10f64.powi(exponent.parse::<i32>().unwrap() - decimals);
+    (text.parse().unwrap(), half_unit)
 }
 
 fn warnings(report: &serde_json::Value) -> Vec<String> {
@@ -331,10 +337,10 @@ fn checkmesh_fails_as_predicted(out: &Path, foam: &serde_json::Value) {
         return;
     };
     assert!(!log.contains("Mesh OK."), "{log}");
-    let theirs = checkmesh_figure(&log, "***Max skewness = ");
+    let (theirs, printed_to) = checkmesh_figure(&log, "***Max skewness = ");
     let ours = foam["skewness_max"].as_f64().unwrap();
     assert!(
-        (ours - theirs).abs() <= 1e-8 * theirs,
+        (ours - theirs).abs() <= 1e-8 * theirs + printed_to,
         "{ours} against checkMesh's {theirs}"
     );
     let before = &log[..log
