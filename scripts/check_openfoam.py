@@ -6,7 +6,8 @@ Usage: check_openfoam.py DIR
 1. checkMesh on DIR/openfoam must print "Mesh OK" and two solution
    directions (1 1 0).
 2. The figures checkMesh prints (non-orthogonality max and average, max
-   skewness, the count of highly skew faces) must be those archmesh
+   skewness, max aspect ratio, and the counts of faces and cells past its
+   limits) must be those archmesh
    predicted in DIR/report.json's `solver_checks`, and Fluent's minimum
    orthogonal quality there can be no better than the cosine of the worst
    non-orthogonality (a cell's quality is at most the cosine of each of its
@@ -69,6 +70,11 @@ def checkmesh_figures(log: str) -> dict:
     m = re.search(r"Max skewness = " + NUM, log)
     if m:
         figures["skewness_max"] = m.group(1)
+    m = re.search(r"Max aspect ratio = " + NUM, log) or re.search(r"Max aspect ratio: " + NUM, log)
+    if m:
+        figures["aspect_ratio_max"] = m.group(1)
+    m = re.search(r"High aspect ratio cells found, Max aspect ratio: " + NUM + r", number of cells (\d+)", log)
+    figures["high_aspect_ratio_cells"] = int(m.group(2)) if m else 0
     m = re.search(r"Max skewness = " + NUM + r", (\d+) highly skew faces", log)
     figures["highly_skew_faces"] = int(m.group(2)) if m else 0
     m = re.search(r"Number of severely non-orthogonal \(> 70 degrees\) faces: (\d+)", log)
@@ -84,12 +90,12 @@ def solver_check_problems(report: dict, log: str) -> list[str]:
     foam = ours["openfoam"]
     theirs = checkmesh_figures(log)
     problems = []
-    for key in ("non_orthogonality_max_deg", "non_orthogonality_avg_deg", "skewness_max"):
+    for key in ("non_orthogonality_max_deg", "non_orthogonality_avg_deg", "skewness_max", "aspect_ratio_max"):
         if key not in theirs:
             problems.append(f"checkMesh printed no {key}")
         elif not math.isclose(foam[key], float(theirs[key]), rel_tol=REL_TOL, abs_tol=printed_tolerance(theirs[key])):
             problems.append(f"{key}: archmesh {foam[key]:.12g}, checkMesh {theirs[key]}")
-    for key in ("highly_skew_faces", "severely_non_orthogonal_faces"):
+    for key in ("highly_skew_faces", "severely_non_orthogonal_faces", "high_aspect_ratio_cells"):
         if foam[key] != theirs[key]:
             problems.append(f"{key}: archmesh {foam[key]}, checkMesh {theirs[key]}")
     bound = math.cos(math.radians(foam["non_orthogonality_max_deg"]))

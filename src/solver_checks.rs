@@ -1,5 +1,6 @@
 //! What the solvers' own mesh checks will say of the written mesh: OpenFOAM's
-//! `checkMesh` (face non-orthogonality and face skewness, with its limits)
+//! `checkMesh` (face non-orthogonality, face skewness and cell aspect
+//! ratio, with its limits)
 //! and Fluent's orthogonal quality, from the face list the writers read.
 //!
 //! The shape metrics of stage 6 judge each quad alone; a finite-volume
@@ -27,6 +28,8 @@ use std::sync::atomic::{AtomicU64, Ordering::Relaxed};
 pub const SEVERE_NON_ORTHOGONALITY_DEG: f64 = 70.0;
 /// `checkMesh` fails a mesh with a face skewness above this.
 pub const MAX_SKEWNESS: f64 = 4.0;
+/// `checkMesh` fails a mesh with a cell aspect ratio above this.
+pub const MAX_ASPECT_RATIO: f64 = 1000.0;
 /// Fluent's manual: the minimum orthogonal quality should stay above this
 /// (0 is worst, 1 best).
 pub const MIN_ORTHOGONAL_QUALITY: f64 = 0.01;
@@ -58,6 +61,14 @@ pub struct FoamChecks {
     pub highly_skew_faces: usize,
     /// Where the most skew face's centre lies, metres.
     pub skewness_max_at: [f64; 2],
+    /// "Max aspect ratio": of a 2D mesh, per cell the larger over the
+    /// smaller of its faces' summed x and y area components (so a thin
+    /// cell along a diagonal wall counts as square).
+    pub aspect_ratio_max: f64,
+    /// Cells above [`MAX_ASPECT_RATIO`] (a failed check).
+    pub high_aspect_ratio_cells: usize,
+    /// The cell of largest aspect ratio's centre, metres.
+    pub aspect_ratio_max_at: [f64; 2],
 }
 
 /// Fluent's orthogonal quality of the cells (1 best, 0 worst).
@@ -128,8 +139,14 @@ pub fn solver_checks(faces: &FaceMesh<'_>) -> SolverChecks {
         .into_iter()
         .map(|q| from_order_key(q.into_inner()))
         .collect();
+    let (aspect_ratio, high_aspect_ratio_cells) = aspect_ratios(faces, &centres);
     SolverChecks {
-        openfoam: total.foam_checks(),
+        openfoam: FoamChecks {
+            aspect_ratio_max: aspect_ratio.value.max(0.0),
+            high_aspect_ratio_cells,
+            aspect_ratio_max_at: aspect_ratio.at.to_array(),
+            ..total.foam_checks()
+        },
         fluent: fluent_checks(&quality, &centres),
     }
 }
@@ -284,8 +301,47 @@ impl FacePartial {
             skewness_max: self.skewness.value,
             highly_skew_faces: self.highly_skew,
             skewness_max_at: self.skewness.at.to_array(),
+            aspect_ratio_max: 0.0,
+            high_aspect_ratio_cells: 0,
+            aspect_ratio_max_at: [0.0; 2],
         }
     }
+}
+
+/// `checkMesh`'s aspect ratio of each cell of a 2D mesh (`cellClosedness`
+/// over the two solution directions): the sums of |x| and |y| components
+/// of its side faces' area vectors, the larger over the smaller. The side
+/// faces of a quad's prism are its four edges times the depth, which
+/// cancels: Σ|Δy| and Σ|Δx| around the quad. The largest, and the count
+/// above [`MAX_ASPECT_RATIO`].
+fn aspect_ratios(faces: &FaceMesh<'_>, centres: &[DVec2]) -> (Largest, usize) {
+    let point = |i: u32| DVec2::from(faces.point(i));
+    let runs: Vec<(Largest, usize)> = centres
+        .par_chunks(RUN)
+        .enumerate()
+        .map(|(k, run)| {
+            let (mut worst, mut high) = (Largest::default(), 0);
+            for (i, &centre) in run.iter().enumerate() {
+                let c = k * RUN + i;
+                let p = faces.cell(c as u32).map(point);
+                let (mut sx, mut sy) = (0.0, 0.0);
+                for k in 0..4 {
+                    let d = p[(k + 1) % 4] - p[k];
+                    sx += d.y.abs();
+                    sy += d.x.abs();
+                }
+                const ROOT_VSMALL: f64 = 1e-150;
+                let ratio = sx.max(sy) / (sx.min(sy) + ROOT_VSMALL);
+                worst.offer(ratio, c, centre);
+                high += usize::from(ratio > MAX_ASPECT_RATIO);
+            }
+            (worst, high)
+        })
+        .collect();
+    runs.into_iter()
+        .fold((Largest::default(), 0), |(w, h), (w2, h2)| {
+            (w.merge(w2), h + h2)
+        })
 }
 
 fn fluent_checks(quality: &[f64], centres: &[DVec2]) -> FluentChecks {
@@ -386,8 +442,9 @@ fn lower(cell: &AtomicU64, cosine: f64) {
 
 impl SolverChecks {
     /// The checks a solver fails, one phrase each naming the worst place
-    /// (empty if none): `checkMesh`'s skewness above [`MAX_SKEWNESS`] and
-    /// non-orthogonality of 90° or more, and Fluent's orthogonal quality
+    /// (empty if none): `checkMesh`'s skewness above [`MAX_SKEWNESS`],
+    /// aspect ratio above [`MAX_ASPECT_RATIO`] and non-orthogonality of 90°
+    /// or more, and Fluent's orthogonal quality
     /// below [`MIN_ORTHOGONAL_QUALITY`]. `checkMesh` only warns of the
     /// severe non-orthogonality between 70° and 90°.
     pub fn failures(&self) -> Vec<String> {
@@ -400,6 +457,14 @@ impl SolverChecks {
                 foam.highly_skew_faces,
                 foam.skewness_max,
                 place(foam.skewness_max_at)
+            ));
+        }
+        if foam.high_aspect_ratio_cells > 0 {
+            out.push(format!(
+                "checkMesh: {} cells of aspect ratio above {MAX_ASPECT_RATIO}, worst {:.0} at {}",
+                foam.high_aspect_ratio_cells,
+                foam.aspect_ratio_max,
+                place(foam.aspect_ratio_max_at)
             ));
         }
         if foam.non_orthogonality_max_deg >= 90.0 {
@@ -430,6 +495,13 @@ impl SolverChecks {
             lines.push(format!(
                 "{} faces have an OpenFOAM skewness above {MAX_SKEWNESS} (worst {:.2} at ({x:.3}, {y:.3}) m): checkMesh fails the mesh; a finer cell_size or refine_levels near that wall usually mends it",
                 foam.highly_skew_faces, foam.skewness_max
+            ));
+        }
+        if foam.high_aspect_ratio_cells > 0 {
+            let [x, y] = foam.aspect_ratio_max_at;
+            lines.push(format!(
+                "{} cells have an OpenFOAM aspect ratio above {MAX_ASPECT_RATIO} (worst {:.0} at ({x:.3}, {y:.3}) m): checkMesh fails the mesh; a thicker first layer or finer cells along that wall mends it",
+                foam.high_aspect_ratio_cells, foam.aspect_ratio_max
             ));
         }
         if foam.severely_non_orthogonal_faces > 0 {
@@ -490,7 +562,8 @@ mod tests {
     /// skewness. A bottom face's centre lies tan θ / 2 beside its cell's
     /// centre, half its length away: skewness tan θ (the largest; a leaning
     /// side's is sin θ cos θ). Every cosine of Fluent's orthogonal quality
-    /// is cos θ.
+    /// is cos θ. Each cell's edges span Σ|Δx| = 2 + 2 tan θ and Σ|Δy| = 2:
+    /// aspect ratio 1 + tan θ.
     #[test]
     fn leaning_cells_give_their_angle_by_hand() {
         let s = 30f64.to_radians().tan();
@@ -502,6 +575,7 @@ mod tests {
         assert_relative_eq!(foam.non_orthogonality_max_deg, 30.0, epsilon = 1e-12);
         assert_relative_eq!(foam.non_orthogonality_avg_deg, 30.0, epsilon = 1e-12);
         assert_relative_eq!(foam.skewness_max, s, epsilon = 1e-12);
+        assert_relative_eq!(foam.aspect_ratio_max, 1.0 + s, epsilon = 1e-12);
         assert_relative_eq!(
             fluent.orthogonal_quality_min,
             30f64.to_radians().cos(),
@@ -600,6 +674,37 @@ mod tests {
                 .any(|l| l.contains("skewness above 4") && l.contains("checkMesh fails")),
             "{lines:?}"
         );
+    }
+
+    /// A 1 m × 0.5 mm cell lying flat has an aspect ratio of 2000, past
+    /// checkMesh's 1000 (warned, and a failure); the same cell turned by 45°
+    /// spans as much in x as in y, so checkMesh's measure gives it 1.
+    #[test]
+    fn a_flat_sliver_fails_checkmeshs_aspect_ratio_and_a_diagonal_one_does_not() {
+        let flat = mesh_of(
+            vec![[0.0, 0.0], [1.0, 0.0], [1.0, 5e-4], [0.0, 5e-4]],
+            vec![[0, 1, 2, 3]],
+        );
+        let c = solver_checks(&flat.validate().unwrap());
+        assert_relative_eq!(c.openfoam.aspect_ratio_max, 2000.0, epsilon = 1e-6);
+        assert_eq!(c.openfoam.high_aspect_ratio_cells, 1);
+        assert!(c
+            .warnings()
+            .iter()
+            .any(|w| w.contains("aspect ratio above 1000")));
+        assert!(c
+            .failures()
+            .iter()
+            .any(|f| f.contains("aspect ratio above 1000")));
+        let (u, n) = (
+            DVec2::new(1.0, 1.0) / 2f64.sqrt(),
+            DVec2::new(-1.0, 1.0) / 2f64.sqrt(),
+        );
+        let corners = [DVec2::ZERO, u, u + 5e-4 * n, 5e-4 * n].map(|p| p.to_array());
+        let turned = mesh_of(corners.to_vec(), vec![[0, 1, 2, 3]]);
+        let c = solver_checks(&turned.validate().unwrap());
+        assert_relative_eq!(c.openfoam.aspect_ratio_max, 1.0, epsilon = 1e-12);
+        assert_eq!(c.openfoam.high_aspect_ratio_cells, 0);
     }
 
     /// Same figures, to the bit, on one thread and on two.

@@ -78,6 +78,7 @@ fn check_mesh(name: &str, out: &Path) {
         ("Mesh non-orthogonality Max: ", "non_orthogonality_max_deg"),
         (" average: ", "non_orthogonality_avg_deg"),
         ("Max skewness = ", "skewness_max"),
+        ("Max aspect ratio = ", "aspect_ratio_max"),
     ] {
         let (theirs, printed_to) = checkmesh_figure(&log, printed);
         let ours = foam[key].as_f64().unwrap();

@@ -321,6 +321,9 @@ mod tests {
                     skewness_max: 1.0,
                     highly_skew_faces: 0,
                     skewness_max_at: [0.0, 0.0],
+                    aspect_ratio_max: 2.0,
+                    high_aspect_ratio_cells: 0,
+                    aspect_ratio_max_at: [0.0, 0.0],
                 },
                 fluent: archmesh::solver_checks::FluentChecks {
                     orthogonal_quality_min: 0.6,
