@@ -8,7 +8,8 @@ Usage: check_openfoam.py DIR
 2. The figures checkMesh prints (non-orthogonality max and average, max
    skewness, max aspect ratio, and the counts of faces and cells past its
    limits) must be those archmesh
-   predicted in DIR/report.json's `solver_checks`, and Fluent's minimum
+   predicted in DIR/report.json's `solver_checks`, checkMesh must fail the
+   mesh exactly when those figures pass its limits, and Fluent's minimum
    orthogonal quality there can be no better than the cosine of the worst
    non-orthogonality (a cell's quality is at most the cosine of each of its
    internal faces' angles).
@@ -98,6 +99,18 @@ def solver_check_problems(report: dict, log: str) -> list[str]:
     for key in ("highly_skew_faces", "severely_non_orthogonal_faces", "high_aspect_ratio_cells"):
         if foam[key] != theirs[key]:
             problems.append(f"{key}: archmesh {foam[key]}, checkMesh {theirs[key]}")
+    # checkMesh's verdict must be the one archmesh predicted: it fails
+    # exactly the meshes with a face or cell past its limits.
+    predicted_fail = (
+        foam["highly_skew_faces"] > 0
+        or foam["high_aspect_ratio_cells"] > 0
+        or foam["non_orthogonality_max_deg"] >= 90.0
+    )
+    if predicted_fail == ("Mesh OK." in log):
+        problems.append(
+            "checkMesh says " + ("Mesh OK" if "Mesh OK." in log else "the mesh fails")
+            + " but report.json predicted " + ("a failure" if predicted_fail else "none")
+        )
     bound = math.cos(math.radians(foam["non_orthogonality_max_deg"]))
     if ours["fluent"]["orthogonal_quality_min"] > bound + 1e-9:
         problems.append(
