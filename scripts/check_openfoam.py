@@ -48,68 +48,89 @@ NUM = r"(-?\d+(?:\.\d+)?(?:[eE][-+]?\d+)?)"
 # 1e-11 where the centres are taken about each cell (not from absolute
 # coordinates, which lose digits far out). checkMesh prints as many
 # significant digits as the case's controlDict writes (writePrecision: 12
-# for the mesh alone, 8 in a runnable case), so a figure is compared to
-# half a unit of its last printed digit as well.
+# for the mesh alone, 8 in a runnable case; trailing zeros dropped, so "4"
+# can stand for 4.00000000000), so a figure is compared to half a unit of
+# its last significant digit at that precision as well.
 REL_TOL = 1e-8
+# OpenFOAM's default writePrecision, where the controlDict gives none.
+DEFAULT_PRECISION = 6
 
 
-def printed_tolerance(text: str) -> float:
-    """Half a unit in the last digit of a number as printed ("2.1426706": 5e-8)."""
-    mantissa, _, exponent = text.lower().partition("e")
-    decimals = len(mantissa.partition(".")[2])
-    return 0.5 * 10.0 ** (int(exponent or 0) - decimals)
+def write_precision(case) -> int:
+    """The case's writePrecision (the significant digits checkMesh prints)."""
+    try:
+        text = (Path(case) / "system" / "controlDict").read_text()
+    except OSError:
+        return DEFAULT_PRECISION
+    m = re.search(r"^\s*writePrecision\s+(\d+)\s*;", text, re.M)
+    return int(m.group(1)) if m else DEFAULT_PRECISION
+
+
+def printed_tolerance(value: float, precision: int) -> float:
+    """Half a unit of the last of `precision` significant digits of `value`
+    (2.1426706 at 8 digits: 5e-8)."""
+    if value == 0.0 or not math.isfinite(value):
+        return 1e-12
+    return 0.5 * 10.0 ** (math.floor(math.log10(abs(value))) - precision + 1)
 
 
 def checkmesh_figures(log: str) -> dict:
-    """The solver figures of a checkMesh log (a missing line is left out),
-    the measured ones as printed (text), the counts as numbers."""
+    """The solver figures of a checkMesh log (a missing line is left out)."""
     figures = {}
     m = re.search(r"Mesh non-orthogonality Max: " + NUM + r" average: " + NUM, log)
     if m:
-        figures["non_orthogonality_max_deg"] = m.group(1)
-        figures["non_orthogonality_avg_deg"] = m.group(2)
+        figures["non_orthogonality_max_deg"] = float(m.group(1))
+        figures["non_orthogonality_avg_deg"] = float(m.group(2))
     m = re.search(r"Max skewness = " + NUM, log)
     if m:
-        figures["skewness_max"] = m.group(1)
+        figures["skewness_max"] = float(m.group(1))
     m = re.search(r"Max aspect ratio = " + NUM, log) or re.search(r"Max aspect ratio: " + NUM, log)
     if m:
-        figures["aspect_ratio_max"] = m.group(1)
+        figures["aspect_ratio_max"] = float(m.group(1))
     m = re.search(r"High aspect ratio cells found, Max aspect ratio: " + NUM + r", number of cells (\d+)", log)
     figures["high_aspect_ratio_cells"] = int(m.group(2)) if m else 0
     m = re.search(r"Max skewness = " + NUM + r", (\d+) highly skew faces", log)
     figures["highly_skew_faces"] = int(m.group(2)) if m else 0
     m = re.search(r"Number of severely non-orthogonal \(> 70 degrees\) faces: (\d+)", log)
     figures["severely_non_orthogonal_faces"] = int(m.group(1)) if m else 0
+    m = re.search(r"Number of non-orthogonality errors: (\d+)", log)
+    figures["non_orthogonality_errors"] = int(m.group(1)) if m else 0
     return figures
 
 
-def solver_check_problems(report: dict, log: str) -> list[str]:
-    """Where report.json's solver_checks disagree with checkMesh's log."""
+def solver_check_problems(report: dict, log: str, case=None) -> list[str]:
+    """Where report.json's solver_checks disagree with checkMesh's log (of
+    the OpenFOAM case `case`, whose controlDict sets the printed digits)."""
     ours = report.get("solver_checks")
     if not ours:
         return ["report.json has no solver_checks"]
     foam = ours["openfoam"]
     theirs = checkmesh_figures(log)
+    digits = write_precision(case) if case is not None else DEFAULT_PRECISION
     problems = []
     for key in ("non_orthogonality_max_deg", "non_orthogonality_avg_deg", "skewness_max", "aspect_ratio_max"):
         if key not in theirs:
-            problems.append(f"checkMesh printed no {key}")
-        elif not math.isclose(foam[key], float(theirs[key]), rel_tol=REL_TOL, abs_tol=printed_tolerance(theirs[key])):
-            problems.append(f"{key}: archmesh {foam[key]:.12g}, checkMesh {theirs[key]}")
-    for key in ("highly_skew_faces", "severely_non_orthogonal_faces", "high_aspect_ratio_cells"):
+            # A mesh with no internal face has no non-orthogonality line.
+            if not (key.startswith("non_orthogonality") and foam[key] == 0.0):
+                problems.append(f"checkMesh printed no {key}")
+            continue
+        tolerance = max(REL_TOL * abs(theirs[key]), printed_tolerance(theirs[key], digits))
+        if abs(foam[key] - theirs[key]) > tolerance:
+            problems.append(f"{key}: archmesh {foam[key]:.12g}, checkMesh {theirs[key]:.12g}")
+    for key in ("highly_skew_faces", "severely_non_orthogonal_faces", "non_orthogonality_errors", "high_aspect_ratio_cells"):
         if foam[key] != theirs[key]:
             problems.append(f"{key}: archmesh {foam[key]}, checkMesh {theirs[key]}")
     # checkMesh's verdict must be the one archmesh predicted: it fails
     # exactly the meshes with a face or cell past its limits.
     predicted_fail = (
-        foam["highly_skew_faces"] > 0
-        or foam["high_aspect_ratio_cells"] > 0
-        or foam["non_orthogonality_max_deg"] >= 90.0
+        foam["highly_skew_faces"] > 0 or foam["high_aspect_ratio_cells"] > 0 or foam["non_orthogonality_errors"] > 0
     )
-    if predicted_fail == ("Mesh OK." in log):
+    ok = "Mesh OK." in log
+    if predicted_fail == ok:
+        failed = [line.strip() for line in log.splitlines() if line.strip().startswith("***")]
         problems.append(
-            "checkMesh says " + ("Mesh OK" if "Mesh OK." in log else "the mesh fails")
-            + " but report.json predicted " + ("a failure" if predicted_fail else "none")
+            ("checkMesh says Mesh OK but report.json predicted a failure" if ok else
+             "checkMesh fails the mesh on a check report.json does not model or did not predict: " + "; ".join(failed))
         )
     bound = math.cos(math.radians(foam["non_orthogonality_max_deg"]))
     if ours["fluent"]["orthogonal_quality_min"] > bound + 1e-9:
@@ -141,13 +162,13 @@ def main():
         failures.append("checkMesh did not find a 2D mesh with solution directions (1 1 0)")
     print(f"checkMesh openfoam/: cells={cells} {'Mesh OK' if ok else 'FAILED'}")
     report = json.loads((out / "report.json").read_text())
-    disagree = solver_check_problems(report, log)
+    disagree = solver_check_problems(report, log, out / "openfoam")
     figures = checkmesh_figures(log)
     print(
-        "solver checks: checkMesh non-orthogonality max {} average {}, max skewness {}; {}".format(
-            figures.get("non_orthogonality_max_deg", "?"),
-            figures.get("non_orthogonality_avg_deg", "?"),
-            figures.get("skewness_max", "?"),
+        "solver checks: checkMesh non-orthogonality max {:.12g} average {:.12g}, max skewness {:.12g}; {}".format(
+            figures.get("non_orthogonality_max_deg", float("nan")),
+            figures.get("non_orthogonality_avg_deg", float("nan")),
+            figures.get("skewness_max", float("nan")),
             "report.json agrees" if not disagree else "report.json DISAGREES",
         )
     )

@@ -108,8 +108,8 @@ def measure(mesh: Path) -> dict:
         "mesh_ok": ok,
         "failed": failed,
         # report.json's prediction of checkMesh's figures, against them.
-        "solver_checks_disagree": check_openfoam.solver_check_problems(report, log),
-        "skewness_max": report["solver_checks"]["openfoam"]["skewness_max"],
+        "solver_checks_disagree": check_openfoam.solver_check_problems(report, log, mesh / "openfoam"),
+        "skewness_max": report.get("solver_checks", {}).get("openfoam", {}).get("skewness_max"),
     }
 
 

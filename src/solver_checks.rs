@@ -23,6 +23,10 @@ use glam::DVec2;
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicU64, Ordering::Relaxed};
 
+/// `checkMesh`'s SMALL: a face whose orthogonality (cosine) is at or below
+/// it is an error ("non-orthogonality errors", a failed check), one above
+/// it but below cos 70° only severe.
+pub const ORTHOGONALITY_ERROR_COSINE: f64 = 1e-15;
 /// `checkMesh` warns ("severely non-orthogonal") above this angle, degrees;
 /// it fails a face only at 90° or more.
 pub const SEVERE_NON_ORTHOGONALITY_DEG: f64 = 70.0;
@@ -51,8 +55,12 @@ pub struct FoamChecks {
     /// cosine is the mean cosine of the internal faces (close to their
     /// root-mean-square angle, not their mean angle).
     pub non_orthogonality_avg_deg: f64,
-    /// Internal faces above [`SEVERE_NON_ORTHOGONALITY_DEG`].
+    /// Internal faces above [`SEVERE_NON_ORTHOGONALITY_DEG`] but not
+    /// errors (a warning).
     pub severely_non_orthogonal_faces: usize,
+    /// Internal faces whose cosine is at or below
+    /// [`ORTHOGONALITY_ERROR_COSINE`], about 90° or more (a failed check).
+    pub non_orthogonality_errors: usize,
     /// Where the most non-orthogonal face's centre lies, metres.
     pub non_orthogonality_max_at: [f64; 2],
     /// "Max skewness", over every face (internal and boundary).
@@ -71,7 +79,9 @@ pub struct FoamChecks {
     pub aspect_ratio_max_at: [f64; 2],
 }
 
-/// Fluent's orthogonal quality of the cells (1 best, 0 worst).
+/// Fluent's orthogonal quality of the cells (1 best, 0 worst). Kept as
+/// computed, not clamped: a cosine below 0 (a face beyond 90°) shows as a
+/// negative quality.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct FluentChecks {
     pub orthogonal_quality_min: f64,
@@ -142,7 +152,11 @@ pub fn solver_checks(faces: &FaceMesh<'_>) -> SolverChecks {
     let (aspect_ratio, high_aspect_ratio_cells) = aspect_ratios(faces, &centres);
     SolverChecks {
         openfoam: FoamChecks {
-            aspect_ratio_max: aspect_ratio.value.max(0.0),
+            aspect_ratio_max: if centres.is_empty() {
+                0.0
+            } else {
+                aspect_ratio.value
+            },
             high_aspect_ratio_cells,
             aspect_ratio_max_at: aspect_ratio.at.to_array(),
             ..total.foam_checks()
@@ -254,6 +268,7 @@ struct FacePartial {
     /// The least orthogonality (kept as its negative, the largest).
     least_cosine: Largest,
     severe: usize,
+    errors: usize,
     skewness: Largest,
     highly_skew: usize,
 }
@@ -264,7 +279,10 @@ impl FacePartial {
             self.internal += 1;
             self.cosine_sum += c;
             self.least_cosine.offer(-c, index, f.centre);
-            self.severe += usize::from(c < SEVERE_NON_ORTHOGONALITY_DEG.to_radians().cos());
+            let past_severe = c < SEVERE_NON_ORTHOGONALITY_DEG.to_radians().cos();
+            let error = c <= ORTHOGONALITY_ERROR_COSINE;
+            self.severe += usize::from(past_severe && !error);
+            self.errors += usize::from(error);
         }
         self.skewness.offer(f.skewness, index, f.centre);
         self.highly_skew += usize::from(f.skewness > MAX_SKEWNESS);
@@ -277,6 +295,7 @@ impl FacePartial {
             cosine_sum: self.cosine_sum + later.cosine_sum,
             least_cosine: self.least_cosine.merge(later.least_cosine),
             severe: self.severe + later.severe,
+            errors: self.errors + later.errors,
             skewness: self.skewness.merge(later.skewness),
             highly_skew: self.highly_skew + later.highly_skew,
         }
@@ -297,6 +316,7 @@ impl FacePartial {
                 0.0
             },
             severely_non_orthogonal_faces: self.severe,
+            non_orthogonality_errors: self.errors,
             non_orthogonality_max_at: self.least_cosine.at.to_array(),
             skewness_max: self.skewness.value,
             highly_skew_faces: self.highly_skew,
@@ -325,8 +345,8 @@ fn aspect_ratios(faces: &FaceMesh<'_>, centres: &[DVec2]) -> (Largest, usize) {
                 let c = k * RUN + i;
                 let p = faces.cell(c as u32).map(point);
                 let (mut sx, mut sy) = (0.0, 0.0);
-                for k in 0..4 {
-                    let d = p[(k + 1) % 4] - p[k];
+                for corner in 0..4 {
+                    let d = p[(corner + 1) % 4] - p[corner];
                     sx += d.y.abs();
                     sy += d.x.abs();
                 }
@@ -415,6 +435,17 @@ impl Largest {
     }
 }
 
+/// A figure for a one-line message: two decimals, or three significant
+/// digits in exponent form when huge (a zero-length face's skewness is
+/// about 1e150 by OpenFOAM's formula).
+fn figure(x: f64) -> String {
+    if x.abs() < 1e6 {
+        format!("{x:.2}")
+    } else {
+        format!("{x:.3e}")
+    }
+}
+
 /// A u64 whose order is the f64's (negative numbers below positive), so
 /// that an atomic minimum of keys is the minimum of the numbers, exact in
 /// any order of updates.
@@ -443,8 +474,8 @@ fn lower(cell: &AtomicU64, cosine: f64) {
 impl SolverChecks {
     /// The checks a solver fails, one phrase each naming the worst place
     /// (empty if none): `checkMesh`'s skewness above [`MAX_SKEWNESS`],
-    /// aspect ratio above [`MAX_ASPECT_RATIO`] and non-orthogonality of 90°
-    /// or more, and Fluent's orthogonal quality
+    /// aspect ratio above [`MAX_ASPECT_RATIO`] and non-orthogonality
+    /// errors (about 90° or more), and Fluent's orthogonal quality
     /// below [`MIN_ORTHOGONAL_QUALITY`]. `checkMesh` only warns of the
     /// severe non-orthogonality between 70° and 90°.
     pub fn failures(&self) -> Vec<String> {
@@ -453,23 +484,24 @@ impl SolverChecks {
         let mut out = Vec::new();
         if foam.highly_skew_faces > 0 {
             out.push(format!(
-                "checkMesh: {} faces of skewness above {MAX_SKEWNESS}, worst {:.2} at {}",
+                "checkMesh: {} faces of skewness above {MAX_SKEWNESS}, worst {} at {}",
                 foam.highly_skew_faces,
-                foam.skewness_max,
+                figure(foam.skewness_max),
                 place(foam.skewness_max_at)
             ));
         }
         if foam.high_aspect_ratio_cells > 0 {
             out.push(format!(
-                "checkMesh: {} cells of aspect ratio above {MAX_ASPECT_RATIO}, worst {:.0} at {}",
+                "checkMesh: {} cells of aspect ratio above {MAX_ASPECT_RATIO}, worst {} at {}",
                 foam.high_aspect_ratio_cells,
-                foam.aspect_ratio_max,
+                figure(foam.aspect_ratio_max),
                 place(foam.aspect_ratio_max_at)
             ));
         }
-        if foam.non_orthogonality_max_deg >= 90.0 {
+        if foam.non_orthogonality_errors > 0 {
             out.push(format!(
-                "checkMesh: a face {:.1}° off orthogonal at {}",
+                "checkMesh: {} faces 90° or more off orthogonal, worst {:.1}° at {}",
+                foam.non_orthogonality_errors,
                 foam.non_orthogonality_max_deg,
                 place(foam.non_orthogonality_max_at)
             ));
@@ -493,15 +525,22 @@ impl SolverChecks {
         if foam.highly_skew_faces > 0 {
             let [x, y] = foam.skewness_max_at;
             lines.push(format!(
-                "{} faces have an OpenFOAM skewness above {MAX_SKEWNESS} (worst {:.2} at ({x:.3}, {y:.3}) m): checkMesh fails the mesh; a finer cell_size or refine_levels near that wall usually mends it",
-                foam.highly_skew_faces, foam.skewness_max
+                "{} faces have an OpenFOAM skewness above {MAX_SKEWNESS} (worst {} at ({x:.3}, {y:.3}) m): checkMesh fails the mesh; a finer cell_size or refine_levels near that wall usually mends it",
+                foam.highly_skew_faces, figure(foam.skewness_max)
             ));
         }
         if foam.high_aspect_ratio_cells > 0 {
             let [x, y] = foam.aspect_ratio_max_at;
             lines.push(format!(
-                "{} cells have an OpenFOAM aspect ratio above {MAX_ASPECT_RATIO} (worst {:.0} at ({x:.3}, {y:.3}) m): checkMesh fails the mesh; a thicker first layer or finer cells along that wall mends it",
-                foam.high_aspect_ratio_cells, foam.aspect_ratio_max
+                "{} cells have an OpenFOAM aspect ratio above {MAX_ASPECT_RATIO} (worst {} at ({x:.3}, {y:.3}) m): checkMesh fails the mesh; a thicker first layer or finer cells along that wall mends it",
+                foam.high_aspect_ratio_cells, figure(foam.aspect_ratio_max)
+            ));
+        }
+        if foam.non_orthogonality_errors > 0 {
+            let [x, y] = foam.non_orthogonality_max_at;
+            lines.push(format!(
+                "{} faces are 90° or more off orthogonal (worst {:.1}° at ({x:.3}, {y:.3}) m): checkMesh fails the mesh; a finer cell_size or refine_levels near that wall usually mends it",
+                foam.non_orthogonality_errors, foam.non_orthogonality_max_deg
             ));
         }
         if foam.severely_non_orthogonal_faces > 0 {
@@ -705,6 +744,48 @@ mod tests {
         let c = solver_checks(&turned.validate().unwrap());
         assert_relative_eq!(c.openfoam.aspect_ratio_max, 1.0, epsilon = 1e-12);
         assert_eq!(c.openfoam.high_aspect_ratio_cells, 0);
+    }
+
+    /// checkMesh's split of the faces past 70°: a cosine above SMALL
+    /// (1e-15) is severe, a warning; at or below it an error, a failure
+    /// (89.99999999999994° for a cosine of 1e-15 itself, so not "≥ 90°").
+    #[test]
+    fn faces_past_70_degrees_are_severe_and_from_90_errors() {
+        let mut partial = FacePartial::default();
+        let face = |c: f64| FaceFigures {
+            orthogonality: Some(c),
+            skewness: 0.0,
+            owner_cosine: c,
+            neighbour_cosine: c,
+            centre: DVec2::ZERO,
+        };
+        for (i, c) in [0.9, 0.2, 2e-15, 1e-15, 0.0, -0.1].into_iter().enumerate() {
+            partial.add(i, &face(c));
+        }
+        let foam = partial.foam_checks();
+        assert_eq!(
+            (
+                foam.severely_non_orthogonal_faces,
+                foam.non_orthogonality_errors
+            ),
+            (2, 3)
+        );
+        assert_relative_eq!(
+            foam.non_orthogonality_max_deg,
+            (-0.1f64).acos().to_degrees()
+        );
+        let checks = SolverChecks {
+            openfoam: foam,
+            fluent: fluent_checks(&[0.5], &[DVec2::ZERO]),
+        };
+        assert!(checks
+            .failures()
+            .iter()
+            .any(|f| f.contains("3 faces 90° or more off orthogonal")));
+        assert!(checks
+            .warnings()
+            .iter()
+            .any(|w| w.contains("checkMesh fails the mesh")));
     }
 
     /// Same figures, to the bit, on one thread and on two.

@@ -80,7 +80,7 @@ fn check_mesh(name: &str, out: &Path) {
         ("Max skewness = ", "skewness_max"),
         ("Max aspect ratio = ", "aspect_ratio_max"),
     ] {
-        let (theirs, printed_to) = checkmesh_figure(&log, printed);
+        let (theirs, printed_to) = checkmesh_figure(&log, printed, out);
         let ours = foam[key].as_f64().unwrap();
         assert!(
             (ours - theirs).abs() <= 1e-8 * theirs.abs() + printed_to,
@@ -113,19 +113,27 @@ fn checkmesh_log(name: &str, out: &Path) -> Option<(bool, String)> {
 }
 
 /// The number checkMesh prints after `label` (its first occurrence), and
-/// half a unit of its last printed digit (checkMesh prints as many digits
-/// as the case's writePrecision).
-fn checkmesh_figure(log: &str, label: &str) -> (f64, f64) {
+/// half a unit of its last significant digit: checkMesh prints as many as
+/// the case's controlDict's writePrecision, trailing zeros dropped.
+fn checkmesh_figure(log: &str, label: &str, out: &Path) -> (f64, f64) {
     let at = log
         .find(label)
         .unwrap_or_else(|| panic!("no {label:?} in {log}"))
         + label.len();
     let text = log[at..].split_whitespace().next().unwrap();
-    let text = text.trim_end_matches([',', '.']);
-    let (mantissa, exponent) = text.split_once(['e', 'E']).unwrap_or((text, "0"));
-    let decimals = mantissa.split_once('.').map_or(0, |(_, d)| d.len()) as i32;
-    let half_unit = 0.5 * 10f64.powi(exponent.parse::<i32>().unwrap() - decimals);
-    (text.parse().unwrap(), half_unit)
+    let value: f64 = text.trim_end_matches([',', '.']).parse().unwrap();
+    let control = std::fs::read_to_string(out.join("openfoam/system/controlDict")).unwrap();
+    let digits: i32 = control
+        .lines()
+        .find_map(|l| l.trim().strip_prefix("writePrecision"))
+        .map(|rest| rest.trim().trim_end_matches(';').parse().unwrap())
+        .expect("writePrecision in controlDict");
+    let half_unit = if value == 0.0 {
+        1e-12
+    } else {
+        0.5 * 10f64.powi(value.abs().log10().floor() as i32 - digits + 1)
+    };
+    (value, half_unit)
 }
 
 fn warnings(report: &serde_json::Value) -> Vec<String> {
@@ -329,6 +337,23 @@ fn a_mesh_checkmesh_would_fail_is_warned_about_or_refused() {
         "{stderr}"
     );
     assert!(!refused.exists(), "the refused run left {refused:?}");
+
+    // The case file's key refuses it alike.
+    let case = tmp.path().join("case.toml");
+    let toml = format!(
+        "image = {:?}\npixel_size = 0.005\n[mesh]\ncell_size = 0.06\nrefine_levels = 2\n[boundary_layer]\nfirst_height = 0.002\nlayers = 2\ngrowth = 1.2\n[output]\nrequire_solver_checks = true\n",
+        image(name)
+    );
+    std::fs::write(&case, toml).unwrap();
+    let from_case = tmp.path().join("from_case");
+    let done = Command::new(env!("CARGO_BIN_EXE_archmesh"))
+        .args(["mesh", case.to_str().unwrap(), "--quiet", "--out"])
+        .arg(&from_case)
+        .output()
+        .expect("runs");
+    let stderr = String::from_utf8_lossy(&done.stderr);
+    assert_eq!(done.status.code(), Some(3), "{stderr}");
+    assert!(!from_case.exists(), "the refused case left {from_case:?}");
 }
 
 /// Where OpenFOAM is loaded: checkMesh fails the mesh on its skewness, with
@@ -338,7 +363,7 @@ fn checkmesh_fails_as_predicted(out: &Path, foam: &serde_json::Value) {
         return;
     };
     assert!(!log.contains("Mesh OK."), "{log}");
-    let (theirs, printed_to) = checkmesh_figure(&log, "***Max skewness = ");
+    let (theirs, printed_to) = checkmesh_figure(&log, "***Max skewness = ", out);
     let ours = foam["skewness_max"].as_f64().unwrap();
     assert!(
         (ours - theirs).abs() <= 1e-8 * theirs + printed_to,

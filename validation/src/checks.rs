@@ -317,6 +317,7 @@ mod tests {
                     non_orthogonality_max_deg: 30.0,
                     non_orthogonality_avg_deg: 5.0,
                     severely_non_orthogonal_faces: 0,
+                    non_orthogonality_errors: 0,
                     non_orthogonality_max_at: [0.0, 0.0],
                     skewness_max: 1.0,
                     highly_skew_faces: 0,
