@@ -113,8 +113,8 @@ const RUN: usize = 4096;
 /// The solvers' checks of `faces`. Every figure is the same whatever the
 /// thread count: maxima and minima are exact, and the sums are taken over
 /// fixed runs of faces and cells, added in order. Beside the face list it
-/// holds 24 bytes per cell (the centres and the qualities), no per-face
-/// array.
+/// holds the cells' centres and qualities (24 bytes per cell, 32 while
+/// the qualities are read out of their atomics), no per-face array.
 pub fn solver_checks(faces: &FaceMesh<'_>) -> SolverChecks {
     let point = |i: u32| DVec2::from(faces.point(i));
     let centres: Vec<DVec2> = (0..faces.n_cells() as u32)
