@@ -199,6 +199,17 @@ fn print_summary(o: &archmesh::run::RunOutcome, verbose: bool) {
         "{} quads, {} points; scaled Jacobian min {:.3}, skew angle {:.1}–{:.1}°",
         r.cells, r.points, q.scaled_jacobian.min, q.skew_angle.min, q.skew_angle.max
     );
+    if let Some(c) = &r.solver_checks {
+        let (foam, fluent) = (&c.openfoam, &c.fluent);
+        println!(
+            "checkMesh will see non-orthogonality max {:.1}° (average {:.1}°), skewness max {:.2}, aspect ratio max {:.0}; Fluent orthogonal quality min {:.3}",
+            foam.non_orthogonality_max_deg,
+            foam.non_orthogonality_avg_deg,
+            foam.skewness_max,
+            foam.aspect_ratio_max,
+            fluent.orthogonal_quality_min
+        );
+    }
     for w in r.warnings.iter().take(if verbose { usize::MAX } else { 5 }) {
         println!("warning: {w}");
     }

@@ -1055,8 +1055,9 @@ fn killing_a_run_leaves_previous_or_complete_files_only() {
 }
 
 /// `[output] require_solver_checks` is read: a sound mesh passes its gate
-/// (exit 0, report.json's solver checks clear), and a value of the wrong
-/// type is a one-line error naming the key.
+/// (exit 0, report.json's solver checks clear, and the summary on the
+/// terminal gives them), and a value of the wrong type is a one-line error
+/// naming the key.
 #[test]
 fn the_solver_checks_gate_is_a_case_key() {
     let tmp = scratch("solver-gate");
@@ -1068,6 +1069,20 @@ fn the_solver_checks_gate_is_a_case_key() {
     let checks = &report_in(&out)["solver_checks"];
     assert!(checks["openfoam"]["skewness_max"].as_f64().unwrap() < 4.0);
     assert!(checks["fluent"]["orthogonal_quality_min"].as_f64().unwrap() > 0.01);
+    // Not quiet, the summary says what checkMesh will print, report.json's
+    // figures rounded.
+    let loud = Command::new(env!("CARGO_BIN_EXE_archmesh"))
+        .args(["mesh", case.to_str().unwrap(), "--out"])
+        .arg(d.join("loud"))
+        .output()
+        .expect("runs");
+    let stdout = String::from_utf8_lossy(&loud.stdout);
+    let skew = checks["openfoam"]["skewness_max"].as_f64().unwrap();
+    assert!(
+        stdout.contains("checkMesh will see non-orthogonality max ")
+            && stdout.contains(&format!("skewness max {skew:.2}")),
+        "{stdout}"
+    );
     let bad = box_case(d, "bad.toml", "[output]\nrequire_solver_checks = \"yes\"\n");
     let (code, err) = mesh_case(&bad, &d.join("bad"), &[]);
     assert_eq!(code, 1, "{err}");
