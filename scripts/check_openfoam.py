@@ -74,6 +74,11 @@ def printed_tolerance(value: float, precision: int) -> float:
     return 0.5 * 10.0 ** (math.floor(math.log10(abs(value))) - precision + 1)
 
 
+def failed_lines(log: str) -> list[str]:
+    """checkMesh's failed-check lines ("***...")."""
+    return [line.strip() for line in log.splitlines() if line.strip().startswith("***")]
+
+
 def checkmesh_figures(log: str) -> dict:
     """The solver figures of a checkMesh log (a missing line is left out)."""
     figures = {}
@@ -127,7 +132,7 @@ def solver_check_problems(report: dict, log: str, case=None) -> list[str]:
     )
     ok = "Mesh OK." in log
     if predicted_fail == ok:
-        failed = [line.strip() for line in log.splitlines() if line.strip().startswith("***")]
+        failed = failed_lines(log)
         problems.append(
             ("checkMesh says Mesh OK but report.json predicted a failure" if ok else
              "checkMesh fails the mesh on a check report.json does not model or did not predict: " + "; ".join(failed))

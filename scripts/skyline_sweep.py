@@ -85,8 +85,7 @@ def write_case(seed: int, cell: float, folder: Path) -> Path:
 def check_mesh_failures(case: Path) -> tuple[bool, list[str], str]:
     """checkMesh's verdict (check_openfoam's), its failed-check lines ("***...") and its log."""
     ok, _, text = check_openfoam.check_mesh(case)
-    failed = [line.strip() for line in text.splitlines() if line.strip().startswith("***")]
-    return ok, failed, text
+    return ok, check_openfoam.failed_lines(text), text
 
 
 def measure(mesh: Path) -> dict:

@@ -290,9 +290,9 @@ impl Drop for Staged {
             // later one can add a directory below an earlier one's (the
             // polyMesh's `system/` beside `constant/`), which left the
             // output directory and `openfoam/` behind.
-            let mut dirs = self.created.clone();
-            dirs.sort_by_key(|d| std::cmp::Reverse(d.components().count()));
-            for dir in &dirs {
+            self.created
+                .sort_by_key(|d| std::cmp::Reverse(d.components().count()));
+            for dir in &self.created {
                 let _ = std::fs::remove_dir(dir);
             }
         }

@@ -67,11 +67,7 @@ pub struct StageTime {
 impl StageTime {
     /// The stage that started at `start` and ends now.
     pub fn since(stage: &'static str, start: Instant) -> StageTime {
-        StageTime {
-            stage,
-            seconds: start.elapsed().as_secs_f64(),
-            peak_rss_bytes: peak_resident_bytes(),
-        }
+        StageTime::between(stage, start, Instant::now())
     }
 
     /// The stage that ran from `start` to `end` (its peak memory read now).

@@ -117,10 +117,7 @@ const RUN: usize = 4096;
 /// the qualities are read out of their atomics), no per-face array.
 pub fn solver_checks(faces: &FaceMesh<'_>) -> SolverChecks {
     let point = |i: u32| DVec2::from(faces.point(i));
-    let centres: Vec<DVec2> = (0..faces.n_cells() as u32)
-        .into_par_iter()
-        .map(|c| area_centroid(faces.cell(c).map(point)))
-        .collect();
+    let (centres, aspect_ratio, high_aspect_ratio_cells) = centres_and_aspect_ratios(faces);
     let quality: Vec<AtomicU64> = (0..centres.len())
         .map(|_| AtomicU64::new(order_key(f64::INFINITY)))
         .collect();
@@ -149,7 +146,6 @@ pub fn solver_checks(faces: &FaceMesh<'_>) -> SolverChecks {
         .into_iter()
         .map(|q| from_order_key(q.into_inner()))
         .collect();
-    let (aspect_ratio, high_aspect_ratio_cells) = aspect_ratios(faces, &centres);
     SolverChecks {
         openfoam: FoamChecks {
             aspect_ratio_max: if centres.is_empty() {
@@ -328,40 +324,50 @@ impl FacePartial {
     }
 }
 
-/// `checkMesh`'s aspect ratio of each cell of a 2D mesh (`cellClosedness`
+/// `checkMesh`'s aspect ratio of a cell of a 2D mesh (`cellClosedness`
 /// over the two solution directions): the sums of |x| and |y| components
 /// of its side faces' area vectors, the larger over the smaller. The side
 /// faces of a quad's prism are its four edges times the depth, which
-/// cancels: Σ|Δy| and Σ|Δx| around the quad. The largest, and the count
-/// above [`MAX_ASPECT_RATIO`].
-fn aspect_ratios(faces: &FaceMesh<'_>, centres: &[DVec2]) -> (Largest, usize) {
+/// cancels: Σ|Δy| and Σ|Δx| around the quad.
+fn aspect_ratio(p: [DVec2; 4]) -> f64 {
+    const ROOT_VSMALL: f64 = 1e-150;
+    let (mut sx, mut sy) = (0.0, 0.0);
+    for corner in 0..4 {
+        let d = p[(corner + 1) % 4] - p[corner];
+        sx += d.y.abs();
+        sy += d.x.abs();
+    }
+    sx.max(sy) / (sx.min(sy) + ROOT_VSMALL)
+}
+
+/// Each cell's area centroid, in one pass over the cells with their aspect
+/// ratios (both read the same four corners): the centres, the largest
+/// aspect ratio and the count above [`MAX_ASPECT_RATIO`].
+fn centres_and_aspect_ratios(faces: &FaceMesh<'_>) -> (Vec<DVec2>, Largest, usize) {
     let point = |i: u32| DVec2::from(faces.point(i));
+    let mut centres = vec![DVec2::ZERO; faces.n_cells()];
     let runs: Vec<(Largest, usize)> = centres
-        .par_chunks(RUN)
+        .par_chunks_mut(RUN)
         .enumerate()
         .map(|(k, run)| {
             let (mut worst, mut high) = (Largest::default(), 0);
-            for (i, &centre) in run.iter().enumerate() {
+            for (i, centre) in run.iter_mut().enumerate() {
                 let c = k * RUN + i;
                 let p = faces.cell(c as u32).map(point);
-                let (mut sx, mut sy) = (0.0, 0.0);
-                for corner in 0..4 {
-                    let d = p[(corner + 1) % 4] - p[corner];
-                    sx += d.y.abs();
-                    sy += d.x.abs();
-                }
-                const ROOT_VSMALL: f64 = 1e-150;
-                let ratio = sx.max(sy) / (sx.min(sy) + ROOT_VSMALL);
-                worst.offer(ratio, c, centre);
+                *centre = area_centroid(p);
+                let ratio = aspect_ratio(p);
+                worst.offer(ratio, c, *centre);
                 high += usize::from(ratio > MAX_ASPECT_RATIO);
             }
             (worst, high)
         })
         .collect();
-    runs.into_iter()
+    let (worst, high) = runs
+        .into_iter()
         .fold((Largest::default(), 0), |(w, h), (w2, h2)| {
             (w.merge(w2), h + h2)
-        })
+        });
+    (centres, worst, high)
 }
 
 fn fluent_checks(quality: &[f64], centres: &[DVec2]) -> FluentChecks {
@@ -471,7 +477,99 @@ fn lower(cell: &AtomicU64, cosine: f64) {
     cell.fetch_min(order_key(cosine), Relaxed);
 }
 
+/// One check past a solver's limit: which solver, what (the count, the
+/// limit, the worst figure and where), whether the solver fails the mesh
+/// for it, what that means and what to do.
+struct Finding {
+    solver: &'static str,
+    what: String,
+    fails: bool,
+    consequence: &'static str,
+    remedy: &'static str,
+}
+
 impl SolverChecks {
+    /// Every check past a solver's limit, each once: `failures` and
+    /// `warnings` are two phrasings of these.
+    fn findings(&self) -> Vec<Finding> {
+        let (foam, fluent) = (&self.openfoam, &self.fluent);
+        let place = |[x, y]: [f64; 2]| format!("({x:.3}, {y:.3}) m");
+        const FINER: &str = "a finer cell_size or refine_levels near that wall usually mends it";
+        let fails_foam = "checkMesh fails the mesh";
+        let mut out = Vec::new();
+        let mut add = |count: usize, what: String, solver, fails, consequence, remedy| {
+            if count > 0 {
+                out.push(Finding {
+                    solver,
+                    what: format!("{count} {what}"),
+                    fails,
+                    consequence,
+                    remedy,
+                });
+            }
+        };
+        add(
+            foam.highly_skew_faces,
+            format!(
+                "faces of OpenFOAM skewness above {MAX_SKEWNESS}, worst {} at {}",
+                figure(foam.skewness_max),
+                place(foam.skewness_max_at)
+            ),
+            "checkMesh",
+            true,
+            fails_foam,
+            FINER,
+        );
+        add(
+            foam.high_aspect_ratio_cells,
+            format!(
+                "cells of OpenFOAM aspect ratio above {MAX_ASPECT_RATIO}, worst {} at {}",
+                figure(foam.aspect_ratio_max),
+                place(foam.aspect_ratio_max_at)
+            ),
+            "checkMesh",
+            true,
+            fails_foam,
+            "a thicker first layer or finer cells along that wall mends it",
+        );
+        let worst_angle = format!(
+            "worst {:.1}° at {}",
+            foam.non_orthogonality_max_deg,
+            place(foam.non_orthogonality_max_at)
+        );
+        add(
+            foam.non_orthogonality_errors,
+            format!("faces 90° or more off orthogonal, {worst_angle}"),
+            "checkMesh",
+            true,
+            fails_foam,
+            FINER,
+        );
+        add(
+            foam.severely_non_orthogonal_faces,
+            format!(
+                "faces non-orthogonal by more than {SEVERE_NON_ORTHOGONALITY_DEG}°, {worst_angle}"
+            ),
+            "checkMesh",
+            false,
+            "checkMesh warns",
+            "give OpenFOAM's solver nNonOrthogonalCorrectors and limited laplacian schemes",
+        );
+        add(
+            fluent.cells_below_limit,
+            format!(
+                "cells of Fluent orthogonal quality below {MIN_ORTHOGONAL_QUALITY}, worst {:.4} at {}",
+                fluent.orthogonal_quality_min,
+                place(fluent.orthogonal_quality_min_at)
+            ),
+            "Fluent",
+            true,
+            "Fluent's mesh check reports them",
+            FINER,
+        );
+        out
+    }
+
     /// The checks a solver fails, one phrase each naming the worst place
     /// (empty if none): `checkMesh`'s skewness above [`MAX_SKEWNESS`],
     /// aspect ratio above [`MAX_ASPECT_RATIO`] and non-orthogonality
@@ -479,85 +577,20 @@ impl SolverChecks {
     /// below [`MIN_ORTHOGONAL_QUALITY`]. `checkMesh` only warns of the
     /// severe non-orthogonality between 70° and 90°.
     pub fn failures(&self) -> Vec<String> {
-        let (foam, fluent) = (&self.openfoam, &self.fluent);
-        let place = |[x, y]: [f64; 2]| format!("({x:.3}, {y:.3}) m");
-        let mut out = Vec::new();
-        if foam.highly_skew_faces > 0 {
-            out.push(format!(
-                "checkMesh: {} faces of skewness above {MAX_SKEWNESS}, worst {} at {}",
-                foam.highly_skew_faces,
-                figure(foam.skewness_max),
-                place(foam.skewness_max_at)
-            ));
-        }
-        if foam.high_aspect_ratio_cells > 0 {
-            out.push(format!(
-                "checkMesh: {} cells of aspect ratio above {MAX_ASPECT_RATIO}, worst {} at {}",
-                foam.high_aspect_ratio_cells,
-                figure(foam.aspect_ratio_max),
-                place(foam.aspect_ratio_max_at)
-            ));
-        }
-        if foam.non_orthogonality_errors > 0 {
-            out.push(format!(
-                "checkMesh: {} faces 90° or more off orthogonal, worst {:.1}° at {}",
-                foam.non_orthogonality_errors,
-                foam.non_orthogonality_max_deg,
-                place(foam.non_orthogonality_max_at)
-            ));
-        }
-        if fluent.cells_below_limit > 0 {
-            out.push(format!(
-                "Fluent: {} cells of orthogonal quality below {MIN_ORTHOGONAL_QUALITY}, worst {:.4} at {}",
-                fluent.cells_below_limit,
-                fluent.orthogonal_quality_min,
-                place(fluent.orthogonal_quality_min_at)
-            ));
-        }
-        out
+        self.findings()
+            .into_iter()
+            .filter(|f| f.fails)
+            .map(|f| format!("{}: {}", f.solver, f.what))
+            .collect()
     }
 
     /// One line for each check a solver will fail or warn about, naming
     /// the worst place and what to do.
     pub fn warnings(&self) -> Vec<String> {
-        let (foam, fluent) = (&self.openfoam, &self.fluent);
-        let mut lines = Vec::new();
-        if foam.highly_skew_faces > 0 {
-            let [x, y] = foam.skewness_max_at;
-            lines.push(format!(
-                "{} faces have an OpenFOAM skewness above {MAX_SKEWNESS} (worst {} at ({x:.3}, {y:.3}) m): checkMesh fails the mesh; a finer cell_size or refine_levels near that wall usually mends it",
-                foam.highly_skew_faces, figure(foam.skewness_max)
-            ));
-        }
-        if foam.high_aspect_ratio_cells > 0 {
-            let [x, y] = foam.aspect_ratio_max_at;
-            lines.push(format!(
-                "{} cells have an OpenFOAM aspect ratio above {MAX_ASPECT_RATIO} (worst {} at ({x:.3}, {y:.3}) m): checkMesh fails the mesh; a thicker first layer or finer cells along that wall mends it",
-                foam.high_aspect_ratio_cells, figure(foam.aspect_ratio_max)
-            ));
-        }
-        if foam.non_orthogonality_errors > 0 {
-            let [x, y] = foam.non_orthogonality_max_at;
-            lines.push(format!(
-                "{} faces are 90° or more off orthogonal (worst {:.1}° at ({x:.3}, {y:.3}) m): checkMesh fails the mesh; a finer cell_size or refine_levels near that wall usually mends it",
-                foam.non_orthogonality_errors, foam.non_orthogonality_max_deg
-            ));
-        }
-        if foam.severely_non_orthogonal_faces > 0 {
-            let [x, y] = foam.non_orthogonality_max_at;
-            lines.push(format!(
-                "{} faces are non-orthogonal by more than {SEVERE_NON_ORTHOGONALITY_DEG}° (worst {:.1}° at ({x:.3}, {y:.3}) m): give OpenFOAM's solver nNonOrthogonalCorrectors and limited laplacian schemes",
-                foam.severely_non_orthogonal_faces, foam.non_orthogonality_max_deg
-            ));
-        }
-        if fluent.cells_below_limit > 0 {
-            let [x, y] = fluent.orthogonal_quality_min_at;
-            lines.push(format!(
-                "{} cells have a Fluent orthogonal quality below {MIN_ORTHOGONAL_QUALITY} (worst {:.4} at ({x:.3}, {y:.3}) m): Fluent's mesh check will report them",
-                fluent.cells_below_limit, fluent.orthogonal_quality_min
-            ));
-        }
-        lines
+        self.findings()
+            .into_iter()
+            .map(|f| format!("{}: {}; {}", f.what, f.consequence, f.remedy))
+            .collect()
     }
 }
 
