@@ -4,14 +4,19 @@
 //! [`CellMesh::faces`] (the edges and the face list).
 //!
 //! Edge matching avoids hashing: half-edges are bucketed by their lower point
-//! index with a counting sort (O(n), deterministic), and each bucket, a
-//! handful of entries in a quad mesh, is sorted by the higher point index.
+//! index with a counting sort (O(n)), and each bucket, a handful of entries
+//! in a quad mesh, is sorted by the higher point index and entry, a total
+//! order. Both that and the face emission run on rayon's pool over runs of
+//! points and cells; what each run writes is fixed before it starts, so the
+//! face list is the same on any number of threads.
 
 use crate::error::ModelError;
 use crate::facemesh::{quad_area, CellMesh, Face, FaceMesh};
 use crate::model::Mesh2d;
 use crate::names::check_names;
+use rayon::prelude::*;
 use std::num::NonZeroU32;
+use std::sync::atomic::{AtomicU32, Ordering::Relaxed};
 
 /// Largest index any writer can express: OpenFOAM and binary Fluent use
 /// 32-bit signed labels, and the extruded OpenFOAM mesh doubles the points.
@@ -196,11 +201,16 @@ fn entry_nodes(m: &Mesh2d, e: u32) -> [u32; 2] {
 fn match_edges(m: &Mesh2d) -> Result<Vec<u32>, ModelError> {
     let n_entries = 4 * m.cells.len() + m.boundary.len();
     let np = m.points.len();
-    // Counting sort of entries by their lower point index.
+    let lower = |e: u32| {
+        let [a, b] = entry_nodes(m, e);
+        a.min(b) as usize
+    };
+    // Counting sort of entries by their lower point index, on one thread:
+    // as atomic counters on rayon's pool it took 2.4 times as long on one
+    // thread and 1.5 times on two (a locked add is several times a plain one).
     let mut start = vec![0u32; np + 1];
     for e in 0..n_entries as u32 {
-        let [a, b] = entry_nodes(m, e);
-        start[a.min(b) as usize + 1] += 1;
+        start[lower(e) + 1] += 1;
     }
     for p in 0..np {
         start[p + 1] += start[p];
@@ -211,33 +221,109 @@ fn match_edges(m: &Mesh2d) -> Result<Vec<u32>, ModelError> {
     // the other endpoint, then by entry.
     let mut bucket = vec![0u32; n_entries];
     for e in 0..n_entries as u32 {
-        let [a, b] = entry_nodes(m, e);
-        let slot = &mut fill[a.min(b) as usize];
+        let slot = &mut fill[lower(e)];
         bucket[*slot as usize] = e;
         *slot += 1;
     }
     drop(fill);
+    let link = Links::new(4 * m.cells.len());
+    // Each run of points sorts and links its own buckets (a contiguous
+    // slice); every half-edge is linked by the one group that holds it.
+    // The runs' results in point order: the first error is the one a
+    // single pass over the points meets first.
+    let runs = point_runs(&start, &mut bucket);
+    let results: Vec<Result<(), ModelError>> = runs
+        .into_par_iter()
+        .map(|(points, slots)| link_run(m, &start, points, slots, &link))
+        .collect();
+    results.into_iter().collect::<Result<(), ModelError>>()?;
+    Ok(link.into_plain())
+}
+
+/// Points per run of the edge linking: a run's buckets are a few tens of
+/// kilobytes of entries, enough to outweigh a task.
+const POINT_RUN: usize = 1 << 13;
+
+/// The runs of [`POINT_RUN`] points, each with its buckets' slice of
+/// `bucket` (`start` holds each point's first slot).
+fn point_runs<'b>(
+    start: &[u32],
+    bucket: &'b mut [u32],
+) -> Vec<(std::ops::Range<usize>, &'b mut [u32])> {
+    let np = start.len() - 1;
+    let mut runs = Vec::with_capacity(np.div_ceil(POINT_RUN));
+    let mut rest = bucket;
+    let mut p = 0;
+    while p < np {
+        let end = (p + POINT_RUN).min(np);
+        let (slots, tail) = rest.split_at_mut((start[end] - start[p]) as usize);
+        runs.push((p..end, slots));
+        rest = tail;
+        p = end;
+    }
+    runs
+}
+
+/// Sorts and links the buckets of `points` (`slots`: their entries, from
+/// `start[points.start]` on).
+fn link_run(
+    m: &Mesh2d,
+    start: &[u32],
+    points: std::ops::Range<usize>,
+    slots: &mut [u32],
+    link: &Links,
+) -> Result<(), ModelError> {
     let higher = |e: u32| {
         let [a, b] = entry_nodes(m, e);
         a.max(b)
     };
-    let mut link = vec![UNLINKED; 4 * m.cells.len()];
-    for p in 0..np {
-        let slots = &mut bucket[start[p] as usize..start[p + 1] as usize];
+    let base = start[points.start];
+    for p in points {
+        let slots = &mut slots[(start[p] - base) as usize..(start[p + 1] - base) as usize];
         slots.sort_unstable_by_key(|&e| (higher(e), e));
         for same in slots.chunk_by(|&x, &y| higher(x) == higher(y)) {
-            if !link_pair(m, same, &mut link) {
-                link_group(m, same, &mut link)?;
+            if !link_pair(m, same, link) {
+                link_group(m, same, link)?;
             }
         }
     }
-    Ok(link)
+    Ok(())
+}
+
+/// The half-edge link table, written by many threads at once: each entry
+/// by exactly one edge's group, so the table is the same in any order.
+struct Links(Vec<AtomicU32>);
+
+impl Links {
+    fn new(n: usize) -> Self {
+        // Filled on the pool: the table's pages fault in on both threads.
+        Links(
+            (0..n)
+                .into_par_iter()
+                .map(|_| AtomicU32::new(UNLINKED))
+                .collect(),
+        )
+    }
+
+    fn set(&self, at: u32, to: u32) {
+        self.0[at as usize].store(to, Relaxed);
+    }
+
+    fn into_plain(self) -> Vec<u32> {
+        into_plain(self.0)
+    }
+}
+
+/// The values, in the atomics' own allocation (a map between types of one
+/// size collects in place).
+fn into_plain(v: Vec<AtomicU32>) -> Vec<u32> {
+    v.into_iter().map(AtomicU32::into_inner).collect()
 }
 
 /// Fast path for the two valid cases, a well-formed interior pair or a cell
 /// edge with its boundary entry; anything else goes to [`link_group`].
 #[inline]
-fn link_pair(m: &Mesh2d, same: &[u32], link: &mut [u32]) -> bool {
+fn link_pair(m: &Mesh2d, same: &[u32], link: &Links) -> bool {
     let nhe = 4 * m.cells.len() as u32;
     // Sorted by entry: h1 < h2, and h1 is a cell half-edge if any is.
     let &[h1, h2] = same else { return false };
@@ -246,11 +332,11 @@ fn link_pair(m: &Mesh2d, same: &[u32], link: &mut [u32]) -> bool {
     }
     let (n1, n2) = (entry_nodes(m, h1), entry_nodes(m, h2));
     if h2 < nhe && n1[0] == n2[1] {
-        link[h1 as usize] = h2;
-        link[h2 as usize] = h1;
+        link.set(h1, h2);
+        link.set(h2, h1);
         true
     } else if h2 >= nhe && n1 == n2 {
-        link[h1 as usize] = h2;
+        link.set(h1, h2);
         true
     } else {
         false
@@ -259,7 +345,7 @@ fn link_pair(m: &Mesh2d, same: &[u32], link: &mut [u32]) -> bool {
 
 /// Classifies all entries on one undirected edge (sorted: cell half-edges
 /// before boundary entries) and links them, or reports why they cannot be.
-fn link_group(m: &Mesh2d, group: &[u32], link: &mut [u32]) -> Result<(), ModelError> {
+fn link_group(m: &Mesh2d, group: &[u32], link: &Links) -> Result<(), ModelError> {
     let nhe = 4 * m.cells.len() as u32;
     let n_cell = group.iter().take_while(|&&e| e < nhe).count();
     let (cells, bnd) = group.split_at(n_cell);
@@ -296,11 +382,11 @@ fn link_group(m: &Mesh2d, group: &[u32], link: &mut [u32]) -> Result<(), ModelEr
                     nodes: entry_nodes(m, *b),
                 });
             }
-            link[*h as usize] = *b;
+            link.set(*h, *b);
         }
         ([h1, h2], []) => {
-            link[*h1 as usize] = *h2;
-            link[*h2 as usize] = *h1;
+            link.set(*h1, *h2);
+            link.set(*h2, *h1);
         }
         ([h], []) => {
             return Err(ModelError::MissingBoundaryEdge {
@@ -362,60 +448,149 @@ fn zone_numbering(m: &Mesh2d) -> (Option<(Vec<u32>, Vec<u32>)>, Vec<usize>) {
 /// bucketed by patch, each bucket in (owner, local edge) order.
 fn build_faces(fm: &mut FaceMesh<'_>, link: &[u32]) {
     let m = fm.cells.mesh;
-    let nhe = 4 * m.cells.len() as u32;
+    let n_cells = m.cells.len();
     let n_bnd = m.boundary.len();
     let n_int = (link.len() - n_bnd) / 2;
-    let mut faces = Vec::with_capacity(n_int + n_bnd);
-    // Patch buckets laid out after the internal faces.
-    let mut patch_starts = vec![0usize; m.patches.len() + 1];
-    for e in &m.boundary {
-        patch_starts[e.patch as usize + 1] += 1;
+    let n_patches = m.patches.len();
+    let cells = &fm.cells;
+    // Each run of cells (new numbering) counts its faces, internal and per
+    // patch; prefix sums give every run its slice of each part, and the
+    // runs fill their slices at once, each in the order one pass over the
+    // cells would.
+    let runs: Vec<std::ops::Range<u32>> = (0..n_cells.div_ceil(CELL_RUN))
+        .map(|r| (r * CELL_RUN) as u32..((r + 1) * CELL_RUN).min(n_cells) as u32)
+        .collect();
+    let counts: Vec<(usize, Vec<usize>)> = runs
+        .par_iter()
+        .map(|cells_of_run| {
+            let mut per_patch = vec![0usize; n_patches];
+            let mut internal = 0;
+            for_each_side(cells, link, cells_of_run.clone(), |_, side| match side {
+                Side::Internal => internal += 1,
+                Side::Boundary(patch) => per_patch[patch] += 1,
+                Side::Behind => {}
+            });
+            (internal, per_patch)
+        })
+        .collect();
+    let mut patch_starts = vec![n_int; n_patches + 1];
+    for (p, count) in (0..n_patches).map(|p| (p, counts.iter().map(|c| c.1[p]).sum::<usize>())) {
+        patch_starts[p + 1] = patch_starts[p] + count;
     }
-    patch_starts[0] = n_int;
-    for p in 0..m.patches.len() {
-        patch_starts[p + 1] += patch_starts[p];
+    let blank = Face {
+        nodes: [0, 0],
+        owner: 0,
+        neighbour: None,
+    };
+    // Filled on the pool, so that its pages fault in on every thread (a
+    // face is 16 bytes: 40 MB at a million quads).
+    let mut faces: Vec<Face> = (0..n_int + n_bnd).into_par_iter().map(|_| blank).collect();
+    let (internal, boundary) = faces.split_at_mut(n_int);
+    let mut shares: Vec<(&mut [Face], Vec<&mut [Face]>)> = Vec::with_capacity(runs.len());
+    let mut rest = internal;
+    for (n, _) in &counts {
+        let (mine, tail) = std::mem::take(&mut rest).split_at_mut(*n);
+        shares.push((mine, Vec::with_capacity(n_patches)));
+        rest = tail;
     }
-    let mut boundary = vec![
-        Face {
-            nodes: [0, 0],
-            owner: 0,
-            neighbour: None
-        };
-        n_bnd
-    ];
-    let mut fill: Vec<usize> = patch_starts.iter().map(|s| s - n_int).collect();
-    for new in 0..m.cells.len() as u32 {
-        let old = fm.original_cell(new);
-        let first = faces.len();
+    // Patch by patch, each run's faces of that patch in run order.
+    let mut rest = boundary;
+    for p in 0..n_patches {
+        for (share, (_, per_patch)) in shares.iter_mut().zip(&counts) {
+            let (mine, tail) = std::mem::take(&mut rest).split_at_mut(per_patch[p]);
+            share.1.push(mine);
+            rest = tail;
+        }
+    }
+    shares
+        .into_par_iter()
+        .zip(runs)
+        .for_each(|((internal, mut per_patch), cells_of_run)| {
+            let (mut next, mut fill) = (0, vec![0usize; n_patches]);
+            let mut owner_first = 0;
+            let mut owner = u32::MAX;
+            for_each_side(cells, link, cells_of_run, |face, side| {
+                if face.owner != owner {
+                    // At most four faces per owner: a tiny stable sort by
+                    // neighbour once its faces are all in.
+                    internal[owner_first..next].sort_by_key(|f| f.neighbour);
+                    owner = face.owner;
+                    owner_first = next;
+                }
+                match side {
+                    Side::Internal => {
+                        internal[next] = face;
+                        next += 1;
+                    }
+                    Side::Boundary(patch) => {
+                        per_patch[patch][fill[patch]] = face;
+                        fill[patch] += 1;
+                    }
+                    Side::Behind => {}
+                }
+            });
+            internal[owner_first..next].sort_by_key(|f| f.neighbour);
+        });
+    debug_assert_eq!(patch_starts[n_patches], n_int + n_bnd);
+    fm.n_internal = n_int;
+    fm.faces = faces;
+    fm.patch_starts = patch_starts;
+}
+
+/// Cells per run of [`build_faces`].
+const CELL_RUN: usize = 1 << 12;
+
+/// What a cell's side is in the face list.
+enum Side {
+    /// An internal face this cell owns (its neighbour has the higher new number).
+    Internal,
+    /// A boundary face on this patch.
+    Boundary(usize),
+    /// An internal face the neighbour owns (listed with it).
+    Behind,
+}
+
+/// Every side of the cells `new` (new numbering), in order: the face it
+/// would be (owner, nodes, neighbour) and what kind of side it is.
+fn for_each_side(
+    cells: &CellMesh<'_>,
+    link: &[u32],
+    new: std::ops::Range<u32>,
+    mut side: impl FnMut(Face, Side),
+) {
+    let m = cells.mesh;
+    let nhe = 4 * m.cells.len() as u32;
+    for new in new {
+        let old = cells.original_cell(new);
         for k in 0..4 {
             let he = old * 4 + k;
             let nodes = entry_nodes(m, he);
             let partner = link[he as usize];
             if partner >= nhe {
                 let patch = m.boundary[(partner - nhe) as usize].patch as usize;
-                boundary[fill[patch]] = Face {
+                let face = Face {
                     nodes,
                     owner: new,
                     neighbour: None,
                 };
-                fill[patch] += 1;
+                side(face, Side::Boundary(patch));
             } else {
-                let nb = fm.cell_number(partner / 4);
-                if nb > new {
-                    faces.push(Face {
-                        nodes,
-                        owner: new,
-                        // nb > new ≥ 0, so never None.
-                        neighbour: NonZeroU32::new(nb),
-                    });
-                }
+                let nb = cells.cell_number(partner / 4);
+                let face = Face {
+                    nodes,
+                    owner: new,
+                    // nb > new ≥ 0, so never None where it is kept.
+                    neighbour: NonZeroU32::new(nb),
+                };
+                side(
+                    face,
+                    if nb > new {
+                        Side::Internal
+                    } else {
+                        Side::Behind
+                    },
+                );
             }
         }
-        // At most four faces per owner: a tiny stable sort by neighbour.
-        faces[first..].sort_by_key(|f| f.neighbour);
     }
-    fm.n_internal = faces.len();
-    faces.extend_from_slice(&boundary);
-    fm.faces = faces;
-    fm.patch_starts = patch_starts;
 }

@@ -47,42 +47,7 @@ proptest! {
     ) {
         let m = random_mesh(nx, ny, mask | 1, seed, n_patch, n_zone);
         let fm = m.validate().map_err(|e| TestCaseError::fail(e.to_string()))?;
-        let nc = m.cells.len();
-        prop_assert_eq!(4 * nc, 2 * fm.n_internal() + fm.boundary_faces().len());
-        prop_assert_eq!(fm.boundary_faces().len(), m.boundary.len());
-        // Upper-triangular internal faces, strictly ordered by (owner, neighbour).
-        for f in fm.internal_faces() {
-            let nb = f.neighbour_cell().ok_or_else(|| TestCaseError::fail("internal face without neighbour"))?;
-            prop_assert!(f.owner < nb);
-        }
-        let keys: Vec<_> = fm.internal_faces().iter().map(|f| (f.owner, f.neighbour_cell())).collect();
-        prop_assert!(keys.windows(2).all(|w| w[0] <= w[1]));
-        // Patches contiguous, in order, each sorted by owner.
-        let mut end = fm.n_internal();
-        for p in 0..m.patches.len() {
-            let r = fm.patch_range(p);
-            prop_assert_eq!(r.start, end);
-            end = r.end;
-            let faces = fm.patch_faces(p);
-            prop_assert!(faces.iter().all(|f| f.neighbour.is_none()));
-            prop_assert!(faces.windows(2).all(|w| w[0].owner <= w[1].owner));
-            let want = m.boundary.iter().filter(|e| e.patch as usize == p).count();
-            prop_assert_eq!(faces.len(), want);
-        }
-        prop_assert_eq!(end, fm.faces().len());
-        // Zones contiguous in writer numbering.
-        for c in 0..nc as u32 {
-            let z = fm.cell_zone(c) as usize;
-            prop_assert!(fm.zone_cells(z).contains(&(c as usize)));
-        }
-        // Each face runs counter-clockwise around its owner: it is one of the
-        // owner's own directed edges.
-        for f in fm.faces() {
-            let v = fm.cell(f.owner);
-            let own = (0..4).any(|k| [v[k], v[(k + 1) % 4]] == f.nodes);
-            prop_assert!(own, "face {:?} is not a CCW edge of its owner", f);
-        }
-        prop_assert!(fm.total_area() > 0.0);
+        face_list_structure(&m, &fm)?;
     }
 
     #[test]
@@ -106,4 +71,98 @@ proptest! {
         };
         let _ = m.validate();
     }
+}
+
+/// The face list's promised structure: every cell edge once, internal
+/// faces upper-triangular in (owner, neighbour) order, each patch
+/// contiguous and in owner order, zones contiguous, faces counter-clockwise
+/// around their owners.
+fn face_list_structure(
+    m: &Mesh2d,
+    fm: &archmesh_writers::FaceMesh<'_>,
+) -> Result<(), TestCaseError> {
+    let nc = m.cells.len();
+    prop_assert_eq!(4 * nc, 2 * fm.n_internal() + fm.boundary_faces().len());
+    prop_assert_eq!(fm.boundary_faces().len(), m.boundary.len());
+    // Upper-triangular internal faces, strictly ordered by (owner, neighbour).
+    for f in fm.internal_faces() {
+        let nb = f
+            .neighbour_cell()
+            .ok_or_else(|| TestCaseError::fail("internal face without neighbour"))?;
+        prop_assert!(f.owner < nb);
+    }
+    let keys: Vec<_> = fm
+        .internal_faces()
+        .iter()
+        .map(|f| (f.owner, f.neighbour_cell()))
+        .collect();
+    prop_assert!(keys.windows(2).all(|w| w[0] <= w[1]));
+    // Patches contiguous, in order, each sorted by owner.
+    let mut end = fm.n_internal();
+    for p in 0..m.patches.len() {
+        let r = fm.patch_range(p);
+        prop_assert_eq!(r.start, end);
+        end = r.end;
+        let faces = fm.patch_faces(p);
+        prop_assert!(faces.iter().all(|f| f.neighbour.is_none()));
+        prop_assert!(faces.windows(2).all(|w| w[0].owner <= w[1].owner));
+        let want = m.boundary.iter().filter(|e| e.patch as usize == p).count();
+        prop_assert_eq!(faces.len(), want);
+    }
+    prop_assert_eq!(end, fm.faces().len());
+    // Zones contiguous in writer numbering.
+    for c in 0..nc as u32 {
+        let z = fm.cell_zone(c) as usize;
+        prop_assert!(fm.zone_cells(z).contains(&(c as usize)));
+    }
+    // Each face runs counter-clockwise around its owner: it is one of the
+    // owner's own directed edges.
+    for f in fm.faces() {
+        let v = fm.cell(f.owner);
+        let own = (0..4).any(|k| [v[k], v[(k + 1) % 4]] == f.nodes);
+        prop_assert!(own, "face {:?} is not a CCW edge of its owner", f);
+    }
+    prop_assert!(fm.total_area() > 0.0);
+    Ok(())
+}
+
+/// A grid large enough for several runs of the parallel face list (over
+/// 8,192 points, over 4,096 cells), renumbered by random zones: the same
+/// face list on 1, 2 and 3 threads, with the promised structure. Two
+/// defects far apart are reported as the one a pass over the points meets
+/// first, on any thread count.
+#[test]
+fn a_large_grid_gives_one_face_list_on_any_thread_count() {
+    let m = random_mesh(130, 90, !0 ^ (1 << 37), 7, 3, 3);
+    assert!(m.points.len() > 8192 && m.cells.len() > 4096);
+    let on = |threads: usize, m: &Mesh2d| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            m.validate().map(|fm| {
+                let ranges: Vec<_> = (0..m.patches.len()).map(|p| fm.patch_range(p)).collect();
+                (fm.faces().to_vec(), fm.n_internal(), ranges)
+            })
+        })
+    };
+    let one = on(1, &m).expect("valid");
+    assert_eq!(on(2, &m).expect("valid"), one);
+    assert_eq!(on(3, &m).expect("valid"), one);
+    let fm = m.validate().expect("valid");
+    assert!(fm.is_renumbered());
+    face_list_structure(&m, &fm).expect("structure");
+    // Two boundary edges left out, one among the first points, one among
+    // the last (found by the edge matching, in different runs of points):
+    // the first is the error, whatever the thread count.
+    let mut bad = m.clone();
+    let last = bad.boundary.len() - 1;
+    bad.boundary.remove(last);
+    bad.boundary.remove(0);
+    let err = |threads| on(threads, &bad).expect_err("refused").to_string();
+    let first = err(1);
+    assert!(first.contains("boundary"), "{first}");
+    assert_eq!(err(2), first);
+    assert_eq!(err(3), first);
 }
