@@ -807,9 +807,10 @@ def fmt_table(rows, gmsh_rows) -> str:
 
 
 # Every stage in the order a run takes them: the preview is drawn from the
-# drawn mesh, before the extension and the quality stage; the solvers'
-# checks read the face list the writers wrote from.
-STAGES = MESHING[:-2] + ["preview"] + MESHING[-2:] + ["model", "write", "checks"]
+# drawn mesh, before the extension and the quality stage; the checks build
+# the writers' face list and take the solvers' checks on it, before the
+# files (mesh.vtu holds the checks cell by cell).
+STAGES = MESHING[:-2] + ["preview"] + MESHING[-2:] + ["model", "checks", "write"]
 
 
 def fmt_stage_table(rows) -> str:

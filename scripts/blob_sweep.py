@@ -10,8 +10,9 @@ layers, and with 12 layers sized for y+ = 1, and requires of every run:
   - archmesh exits 0, or 1 with a one-line error (never a panic: exit
     code 70, or a thread dump);
   - every mesh it writes: checkMesh's "Mesh OK.", no inverted cell by
-    VTK, and report.json's `solver_checks` equal to checkMesh's figures
-    (as the skyline sweep requires), unless the run is listed in cases/blob_sweep.json as a known
+    VTK, report.json's `solver_checks` equal to checkMesh's figures and
+    mesh.vtu's per-cell figures equal to its fields (as the skyline sweep
+    requires), unless the run is listed in cases/blob_sweep.json as a known
     failure with its reason. A listed run that now passes fails the step
     too, so that the list stays true (remove it). Where the starting grid
     does not keep the drawing's topology (`stages.level.topology_preserved`,

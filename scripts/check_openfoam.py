@@ -13,7 +13,10 @@ Usage: check_openfoam.py DIR
    orthogonal quality there can be no better than the cosine of the worst
    non-orthogonality (a cell's quality is at most the cosine of each of its
    internal faces' angles).
-3. fluentMeshToFoam DIR/mesh.msh into a scratch case, then checkMesh there:
+3. The same figures cell by cell: checkMesh -writeFields' nonOrthoAngle
+   and skewness (run on a scratch copy of the case) must be DIR/mesh.vtu's
+   checkmesh_non_orthogonality and checkmesh_skewness, cell for cell.
+4. fluentMeshToFoam DIR/mesh.msh into a scratch case, then checkMesh there:
    "Mesh OK", the same cell count, and the same patch names and face counts
    as DIR/openfoam (apart from the front/back patch each route names itself).
 
@@ -35,11 +38,106 @@ def run(cmd):
     return res.returncode, res.stdout + res.stderr
 
 
-def check_mesh(case):
-    code, out = run(["checkMesh", "-case", str(case)])
+def check_mesh(case, *extra):
+    code, out = run(["checkMesh", "-case", str(case), *extra])
     cells = re.search(r"^\s*cells:\s+(\d+)", out, re.M)
     ok = code == 0 and "Mesh OK." in out
     return ok, int(cells.group(1)) if cells else -1, out
+
+
+# The checks' figures cell by cell: mesh.vtu's array, the checkMesh field
+# (-writeFields) of the same figure, and the absolute difference that is
+# rounding alone: an angle near 0° is the arc cosine of a cosine within an
+# ulp or two of 1 (1e-16 off is 8e-7°), a skewness near 0 the quotient of
+# a miss that cancels.
+CELL_FIELDS = (
+    ("checkmesh_non_orthogonality", "nonOrthoAngle", 1e-5),
+    ("checkmesh_skewness", "skewness", 1e-9),
+)
+
+
+def check_mesh_with_fields(case):
+    """checkMesh on a scratch copy of `case` with -writeFields for
+    CELL_FIELDS: its verdict, cell count and log (as check_mesh's), and
+    each field's cell values {name: [float]}."""
+    with tempfile.TemporaryDirectory() as scratch:
+        copy = Path(scratch) / "case"
+        shutil.copytree(Path(case) / "constant" / "polyMesh", copy / "constant" / "polyMesh")
+        shutil.copytree(Path(case) / "system", copy / "system")
+        wanted = " ".join(field for _, field, _ in CELL_FIELDS)
+        ok, cells, log = check_mesh(copy, "-writeFields", f"({wanted})")
+        fields = {}
+        for _, field, _ in CELL_FIELDS:
+            path = copy / "constant" / field
+            if path.exists():
+                fields[field] = internal_field(path.read_text())
+    return ok, cells, log, fields
+
+
+def internal_field(text: str) -> list[float]:
+    """The cell values of an ASCII volScalarField ("internalField
+    nonuniform List<scalar> N ( ... )", or "uniform v" with no count)."""
+    body = text[text.index("internalField"):]
+    uniform = re.match(r"internalField\s+uniform\s+" + NUM, body)
+    if uniform:
+        return [float(uniform.group(1))]
+    m = re.match(r"internalField\s+nonuniform\s+List<scalar>\s*(\d+)\s*\(", body)
+    if not m:
+        raise ValueError("no internalField list")
+    count = int(m.group(1))
+    values = body[m.end():body.index(")", m.end())].split()
+    if len(values) != count:
+        raise ValueError(f"internalField lists {count} values but holds {len(values)}")
+    return [float(v) for v in values]
+
+
+def vtu_cell_arrays(vtu, names):
+    """The named cell arrays of a .vtu file, read with VTK's own reader."""
+    import vtk
+    from vtk.util.numpy_support import vtk_to_numpy
+
+    reader = vtk.vtkXMLUnstructuredGridReader()
+    reader.SetFileName(str(vtu))
+    reader.Update()
+    data = reader.GetOutput().GetCellData()
+    out = {}
+    for name in names:
+        array = data.GetArray(name)
+        out[name] = None if array is None else vtk_to_numpy(array)
+    return out
+
+
+def cell_field_problems(vtu, fields: dict, digits: int) -> list[str]:
+    """Where mesh.vtu's per-cell solver figures differ from checkMesh's
+    fields (each compared to REL_TOL, the printed digits, or the rounding
+    floor of CELL_FIELDS), with the worst cell of each."""
+    import numpy as np
+
+    ours = vtu_cell_arrays(vtu, [name for name, _, _ in CELL_FIELDS])
+    problems = []
+    for name, field, floor in CELL_FIELDS:
+        if ours[name] is None:
+            problems.append(f"mesh.vtu has no cell array {name}")
+            continue
+        if field not in fields:
+            problems.append(f"checkMesh wrote no {field} field")
+            continue
+        a, b = np.asarray(ours[name], float), np.asarray(fields[field], float)
+        if len(b) == 1 and len(a) > 1:
+            b = np.full_like(a, b[0])
+        if a.shape != b.shape:
+            problems.append(f"{name}: {len(a)} cells in mesh.vtu, {len(b)} in checkMesh's {field}")
+            continue
+        printed = np.array([printed_tolerance(v, digits) for v in b])
+        tolerance = np.maximum(np.maximum(REL_TOL * np.abs(b), printed), floor)
+        off = np.abs(a - b) - tolerance
+        bad = int(np.count_nonzero(off > 0))
+        if bad:
+            i = int(np.argmax(off))
+            problems.append(
+                f"{name}: {bad} cells differ from checkMesh's {field}, worst cell {i}: archmesh {a[i]:.12g}, checkMesh {b[i]:.12g}"
+            )
+    return problems
 
 
 # A number as checkMesh prints it, ending at its exponent.
@@ -160,7 +258,7 @@ def main():
         print("SKIPPED: OpenFOAM tools not found (source OpenFOAM's etc/bashrc)")
         sys.exit(2)
     failures = []
-    ok, cells, log = check_mesh(out / "openfoam")
+    ok, cells, log, fields = check_mesh_with_fields(out / "openfoam")
     if not ok:
         failures.append("checkMesh on openfoam/ did not report Mesh OK:\n" + log[-2000:])
     if "Mesh has 2 solution (non-empty) directions (1 1 0)" not in log:
@@ -178,6 +276,13 @@ def main():
         )
     )
     failures += ["solver_checks: " + d for d in disagree]
+    per_cell = cell_field_problems(out / "mesh.vtu", fields, write_precision(out / "openfoam"))
+    print(
+        "solver checks cell by cell: mesh.vtu's {} against checkMesh's fields: {}".format(
+            ", ".join(name for name, _, _ in CELL_FIELDS), "equal" if not per_cell else "DIFFERENT"
+        )
+    )
+    failures += ["mesh.vtu: " + d for d in per_cell]
     with tempfile.TemporaryDirectory() as scratch:
         shutil.copytree(out / "openfoam" / "system", Path(scratch) / "system")
         code, conv = run(["fluentMeshToFoam", str(out / "mesh.msh"), "-case", scratch])

@@ -14,7 +14,8 @@ requires of every mesh:
   - VTK finds no inverted cell (scaled Jacobian > 0 by vtkMeshQuality),
   - report.json's `solver_checks` predicted checkMesh's figures
     (non-orthogonality, skewness, the faces over its limits; see
-    check_openfoam.py).
+    check_openfoam.py), and mesh.vtu's per-cell non-orthogonality and
+    skewness are checkMesh's own fields (-writeFields), cell for cell.
 
 A run whose starting grid cannot keep the drawing's topology (a street
 narrower than a starting cell is filled; archmesh warns and reports
@@ -82,10 +83,11 @@ def write_case(seed: int, cell: float, folder: Path) -> Path:
     return case
 
 
-def check_mesh_failures(case: Path) -> tuple[bool, list[str], str]:
-    """checkMesh's verdict (check_openfoam's), its failed-check lines ("***...") and its log."""
-    ok, _, text = check_openfoam.check_mesh(case)
-    return ok, check_openfoam.failed_lines(text), text
+def check_mesh_failures(case: Path) -> tuple[bool, list[str], str, dict]:
+    """checkMesh's verdict (check_openfoam's), its failed-check lines
+    ("***..."), its log and its per-cell fields (-writeFields)."""
+    ok, _, text, fields = check_openfoam.check_mesh_with_fields(case)
+    return ok, check_openfoam.failed_lines(text), text, fields
 
 
 def measure(mesh: Path) -> dict:
@@ -97,7 +99,8 @@ def measure(mesh: Path) -> dict:
     # is a defect to see.
     first = report["boundary_layer"]["first_height"]
     grid = pv.read(mesh / "mesh.vtu")
-    ok, failed, log = check_mesh_failures(mesh / "openfoam")
+    ok, failed, log, fields = check_mesh_failures(mesh / "openfoam")
+    digits = check_openfoam.write_precision(mesh / "openfoam")
     return {
         "topology_preserved": bool(report["stages"]["level"]["topology_preserved"]),
         "first_height_min_share": first["min"] / first["target"],
@@ -108,6 +111,8 @@ def measure(mesh: Path) -> dict:
         "failed": failed,
         # report.json's prediction of checkMesh's figures, against them.
         "solver_checks_disagree": check_openfoam.solver_check_problems(report, log, mesh / "openfoam"),
+        # mesh.vtu's figures cell by cell, against checkMesh's fields.
+        "cell_figures_disagree": check_openfoam.cell_field_problems(mesh / "mesh.vtu", fields, digits),
         "skewness_max": report.get("solver_checks", {}).get("openfoam", {}).get("skewness_max"),
     }
 
@@ -119,6 +124,8 @@ def mesh_problems(row: dict) -> list[str]:
         problems.append("checkMesh: " + ("; ".join(row["failed"]) or "no 'Mesh OK.'"))
     if row["solver_checks_disagree"]:
         problems.append("report.json's solver_checks against checkMesh: " + "; ".join(row["solver_checks_disagree"]))
+    if row["cell_figures_disagree"]:
+        problems.append("mesh.vtu's solver figures against checkMesh's fields: " + "; ".join(row["cell_figures_disagree"]))
     if row["min_scaled_jacobian"] <= 0.0:
         problems.append(f"VTK: inverted cell (min scaled Jacobian {row['min_scaled_jacobian']:.3f})")
     return problems

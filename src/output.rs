@@ -6,16 +6,15 @@
 use crate::mesh::QuadMesh;
 use crate::patches::Assignment;
 use crate::quality::{Metric, PerCell};
-use crate::solver_checks::{solver_checks, SolverChecks};
+use crate::solver_checks::{checks_and_cell_figures, CellFigures, SolverChecks};
 use crate::ArchmeshError;
 use archmesh_writers::{
-    fluent, foam, foam_case, vtk, BoundaryEdge, CellField, CellMesh, CellZone, FaceMesh, Mesh2d,
-    ModelError, Patch,
+    fluent, foam, foam_case, vtk, BoundaryEdge, CellField, CellZone, FaceMesh, Mesh2d, ModelError,
+    Patch,
 };
 use rayon::prelude::*;
 use std::io::Write;
 use std::path::{Path, PathBuf};
-use std::sync::OnceLock;
 
 /// Which files to write.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
@@ -162,27 +161,21 @@ impl Staged {
     /// into its own file, so the bytes do not depend on the thread count.
     /// The report lists them in the order given.
     ///
-    /// Each worker takes the first job in `run_order` (indices into `jobs`)
-    /// that can start when it is free, so with the largest files first the
-    /// last to finish is a small one; a fixed split of the list left one
-    /// thread writing two of the largest files while the other idled. One
-    /// worker runs the `first` step (the face list) before its first job;
-    /// the jobs that wait for it start only once it is done, unless nothing
-    /// else is left.
+    /// Each worker takes the next job in `run_order` (indices into `jobs`)
+    /// when it is free, so with the largest files first the last to finish
+    /// is a small one; a fixed split of the list left one thread writing
+    /// two of the largest files while the other idled.
     pub fn files_in_parallel(
         &mut self,
         jobs: Vec<WriteJob<'_>>,
         run_order: &[usize],
-        first: &FirstStep<'_>,
     ) -> Result<(), ArchmeshError> {
         use std::sync::Mutex;
         let n = jobs.len();
         let mut pending: Vec<Mutex<Option<(PathBuf, PathBuf, WriteFn<'_>)>>> =
             Vec::with_capacity(n);
-        let mut waits = Vec::with_capacity(n);
         for job in jobs {
             let tmp = self.prepare(&job.path)?;
-            waits.push(job.waits);
             pending.push(Mutex::new(Some((job.path, tmp, job.write))));
         }
         let order: Vec<usize> = run_order
@@ -191,26 +184,13 @@ impl Staged {
             .filter(|&i| i < n)
             .chain((0..n).filter(|i| !run_order.contains(i)))
             .collect();
-        let queue = Mutex::new(order);
-        // The first job that can start now, else the first left (which
-        // waits for the first step to finish).
-        let next = || -> Option<usize> {
-            let mut q = queue.lock().ok()?;
-            let ready = (first.done)();
-            let k = q
-                .iter()
-                .position(|&i| ready || !waits[i])
-                .or((!q.is_empty()).then_some(0))?;
-            Some(q.remove(k))
-        };
+        let queue = Mutex::new(order.into_iter());
+        let next = || -> Option<usize> { queue.lock().ok()?.next() };
         let results: Vec<Mutex<Option<Result<FileWrite, ArchmeshError>>>> =
             (0..n).map(|_| Mutex::new(None)).collect();
         let take = |i: usize| pending[i].lock().ok().and_then(|mut slot| slot.take());
         let workers = rayon::current_num_threads().min(n.max(1));
-        (0..workers).into_par_iter().for_each(|worker| {
-            if worker == 0 {
-                (first.run)();
-            }
+        (0..workers).into_par_iter().for_each(|_| {
             while let Some(i) = next() {
                 if let Some((path, tmp, write)) = take(i) {
                     let r = write_tmp(&path, &tmp, write);
@@ -299,20 +279,10 @@ impl Drop for Staged {
     }
 }
 
-/// A file to write: its final path, whether it waits for the
-/// [`FirstStep`], and the writer.
+/// A file to write: its final path and its writer.
 pub struct WriteJob<'a> {
     pub path: PathBuf,
-    pub waits: bool,
     pub write: WriteFn<'a>,
-}
-
-/// A step one worker of [`Staged::files_in_parallel`] runs before its first
-/// job (`run`), and whether it is done (`done`): the jobs that wait for it
-/// start once it is.
-pub struct FirstStep<'a> {
-    pub run: &'a (dyn Fn() + Sync),
-    pub done: &'a (dyn Fn() -> bool + Sync),
 }
 
 /// A writer of one file's bytes.
@@ -382,30 +352,50 @@ fn tmp_name(path: &Path) -> PathBuf {
     path.with_file_name(format!(".{name}.{}.tmp", std::process::id()))
 }
 
-/// Stages every mesh file the options ask for.
-///
-/// The model's cheap checks come first ([`Mesh2d::check`]); its face list
-/// ([`CellMesh::faces`], the edge checks) is built by one worker while the
-/// others start on the files that need no faces (the VTU's cells and the
-/// polyMesh points), and the writers of faces start once it is there. A
-/// face list that cannot be built is the run's error, and nothing is
-/// renamed into place. Once the files are staged, the solvers' checks are
-/// taken on the same face list (built for them if no file needed it).
+/// The model handed to the writers: its face list, checked, and what the
+/// solvers' own checks will say of it, as a whole and cell by cell.
+pub struct CheckedModel<'m> {
+    pub faces: FaceMesh<'m>,
+    pub checks: SolverChecks,
+    pub figures: CellFigures,
+}
+
+/// Checks the model ([`Mesh2d::check`], then the edges as its face list is
+/// built) and takes the solvers' checks on that face list, before any mesh
+/// file is written: `mesh.vtu` carries their figures cell by cell, and a
+/// mesh refused for them (`require_solver_checks`) has written nothing.
+pub fn check_model(model: &Mesh2d) -> Result<CheckedModel<'_>, ArchmeshError> {
+    let faces = model
+        .check()
+        .and_then(|cells| cells.faces())
+        .map_err(not_writable)?;
+    let (checks, figures) = checks_and_cell_figures(&faces);
+    Ok(CheckedModel {
+        faces,
+        checks,
+        figures,
+    })
+}
+
+fn not_writable(e: ModelError) -> ArchmeshError {
+    ArchmeshError::Model(format!("the mesh could not be handed to the writers: {e}"))
+}
+
+/// Stages every mesh file the options ask for, all at once
+/// ([`Staged::files_in_parallel`]), from the checked model.
 pub fn stage_mesh_files(
     staged: &mut Staged,
     dir: &Path,
-    model: &Mesh2d,
+    checked: &CheckedModel<'_>,
     opts: &OutputOptions,
     title: &str,
-) -> Result<CheckedFaces, ArchmeshError> {
-    let not_writable =
-        |e| ArchmeshError::Model(format!("the mesh could not be handed to the writers: {e}"));
-    let cells = model.check().map_err(not_writable)?;
+) -> Result<(), ArchmeshError> {
+    let faces = &checked.faces;
     // The case files are checked against the patches before anything is
     // written, so a bad [openfoam] value leaves no file behind.
     let foam_files: Vec<(String, String)> = match &opts.foam_case {
         Some(setup) => {
-            foam_case::case_files(&model.patches, setup).map_err(|e| ArchmeshError::Option {
+            foam_case::case_files(faces.patches(), setup).map_err(|e| ArchmeshError::Option {
                 key: "openfoam".into(),
                 why: e.to_string(),
             })?
@@ -415,10 +405,12 @@ pub fn stage_mesh_files(
             .map(|(n, t)| (n.to_string(), t))
             .collect(),
     };
-    let built: OnceLock<Result<FaceMesh<'_>, ModelError>> = OnceLock::new();
-    let cells = &cells;
-    let face_list = || built.get_or_init(|| cells.faces());
-    let jobs = mesh_file_jobs(dir, cells, &face_list, opts, title);
+    let figures: Vec<vtk::CellArray<'_>> = CellFigures::NAMES
+        .into_iter()
+        .zip(checked.figures.columns())
+        .map(|(name, values)| vtk::CellArray { name, values })
+        .collect();
+    let jobs = mesh_file_jobs(dir, faces, &figures, opts, title);
     // Largest first: the volume file, then the largest file of faces, the
     // other big ones, the rest.
     let rank = |path: &Path| match path.file_name().and_then(|n| n.to_str()) {
@@ -430,19 +422,7 @@ pub fn stage_mesh_files(
     };
     let mut run_order: Vec<usize> = (0..jobs.len()).collect();
     run_order.sort_by_key(|&i| rank(&jobs[i].path));
-    let first = FirstStep {
-        run: &|| {
-            face_list();
-        },
-        done: &|| built.get().is_some(),
-    };
-    let written = staged.files_in_parallel(jobs, &run_order, &first);
-    // A face job without faces failed for want of them: the model's error
-    // is the one to report.
-    if let Some(Err(e)) = built.get() {
-        return Err(not_writable(e.clone()));
-    }
-    written?;
+    staged.files_in_parallel(jobs, &run_order)?;
     if opts.foam {
         let case = dir.join("openfoam");
         for (name, text) in foam_files {
@@ -450,104 +430,72 @@ pub fn stage_mesh_files(
         }
         staged.file(&case.join("case.foam"), |_| Ok(()))?;
     }
-    let started = std::time::Instant::now();
-    let faces = face_list().as_ref().map_err(|e| not_writable(e.clone()))?;
-    Ok(CheckedFaces {
-        checks: solver_checks(faces),
-        started,
-    })
+    Ok(())
 }
 
-/// What [`stage_mesh_files`] found on the face list it wrote from.
-#[derive(Debug, Clone)]
-pub struct CheckedFaces {
-    pub checks: SolverChecks,
-    /// When the checks started (the files were staged by then).
-    pub started: std::time::Instant,
-}
-
-/// The face list, built once by whichever job asks first.
-type FaceList<'f, 'm> = dyn Fn() -> &'f Result<FaceMesh<'m>, ModelError> + Sync + 'f;
-
-/// A writer of one file's bytes from the face list.
-type FacesWriteFn<'a, 'm> =
-    Box<dyn FnOnce(&FaceMesh<'m>, &mut dyn Write) -> std::io::Result<()> + Send + 'a>;
-
-/// The writers of every file the options ask for, in report order; those
-/// of faces wait for `face_list`.
-fn mesh_file_jobs<'a, 'm: 'a>(
+/// The writers of every file the options ask for, in report order.
+/// `figures`: the solvers' checks cell by cell, for the VTK files.
+fn mesh_file_jobs<'a>(
     dir: &Path,
-    cells: &'a CellMesh<'m>,
-    face_list: &'a FaceList<'a, 'm>,
+    faces: &'a FaceMesh<'_>,
+    figures: &'a [vtk::CellArray<'a>],
     opts: &OutputOptions,
     title: &str,
 ) -> Vec<WriteJob<'a>> {
     let mut jobs: Vec<WriteJob<'a>> = Vec::new();
-    let with_faces = |path: PathBuf, write: FacesWriteFn<'a, 'm>| WriteJob {
-        path,
-        waits: true,
-        write: Box::new(move |w| match face_list() {
-            Ok(faces) => write(faces, w),
-            Err(_) => Err(std::io::Error::other("the face list could not be built")),
-        }),
-    };
-    let model = cells.mesh();
+    let mut job = |path: PathBuf, write: WriteFn<'a>| jobs.push(WriteJob { path, write });
     if opts.msh {
         let o = fluent::FluentOptions {
             encoding: fluent::FluentEncoding::Ascii,
             comment: title.into(),
         };
-        jobs.push(with_faces(
+        job(
             dir.join("mesh.msh"),
-            Box::new(move |f, w| fluent::write_fluent(f, &o, w)),
-        ));
+            Box::new(move |w| fluent::write_fluent(faces, &o, w)),
+        );
     }
     if opts.fluent_binary {
         let o = fluent::FluentOptions {
             encoding: fluent::FluentEncoding::Binary,
             comment: title.into(),
         };
-        jobs.push(with_faces(
+        job(
             dir.join("mesh_binary.msh"),
-            Box::new(move |f, w| fluent::write_fluent(f, &o, w)),
-        ));
+            Box::new(move |w| fluent::write_fluent(faces, &o, w)),
+        );
     }
     if opts.vtu {
-        jobs.push(WriteJob {
-            path: dir.join("mesh.vtu"),
-            waits: false,
-            write: Box::new(move |w| vtk::write_vtu(cells, w)),
-        });
-        jobs.push(with_faces(
+        job(
+            dir.join("mesh.vtu"),
+            Box::new(move |w| vtk::write_vtu_with(faces, figures, w)),
+        );
+        job(
             dir.join("boundary.vtu"),
-            Box::new(|f, w| vtk::write_boundary_vtu(f, w)),
-        ));
+            Box::new(move |w| vtk::write_boundary_vtu(faces, w)),
+        );
     }
     if opts.legacy_vtk {
-        jobs.push(WriteJob {
-            path: dir.join("mesh.vtk"),
-            waits: false,
-            write: Box::new(move |w| vtk::write_legacy_vtk(cells, w)),
-        });
+        job(
+            dir.join("mesh.vtk"),
+            Box::new(move |w| vtk::write_legacy_vtk_with(faces, figures, w)),
+        );
     }
     if opts.foam {
-        let dz = opts.extrusion.unwrap_or_else(|| default_extrusion(model));
+        let dz = opts
+            .extrusion
+            .unwrap_or_else(|| default_extrusion(faces.mesh()));
         let format = opts.foam_format;
         let poly = dir.join("openfoam/constant/polyMesh");
         for name in foam::POLYMESH_FILES {
             let path = poly.join(name);
-            jobs.push(if name == "points" {
-                WriteJob {
-                    path,
-                    waits: false,
-                    write: Box::new(move |w| foam::write_points_as(cells, dz, format, w)),
-                }
-            } else {
-                with_faces(
-                    path,
-                    Box::new(move |f, w| foam::write_polymesh_file_as(f, name, dz, format, w)),
-                )
-            });
+            job(
+                path,
+                if name == "points" {
+                    Box::new(move |w| foam::write_points_as(faces, dz, format, w))
+                } else {
+                    Box::new(move |w| foam::write_polymesh_file_as(faces, name, dz, format, w))
+                },
+            );
         }
     }
     jobs
@@ -643,10 +591,11 @@ mod tests {
             .expect("pool");
         pool.install(|| {
             let mut staged = Staged::new();
+            let checked = check_model(model)?;
             stage_mesh_files(
                 &mut staged,
                 dir,
-                model,
+                &checked,
                 &OutputOptions {
                     fluent_binary: true,
                     legacy_vtk: true,
@@ -658,8 +607,8 @@ mod tests {
         })
     }
 
-    /// The files written while the face list is built are the same bytes
-    /// on 1, 2 and 3 threads, and every file is there.
+    /// The files are the same bytes on 1, 2 and 3 threads, and every file
+    /// is there.
     #[test]
     fn the_files_do_not_depend_on_the_thread_count() {
         let model = grid();
@@ -742,8 +691,7 @@ mod tests {
     }
 
     /// A model whose face list cannot be built (a boundary edge left out)
-    /// is refused with the model's error, and no file is left, not even
-    /// those written while the faces were being built.
+    /// is refused with the model's error, and no file is written.
     #[test]
     fn a_face_list_that_fails_leaves_no_file() {
         let mut model = grid();
@@ -771,10 +719,12 @@ mod tests {
         let out = scratch.path().join("run");
         {
             let mut staged = Staged::new();
+            let model = grid();
+            let checked = check_model(&model).expect("checked");
             stage_mesh_files(
                 &mut staged,
                 &out,
-                &grid(),
+                &checked,
                 &OutputOptions::default(),
                 "grid",
             )

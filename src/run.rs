@@ -402,28 +402,28 @@ pub fn run_mesh(s: &RunSettings, progress: &mut dyn Progress) -> Result<RunOutco
     report.extension = extension;
 
     progress.release_freed_memory();
-    progress.stage("write");
-    let preview_writes = staged.written.len();
+    progress.stage("checks");
     let t = Instant::now();
-    let checked = stage_mesh_files(&mut staged, &s.out_dir, &model, &s.output, &s.title)?;
-    report
-        .timings
-        .push(StageTime::between("write", t, checked.started));
-    report
-        .timings
-        .push(StageTime::since("checks", checked.started));
+    let checked = crate::output::check_model(&model)?;
+    report.timings.push(StageTime::since("checks", t));
     if s.output.require_solver_checks {
         let failed = checked.checks.failures();
         if !failed.is_empty() {
-            // Returning drops `staged`: no file is renamed into place.
+            // Returning drops `staged`: the preview is not renamed into place.
             return Err(ArchmeshError::SolverChecks(format!(
                 "the mesh fails the solvers' own checks ({}); nothing was written. A finer cell_size or more refine_levels near that wall usually mends it; without require_solver_checks the mesh is written with warnings",
                 failed.join("; ")
             )));
         }
     }
-    report.warnings.extend(checked.checks.warnings());
-    report.solver_checks = Some(checked.checks);
+    progress.stage("write");
+    let preview_writes = staged.written.len();
+    let t = Instant::now();
+    stage_mesh_files(&mut staged, &s.out_dir, &checked, &s.output, &s.title)?;
+    report.timings.push(StageTime::since("write", t));
+    let crate::output::CheckedModel { checks, .. } = checked;
+    report.warnings.extend(checks.warnings());
+    report.solver_checks = Some(checks);
     // The mesh files', for their writers' throughput.
     report.writes = staged.written[preview_writes..].to_vec();
     let json = serde_json::to_vec_pretty(&report)

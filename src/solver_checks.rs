@@ -110,17 +110,68 @@ struct FaceFigures {
 /// order, so sums do not depend on how the runs fall to threads.
 const RUN: usize = 4096;
 
-/// The solvers' checks of `faces`. Every figure is the same whatever the
-/// thread count: maxima and minima are exact, and the sums are taken over
-/// fixed runs of faces and cells, added in order. Beside the face list it
-/// holds the cells' centres and qualities (24 bytes per cell, 32 while
-/// the qualities are read out of their atomics), no per-face array.
+/// The checks' figures cell by cell, in the writers' cell order (that of
+/// `mesh.vtu` and of the polyMesh), as `checkMesh -writeFields` gives the
+/// first two: what a user colours the mesh by to find the cells behind a
+/// warning.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CellFigures {
+    /// The largest non-orthogonality of the cell's internal faces, degrees
+    /// (0 for a cell with none: `checkMesh` counts a boundary face as
+    /// orthogonal).
+    pub non_orthogonality_deg: Vec<f64>,
+    /// The largest skewness of the cell's faces, internal and boundary.
+    pub skewness: Vec<f64>,
+    /// `checkMesh`'s aspect ratio of the cell.
+    pub aspect_ratio: Vec<f64>,
+    /// Fluent's orthogonal quality of the cell.
+    pub orthogonal_quality: Vec<f64>,
+}
+
+impl CellFigures {
+    /// The arrays' names in `mesh.vtu`, in the order of [`CellFigures::columns`].
+    pub const NAMES: [&'static str; 4] = [
+        "checkmesh_non_orthogonality",
+        "checkmesh_skewness",
+        "checkmesh_aspect_ratio",
+        "fluent_orthogonal_quality",
+    ];
+
+    /// The four arrays, in the order of [`CellFigures::NAMES`].
+    pub fn columns(&self) -> [&[f64]; 4] {
+        [
+            &self.non_orthogonality_deg,
+            &self.skewness,
+            &self.aspect_ratio,
+            &self.orthogonal_quality,
+        ]
+    }
+}
+
+/// The solvers' checks of `faces` (see [`checks_and_cell_figures`]).
 pub fn solver_checks(faces: &FaceMesh<'_>) -> SolverChecks {
+    checks_and_cell_figures(faces).0
+}
+
+/// The solvers' checks of `faces`, and their figures cell by cell. Every
+/// figure is the same whatever the thread count: maxima and minima are
+/// exact (the per-cell ones are atomic minima of order keys), and the
+/// sums are taken over fixed runs of faces and cells, added in order.
+/// Beside the face list it holds the cells' centres and five figures (56
+/// bytes per cell), no per-face array; it hands back 32 bytes per cell.
+pub fn checks_and_cell_figures(faces: &FaceMesh<'_>) -> (SolverChecks, CellFigures) {
     let point = |i: u32| DVec2::from(faces.point(i));
-    let (centres, aspect_ratio, high_aspect_ratio_cells) = centres_and_aspect_ratios(faces);
-    let quality: Vec<AtomicU64> = (0..centres.len())
-        .map(|_| AtomicU64::new(order_key(f64::INFINITY)))
-        .collect();
+    let (centres, aspect_ratios, aspect_ratio, high_aspect_ratio_cells) =
+        centres_and_aspect_ratios(faces);
+    let keys_at = |x: f64| -> Vec<AtomicU64> {
+        (0..centres.len())
+            .map(|_| AtomicU64::new(order_key(x)))
+            .collect()
+    };
+    // The least cosine of each cell: of Fluent's quality, and of its
+    // internal faces' orthogonality (a boundary face's is 1, as in
+    // checkMesh's field); and the largest skewness, kept negated.
+    let (quality, orthogonality, skew) = (keys_at(f64::INFINITY), keys_at(1.0), keys_at(-0.0));
     let partials: Vec<FacePartial> = faces
         .faces()
         .par_chunks(RUN)
@@ -130,9 +181,15 @@ pub fn solver_checks(faces: &FaceMesh<'_>) -> SolverChecks {
             for (i, f) in run.iter().enumerate() {
                 let ends = [point(f.nodes[0]), point(f.nodes[1])];
                 let fig = face_figures(f, ends, &centres);
-                lower(&quality[f.owner as usize], fig.owner_cosine);
-                if let Some(n) = f.neighbour_cell() {
-                    lower(&quality[n as usize], fig.neighbour_cosine);
+                let own = f.owner as usize;
+                lower(&quality[own], fig.owner_cosine);
+                lower(&skew[own], -fig.skewness);
+                if let (Some(n), Some(c)) = (f.neighbour_cell(), fig.orthogonality) {
+                    let n = n as usize;
+                    lower(&quality[n], fig.neighbour_cosine);
+                    lower(&skew[n], -fig.skewness);
+                    lower(&orthogonality[own], c);
+                    lower(&orthogonality[n], c);
                 }
                 partial.add(k * RUN + i, &fig);
             }
@@ -142,11 +199,16 @@ pub fn solver_checks(faces: &FaceMesh<'_>) -> SolverChecks {
     let total = partials
         .into_iter()
         .fold(FacePartial::default(), FacePartial::then);
-    let quality: Vec<f64> = quality
-        .into_iter()
-        .map(|q| from_order_key(q.into_inner()))
-        .collect();
-    SolverChecks {
+    // In the keys' own allocation (maps between types of one size collect
+    // in place), the arithmetic (an arc cosine a cell) in parallel.
+    let read = |keys: Vec<AtomicU64>, f: fn(f64) -> f64| -> Vec<f64> {
+        let mut bits: Vec<u64> = keys.into_iter().map(AtomicU64::into_inner).collect();
+        bits.par_iter_mut()
+            .for_each(|k| *k = f(from_order_key(*k)).to_bits());
+        bits.into_iter().map(f64::from_bits).collect()
+    };
+    let quality = read(quality, |q| q);
+    let checks = SolverChecks {
         openfoam: FoamChecks {
             aspect_ratio_max: if centres.is_empty() {
                 0.0
@@ -158,7 +220,18 @@ pub fn solver_checks(faces: &FaceMesh<'_>) -> SolverChecks {
             ..total.foam_checks()
         },
         fluent: fluent_checks(&quality, &centres),
-    }
+    };
+    drop(centres);
+    let figures = CellFigures {
+        // Not `min`, which would hide a NaN.
+        non_orthogonality_deg: read(orthogonality, |c| {
+            if c > 1.0 { 1.0 } else { c }.acos().to_degrees()
+        }),
+        skewness: read(skew, |s| -s),
+        aspect_ratio: aspect_ratios,
+        orthogonal_quality: quality,
+    };
+    (checks, figures)
 }
 
 /// The area centroid of a quad (counter-clockwise corners), its mean
@@ -340,24 +413,26 @@ fn aspect_ratio(p: [DVec2; 4]) -> f64 {
     sx.max(sy) / (sx.min(sy) + ROOT_VSMALL)
 }
 
-/// Each cell's area centroid, in one pass over the cells with their aspect
-/// ratios (both read the same four corners): the centres, the largest
-/// aspect ratio and the count above [`MAX_ASPECT_RATIO`].
-fn centres_and_aspect_ratios(faces: &FaceMesh<'_>) -> (Vec<DVec2>, Largest, usize) {
+/// Each cell's area centroid and aspect ratio, in one pass over the cells
+/// (both read the same four corners): the centres, the ratios, the
+/// largest ratio and the count above [`MAX_ASPECT_RATIO`].
+fn centres_and_aspect_ratios(faces: &FaceMesh<'_>) -> (Vec<DVec2>, Vec<f64>, Largest, usize) {
     let point = |i: u32| DVec2::from(faces.point(i));
     let mut centres = vec![DVec2::ZERO; faces.n_cells()];
+    let mut ratios = vec![0.0; faces.n_cells()];
     let runs: Vec<(Largest, usize)> = centres
         .par_chunks_mut(RUN)
+        .zip(ratios.par_chunks_mut(RUN))
         .enumerate()
-        .map(|(k, run)| {
+        .map(|(k, (centres, ratios))| {
             let (mut worst, mut high) = (Largest::default(), 0);
-            for (i, centre) in run.iter_mut().enumerate() {
+            for (i, (centre, ratio)) in centres.iter_mut().zip(ratios).enumerate() {
                 let c = k * RUN + i;
                 let p = faces.cell(c as u32).map(point);
                 *centre = area_centroid(p);
-                let ratio = aspect_ratio(p);
-                worst.offer(ratio, c, *centre);
-                high += usize::from(ratio > MAX_ASPECT_RATIO);
+                *ratio = aspect_ratio(p);
+                worst.offer(*ratio, c, *centre);
+                high += usize::from(*ratio > MAX_ASPECT_RATIO);
             }
             (worst, high)
         })
@@ -367,7 +442,7 @@ fn centres_and_aspect_ratios(faces: &FaceMesh<'_>) -> (Vec<DVec2>, Largest, usiz
         .fold((Largest::default(), 0), |(w, h), (w2, h2)| {
             (w.merge(w2), h + h2)
         });
-    (centres, worst, high)
+    (centres, ratios, worst, high)
 }
 
 fn fluent_checks(quality: &[f64], centres: &[DVec2]) -> FluentChecks {
@@ -472,9 +547,15 @@ fn from_order_key(key: u64) -> f64 {
     })
 }
 
-/// Lowers the cell's quality to `cosine` if that is lower.
-fn lower(cell: &AtomicU64, cosine: f64) {
-    cell.fetch_min(order_key(cosine), Relaxed);
+/// Lowers the cell's figure to `x` if that is lower. Looked at first: a
+/// minimum is a loop of compare-and-swaps, and most offers do not lower
+/// (each cell hears from each of its faces); the plain load makes those
+/// cost a read. The minimum is the same either way.
+fn lower(cell: &AtomicU64, x: f64) {
+    let key = order_key(x);
+    if key < cell.load(Relaxed) {
+        cell.fetch_min(key, Relaxed);
+    }
 }
 
 /// One check past a solver's limit: which solver, what (the count, the
@@ -667,6 +748,87 @@ mod tests {
             (0, 0, 0)
         );
         assert!(c.warnings().is_empty());
+        // Cell by cell: each cell's worst face is the shared one (30°) and
+        // its bottom or top face (tan θ), its corners as the mesh's.
+        let (_, cells) = checks_and_cell_figures(&model.validate().unwrap());
+        for k in 0..2 {
+            assert_relative_eq!(cells.non_orthogonality_deg[k], 30.0, epsilon = 1e-12);
+            assert_relative_eq!(cells.skewness[k], s, epsilon = 1e-12);
+            assert_relative_eq!(cells.aspect_ratio[k], 1.0 + s, epsilon = 1e-12);
+            assert_relative_eq!(
+                cells.orthogonal_quality[k],
+                30f64.to_radians().cos(),
+                epsilon = 1e-12
+            );
+        }
+    }
+
+    /// A cell with no internal face has no non-orthogonality (checkMesh
+    /// counts its boundary faces as orthogonal), and on a grid of squares
+    /// beside one leaning cell only the leaning cell and its neighbours
+    /// get an angle; each cell's figures are the largest of its own faces'.
+    #[test]
+    fn cell_figures_are_each_cells_worst_face() {
+        let square = mesh_of(
+            vec![[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]],
+            vec![[0, 1, 2, 3]],
+        );
+        let (c, cells) = checks_and_cell_figures(&square.validate().unwrap());
+        assert_eq!(cells.non_orthogonality_deg, vec![0.0]);
+        assert_eq!(cells.skewness, vec![0.0]);
+        assert_eq!(cells.orthogonal_quality, vec![1.0]);
+        assert_eq!(c.openfoam.skewness_max, 0.0);
+        // Three unit squares in a row, the right-hand top corner of the
+        // last moved up: only the faces of that cell lean.
+        let row = mesh_of(
+            vec![
+                [0.0, 0.0],
+                [1.0, 0.0],
+                [2.0, 0.0],
+                [3.0, 0.0],
+                [0.0, 1.0],
+                [1.0, 1.0],
+                [2.0, 1.0],
+                [3.0, 1.5],
+            ],
+            vec![[0, 1, 5, 4], [1, 2, 6, 5], [2, 3, 7, 6]],
+        );
+        let faces = row.validate().unwrap();
+        let (c, cells) = checks_and_cell_figures(&faces);
+        // Cells in the writers' order: find them by their centres.
+        let centre_x = |k: usize| {
+            let p = faces.cell(k as u32).map(|i| DVec2::from(faces.point(i)));
+            area_centroid(p).x
+        };
+        let by_x: Vec<usize> = {
+            let mut k: Vec<usize> = (0..3).collect();
+            k.sort_by(|&a, &b| centre_x(a).total_cmp(&centre_x(b)));
+            k
+        };
+        let [left, middle, right] = [by_x[0], by_x[1], by_x[2]];
+        assert_eq!(
+            cells.non_orthogonality_deg[left], 0.0,
+            "square beside squares"
+        );
+        assert!(cells.non_orthogonality_deg[middle] > 1.0);
+        assert_eq!(
+            cells.non_orthogonality_deg[middle], cells.non_orthogonality_deg[right],
+            "their shared face is the only leaning internal face"
+        );
+        assert_relative_eq!(
+            cells.non_orthogonality_deg[right],
+            c.openfoam.non_orthogonality_max_deg
+        );
+        let worst_skew = cells.skewness.iter().copied().fold(0.0, f64::max);
+        assert_eq!(worst_skew, c.openfoam.skewness_max);
+        let worst_quality = cells
+            .orthogonal_quality
+            .iter()
+            .copied()
+            .fold(f64::INFINITY, f64::min);
+        assert_eq!(worst_quality, c.fluent.orthogonal_quality_min);
+        let worst_ratio = cells.aspect_ratio.iter().copied().fold(0.0, f64::max);
+        assert_eq!(worst_ratio, c.openfoam.aspect_ratio_max);
     }
 
     /// A unit square beside a trapezoid over x ∈ [1, 2] rising from height
@@ -845,11 +1007,11 @@ mod tests {
                 .num_threads(threads)
                 .build()
                 .unwrap();
-            pool.install(|| solver_checks(&model.validate().unwrap()))
+            pool.install(|| checks_and_cell_figures(&model.validate().unwrap()))
         };
         let (one, two) = (on(1), on(2));
         assert_eq!(format!("{one:?}"), format!("{two:?}"));
-        assert!(one.openfoam.non_orthogonality_max_deg > 1.0);
+        assert!(one.0.openfoam.non_orthogonality_max_deg > 1.0);
     }
 
     trait Pairs {

@@ -1089,3 +1089,75 @@ fn the_solver_checks_gate_is_a_case_key() {
     assert!(err.contains("require_solver_checks"), "{err}");
     assert_eq!(err.trim_end().lines().count(), 1, "{err}");
 }
+
+/// `mesh.vtu` holds the solver checks cell by cell, and their extremes are
+/// report.json's figures: the largest non-orthogonality, skewness and
+/// aspect ratio, the smallest orthogonal quality (checkMesh's own fields
+/// are compared with them cell for cell in scripts/check_openfoam.py).
+#[test]
+fn mesh_vtu_holds_the_solver_checks_cell_by_cell() {
+    use vtkio::model::{Attribute, DataSet, Piece};
+    let tmp = scratch("solver-cells");
+    let d = tmp.path();
+    let case = box_case(d, "box.toml", "");
+    let out = d.join("out");
+    let (code, err) = mesh_case(&case, &out, &[]);
+    assert_eq!(code, 0, "{err}");
+    let vtk = vtkio::Vtk::import(out.join("mesh.vtu")).expect("mesh.vtu parses");
+    let DataSet::UnstructuredGrid { pieces, .. } = vtk.data else {
+        panic!("an unstructured grid")
+    };
+    let Some(Piece::Inline(piece)) = pieces.into_iter().next() else {
+        panic!("one inline piece")
+    };
+    let column = |name: &str| -> Vec<f64> {
+        piece
+            .data
+            .cell
+            .iter()
+            .find_map(|a| match a {
+                Attribute::DataArray(d) if d.name == name => d.data.clone().cast_into::<f64>(),
+                _ => None,
+            })
+            .unwrap_or_else(|| panic!("mesh.vtu has no {name}"))
+    };
+    let report = report_in(&out);
+    let checks = &report["solver_checks"];
+    let figure = |solver: &str, key: &str| checks[solver][key].as_f64().unwrap();
+    let largest = |v: Vec<f64>| v.into_iter().fold(f64::NEG_INFINITY, f64::max);
+    let cells = report["cells"].as_u64().unwrap() as usize;
+    for (name, extreme, want) in [
+        (
+            "checkmesh_non_orthogonality",
+            largest(column("checkmesh_non_orthogonality")),
+            figure("openfoam", "non_orthogonality_max_deg"),
+        ),
+        (
+            "checkmesh_skewness",
+            largest(column("checkmesh_skewness")),
+            figure("openfoam", "skewness_max"),
+        ),
+        (
+            "checkmesh_aspect_ratio",
+            largest(column("checkmesh_aspect_ratio")),
+            figure("openfoam", "aspect_ratio_max"),
+        ),
+        (
+            "fluent_orthogonal_quality",
+            -largest(
+                column("fluent_orthogonal_quality")
+                    .iter()
+                    .map(|q| -q)
+                    .collect(),
+            ),
+            figure("fluent", "orthogonal_quality_min"),
+        ),
+    ] {
+        assert_eq!(column(name).len(), cells, "{name}");
+        approx::assert_relative_eq!(extreme, want, max_relative = 1e-14);
+    }
+    assert!(
+        figure("openfoam", "non_orthogonality_max_deg") > 1.0,
+        "a mesh with leaning faces"
+    );
+}

@@ -37,9 +37,11 @@ fn freed_memory_is_released_once_right_before_the_files() {
         .filter(|&i| calls.0[i] == "release")
         .collect();
     assert_eq!(releases.len(), 1, "one release in {:?}", calls.0);
-    // The write stage is the last, right after the release, and the
-    // preview's came before it.
-    assert_eq!(releases[0] + 2, calls.0.len(), "{:?}", calls.0);
+    // The release comes right before the checks (which build the face
+    // list the files are written from), the write stage last, and the
+    // preview's came before them.
+    assert_eq!(releases[0] + 3, calls.0.len(), "{:?}", calls.0);
+    assert_eq!(calls.0[releases[0] + 1], "checks", "{:?}", calls.0);
     assert_eq!(calls.0.last(), Some(&"write"), "{:?}", calls.0);
     assert!(calls.0[..releases[0]].contains(&"preview"), "{:?}", calls.0);
     // The preview is staged early but committed with the rest; the

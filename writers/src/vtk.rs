@@ -6,7 +6,8 @@
 //! vtkio's parser and with VTK.
 //!
 //! Points are 3D with z = 0 (metres). `mesh` carries every `cell_fields`
-//! array as Float64 cell data plus an Int32 `zone` array; `boundary` carries
+//! array as Float64 cell data, then any [`CellArray`]s the caller adds
+//! (`write_vtu_with`), then an Int32 `zone` array; `boundary` carries
 //! an Int32 `patch` array (index into `Mesh2d::patches`). Cells are in
 //! [`FaceMesh`] writer numbering, like the other formats.
 
@@ -44,10 +45,13 @@ fn legacy_vertices(conn: &[u32], per_cell: usize) -> VertexNumbers {
     }
 }
 
-fn cell_data(mesh: &CellMesh<'_>) -> Attributes {
-    let mut cell = Vec::with_capacity(mesh.mesh().cell_fields.len() + 1);
+fn cell_data(mesh: &CellMesh<'_>, extra: &[CellArray<'_>]) -> Attributes {
+    let mut cell = Vec::with_capacity(mesh.mesh().cell_fields.len() + extra.len() + 1);
     for f in &mesh.mesh().cell_fields {
         cell.push(Attribute::scalars(f.name.as_str(), 1).with_data(mesh.in_cell_order(&f.values)));
+    }
+    for a in extra {
+        cell.push(Attribute::scalars(a.name, 1).with_data(a.values.to_vec()));
     }
     let zone: Vec<i32> = mesh
         .in_cell_order(&mesh.mesh().cell_zone)
@@ -61,7 +65,7 @@ fn cell_data(mesh: &CellMesh<'_>) -> Attributes {
     }
 }
 
-fn legacy_piece(mesh: &CellMesh<'_>) -> UnstructuredGridPiece {
+fn legacy_piece(mesh: &CellMesh<'_>, extra: &[CellArray<'_>]) -> UnstructuredGridPiece {
     // Point ids fit in u32: validate caps them below i32::MAX.
     let conn: Vec<u32> = (0..mesh.n_cells() as u32)
         .flat_map(|c| mesh.cell(c))
@@ -72,7 +76,7 @@ fn legacy_piece(mesh: &CellMesh<'_>) -> UnstructuredGridPiece {
             cell_verts: legacy_vertices(&conn, 4),
             types: vec![CellType::Quad; mesh.n_cells()],
         },
-        data: cell_data(mesh),
+        data: cell_data(mesh, extra),
     }
 }
 
@@ -80,10 +84,63 @@ fn to_io(e: vtkio::Error) -> io::Error {
     io::Error::other(format!("vtkio: {e}"))
 }
 
+/// A Float64 cell array written beside the model's `cell_fields`, its
+/// values in the written cell order (that of [`FaceMesh`] and of every
+/// format), not the model's: figures taken on the face list, such as a
+/// solver's checks, come numbered so.
+#[derive(Debug, Clone, Copy)]
+pub struct CellArray<'a> {
+    pub name: &'a str,
+    pub values: &'a [f64],
+}
+
+/// Refuses extra arrays of the wrong length or whose names the file
+/// already uses (two arrays of one name: readers keep one).
+fn check_extra(mesh: &CellMesh<'_>, extra: &[CellArray<'_>]) -> io::Result<()> {
+    let taken = |name: &str, upto: usize| {
+        name == ZONE_ARRAY
+            || mesh.mesh().cell_fields.iter().any(|f| f.name == name)
+            || extra[..upto].iter().any(|a| a.name == name)
+    };
+    for (i, a) in extra.iter().enumerate() {
+        if a.values.len() != mesh.n_cells() {
+            return Err(io::Error::new(
+                io::ErrorKind::InvalidInput,
+                format!(
+                    "cell array `{}` has {} values for {} cells",
+                    a.name,
+                    a.values.len(),
+                    mesh.n_cells()
+                ),
+            ));
+        }
+        if taken(a.name, i) {
+            return Err(io::Error::new(
+                io::ErrorKind::InvalidInput,
+                format!(
+                    "cell array `{}`: the file already has an array of that name",
+                    a.name
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
 /// Writes the quads as an XML UnstructuredGrid (`.vtu`, base64 binary,
 /// uncompressed, UInt64 headers). Streamed: each array is encoded as it is
 /// written, so memory does not grow with the file. Pass a buffered writer.
 pub fn write_vtu<W: Write>(mesh: &CellMesh<'_>, w: W) -> io::Result<()> {
+    write_vtu_with(mesh, &[], w)
+}
+
+/// [`write_vtu`] with `extra` cell arrays after the model's fields.
+pub fn write_vtu_with<W: Write>(
+    mesh: &CellMesh<'_>,
+    extra: &[CellArray<'_>],
+    w: W,
+) -> io::Result<()> {
+    check_extra(mesh, extra)?;
     let n = mesh.n_cells();
     let fields = &mesh.mesh().cell_fields;
     let mut x = XmlOut::begin(
@@ -100,6 +157,9 @@ pub fn write_vtu<W: Write>(mesh: &CellMesh<'_>, w: W) -> io::Result<()> {
             n,
             (0..n as u32).map(|c| f.values[mesh.original_cell(c) as usize]),
         )?;
+    }
+    for a in extra {
+        x.array("Float64", a.name, 1, n, a.values.iter().copied())?;
     }
     x.array(
         "Int32",
@@ -263,11 +323,21 @@ fn xml_escape(s: &str) -> String {
 /// format requires: VTK's legacy reader assumes it, and crashed on a
 /// little-endian file in testing). Pass a buffered writer for large meshes.
 pub fn write_legacy_vtk<W: Write>(mesh: &CellMesh<'_>, w: W) -> io::Result<()> {
+    write_legacy_vtk_with(mesh, &[], w)
+}
+
+/// [`write_legacy_vtk`] with `extra` cell arrays after the model's fields.
+pub fn write_legacy_vtk_with<W: Write>(
+    mesh: &CellMesh<'_>,
+    extra: &[CellArray<'_>],
+    w: W,
+) -> io::Result<()> {
+    check_extra(mesh, extra)?;
     Vtk {
         version: Version::new_legacy(4, 2),
         title: "archmesh".to_string(),
         byte_order: ByteOrder::BigEndian,
-        data: DataSet::inline(legacy_piece(mesh)),
+        data: DataSet::inline(legacy_piece(mesh, extra)),
         file_path: None,
     }
     .write_legacy(w)

@@ -71,3 +71,57 @@ fn vtu_and_legacy_parse_back() {
         }
     }
 }
+
+/// The values of the named cell array of a parsed piece, as f64.
+fn cell_array(p: &vtkio::model::UnstructuredGridPiece, name: &str) -> Vec<f64> {
+    p.data
+        .cell
+        .iter()
+        .find_map(|a| match a {
+            Attribute::DataArray(d) if d.name == name => d.data.clone().cast_into::<f64>(),
+            _ => None,
+        })
+        .unwrap_or_else(|| panic!("no cell array {name}"))
+}
+
+/// Extra arrays go in after the model's fields, value k on written cell
+/// k, in both VTK files; arrays of the wrong length or of a name the file
+/// already has are refused before a byte is written.
+#[test]
+fn extra_cell_arrays_are_written_in_cell_order() {
+    let m = common::jittered_grid();
+    let fm = m.validate().expect("valid");
+    assert!(fm.is_renumbered(), "written order differs from the model's");
+    let ramp: Vec<f64> = (0..fm.n_cells()).map(|k| k as f64 * 0.5).collect();
+    let extra = [vtk::CellArray {
+        name: "ramp",
+        values: &ramp,
+    }];
+    let mut xml = Vec::new();
+    vtk::write_vtu_with(&fm, &extra, &mut xml).expect("vtu");
+    let p = piece(Vtk::parse_xml(xml.as_slice()).expect("parse vtu"));
+    assert_eq!(names(&p), vec!["cell_id_half", "ramp", "zone"]);
+    assert_eq!(cell_array(&p, "ramp"), ramp);
+    let mut legacy = Vec::new();
+    vtk::write_legacy_vtk_with(&fm, &extra, &mut legacy).expect("vtk");
+    let p = piece(Vtk::parse_legacy_be(legacy.as_slice()).expect("parse legacy"));
+    assert_eq!(cell_array(&p, "ramp"), ramp);
+
+    let short = [vtk::CellArray {
+        name: "short",
+        values: &ramp[1..],
+    }];
+    let taken = [vtk::CellArray {
+        name: "zone",
+        values: &ramp,
+    }];
+    for bad in [&short[..], &taken[..]] {
+        let mut out = Vec::new();
+        let err = vtk::write_vtu_with(&fm, bad, &mut out).expect_err("refused");
+        assert_eq!(err.kind(), std::io::ErrorKind::InvalidInput);
+        assert!(err.to_string().contains(bad[0].name), "{err}");
+        assert!(out.is_empty(), "nothing written");
+        let err = vtk::write_legacy_vtk_with(&fm, bad, &mut out).expect_err("refused");
+        assert_eq!(err.kind(), std::io::ErrorKind::InvalidInput);
+    }
+}
