@@ -30,8 +30,13 @@ Checks:
  (c) Fluent's orthogonal quality (its manual: per cell, the smallest cosine
      between each face's outward normal and the vectors from the cell's
      centroid to the face's centroid and to the neighbour's centroid) is
-     recomputed with numpy, the neighbours found from the connectivity; its
-     min and avg must be report.json solver_checks.fluent's within tol_stats.
+     recomputed with numpy, the neighbours found from the connectivity; it
+     must be mesh.vtu's fluent_orthogonal_quality cell for cell (tol_cell),
+     and its min and avg report.json solver_checks.fluent's within tol_stats.
+ (d) checkMesh's aspect ratio of a 2D cell (the larger over the smaller of
+     the summed |dy| and |dx| round the quad) is recomputed with numpy; it
+     must be mesh.vtu's checkmesh_aspect_ratio cell for cell (tol_cell),
+     and its max report.json solver_checks.openfoam.aspect_ratio_max.
 
 Exit status 0 if everything agrees, 1 on a mismatch (each one is listed),
 2 on unusable input.
@@ -265,6 +270,27 @@ def main():
             if not rel_ok(got, want, args.tol_stats):
                 fail.add(f"solver_checks.fluent.orthogonal_quality_{s} = {got!r}, numpy gives {want!r}")
         print(f"(c) Fluent orthogonal quality min {oq.min():.6g} avg {oq.mean():.6g} (numpy)")
+        if "fluent_orthogonal_quality" in mesh.cell_data:
+            worst = compare_cells(
+                fail, "fluent_orthogonal_quality vs numpy", mesh.cell_data["fluent_orthogonal_quality"], oq, args.tol_cell
+            )
+            print(f"(c) fluent_orthogonal_quality per-cell worst diff {worst:.3e}")
+        else:
+            fail.add("mesh.vtu has no fluent_orthogonal_quality")
+
+    # (d) checkMesh's aspect ratio of each cell, from its corners.
+    p = quad_corners(mesh)
+    d = np.roll(p, -1, axis=1) - p
+    sx, sy = np.abs(d[:, :, 1]).sum(axis=1), np.abs(d[:, :, 0]).sum(axis=1)
+    ratio = np.maximum(sx, sy) / (np.minimum(sx, sy) + 1e-150)
+    foam = report.get("solver_checks", {}).get("openfoam")
+    if "checkmesh_aspect_ratio" not in mesh.cell_data or foam is None:
+        fail.add("mesh.vtu has no checkmesh_aspect_ratio, or report.json no solver_checks.openfoam")
+    else:
+        worst = compare_cells(fail, "checkmesh_aspect_ratio vs numpy", mesh.cell_data["checkmesh_aspect_ratio"], ratio, args.tol_cell)
+        if not rel_ok(float(foam["aspect_ratio_max"]), float(ratio.max()), args.tol_stats):
+            fail.add(f"solver_checks.openfoam.aspect_ratio_max = {foam['aspect_ratio_max']!r}, numpy gives {ratio.max()!r}")
+        print(f"(d) checkMesh aspect ratio max {ratio.max():.6g} (numpy); per-cell worst diff {worst:.3e}")
 
     if fail.items:
         print(f"FAILED: {len(fail.items)} mismatch(es)")
