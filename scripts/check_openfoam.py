@@ -92,9 +92,10 @@ def internal_field(text: str) -> list[float]:
 
 
 def vtu_cell_arrays(vtu, names):
-    """The named cell arrays of a .vtu file, read with VTK's own reader."""
-    import vtk
+    """The named cell arrays of a .vtu file, read with VTK's own reader
+    (None for a missing one)."""
     from vtk.util.numpy_support import vtk_to_numpy
+    import vtk
 
     reader = vtk.vtkXMLUnstructuredGridReader()
     reader.SetFileName(str(vtu))
@@ -111,9 +112,12 @@ def cell_field_problems(vtu, fields: dict, digits: int) -> list[str]:
     """Where mesh.vtu's per-cell solver figures differ from checkMesh's
     fields (each compared to REL_TOL, the printed digits, or the rounding
     floor of CELL_FIELDS), with the worst cell of each."""
-    import numpy as np
+    try:
+        import numpy as np
 
-    ours = vtu_cell_arrays(vtu, [name for name, _, _ in CELL_FIELDS])
+        ours = vtu_cell_arrays(vtu, [name for name, _, _ in CELL_FIELDS])
+    except ImportError as e:
+        return [f"the per-cell comparison needs numpy and VTK (scripts/requirements.txt): {e}"]
     problems = []
     for name, field, floor in CELL_FIELDS:
         if ours[name] is None:
@@ -130,9 +134,11 @@ def cell_field_problems(vtu, fields: dict, digits: int) -> list[str]:
             continue
         printed = np.array([printed_tolerance(v, digits) for v in b])
         tolerance = np.maximum(np.maximum(REL_TOL * np.abs(b), printed), floor)
-        off = np.abs(a - b) - tolerance
-        bad = int(np.count_nonzero(off > 0))
+        within = np.abs(a - b) <= tolerance
+        # A NaN on either side is never within.
+        bad = int(np.count_nonzero(~within))
         if bad:
+            off = np.where(within, -np.inf, np.nan_to_num(np.abs(a - b) - tolerance, nan=np.inf))
             i = int(np.argmax(off))
             problems.append(
                 f"{name}: {bad} cells differ from checkMesh's {field}, worst cell {i}: archmesh {a[i]:.12g}, checkMesh {b[i]:.12g}"

@@ -709,6 +709,22 @@ mod tests {
         }
     }
 
+    /// A writer that fails part way through the staging (the model has a
+    /// cell field of a name the VTU's solver figures use, which its writer
+    /// refuses) is the run's error, and no file is left: neither the files
+    /// already staged nor the temporary names.
+    #[test]
+    fn a_writer_that_fails_leaves_no_file() {
+        let mut model = grid();
+        model.cell_fields[0].name = CellFigures::NAMES[1].into();
+        for threads in [1, 2] {
+            let dir = tempfile::tempdir().expect("tempdir");
+            let err = stage_on(threads, &model, dir.path()).expect_err("refused");
+            assert!(err.to_string().contains(CellFigures::NAMES[1]), "{err}");
+            assert_eq!(every_file(dir.path()), Vec::new(), "{threads} thread(s)");
+        }
+    }
+
     /// A run dropped before its commit (a refused mesh) removes the
     /// directories it made, nested ones too: the output directory, and
     /// `openfoam/` with its `constant/polyMesh` and `system`, staged by

@@ -157,7 +157,7 @@ pub fn solver_checks(faces: &FaceMesh<'_>) -> SolverChecks {
 /// figure is the same whatever the thread count: maxima and minima are
 /// exact (the per-cell ones are atomic minima of order keys), and the
 /// sums are taken over fixed runs of faces and cells, added in order.
-/// Beside the face list it holds the cells' centres and five figures (56
+/// Beside the face list it holds the cells' centres and four figures (48
 /// bytes per cell), no per-face array; it hands back 32 bytes per cell.
 pub fn checks_and_cell_figures(faces: &FaceMesh<'_>) -> (SolverChecks, CellFigures) {
     let point = |i: u32| DVec2::from(faces.point(i));
@@ -170,8 +170,8 @@ pub fn checks_and_cell_figures(faces: &FaceMesh<'_>) -> (SolverChecks, CellFigur
     };
     // The least cosine of each cell: of Fluent's quality, and of its
     // internal faces' orthogonality (a boundary face's is 1, as in
-    // checkMesh's field); and the largest skewness, kept negated.
-    let (quality, orthogonality, skew) = (keys_at(f64::INFINITY), keys_at(1.0), keys_at(-0.0));
+    // checkMesh's field); and the largest skewness.
+    let (quality, orthogonality, skew) = (keys_at(f64::INFINITY), keys_at(1.0), keys_at(0.0));
     let partials: Vec<FacePartial> = faces
         .faces()
         .par_chunks(RUN)
@@ -183,11 +183,11 @@ pub fn checks_and_cell_figures(faces: &FaceMesh<'_>) -> (SolverChecks, CellFigur
                 let fig = face_figures(f, ends, &centres);
                 let own = f.owner as usize;
                 lower(&quality[own], fig.owner_cosine);
-                lower(&skew[own], -fig.skewness);
+                raise(&skew[own], fig.skewness);
                 if let (Some(n), Some(c)) = (f.neighbour_cell(), fig.orthogonality) {
                     let n = n as usize;
                     lower(&quality[n], fig.neighbour_cosine);
-                    lower(&skew[n], -fig.skewness);
+                    raise(&skew[n], fig.skewness);
                     lower(&orthogonality[own], c);
                     lower(&orthogonality[n], c);
                 }
@@ -227,7 +227,7 @@ pub fn checks_and_cell_figures(faces: &FaceMesh<'_>) -> (SolverChecks, CellFigur
         non_orthogonality_deg: read(orthogonality, |c| {
             if c > 1.0 { 1.0 } else { c }.acos().to_degrees()
         }),
-        skewness: read(skew, |s| -s),
+        skewness: read(skew, |s| s),
         aspect_ratio: aspect_ratios,
         orthogonal_quality: quality,
     };
@@ -547,14 +547,25 @@ fn from_order_key(key: u64) -> f64 {
     })
 }
 
-/// Lowers the cell's figure to `x` if that is lower. Looked at first: a
-/// minimum is a loop of compare-and-swaps, and most offers do not lower
-/// (each cell hears from each of its faces); the plain load makes those
-/// cost a read. The minimum is the same either way.
+/// Lowers the cell's figure to `x` if that is lower; a NaN lowers it to
+/// NaN for good (key 0, below every number's key and read back as a NaN),
+/// so that it shows, as [`Largest`] shows one. Looked at first: a minimum
+/// is a loop of compare-and-swaps, and most offers do not lower (each cell
+/// hears from each of its faces); the plain load makes those cost a read.
+/// The minimum is the same either way.
 fn lower(cell: &AtomicU64, x: f64) {
-    let key = order_key(x);
+    let key = if x.is_nan() { 0 } else { order_key(x) };
     if key < cell.load(Relaxed) {
         cell.fetch_min(key, Relaxed);
+    }
+}
+
+/// [`lower`]'s mirror: raises the cell's figure to `x` if that is higher,
+/// a NaN for good (the largest key, read back as a NaN).
+fn raise(cell: &AtomicU64, x: f64) {
+    let key = if x.is_nan() { u64::MAX } else { order_key(x) };
+    if key > cell.load(Relaxed) {
+        cell.fetch_max(key, Relaxed);
     }
 }
 
@@ -981,6 +992,40 @@ mod tests {
             .warnings()
             .iter()
             .any(|w| w.contains("checkMesh fails the mesh")));
+    }
+
+    /// Figures that overflow (corners about 1e155 apart: their products
+    /// pass 1e308) are NaN, and a NaN shows in the cells' figures as in the
+    /// whole mesh's, never hidden by a minimum or maximum.
+    #[test]
+    fn a_nan_figure_shows_cell_by_cell() {
+        let big = 1e155;
+        let points = [
+            [0.0, 0.0],
+            [1.0, 0.0],
+            [2.0, 0.0],
+            [0.0, 1.0],
+            [1.0, 1.0],
+            [2.0, 1.3],
+        ]
+        .map(|[x, y]| [x * big, y * big]);
+        let model = mesh_of(points.to_vec(), vec![[0, 1, 4, 3], [1, 2, 5, 4]]);
+        let (c, cells) = checks_and_cell_figures(&model.validate().unwrap());
+        assert!(c.openfoam.skewness_max.is_nan(), "{:?}", c.openfoam);
+        assert!(
+            cells.skewness.iter().any(|s| s.is_nan()),
+            "{:?}",
+            cells.skewness
+        );
+        let nan_in = |v: &[f64]| v.iter().any(|x| x.is_nan());
+        assert_eq!(
+            nan_in(&cells.orthogonal_quality),
+            c.fluent.orthogonal_quality_min.is_nan()
+        );
+        assert_eq!(
+            nan_in(&cells.non_orthogonality_deg),
+            c.openfoam.non_orthogonality_max_deg.is_nan()
+        );
     }
 
     /// Same figures, to the bit, on one thread and on two.

@@ -17,8 +17,8 @@ pub struct Face {
     pub owner: u32,
     /// Neighbour cell for an internal face, `None` on the boundary. It is
     /// always `> owner`, so never 0: the non-zero type lets the option take
-    /// 4 bytes, and a face 16 (the face list is the write stage's largest
-    /// list, two faces per cell).
+    /// 4 bytes, and a face 16 (the face list is the largest list of the
+    /// checks and the writes, two faces per cell).
     pub neighbour: Option<NonZeroU32>,
 }
 

@@ -8,7 +8,9 @@
 //! also run in its two steps, [`Mesh2d::check`] then [`CellMesh::faces`]:
 //! the writers that need no faces ([`vtk::write_vtu`],
 //! [`vtk::write_legacy_vtk`], [`foam::write_points_as`]) take the
-//! [`CellMesh`] of the first, so they can run while the faces are built.
+//! [`CellMesh`] of the first, so a caller may run them while it builds the
+//! faces (archmesh builds the faces first: its VTU carries figures taken
+//! on them, through [`vtk::write_vtu_with`]).
 //!
 //! Writers take any `impl Write` and buffer internally (64 KiB chunks), so an
 //! unbuffered `File` is fine; a `BufWriter` is harmless. They never touch the

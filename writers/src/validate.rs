@@ -64,7 +64,7 @@ impl Mesh2d {
 impl<'m> CellMesh<'m> {
     /// The edge checks and the face list: with [`Mesh2d::check`], the
     /// whole of [`Mesh2d::validate`]. The cell numbering is copied (it is
-    /// empty unless the cells were renumbered), so writers can read this
+    /// empty unless the cells were renumbered), so writers may read this
     /// mesh while its faces are built.
     pub fn faces(&self) -> Result<FaceMesh<'m>, ModelError> {
         let link = match_edges(self.mesh)?;

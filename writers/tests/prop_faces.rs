@@ -105,7 +105,14 @@ fn face_list_structure(
         end = r.end;
         let faces = fm.patch_faces(p);
         prop_assert!(faces.iter().all(|f| f.neighbour.is_none()));
-        prop_assert!(faces.windows(2).all(|w| w[0].owner <= w[1].owner));
+        // By owner, then by the owner's local edge.
+        let local = |f: &archmesh_writers::Face| {
+            let v = fm.cell(f.owner);
+            (0..4).position(|k| [v[k], v[(k + 1) % 4]] == f.nodes)
+        };
+        prop_assert!(faces
+            .windows(2)
+            .all(|w| (w[0].owner, local(&w[0])) < (w[1].owner, local(&w[1]))));
         let want = m.boundary.iter().filter(|e| e.patch as usize == p).count();
         prop_assert_eq!(faces.len(), want);
     }
@@ -160,9 +167,12 @@ fn a_large_grid_gives_one_face_list_on_any_thread_count() {
     let last = bad.boundary.len() - 1;
     bad.boundary.remove(last);
     bad.boundary.remove(0);
-    let err = |threads| on(threads, &bad).expect_err("refused").to_string();
-    let first = err(1);
+    let err = |threads, m: &Mesh2d| on(threads, m).expect_err("refused").to_string();
+    let mut only_first = m.clone();
+    only_first.boundary.remove(0);
+    let first = err(1, &only_first);
     assert!(first.contains("boundary"), "{first}");
-    assert_eq!(err(2), first);
-    assert_eq!(err(3), first);
+    for threads in [1, 2, 3] {
+        assert_eq!(err(threads, &bad), first, "{threads} thread(s)");
+    }
 }
