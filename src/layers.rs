@@ -15,7 +15,7 @@ use crate::pillow::{
 };
 use crate::quality::{paper_stats, skew_within, PaperStats, PerCell};
 use crate::room::{make_room, WallSegment};
-use crate::smooth::{min_corner_sine, move_quality, relax, SmoothOptions};
+use crate::smooth::{min_corner_sine, move_quality, relax_free, SmoothOptions};
 use crate::topology::Topology;
 use crate::ArchmeshError;
 use glam::DVec2;
@@ -285,7 +285,7 @@ fn insert(
                     }
                 });
         }
-        smoother_looks += relax(&mut layered, topo_l, None, &frozen, &smooth).looks;
+        smoother_looks += relax_free(&mut layered, topo_l, &frozen, &smooth).looks;
         let squeeze = wall_points_to_compress(
             &layered,
             mesh.quads.len(),

@@ -251,14 +251,17 @@ impl From<RelaxStats> for SmoothResult {
 pub(crate) fn pinned(mesh: &QuadMesh, ring: &BoundaryRing, feature_deg: f64) -> Vec<bool> {
     (0..mesh.points.len() as u32)
         .into_par_iter()
-        .map(|v| {
-            let t = mesh.tags[v as usize];
-            if t.is_fixed_corner() {
-                return true;
-            }
-            ring.is_boundary(v) && t.wall && crate::topology::turn_deg(mesh, ring, v) > feature_deg
-        })
+        .map(|v| is_pinned(mesh, ring, feature_deg, v))
         .collect()
+}
+
+/// Whether v must not move (see [`pinned`]).
+fn is_pinned(mesh: &QuadMesh, ring: &BoundaryRing, feature_deg: f64, v: u32) -> bool {
+    let t = mesh.tags[v as usize];
+    if t.is_fixed_corner() {
+        return true;
+    }
+    ring.is_boundary(v) && t.wall && crate::topology::turn_deg(mesh, ring, v) > feature_deg
 }
 
 /// A projection may lower the local worst scaled Jacobian only while it
@@ -816,6 +819,34 @@ pub fn relax(
     relax_kept(mesh, topo, field, frozen, None, opts)
 }
 
+/// [`relax`] of a mesh most of whose points are `frozen`: the same moves,
+/// to the bit, with the points that can move, their classes and the hill
+/// climb's quads found from the free points' neighbourhood rather than by
+/// passes over the whole mesh. The layers relax bands and spots of a mesh
+/// of millions of quads, up to six times: the whole-mesh passes took 180
+/// ms an insertion on an 8.2M-quad skyline however few points were free.
+/// `poor_quads_left` counts only the poor quads with a free point, and
+/// `sharp_corners` only the pinned points among the free active ones.
+pub fn relax_free(
+    mesh: &mut QuadMesh,
+    topo: &Topology,
+    frozen: &[bool],
+    opts: &SmoothOptions,
+) -> RelaxStats {
+    let active = free_active_points(mesh, &topo.around, frozen);
+    // Only the active points' pins are read (the moving points are among
+    // them); a pass over every point cost 10 ms an insertion at 8.2M quads.
+    let marks: Vec<bool> = active
+        .par_iter()
+        .map(|&v| is_pinned(mesh, &topo.ring, opts.feature_angle_deg, v))
+        .collect();
+    let mut pin = vec![false; mesh.points.len()];
+    for (&v, mark) in active.iter().zip(marks) {
+        pin[v as usize] = mark;
+    }
+    relax_among(mesh, topo, None, frozen, None, (active, pin), opts)
+}
+
 /// [`relax`], with the hill climb kept above `floor`'s heights.
 fn relax_kept(
     mesh: &mut QuadMesh,
@@ -825,13 +856,28 @@ fn relax_kept(
     floor: Option<&HeightFloor>,
     opts: &SmoothOptions,
 ) -> RelaxStats {
+    let active = active_points(mesh, &topo.around);
+    let pin = pinned(mesh, &topo.ring, opts.feature_angle_deg);
+    relax_among(mesh, topo, field, frozen, floor, (active, pin), opts)
+}
+
+/// [`relax_kept`] over the `active` points (ascending): those of
+/// [`active_points`], or as many of them as can move; with `pin`, the
+/// [`pinned`] marks of (at least) those points.
+fn relax_among(
+    mesh: &mut QuadMesh,
+    topo: &Topology,
+    field: Option<&Field>,
+    frozen: &[bool],
+    floor: Option<&HeightFloor>,
+    (active, pin): (Vec<u32>, Vec<bool>),
+    opts: &SmoothOptions,
+) -> RelaxStats {
     let (ring, around) = (&topo.ring, &topo.around);
-    let pin = pinned(mesh, ring, opts.feature_angle_deg);
     let mut stats = RelaxStats {
         sharp_corners: pin.par_iter().filter(|p| **p).count(),
         ..Default::default()
     };
-    let active = active_points(mesh, around);
     // Every other quad is square and none of its points moves: the poor
     // quads are found among these.
     let near = quads_around(mesh, around, &active);
@@ -1291,17 +1337,50 @@ fn quads_around(mesh: &QuadMesh, around: &PointQuads, points: &[u32]) -> Vec<u32
 fn active_points(mesh: &QuadMesh, around: &PointQuads) -> Vec<u32> {
     let distorted: Vec<usize> = (0..mesh.quads.len())
         .into_par_iter()
-        .filter(|&q| min_corner_sine(mesh.corners(q)) < 0.99 || aspect(mesh.corners(q)) > 1.05)
+        .filter(|&q| is_distorted(mesh, q))
         .collect();
-    // Collected as whole quads, then flattened: an indexed collect writes
-    // in place, where a flat map's is a chain of pieces appended.
-    let seeds: Vec<[u32; 4]> = distorted.par_iter().map(|&q| mesh.quads[q]).collect();
-    let seeds = seeds.into_flattened();
-    let on = crate::topology::points_within_rings(mesh, around, &seeds, 2);
+    let on = within_two_rings_of(mesh, around, &distorted);
     (0..on.len() as u32)
         .into_par_iter()
         .filter(|&v| on[v as usize])
         .collect()
+}
+
+/// The points of [`active_points`] that are not `frozen`, ascending, found
+/// without measuring every quad: a point is active when a distorted quad
+/// has a corner within two rings of it, and such a quad lies around the
+/// free points' two-ring neighbourhood, so only those quads are measured.
+fn free_active_points(mesh: &QuadMesh, around: &PointQuads, frozen: &[bool]) -> Vec<u32> {
+    let free: Vec<u32> = (0..mesh.points.len() as u32)
+        .into_par_iter()
+        .filter(|&v| !frozen[v as usize])
+        .collect();
+    let reach = crate::topology::points_within_rings(mesh, around, &free, 2);
+    let reach: Vec<u32> = (0..reach.len() as u32)
+        .into_par_iter()
+        .filter(|&v| reach[v as usize])
+        .collect();
+    let distorted: Vec<usize> = quads_around(mesh, around, &reach)
+        .into_par_iter()
+        .map(|q| q as usize)
+        .filter(|&q| is_distorted(mesh, q))
+        .collect();
+    let on = within_two_rings_of(mesh, around, &distorted);
+    free.into_par_iter().filter(|&v| on[v as usize]).collect()
+}
+
+/// A quad that is not a square (to the smoother's tolerance).
+fn is_distorted(mesh: &QuadMesh, q: usize) -> bool {
+    min_corner_sine(mesh.corners(q)) < 0.99 || aspect(mesh.corners(q)) > 1.05
+}
+
+/// Marks the points within two rings of the corners of the `distorted` quads.
+fn within_two_rings_of(mesh: &QuadMesh, around: &PointQuads, distorted: &[usize]) -> Vec<bool> {
+    // Collected as whole quads, then flattened: an indexed collect writes
+    // in place, where a flat map's is a chain of pieces appended.
+    let seeds: Vec<[u32; 4]> = distorted.par_iter().map(|&q| mesh.quads[q]).collect();
+    let seeds = seeds.into_flattened();
+    crate::topology::points_within_rings(mesh, around, &seeds, 2)
 }
 
 fn aspect(p: [DVec2; 4]) -> f64 {

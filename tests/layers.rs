@@ -782,3 +782,60 @@ proptest! {
         }
     }
 }
+
+/// `relax_free` finds the points that can move from the free points'
+/// neighbourhood, `relax` by passes over the whole mesh: on a layered blob
+/// whose points are frozen but for a few patches of jittered core points,
+/// the two move every point to the same bits, with the same looks and moves.
+#[test]
+fn relaxing_the_free_points_alone_moves_them_as_the_whole_mesh_pass_does() {
+    use archmesh::smooth::{relax, relax_free, SmoothOptions};
+    use archmesh::topology::{points_within_rings, Topology};
+    let l = layered_blob(
+        blob_field(&[
+            (174.923, 215.957, 39.342, 59.372, 1.9879),
+            (227.892, 205.790, 59.195, 16.149, 0.1625),
+        ]),
+        0.6,
+        0,
+        5,
+    );
+    let mut mesh = l.mesh;
+    let topo = Topology::new(&mesh);
+    // Patches around every 97th point, two rings wide, jittered a tenth
+    // of a cell: work for the smoother in a mesh otherwise frozen.
+    let seeds: Vec<u32> = (0..mesh.points.len() as u32).step_by(97).collect();
+    let free = points_within_rings(&mesh, &topo.around, &seeds, 2);
+    let frozen: Vec<bool> = free
+        .iter()
+        .enumerate()
+        .map(|(v, &f)| !f || topo.ring.is_boundary(v as u32))
+        .collect();
+    for (v, p) in mesh.points.iter_mut().enumerate() {
+        if !frozen[v] {
+            let k = v as f64;
+            *p += glam::DVec2::new((k * 0.37).sin(), (k * 0.73).cos()) * 0.01;
+        }
+    }
+    let opts = SmoothOptions {
+        iterations: 6,
+        converged_step: 0.003,
+        ..Default::default()
+    };
+    let (mut whole, mut part) = (mesh.clone(), mesh);
+    let a = relax(&mut whole, &topo, None, &frozen, &opts);
+    let b = relax_free(&mut part, &topo, &frozen, &opts);
+    assert!(a.moves_accepted > 100, "{a:?}");
+    assert_eq!(
+        (a.looks, a.moves_accepted, a.moves_rejected),
+        (b.looks, b.moves_accepted, b.moves_rejected)
+    );
+    let bits = |m: &archmesh::mesh::QuadMesh| -> Vec<[u64; 2]> {
+        m.points
+            .iter()
+            .map(|p| [p.x.to_bits(), p.y.to_bits()])
+            .collect()
+    };
+    assert!(bits(&whole) == bits(&part), "the same points, to the bit");
+    whole.sanity_check().expect("valid");
+}
