@@ -233,7 +233,26 @@ fn insert(
         let mut out = pillow(mesh, &topo.ring, &heights, &scale, &offsets);
         // The layered mesh is the pillow's, moved out rather than copied.
         let mut layered = std::mem::take(&mut out.mesh);
-        make_room_for_stack(&mut layered, mesh, topo, &offsets, heights.len());
+        let rings = heights.len() + RELAX_AGAIN_RINGS;
+        // A later insertion with the connectivity of the last (its maps
+        // kept) relaxes near the compressed wall points only and keeps the
+        // last positions elsewhere, so only the points near them need room
+        // made (each point's move reads only the walls): the rest would be
+        // overwritten (on an 8.2M-quad skyline that was 100 ms an attempt).
+        let near_known = match (&previous, &topo_l) {
+            (Some((_, squeezed)), Some((n, maps))) if *n == layered.points.len() => Some(
+                crate::topology::points_within_rings(&layered, &maps.around, squeezed, rings),
+            ),
+            _ => None,
+        };
+        make_room_for_stack(
+            &mut layered,
+            mesh,
+            topo,
+            &offsets,
+            heights.len(),
+            near_known.as_deref(),
+        );
         if topo_l
             .as_ref()
             .is_some_and(|(n, _)| *n != layered.points.len())
@@ -267,8 +286,9 @@ fn insert(
                 (disturbed.as_slice(), None)
             }
         };
-        let rings = heights.len() + RELAX_AGAIN_RINGS;
-        let near = crate::topology::points_within_rings(&layered, &topo_l.around, seeds, rings);
+        let near = near_known.unwrap_or_else(|| {
+            crate::topology::points_within_rings(&layered, &topo_l.around, seeds, rings)
+        });
         let far = |v: usize| !near[v];
         frozen[..old_points]
             .par_iter_mut()
@@ -481,13 +501,15 @@ fn refuse_unfit(
 
 /// Moves the core points near the walls out of the stack's way (see
 /// `room`): every wall edge carries its two stack vectors; free core points
-/// move, frame points slide along their side, frame corners stay.
+/// move, frame points slide along their side, frame corners stay; with
+/// `only`, only the points it marks.
 fn make_room_for_stack(
     layered: &mut QuadMesh,
     core: &QuadMesh,
     topo: &Topology,
     offsets: &WallOffsets,
     layers: usize,
+    only: Option<&[bool]>,
 ) {
     let old = core.points.len();
     // Pillow numbers the duplicates per wall point in point order.
@@ -511,7 +533,11 @@ fn make_room_for_stack(
         })
         .collect();
     let movable = |v: usize| {
-        v < old && !offsets.is_wall(v) && !core.tags[v].wall && core.tags[v].frame.count_ones() <= 1
+        v < old
+            && !offsets.is_wall(v)
+            && !core.tags[v].wall
+            && core.tags[v].frame.count_ones() <= 1
+            && only.is_none_or(|o| o[v])
     };
     // Points of the new stacks never move, so the core's tags say it all.
     let slide = |v: usize| match core.tags[v].frame {
