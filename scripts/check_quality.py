@@ -5,7 +5,9 @@ Usage:
     python scripts/check_quality.py mesh.vtu report.json [--tol-cell 1e-6] [--tol-stats 1e-6]
 
 mesh.vtu must hold the 2D mesh as VTK_QUAD cells (points in the z = 0 plane,
-preferably Float64) with these cell-data arrays written by archmesh:
+preferably Float64) with these cell-data arrays written by archmesh (in
+single precision: tol_cell, 1e-6 by default, is far above a single's
+rounding, 6e-8):
 
     aspect_ratio, skew_angle, scaled_jacobian, condition_number     (paper metrics)
     verdict_max_edge_ratio, verdict_skew,

@@ -103,7 +103,9 @@ pub fn to_model(
     }
 }
 
-/// The metrics as cell fields: their columns, handed over as they are.
+/// The metrics as cell fields, in single precision (see [`CellField`]):
+/// each column is converted and dropped before the next, so the model
+/// never holds two copies of more than one.
 fn metric_fields(per_cell: PerCell) -> Vec<CellField> {
     per_cell
         .into_columns()
@@ -111,9 +113,14 @@ fn metric_fields(per_cell: PerCell) -> Vec<CellField> {
         .zip(Metric::ALL)
         .map(|(values, m)| CellField {
             name: m.array_name().into(),
-            values,
+            values: single(values),
         })
         .collect()
+}
+
+/// `values` in single precision.
+pub fn single(values: Vec<f64>) -> Vec<f32> {
+    values.par_iter().map(|&x| x as f32).collect()
 }
 
 /// One staged file's size and the time its writer took (the bench's
@@ -549,7 +556,7 @@ mod tests {
             cell_zone: vec![0; cells.len()],
             cell_fields: vec![CellField {
                 name: "quality".into(),
-                values: (0..cells.len()).map(|c| c as f64).collect(),
+                values: (0..cells.len()).map(|c| c as f32).collect(),
             }],
             cells,
             zones: vec![CellZone {
@@ -642,7 +649,7 @@ mod tests {
     }
 
     /// One cell field per metric, named as `mesh.vtu` names it, holding
-    /// that metric's column.
+    /// that metric's column in single precision.
     #[test]
     fn metric_fields_are_one_column_per_metric() {
         // Rectangles i × 1 (aspect ratio 1 / i), each quad's metrics
@@ -657,11 +664,12 @@ mod tests {
         assert_eq!(fields.len(), Metric::ALL.len());
         for (f, m) in fields.iter().zip(Metric::ALL) {
             assert_eq!(f.name, m.array_name());
-            let want: Vec<f64> = (1..=5).map(|i| m.of(&rectangle(i))).collect();
+            // Each value rounded once, to the nearest single.
+            let want: Vec<f32> = (1..=5).map(|i| m.of(&rectangle(i)) as f32).collect();
             assert!(f.values == want, "{}", f.name);
         }
         assert_eq!(fields[0].name, "aspect_ratio");
-        approx::assert_relative_eq!(fields[0].values[2], 1.0 / 3.0, max_relative = 1e-15);
+        approx::assert_relative_eq!(fields[0].values[2], 1.0 / 3.0, max_relative = 1e-7);
     }
 
     /// A rename that fails part way through the commit (the second file's

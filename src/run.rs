@@ -346,17 +346,17 @@ pub fn run_mesh(s: &RunSettings, progress: &mut dyn Progress) -> Result<RunOutco
         // Cells added by the extension follow the drawn ones: layer 0, no y+.
         // Sized exactly: a resize past the length doubles the capacity.
         let n = l.mesh.quads.len();
-        let mut layer: Vec<f64> = Vec::with_capacity(n);
-        layer.extend(l.layer.iter().map(|&k| k as f64));
+        let mut layer: Vec<f32> = Vec::with_capacity(n);
+        layer.extend(l.layer.iter().map(|&k| k as f32));
         layer.resize(n, 0.0);
         extra.push(CellField {
             name: "layer".into(),
             values: layer,
         });
         if s.yplus.is_some() {
-            let mut values = yplus_cells;
+            let mut values = crate::output::single(yplus_cells);
             values.reserve_exact(n.saturating_sub(values.len()));
-            values.resize(n, f64::NAN);
+            values.resize(n, f32::NAN);
             extra.push(CellField {
                 name: "yplus".into(),
                 values,

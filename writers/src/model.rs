@@ -37,11 +37,15 @@ pub struct BoundaryEdge {
     pub patch: u32,
 }
 
-/// A named per-cell scalar field (written as VTK cell data).
+/// A named per-cell scalar field (written as VTK cell data, Float32).
+/// Single precision: these are figures to look at (seven digits), and the
+/// model holds them through the writing, where ten of them at eight bytes
+/// were 80 of the run's peak bytes per cell. Figures that must keep every
+/// digit go to the VTK writers as `vtk::CellArray`s (Float64).
 #[derive(Debug, Clone, PartialEq)]
 pub struct CellField {
     pub name: String,
-    pub values: Vec<f64>,
+    pub values: Vec<f32>,
 }
 
 /// What the mesher hands over. Coordinates in metres.

@@ -6,8 +6,8 @@
 //! vtkio's parser and with VTK.
 //!
 //! Points are 3D with z = 0 (metres). `mesh` carries every `cell_fields`
-//! array as Float64 cell data, then any [`CellArray`]s the caller adds
-//! (`write_vtu_with`), then an Int32 `zone` array; `boundary` carries
+//! array as Float32 cell data, then any [`CellArray`]s the caller adds
+//! (`write_vtu_with`, Float64), then an Int32 `zone` array; `boundary` carries
 //! an Int32 `patch` array (index into `Mesh2d::patches`). Cells are in
 //! [`FaceMesh`] writer numbering, like the other formats.
 
@@ -151,7 +151,7 @@ pub fn write_vtu_with<W: Write>(
     )?;
     for f in fields {
         x.array(
-            "Float64",
+            "Float32",
             &f.name,
             1,
             n,
@@ -214,7 +214,7 @@ macro_rules! le_bytes {
         }
     )*};
 }
-le_bytes!(f64, i32, u64, u8);
+le_bytes!(f64, f32, i32, u64, u8);
 
 /// The XML skeleton of one UnstructuredGrid piece, with its arrays streamed.
 struct XmlOut<W: Write> {

@@ -175,7 +175,7 @@ pub fn jittered_grid() -> Mesh2d {
             name: "upstream".into(),
         },
     ];
-    let values = (0..m.cells.len()).map(|c| c as f64 * 0.5).collect();
+    let values = (0..m.cells.len()).map(|c| c as f32 * 0.5).collect();
     m.cell_fields = vec![CellField {
         name: "cell_id_half".into(),
         values,
