@@ -507,29 +507,21 @@ fn build_faces(fm: &mut FaceMesh<'_>, link: &[u32]) {
         .zip(runs)
         .for_each(|((internal, mut per_patch), cells_of_run)| {
             let (mut next, mut fill) = (0, vec![0usize; n_patches]);
-            let mut owner_first = 0;
-            let mut owner = u32::MAX;
-            for_each_side(cells, link, cells_of_run, |face, side| {
-                if face.owner != owner {
-                    // At most four faces per owner: a tiny stable sort by
-                    // neighbour once its faces are all in.
-                    internal[owner_first..next].sort_by_key(|f| f.neighbour);
-                    owner = face.owner;
-                    owner_first = next;
+            for_each_side(cells, link, cells_of_run, |face, side| match side {
+                Side::Internal => {
+                    internal[next] = face;
+                    next += 1;
                 }
-                match side {
-                    Side::Internal => {
-                        internal[next] = face;
-                        next += 1;
-                    }
-                    Side::Boundary(patch) => {
-                        per_patch[patch][fill[patch]] = face;
-                        fill[patch] += 1;
-                    }
-                    Side::Behind => {}
+                Side::Boundary(patch) => {
+                    per_patch[patch][fill[patch]] = face;
+                    fill[patch] += 1;
                 }
+                Side::Behind => {}
             });
-            internal[owner_first..next].sort_by_key(|f| f.neighbour);
+            // The owners come in order, each with at most four faces: a
+            // stable sort of the run by (owner, neighbour) orders each
+            // owner's faces by neighbour and moves nothing else.
+            internal.sort_by_key(|f| (f.owner, f.neighbour));
         });
     debug_assert_eq!(patch_starts[n_patches], n_int + n_bnd);
     fm.n_internal = n_int;
