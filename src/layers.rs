@@ -10,13 +10,13 @@
 
 use crate::mesh::QuadMesh;
 use crate::pillow::{
-    pillow, wall_offsets_with, with_corner_blocks, with_fan_tips, with_leaning_neighbours,
-    WallOffsets,
+    pillow, restack, wall_offsets_with, with_corner_blocks, with_fan_tips, with_leaning_neighbours,
+    Pillowed, WallOffsets,
 };
 use crate::quality::{paper_stats, skew_within, PaperStats, PerCell};
 use crate::room::{make_room, WallSegment};
 use crate::smooth::{min_corner_sine, move_quality, relax_free, SmoothOptions};
-use crate::topology::Topology;
+use crate::topology::{points_within_rings, points_within_rings_listed, Topology};
 use crate::ArchmeshError;
 use glam::DVec2;
 use rayon::prelude::*;
@@ -95,6 +95,12 @@ pub struct LayerResult {
     /// Points the smoother looked at while the core relaxed behind the
     /// layers, over every insertion attempt (see `RelaxStats::looks`).
     pub smoother_looks: usize,
+    /// Insertion attempts (each after the first compresses the stacks the
+    /// last left poor).
+    pub attempts: usize,
+    /// The later attempts that moved the last attempt's stacks in place,
+    /// its connectivity kept, rather than pillowing the core anew.
+    pub restacked_attempts: usize,
 }
 
 /// Checks the options (errors name the key).
@@ -182,19 +188,37 @@ pub fn add_layers_with(
     // are those of the moved points.
     let tips = crate::spike::slide_to_tips(mesh, &topo, first, opts.frame_walls);
     let mesh = tips.moved.as_ref().unwrap_or(mesh);
-    insert(mesh, &topo, &tips, first, opts, CORE_CONVERGED_STEP)
-        .or_else(|_| insert(mesh, &topo, &tips, first, opts, 0.0))
+    let reuse = Reuse::Restack;
+    insert(
+        mesh,
+        &topo,
+        &tips,
+        first,
+        opts,
+        (CORE_CONVERGED_STEP, reuse),
+    )
+    .or_else(|_| insert(mesh, &topo, &tips, first, opts, (0.0, reuse)))
+}
+
+/// How a later insertion attempt gets its mesh: the last one restacked in
+/// place where its connectivity allows (the run's way), or a new pillow
+/// each time (the plain way, which the tests hold the first to).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Reuse {
+    Restack,
+    #[cfg_attr(not(test), allow(dead_code))]
+    Repillow,
 }
 
 /// One insertion into `mesh` (the core with `tips`' points moved), the core
-/// relaxing with `converged_step`.
+/// relaxing with `converged_step`, later attempts made the `reuse` way.
 fn insert(
     mesh: &QuadMesh,
     topo: &Topology,
     tips: &crate::spike::Tips,
     first: f64,
     opts: &LayerOptions,
-    converged_step: f64,
+    (converged_step, reuse): (f64, Reuse),
 ) -> Result<Layered, ArchmeshError> {
     let heights = layer_heights(first, opts.growth, opts.layers);
     let total = heights.last().copied().unwrap_or(0.0);
@@ -222,111 +246,69 @@ fn insert(
     // so only the core near them is relaxed again; the rest keeps the
     // previous attempt's relaxed positions (same topology, same indices).
     let mut attempt = 0;
-    let mut previous: Option<(Vec<DVec2>, Vec<u32>)> = None;
-    // The layered mesh's maps and its point count: scales only shrink, so
-    // corner blocks only appear, and an unchanged count is an unchanged
-    // connectivity.
-    let mut topo_l: Option<(usize, Topology)> = None;
     let mut smoother_looks = 0;
-    let (out, layered, unresolved) = loop {
+    let rings = heights.len() + RELAX_AGAIN_RINGS;
+    let mut last: Option<Attempt> = None;
+    let mut restacked = 0;
+    let (out, topo_l, unresolved) = loop {
         attempt += 1;
-        let mut out = pillow(mesh, &topo.ring, &heights, &scale, &offsets);
-        // The layered mesh is the pillow's, moved out rather than copied.
-        let mut layered = std::mem::take(&mut out.mesh);
-        let rings = heights.len() + RELAX_AGAIN_RINGS;
-        // A later insertion with the connectivity of the last (its maps
-        // kept) relaxes near the compressed wall points only and keeps the
-        // last positions elsewhere, so only the points near them need room
-        // made (each point's move reads only the walls): the rest would be
-        // overwritten (on an 8.2M-quad skyline that was 100 ms an attempt).
-        let near_known = match (&previous, &topo_l) {
-            (Some((_, squeezed)), Some((n, maps))) if *n == layered.points.len() => Some(
-                crate::topology::points_within_rings(&layered, &maps.around, squeezed, rings),
-            ),
-            _ => None,
-        };
-        make_room_for_stack(
-            &mut layered,
-            mesh,
-            topo,
-            &offsets,
-            heights.len(),
-            near_known.as_deref(),
-        );
-        if topo_l
-            .as_ref()
-            .is_some_and(|(n, _)| *n != layered.points.len())
-        {
-            topo_l = None;
-        }
-        let (_, topo_l) =
-            topo_l.get_or_insert_with(|| (layered.points.len(), Topology::new(&layered)));
-        let topo_l = &*topo_l;
-        let mut frozen: Vec<bool> = (0..layered.points.len())
-            .into_par_iter()
-            .map(|v| v >= old_points || offsets.is_wall(v))
-            .collect();
-        // Only the core near the stacks relaxes: the rest was smoothed by
-        // the stage before. The first insertion relaxes near every wall
-        // point and every point the room-making moved, a later one near
-        // the compressed wall points, keeping the previous attempt's
-        // positions elsewhere.
-        let disturbed: Vec<u32>;
-        let (seeds, relaxed) = match &previous {
-            Some((relaxed, squeezed)) => (squeezed.as_slice(), Some(relaxed)),
+        let (mut out, topo_l, near, changed) = match last.take() {
             None => {
-                // The wall points and every core point make_room moved
-                // (a stack as high as a few cells pushes points beyond the
+                let mut out = pillow(mesh, &topo.ring, &heights, &scale, &offsets);
+                make_room_for_stack(&mut out.mesh, mesh, topo, &offsets, heights.len(), None);
+                let maps = Topology::new(&out.mesh);
+                // The wall points and every core point make_room moved (a
+                // stack as high as a few cells pushes points beyond the
                 // rings of the walls).
-                disturbed = (0..old_points)
+                let disturbed: Vec<u32> = (0..old_points)
                     .into_par_iter()
-                    .filter(|&v| offsets.is_wall(v) || layered.points[v] != mesh.points[v])
+                    .filter(|&v| offsets.is_wall(v) || out.mesh.points[v] != mesh.points[v])
                     .map(|v| v as u32)
                     .collect();
-                (disturbed.as_slice(), None)
+                let near = points_within_rings(&out.mesh, &maps.around, &disturbed, rings);
+                (out, maps, near, None)
+            }
+            Some(last) => again_near(mesh, topo, (&offsets, &heights, &scale), last, reuse),
+        };
+        restacked += changed.is_some() as usize;
+        let layered = &mut out.mesh;
+        // Only the core near the stacks relaxes: the rest was smoothed by
+        // the stage before, or keeps the last attempt's positions.
+        let frozen: Vec<bool> = (0..layered.points.len())
+            .into_par_iter()
+            .map(|v| v >= old_points || offsets.is_wall(v) || !near[v])
+            .collect();
+        smoother_looks += relax_free(layered, &topo_l, &frozen, &smooth).looks;
+        let poor = match changed {
+            None => poor_quads(
+                &out,
+                mesh.quads.len(),
+                (0..out.mesh.quads.len() as u32).into_par_iter(),
+            ),
+            Some((unchanged, changed)) => {
+                let mut poor = poor_quads(&out, mesh.quads.len(), changed.par_iter().copied());
+                poor.extend(unchanged);
+                poor
             }
         };
-        let near = near_known.unwrap_or_else(|| {
-            crate::topology::points_within_rings(&layered, &topo_l.around, seeds, rings)
-        });
-        let far = |v: usize| !near[v];
-        frozen[..old_points]
-            .par_iter_mut()
-            .enumerate()
-            .for_each(|(v, f)| *f |= far(v));
-        if let Some(relaxed) = relaxed {
-            layered.points[..old_points]
-                .par_iter_mut()
-                .zip(&relaxed[..old_points])
-                .enumerate()
-                .for_each(|(v, (p, r))| {
-                    if far(v) {
-                        *p = *r;
-                    }
-                });
-        }
-        smoother_looks += relax_free(&mut layered, topo_l, &frozen, &smooth).looks;
-        let squeeze = wall_points_to_compress(
-            &layered,
-            mesh.quads.len(),
-            &out.wall_edge,
-            &out.owner,
-            old_points,
-        );
+        let squeeze = wall_points_of(&poor);
         if squeeze.is_empty() || attempt == MAX_ATTEMPTS {
-            break (out, layered, squeeze.len());
+            break (out, topo_l, squeeze.len());
         }
         for &v in &squeeze {
             scale[v as usize] *= 0.6;
         }
-        previous = Some((layered.points, squeeze));
+        last = Some(Attempt {
+            out,
+            maps: topo_l,
+            squeezed: squeeze,
+            poor,
+        });
     };
+    let layered = out.mesh;
     let squeezed = scale.iter().filter(|&&s| s < 1.0).count();
     // The last insertion's map of the layered quads (relaxing moves points only).
-    let checked = match &topo_l {
-        Some((_, t)) => layered.sanity_check_with(t),
-        None => layered.sanity_check(),
-    };
+    let checked = layered.sanity_check_with(&topo_l);
     if let Err(defect) = checked {
         return Err(ArchmeshError::Geometry(format!(
             "the boundary layer ({} layers, {total:.3e} m thick) leaves an invalid cell ({defect}); use fewer layers, a smaller growth or a thinner first layer, or fewer refine_levels so the wall cells are larger",
@@ -352,50 +334,144 @@ fn insert(
         fan_tips: tips.fans.len(),
         paper: Vec::new(),
         smoother_looks,
+        attempts: attempt,
+        restacked_attempts: restacked,
     };
     Ok(Layered {
         mesh: layered,
         layer: out.layer,
         first_layer,
         result,
-        maps: topo_l.map(|(_, t)| t),
+        maps: Some(topo_l),
     })
 }
 
-/// The wall points whose stacks are compressed after an insertion: those
-/// of core quads that stay poor behind the layers (judged with edge ratios
-/// too, so a core quad squeezed flat counts) and those of layer quads with
-/// a poor corner (layer quads are thin by design, so only their angles
-/// count). Each point once, ascending, so the compression per attempt is
-/// one factor whatever the number of quads around it.
-fn wall_points_to_compress(
-    layered: &QuadMesh,
+/// An insertion attempt's mesh, its maps (connectivity only), the wall
+/// points it compressed and its poor quads (see [`poor_quads`]).
+struct Attempt {
+    out: Pillowed,
+    maps: Topology,
+    squeezed: Vec<u32>,
+    poor: Vec<(u32, u32)>,
+}
+
+/// The last attempt's poor quads that no change since has touched, and
+/// the quads it may have changed, ascending.
+type Changes = (Vec<(u32, u32)>, Vec<u32>);
+
+/// A later attempt's mesh, before relaxing, with its maps and the points
+/// that relax: the core within the rings of the compressed wall points,
+/// the only stacks that changed. The rest of the core keeps the last
+/// attempt's relaxed positions. The last mesh is restacked in place when
+/// its corner blocks stay (its connectivity and maps with them), and the
+/// room is made again from the core's positions at the near points alone
+/// (each point's move reads only the walls); then the quads that can have
+/// changed are those at the near points and at the compressed stacks, and
+/// the last attempt's poor quads elsewhere stay poor. Otherwise a new
+/// pillow, whose far core points take the last relaxed positions, and
+/// every quad is judged again.
+fn again_near(
+    mesh: &QuadMesh,
+    topo: &Topology,
+    (offsets, heights, scale): (&WallOffsets, &[f64], &[f64]),
+    last: Attempt,
+    reuse: Reuse,
+) -> (Pillowed, Topology, Vec<bool>, Option<Changes>) {
+    let Attempt {
+        mut out,
+        maps,
+        squeezed,
+        poor,
+    } = last;
+    let old_points = mesh.points.len();
+    let rings = heights.len() + RELAX_AGAIN_RINGS;
+    if reuse == Reuse::Restack && restack(&mut out, mesh, &topo.ring, heights, scale, offsets) {
+        let (near, listed) = points_within_rings_listed(&out.mesh, &maps.around, &squeezed, rings);
+        let core_near = &listed[..listed.partition_point(|&v| (v as usize) < old_points)];
+        for &v in core_near {
+            out.mesh.points[v as usize] = mesh.points[v as usize];
+        }
+        let room = Some(core_near);
+        make_room_for_stack(&mut out.mesh, mesh, topo, offsets, heights.len(), room);
+        let changed = quads_at(&maps, &listed);
+        let unchanged = poor
+            .into_iter()
+            .filter(|(q, _)| changed.binary_search(q).is_err())
+            .collect();
+        return (out, maps, near, Some((unchanged, changed)));
+    }
+    let relaxed = out.mesh.points;
+    let mut out = pillow(mesh, &topo.ring, heights, scale, offsets);
+    make_room_for_stack(&mut out.mesh, mesh, topo, offsets, heights.len(), None);
+    let maps = Topology::new(&out.mesh);
+    let near = points_within_rings(&out.mesh, &maps.around, &squeezed, rings);
+    out.mesh.points[..old_points]
+        .par_iter_mut()
+        .zip(&relaxed[..old_points])
+        .zip(&near[..old_points])
+        .for_each(|((p, &r), &n)| {
+            if !n {
+                *p = r;
+            }
+        });
+    (out, maps, near, None)
+}
+
+/// The quads at the `points`, each once, ascending. After a restack, the
+/// points within the rings of the compressed wall points are all that
+/// moved: the core points there were made room for and relax again, and
+/// the compressed stacks and blocks lie within as many rings of their wall
+/// point as there are layers.
+fn quads_at(maps: &Topology, points: &[u32]) -> Vec<u32> {
+    let mut quads: Vec<u32> = points
+        .par_iter()
+        .flat_map_iter(|&v| maps.around.of(v).iter().copied())
+        .collect();
+    quads.par_sort_unstable();
+    quads.dedup();
+    quads
+}
+
+/// The poor quads among `quads`, each with the wall points whose stacks it
+/// compresses (in quad order; a quad with several points once per point):
+/// core quads that stay poor behind the layers (judged with edge ratios
+/// too, so a core quad squeezed flat counts), at the wall points of their
+/// stack corners, and layer quads with a poor corner (layer quads are thin
+/// by design, so only their angles count), at their wall edge's ends.
+/// Each quad's answer reads its corners alone.
+fn poor_quads(
+    out: &Pillowed,
     core_quads: usize,
-    wall_edge: &[[u32; 2]],
-    owner: &[u32],
-    old_points: usize,
-) -> Vec<u32> {
-    let mut out: Vec<u32> = (0..layered.quads.len())
-        .into_par_iter()
+    quads: impl ParallelIterator<Item = u32>,
+) -> Vec<(u32, u32)> {
+    let Pillowed {
+        mesh: layered,
+        wall_edge,
+        owner,
+        ..
+    } = out;
+    let old_points = layered.points.len() - owner.len();
+    quads
         .flat_map_iter(|q| {
-            let p = layered.corners(q);
-            let points: Vec<u32> = if q < core_quads {
+            let (p, q_) = (layered.corners(q as usize), q as usize);
+            let points: Vec<(u32, u32)> = if q_ < core_quads {
                 if move_quality(p) >= POOR_CELL {
                     return Vec::new();
                 }
-                layered.quads[q]
+                layered.quads[q_]
                     .iter()
                     .filter_map(|&w| (w as usize).checked_sub(old_points))
                     .filter_map(|k| owner.get(k).copied())
+                    .map(|w| (q, w))
                     .collect()
             } else if min_corner_sine(p) < POOR_CELL {
                 // The ends of a wall edge beside a corner block are the
                 // block's points on the wall: their stacks are the corner's.
-                wall_edge[q - core_quads]
+                wall_edge[q_ - core_quads]
                     .iter()
                     .map(|&w| match (w as usize).checked_sub(old_points) {
-                        Some(k) => owner[k],
-                        None => w,
+                        Some(k) => (q, owner[k]),
+                        None => (q, w),
                     })
                     .collect()
             } else {
@@ -403,7 +479,13 @@ fn wall_points_to_compress(
             };
             points
         })
-        .collect();
+        .collect()
+}
+
+/// The wall points of `poor`, each once, ascending, so the compression per
+/// attempt is one factor whatever the number of quads around a point.
+fn wall_points_of(poor: &[(u32, u32)]) -> Vec<u32> {
+    let mut out: Vec<u32> = poor.par_iter().map(|&(_, w)| w).collect();
     out.par_sort_unstable();
     out.dedup();
     out
@@ -502,42 +584,38 @@ fn refuse_unfit(
 /// Moves the core points near the walls out of the stack's way (see
 /// `room`): every wall edge carries its two stack vectors; free core points
 /// move, frame points slide along their side, frame corners stay; with
-/// `only`, only the points it marks.
+/// `only`, only the points it lists.
 fn make_room_for_stack(
     layered: &mut QuadMesh,
     core: &QuadMesh,
     topo: &Topology,
     offsets: &WallOffsets,
     layers: usize,
-    only: Option<&[bool]>,
+    only: Option<&[u32]>,
 ) {
     let old = core.points.len();
     // Pillow numbers the duplicates per wall point in point order.
-    let mut outer = vec![u32::MAX; old];
-    let mut next = old;
-    for (v, _) in offsets.iter() {
-        outer[v] = (next + layers - 1) as u32;
-        next += layers;
-    }
-    let stack = |v: u32| layered.points[outer[v as usize] as usize] - core.points[v as usize];
+    let outer = |v: u32| {
+        offsets
+            .rank(v as usize)
+            .map(|k| old + k * layers + layers - 1)
+    };
+    let stack = |v: u32, o: usize| layered.points[o] - core.points[v as usize];
     let walls: Vec<WallSegment> = topo
         .ring
         .edges()
         .filter(|&[a, b]| offsets.is_layer_edge(&core.tags, a, b))
-        .filter(|&[a, b]| outer[a as usize] != u32::MAX && outer[b as usize] != u32::MAX)
-        .map(|[a, b]| WallSegment {
-            a: core.points[a as usize],
-            b: core.points[b as usize],
-            stack_a: stack(a),
-            stack_b: stack(b),
+        .filter_map(|[a, b]| {
+            Some(WallSegment {
+                a: core.points[a as usize],
+                b: core.points[b as usize],
+                stack_a: stack(a, outer(a)?),
+                stack_b: stack(b, outer(b)?),
+            })
         })
         .collect();
     let movable = |v: usize| {
-        v < old
-            && !offsets.is_wall(v)
-            && !core.tags[v].wall
-            && core.tags[v].frame.count_ones() <= 1
-            && only.is_none_or(|o| o[v])
+        v < old && !offsets.is_wall(v) && !core.tags[v].wall && core.tags[v].frame.count_ones() <= 1
     };
     // Points of the new stacks never move, so the core's tags say it all.
     let slide = |v: usize| match core.tags[v].frame {
@@ -545,7 +623,7 @@ fn make_room_for_stack(
         1 | 2 => Some(DVec2::Y),
         _ => Some(DVec2::X),
     };
-    make_room(layered, movable, slide, &walls);
+    make_room(layered, movable, slide, (&walls, only));
 }
 
 /// Per wall point, the height its stack may take and still count as
@@ -701,4 +779,128 @@ pub fn layer_report(
         fan_tips: l.result.fan_tips,
     };
     (report, yplus_cells)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::field::Field;
+    use crate::pipeline::{mesh_field, CoreOptions};
+
+    /// An ellipse's centre, half axes (pixels) and turn (radians).
+    type Ellipse = (f64, f64, f64, f64, f64);
+
+    /// Overlapping ellipses on a 400 × 500 px drawing of 0.1 m pixels
+    /// (centre, half axes and turn in pixels and radians), each pixel's
+    /// value from 4 × 4 samples.
+    fn blob(ellipses: &[Ellipse]) -> Field {
+        let (w, h) = (400usize, 500usize);
+        let solid = |x: f64, y: f64| {
+            let (col, row) = (x.floor(), (h - 1) as f64 - y.floor());
+            ellipses.iter().any(|&(cx, cy, a, b, t)| {
+                let (dx, dy) = (col - cx, row - cy);
+                let u = dx * t.cos() + dy * t.sin();
+                let v = -dx * t.sin() + dy * t.cos();
+                (u / a).powi(2) + (v / b).powi(2) <= 1.0
+            })
+        };
+        let mut values = Vec::with_capacity(w * h);
+        for j in 0..h {
+            for i in 0..w {
+                let cover: u32 = (0..16)
+                    .map(|s| {
+                        let x = i as f64 + ((s % 4) as f64 + 0.5) / 4.0;
+                        let y = j as f64 + ((s / 4) as f64 + 0.5) / 4.0;
+                        solid(x, y) as u32
+                    })
+                    .sum();
+                values.push((255.0 * (1.0 - cover as f64 / 16.0) - 128.0) as f32);
+            }
+        }
+        Field::from_values(w, h, values, 0.1)
+    }
+
+    /// The layers of `field`'s core on `cell` m starting cells refined
+    /// `levels` times: 5 layers from 0.04 m, growth 1.2, later attempts
+    /// made the `reuse` way.
+    fn inserted(field: Field, cell: f64, levels: u32, reuse: Reuse) -> Layered {
+        let core_opts = CoreOptions {
+            level: crate::level::LevelOptions {
+                cell_size: Some(cell),
+                ..Default::default()
+            },
+            refine: crate::refine::RefineOptions {
+                levels,
+                ..Default::default()
+            },
+            ..Default::default()
+        };
+        let (core, _, _) = mesh_field(field, &core_opts, &mut ()).expect("core");
+        let opts = LayerOptions {
+            first_height: Some(0.04),
+            layers: 5,
+            growth: 1.2,
+            ..Default::default()
+        };
+        let topo = Topology::new(&core);
+        let tips = crate::spike::slide_to_tips(&core, &topo, 0.04, opts.frame_walls);
+        let core = tips.moved.as_ref().unwrap_or(&core);
+        let step = (CORE_CONVERGED_STEP, reuse);
+        insert(core, &topo, &tips, 0.04, &opts, step).expect("layers fit")
+    }
+
+    /// A later attempt on the last one's restacked mesh, judging only the
+    /// quads that can have changed, gives the mesh of a new pillow judged
+    /// whole, to the bit: on blobs whose stacks are compressed more than
+    /// once, beside corner blocks too.
+    #[test]
+    fn restacked_attempts_give_the_mesh_of_new_pillows() {
+        let blobs: [&[Ellipse]; 2] = [
+            &[
+                (174.923, 215.957, 39.342, 59.372, 1.9879),
+                (227.892, 205.790, 59.195, 16.149, 0.1625),
+                (256.031, 122.313, 78.620, 51.350, 2.4668),
+                (127.693, 173.934, 70.241, 31.625, 1.9712),
+            ],
+            &[
+                (200.0, 250.0, 80.0, 30.0, 0.3),
+                (170.0, 220.0, 20.0, 90.0, 1.2),
+                (240.0, 300.0, 50.0, 18.0, 2.4),
+            ],
+        ];
+        let sizes = [
+            [(0.6, 0), (0.8, 0), (1.2, 0)],
+            [(0.6, 0), (0.45, 0), (2.0, 1)],
+        ];
+        let mut restacked = 0;
+        for (k, ellipses) in blobs.iter().enumerate() {
+            for (cell, levels) in sizes[k] {
+                let a = inserted(blob(ellipses), cell, levels, Reuse::Restack);
+                let b = inserted(blob(ellipses), cell, levels, Reuse::Repillow);
+                let at = format!("blob {k}, {cell} m cells, {levels} levels");
+                assert_eq!(a.mesh.quads, b.mesh.quads, "{at}");
+                assert_eq!(a.layer, b.layer, "{at}");
+                let bits = |m: &QuadMesh| -> Vec<[u64; 2]> {
+                    m.points
+                        .iter()
+                        .map(|p| [p.x.to_bits(), p.y.to_bits()])
+                        .collect()
+                };
+                assert_eq!(bits(&a.mesh), bits(&b.mesh), "{at}");
+                let r = |l: &Layered| {
+                    (
+                        l.result.compressed_points,
+                        l.result.unresolved_points,
+                        l.result.smoother_looks,
+                    )
+                };
+                assert_eq!(r(&a), r(&b), "{at}");
+                assert_eq!(b.result.restacked_attempts, 0, "{at}");
+                assert_eq!(a.result.attempts, b.result.attempts, "{at}");
+                restacked += a.result.restacked_attempts;
+            }
+        }
+        // The comparison means something only where attempts restacked.
+        assert!(restacked >= 4, "{restacked} attempts restacked");
+    }
 }

@@ -158,6 +158,8 @@ pub fn add_paper_layers(
         tip_points_slid: 0,
         fan_tips: 0,
         smoother_looks: relaxed.looks,
+        attempts: 1,
+        restacked_attempts: 0,
     };
     Ok(Layered {
         mesh,

@@ -102,6 +102,15 @@ impl WallOffsets {
         self.get(v).is_some()
     }
 
+    /// Point v's rank among the wall points (its stack's place in the
+    /// pillow's new points), if it stands on a wall edge.
+    pub fn rank(&self, v: usize) -> Option<usize> {
+        match self.slot.get(v) {
+            Some(&k) if k != NO_SLOT => Some(k as usize),
+            _ => None,
+        }
+    }
+
     /// (point, offset), ascending by point.
     pub fn iter(&self) -> impl Iterator<Item = (usize, &Offset)> + '_ {
         self.list.iter().map(|(v, o)| (*v as usize, o))
@@ -298,6 +307,9 @@ pub struct Pillowed {
     pub wall_edge: Vec<[u32; 2]>,
     /// Per new point (index − old points), the wall point it belongs to.
     pub owner: Vec<u32>,
+    /// The corners that hold a block, ascending: with the offsets, they
+    /// fix the connectivity (see [`restack`]).
+    pub block_corners: Vec<u32>,
 }
 
 /// Inserts `distances.len()` layers; `distances` are cumulative offsets
@@ -430,6 +442,7 @@ pub fn pillow(
             }
         }
     }
+    let block_corners = blocks.iter().map(|b| b.corner).collect();
     for bl in blocks {
         owner.extend(std::iter::repeat_n(bl.corner, bl.points.len()));
         points.extend(bl.points);
@@ -444,6 +457,7 @@ pub fn pillow(
         layer,
         wall_edge,
         owner,
+        block_corners,
     }
 }
 
@@ -463,18 +477,27 @@ fn stack(at: DVec2, off: &Offset, distances: &[f64], scale_v: f64) -> impl Itera
 }
 
 /// Moves the stacks of `out`, the pillow of `mesh` with these `distances`
-/// and `offsets`, to the new `scale`, in place: the same result as a new
-/// pillow without rebuilding the mesh (the connectivity does not depend on
-/// the scale). Not when a corner is marked for a block, whose existence
-/// does depend on it: then false, and `out` is left as it was.
+/// and `offsets`, to the new `scale`, in place: the same points as a new
+/// pillow, without rebuilding the mesh. The connectivity depends on the
+/// scale only through the corner blocks (a stack compressed enough gives
+/// its corner room for one): when the corners that hold a block are not
+/// those of `out`, false, and `out` is left as it was.
 pub fn restack(
     out: &mut Pillowed,
     mesh: &QuadMesh,
+    ring: &BoundaryRing,
     distances: &[f64],
     scale: &[f64],
     offsets: &WallOffsets,
 ) -> bool {
-    if offsets.iter().any(|(_, o)| o.block.is_some()) {
+    let stacked = offsets.iter().count() * distances.len();
+    let first_block_point = (mesh.points.len() + stacked) as u32;
+    let blocks = corner_blocks(mesh, ring, distances, scale, offsets, first_block_point);
+    if !blocks
+        .iter()
+        .map(|b| b.corner)
+        .eq(out.block_corners.iter().copied())
+    {
         return false;
     }
     let mut next = mesh.points.len();
@@ -483,6 +506,10 @@ pub fn restack(
             out.mesh.points[next] = p;
             next += 1;
         }
+    }
+    for bl in blocks {
+        out.mesh.points[next..next + bl.points.len()].copy_from_slice(&bl.points);
+        next += bl.points.len();
     }
     true
 }

@@ -48,48 +48,55 @@ impl WallSegment {
 /// Moves `points[v]` for every `movable[v]` by the stack of the nearest
 /// wall segment, falling off linearly. A point on one frame side slides
 /// along it only: `slide[v]` is the unit direction it may move along, or
-/// None for a free point.
+/// None for a free point. With `only`, the listed points alone.
 pub fn make_room(
     mesh: &mut QuadMesh,
     movable: impl Fn(usize) -> bool + Sync,
     slide: impl Fn(usize) -> Option<DVec2> + Sync,
-    walls: &[WallSegment],
+    (walls, only): (&[WallSegment], Option<&[u32]>),
 ) -> usize {
+    let Some(grid) = wall_grid(walls) else {
+        return 0;
+    };
+    // Each point's move reads only the walls, so all points move at once.
+    let Some(points) = only else {
+        return mesh
+            .points
+            .par_iter_mut()
+            .enumerate()
+            .map(|(v, p)| match movable(v) {
+                true => grid.move_point(p, slide(v), walls),
+                false => 0,
+            })
+            .sum();
+    };
+    // The listed points alone (each once): the same moves, without a pass
+    // over every point of a mesh that moves a few of them.
+    let moved: Vec<(usize, DVec2)> = points
+        .par_iter()
+        .map(|&v| v as usize)
+        .filter(|&v| movable(v))
+        .filter_map(|v| {
+            let mut p = mesh.points[v];
+            (grid.move_point(&mut p, slide(v), walls) == 1).then_some((v, p))
+        })
+        .collect();
+    for &(v, p) in &moved {
+        mesh.points[v] = p;
+    }
+    moved.len()
+}
+
+/// The walls binned for [`make_room`], or None when no stack has height.
+fn wall_grid(walls: &[WallSegment]) -> Option<Buckets> {
     let longest = walls
         .iter()
         .map(|w| w.stack_a.length().max(w.stack_b.length()))
         .fold(0.0, f64::max);
     let edge = walls.iter().map(|w| w.a.distance(w.b)).fold(0.0, f64::max);
-    if longest <= 0.0 {
-        return 0;
-    }
     // A bin as large as the reach plus half an edge: every segment that can
     // move a point has its midpoint in the point's 3×3 bins.
-    let grid = Buckets::new(walls, REACH * longest + edge);
-    // Each point's move reads only the walls, so all points move at once.
-    let moved: usize = mesh
-        .points
-        .par_iter_mut()
-        .enumerate()
-        .map(|(v, p)| {
-            if !movable(v) {
-                return 0;
-            }
-            let Some(d) = grid.displacement(*p, walls) else {
-                return 0;
-            };
-            let d = match slide(v) {
-                Some(t) => t * d.dot(t),
-                None => d,
-            };
-            if d == DVec2::ZERO {
-                return 0;
-            }
-            *p += d;
-            1
-        })
-        .sum();
-    moved
+    (longest > 0.0).then(|| Buckets::new(walls, REACH * longest + edge))
 }
 
 /// Wall segments binned by midpoint on a square grid of `size`, so a point
@@ -121,6 +128,23 @@ fn midpoint(w: &WallSegment) -> DVec2 {
 }
 
 impl Buckets {
+    /// Moves p by its displacement (along `slide` when it has one): 1 if
+    /// it moved, else 0.
+    fn move_point(&self, p: &mut DVec2, slide: Option<DVec2>, walls: &[WallSegment]) -> usize {
+        let Some(d) = self.displacement(*p, walls) else {
+            return 0;
+        };
+        let d = match slide {
+            Some(t) => t * d.dot(t),
+            None => d,
+        };
+        if d == DVec2::ZERO {
+            return 0;
+        }
+        *p += d;
+        1
+    }
+
     fn new(walls: &[WallSegment], size: f64) -> Self {
         let mut lo = DVec2::splat(f64::MAX);
         let mut hi = DVec2::splat(f64::MIN);
@@ -318,11 +342,18 @@ mod tests {
             stack_a: DVec2::new(0.0, 0.1),
             stack_b: DVec2::new(0.0, 0.1),
         }];
-        let moved = make_room(&mut mesh, |_| true, |_| None, &walls);
+        let before = mesh.clone();
+        let moved = make_room(&mut mesh, |_| true, |_| None, (&walls, None));
         assert_eq!(moved, 2);
         approx::assert_relative_eq!(mesh.points[0].y, 0.1, epsilon = 1e-12);
         approx::assert_relative_eq!(mesh.points[1].y, 0.2, epsilon = 1e-12);
         assert_eq!(mesh.points[2].y, 0.35);
+        // Listed points alone: the same moves there, none elsewhere.
+        let mut listed = before.clone();
+        let moved = make_room(&mut listed, |_| true, |_| None, (&walls, Some(&[1, 2])));
+        assert_eq!(moved, 1);
+        assert_eq!(listed.points[0], before.points[0]);
+        assert_eq!(listed.points[1..], mesh.points[1..]);
     }
 
     #[test]
@@ -338,7 +369,7 @@ mod tests {
             stack_a: DVec2::new(0.1, 0.1),
             stack_b: DVec2::new(0.1, 0.1),
         }];
-        make_room(&mut mesh, |_| true, |_| Some(DVec2::Y), &walls);
+        make_room(&mut mesh, |_| true, |_| Some(DVec2::Y), (&walls, None));
         assert_eq!(mesh.points[0].x, 0.0);
         assert!(mesh.points[0].y > 0.05);
     }

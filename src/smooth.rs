@@ -443,7 +443,7 @@ fn cleanup_layer(mesh: &QuadMesh, ring: &BoundaryRing, opts: &SmoothOptions) -> 
                 scale[v as usize] *= 0.5;
             }
         }
-        if !restack(&mut out, mesh, &[fraction], &scale, &offsets) {
+        if !restack(&mut out, mesh, ring, &[fraction], &scale, &offsets) {
             out = pillow(mesh, ring, &[fraction], &scale, &offsets);
         }
     }

@@ -211,6 +211,18 @@ pub fn points_within_rings(
     seeds: &[u32],
     rings: usize,
 ) -> Vec<bool> {
+    points_within_rings_listed(mesh, around, seeds, rings).0
+}
+
+/// [`points_within_rings`], with the marked points listed too, ascending:
+/// a caller that works on a few thousand of millions of points reads the
+/// list rather than the marks.
+pub fn points_within_rings_listed(
+    mesh: &QuadMesh,
+    around: &PointQuads,
+    seeds: &[u32],
+    rings: usize,
+) -> (Vec<bool>, Vec<u32>) {
     use rayon::prelude::*;
     use std::sync::atomic::{AtomicBool, Ordering};
     let on: Vec<AtomicBool> = (0..mesh.points.len())
@@ -227,6 +239,7 @@ pub fn points_within_rings(
     };
     let marked = |v: u32| on[v as usize].load(Ordering::Relaxed);
     let mut front: Vec<u32> = seeds.par_iter().copied().filter(|&v| join(v)).collect();
+    let mut listed = front.clone();
     for _ in 0..rings {
         if front.len() * FRONT_PER_SCAN < mesh.quads.len() {
             front = joiners_by_pieces(&front, &join, |v| {
@@ -244,8 +257,13 @@ pub fn points_within_rings(
                 .collect();
             front = joiners_by_pieces(&rim, &join, |q| mesh.quads[q as usize]);
         }
+        listed.extend_from_slice(&front);
     }
-    on.into_par_iter().map(AtomicBool::into_inner).collect()
+    // Which piece of a front takes a point reached twice varies with the
+    // threads' timing; the set does not, nor its sorted list.
+    listed.par_sort_unstable();
+    let marks = on.into_par_iter().map(AtomicBool::into_inner).collect();
+    (marks, listed)
 }
 
 /// Front points (or rim quads) per piece of a ring's spread.
