@@ -696,6 +696,14 @@ pub struct LayerReport {
     pub paper_steps: Vec<crate::paper_layers::PaperLayerThickness>,
     /// Points the smoother looked at behind the layers (`LayerResult`).
     pub smoother_looks: usize,
+    /// Wall points whose stacks were compressed, and those still poor when
+    /// the attempts ran out (`LayerResult`).
+    pub compressed_points: usize,
+    pub unresolved_points: usize,
+    /// Insertion attempts, and the later ones that restacked the last
+    /// attempt's mesh in place (`LayerResult`).
+    pub attempts: usize,
+    pub restacked_attempts: usize,
     /// Wall points moved towards spike tips (`LayerResult`).
     pub tip_points_slid: usize,
     /// Spike tips whose layers round them as a fan (`LayerResult`).
@@ -775,6 +783,10 @@ pub fn layer_report(
         yplus: yplus_stats,
         paper_steps: l.result.paper.clone(),
         smoother_looks: l.result.smoother_looks,
+        compressed_points: l.result.compressed_points,
+        unresolved_points: l.result.unresolved_points,
+        attempts: l.result.attempts,
+        restacked_attempts: l.result.restacked_attempts,
         tip_points_slid: l.result.tip_points_slid,
         fan_tips: l.result.fan_tips,
     };

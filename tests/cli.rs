@@ -594,13 +594,22 @@ fn a_case_with_layers_reports_them() {
     let bl = &r["boundary_layer"];
     assert_eq!(bl["layers"], 3);
     assert!((bl["first_height"]["target"].as_f64().unwrap() - 0.01).abs() < 1e-15);
-    // 39 wall faces on this small block; the corner faces are compressed.
+    // 39 wall faces on this small block.
     assert!(
         bl["first_height"]["within_5pct"].as_f64().unwrap() > 0.8,
         "{bl}"
     );
     // Layer tops at 0.01, 0.022, 0.0364 m.
     assert!((bl["total_thickness"].as_f64().unwrap() - 0.0364).abs() < 1e-12);
+    // Every stack fits: one attempt, nothing compressed or left poor.
+    let count = |k: &str| bl[k].as_u64().unwrap_or_else(|| panic!("{k} in {bl}"));
+    let counts = [
+        "attempts",
+        "compressed_points",
+        "unresolved_points",
+        "restacked_attempts",
+    ];
+    assert_eq!(counts.map(count), [1, 0, 0, 0], "{bl}");
 }
 
 /// The rebuild without spread chamfers (the layered mesh's worst quad below
