@@ -244,7 +244,8 @@ fn insert(
     // end up inverted; a bounded number of times.
     // Later attempts change the stack only at the compressed wall points,
     // so only the core near them is relaxed again; the rest keeps the
-    // previous attempt's relaxed positions (same topology, same indices).
+    // previous attempt's relaxed positions (the core's points keep their
+    // indices, whatever blocks appear).
     let mut attempt = 0;
     let mut smoother_looks = 0;
     let rings = heights.len() + RELAX_AGAIN_RINGS;
@@ -400,7 +401,10 @@ fn again_near(
             .collect();
         return (out, maps, near, Some((unchanged, changed)));
     }
-    let relaxed = out.mesh.points;
+    // The last attempt's mesh, maps and verdicts go before the new pillow
+    // and its maps are built: at 8.2M quads they are hundreds of MB.
+    let relaxed = std::mem::take(&mut out.mesh.points);
+    drop((out, maps, poor));
     let mut out = pillow(mesh, &topo.ring, heights, scale, offsets);
     make_room_for_stack(&mut out.mesh, mesh, topo, offsets, heights.len(), None);
     let maps = Topology::new(&out.mesh);

@@ -211,7 +211,7 @@ pub fn points_within_rings(
     seeds: &[u32],
     rings: usize,
 ) -> Vec<bool> {
-    points_within_rings_listed(mesh, around, seeds, rings).0
+    marks_and_list(mesh, around, (seeds, rings), false).0
 }
 
 /// [`points_within_rings`], with the marked points listed too, ascending:
@@ -222,6 +222,17 @@ pub fn points_within_rings_listed(
     around: &PointQuads,
     seeds: &[u32],
     rings: usize,
+) -> (Vec<bool>, Vec<u32>) {
+    marks_and_list(mesh, around, (seeds, rings), true)
+}
+
+/// The marks of [`points_within_rings`], and with `list` their list
+/// (else empty: the smoother's wide fronts need no list or sort).
+fn marks_and_list(
+    mesh: &QuadMesh,
+    around: &PointQuads,
+    (seeds, rings): (&[u32], usize),
+    list: bool,
 ) -> (Vec<bool>, Vec<u32>) {
     use rayon::prelude::*;
     use std::sync::atomic::{AtomicBool, Ordering};
@@ -239,7 +250,7 @@ pub fn points_within_rings_listed(
     };
     let marked = |v: u32| on[v as usize].load(Ordering::Relaxed);
     let mut front: Vec<u32> = seeds.par_iter().copied().filter(|&v| join(v)).collect();
-    let mut listed = front.clone();
+    let mut listed = if list { front.clone() } else { Vec::new() };
     for _ in 0..rings {
         if front.len() * FRONT_PER_SCAN < mesh.quads.len() {
             front = joiners_by_pieces(&front, &join, |v| {
@@ -257,7 +268,9 @@ pub fn points_within_rings_listed(
                 .collect();
             front = joiners_by_pieces(&rim, &join, |q| mesh.quads[q as usize]);
         }
-        listed.extend_from_slice(&front);
+        if list {
+            listed.extend_from_slice(&front);
+        }
     }
     // Which piece of a front takes a point reached twice varies with the
     // threads' timing; the set does not, nor its sorted list.
