@@ -9,6 +9,9 @@
 //!   frame, and a rectangle of the same colour in the main view marks the
 //!   region it shows.
 //!
+//! A blue square ([`Picture::with_mark`]) can mark one point in each view
+//! that shows it: archmesh marks the worst cell.
+//!
 //! Each view draws, bottom to top: the optional grey drawing (faded) and
 //! every mesh edge once as a thin anti-aliased dark line. An edge's opacity
 //! is proportional to the on-screen thickness of the thinnest cell it
@@ -59,6 +62,10 @@ impl Default for PreviewOptions {
 
 /// Colour of the inset frame and of the matching marker in the main view.
 pub const FRAME_COLOUR: [u8; 3] = [220, 30, 30];
+/// Colour of [`Picture::with_mark`]'s square (the worst cell).
+pub const MARK_COLOUR: [u8; 3] = [20, 110, 230];
+/// Half the side of that square, pixels.
+const MARK_HALF_PX: f64 = 9.0;
 /// Colour of mesh edges (drawn with an alpha that depends on edge length).
 const EDGE_COLOUR: [u8; 3] = [20, 22, 34];
 /// Picture background where nothing is drawn.
@@ -205,6 +212,8 @@ impl<'a> Picture<'a> {
             rect: [x0.min(x1), y0.min(y1), x0.max(x1), y0.max(y1)],
             thickness: MARKER_PX,
             min_size: 6.0,
+            colour: FRAME_COLOUR,
+            clip: None,
         };
         let (l, t) = (f64::from(layout.inset.left), f64::from(layout.inset.top));
         let (w, h) = (f64::from(layout.inset.w), f64::from(layout.inset.h));
@@ -212,6 +221,8 @@ impl<'a> Picture<'a> {
             rect: [l, t, l + w, t + h],
             thickness: FRAME_PX,
             min_size: 0.0,
+            colour: FRAME_COLOUR,
+            clip: None,
         };
         Picture {
             width: layout.width,
@@ -222,8 +233,19 @@ impl<'a> Picture<'a> {
                 marker,
                 inset,
                 frame,
+                marks: [None, None],
             }),
         }
+    }
+
+    /// The picture with a square of [`MARK_COLOUR`] round `at` (metres) in
+    /// each view that shows it: the worst cell, for the eye to find. A
+    /// point outside the mesh's views, or not finite, marks nothing.
+    pub fn with_mark(mut self, at: DVec2) -> Self {
+        if let Some(scene) = &mut self.scene {
+            scene.marks = [&scene.main.view, &scene.inset.view].map(|v| mark_in(v, at));
+        }
+        self
     }
 
     pub fn width(&self) -> u32 {
@@ -246,9 +268,16 @@ impl<'a> Picture<'a> {
         };
         let width = self.width as usize;
         let bg = scene.background.as_ref();
+        let [main_mark, inset_mark] = &scene.marks;
         scene.main.draw(bg, rows, first, width);
         scene.marker.draw(rows, first, width, self.height);
+        if let Some(mark) = main_mark {
+            mark.draw(rows, first, width, self.height);
+        }
         scene.inset.draw(bg, rows, first, width);
+        if let Some(mark) = inset_mark {
+            mark.draw(rows, first, width, self.height);
+        }
         scene.frame.draw(rows, first, width, self.height);
     }
 
@@ -606,6 +635,24 @@ struct Scene<'a> {
     marker: Frame,
     inset: ViewStrips,
     frame: Frame,
+    /// The marks of [`Picture::with_mark`] in the main view and the inset.
+    marks: [Option<Frame>; 2],
+}
+
+/// The square round `at` in view `v`, cut to the view, if the view shows `at`.
+fn mark_in(v: &View, at: DVec2) -> Option<Frame> {
+    let (lo, hi) = (v.world_min(), v.world_max());
+    let inside = at.is_finite() && at.cmpge(lo).all() && at.cmple(hi).all();
+    let [x, y] = v.canvas_of(at);
+    let r = MARK_HALF_PX;
+    let (l, t) = (f64::from(v.left), f64::from(v.top));
+    inside.then_some(Frame {
+        rect: [x - r, y - r, x + r, y + r],
+        thickness: MARKER_PX,
+        min_size: 0.0,
+        colour: MARK_COLOUR,
+        clip: Some([l, t, l + f64::from(v.w), t + f64::from(v.h)]),
+    })
 }
 
 /// A view and what each of its strips draws: the runs of edges sorted into
@@ -1062,6 +1109,10 @@ struct Frame {
     rect: [f64; 4],
     thickness: u32,
     min_size: f64,
+    colour: [u8; 3],
+    /// Canvas rectangle `[x0, y0, x1, y1]` the frame is cut to (None: the
+    /// canvas): a mark in the inset stays inside it.
+    clip: Option<[f64; 4]>,
 }
 
 impl Frame {
@@ -1077,19 +1128,23 @@ impl Frame {
             *a -= grow;
             *b += grow;
         }
-        let (cw, ch) = (width as f64, f64::from(height));
+        let [lx, ly, cw, ch] = self
+            .clip
+            .unwrap_or([0.0, 0.0, width as f64, f64::from(height)]);
+        let (cw, ch) = (cw.min(width as f64), ch.min(f64::from(height)));
+        let (lx, ly) = (lx.max(0.0), ly.max(0.0));
         let (x0, x1) = (x0.round(), x1.round());
         let (y0, y1) = (y0.round(), y1.round());
         let t = f64::from(self.thickness);
         let stride = 3 * width;
         let last = first.saturating_add(rows.len() / stride);
         let mut fill = |ax: f64, ay: f64, bx: f64, by: f64| {
-            let (ax, bx) = (ax.max(0.0).min(cw) as usize, bx.max(0.0).min(cw) as usize);
-            let (ay, by) = (ay.max(0.0).min(ch) as usize, by.max(0.0).min(ch) as usize);
+            let (ax, bx) = (ax.max(lx).min(cw) as usize, bx.max(lx).min(cw) as usize);
+            let (ay, by) = (ay.max(ly).min(ch) as usize, by.max(ly).min(ch) as usize);
             for j in ay.max(first)..by.min(last) {
                 let row = &mut rows[stride * (j - first)..stride * (j - first + 1)];
                 for px in row[3 * ax.min(bx)..3 * bx].chunks_exact_mut(3) {
-                    px.copy_from_slice(&FRAME_COLOUR);
+                    px.copy_from_slice(&self.colour);
                 }
             }
         };
@@ -1253,6 +1308,78 @@ mod tests {
 
     fn lum(p: &Rgb<u8>) -> u32 {
         (u32::from(p[0]) + u32::from(p[1]) + u32::from(p[2])) / 3
+    }
+
+    /// The picture's pixels, drawn whole.
+    fn pixels_of(p: &Picture<'_>) -> RgbImage {
+        let mut bytes = vec![0u8; 3 * p.width() as usize * p.height() as usize];
+        p.draw_rows(0, &mut bytes);
+        RgbImage::from_raw(p.width(), p.height(), bytes).expect("sized")
+    }
+
+    #[test]
+    fn a_mark_squares_its_point_in_each_view_that_shows_it() {
+        let (pts, quads) = grid(10);
+        let opts = PreviewOptions {
+            width: 400,
+            ..PreviewOptions::default()
+        };
+        let focus = DVec2::new(2.0, 2.0);
+        let picture = || Picture::new(None, [0.0; 4], PreviewMesh::new(&pts, &quads), focus, &opts);
+        let plain = pixels_of(&picture());
+        let is_mark = |p: &Rgb<u8>| p.0 == MARK_COLOUR;
+        assert!(
+            !plain.pixels().any(is_mark),
+            "the plain picture has mark pixels"
+        );
+        // Off the mesh's views, or not finite: nothing marked.
+        for off in [DVec2::new(50.0, 50.0), DVec2::NAN] {
+            assert_eq!(pixels_of(&picture().with_mark(off)), plain, "{off}");
+        }
+        // At (2.2, 1.8), inside both views: a square of side 2 · 9 px round
+        // the point in each, drawn over the mesh, nowhere else.
+        let at = DVec2::new(2.2, 1.8);
+        let marked = pixels_of(&picture().with_mark(at));
+        let layout = Layout::new(400, [0.0, 0.0, 10.0, 10.0], focus, &opts).unwrap();
+        let squares: Vec<[f64; 2]> = [layout.main, layout.inset]
+            .map(|v| v.canvas_of(at))
+            .to_vec();
+        for [x, y] in &squares {
+            let (x, y) = (x.round() as u32, y.round() as u32);
+            for k in 0..=16 {
+                for (i, j) in [(x - 8 + k, y - 9), (x - 8 + k, y + 8), (x - 9, y - 8 + k)] {
+                    assert!(is_mark(marked.get_pixel(i, j)), "mark pixel ({i}, {j})");
+                }
+            }
+        }
+        for (i, j, p) in marked.enumerate_pixels() {
+            let near = |&[x, y]: &[f64; 2]| {
+                (f64::from(i) - x).abs() <= 10.0 && (f64::from(j) - y).abs() <= 10.0
+            };
+            if is_mark(p) {
+                assert!(squares.iter().any(near), "stray mark pixel ({i}, {j})");
+            } else if !squares.iter().any(near) {
+                assert_eq!(p, plain.get_pixel(i, j), "pixel ({i}, {j}) changed");
+            }
+        }
+        // A mark beside the inset's edge is cut to the inset: none of its
+        // pixels falls outside, in the paper round the frame.
+        let v = layout.inset;
+        let edge = v.world_min() + DVec2::splat(1e-3);
+        let cut = pixels_of(&picture().with_mark(edge));
+        let (l, t) = (v.left, v.top);
+        for (i, j, p) in cut.enumerate_pixels() {
+            let in_main = |[x, y]: [f64; 2]| {
+                (f64::from(i) - x).abs() <= 10.0 && (f64::from(j) - y).abs() <= 10.0
+            };
+            if is_mark(p) && !in_main(layout.main.canvas_of(edge)) {
+                assert!(
+                    i >= l && i < l + v.w && j >= t && j < t + v.h,
+                    "({i}, {j}) outside the inset"
+                );
+            }
+        }
+        assert!(cut.pixels().filter(|p| is_mark(p)).count() > 0);
     }
 
     #[test]

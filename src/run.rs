@@ -501,7 +501,9 @@ fn grey_of(img: &image::DynamicImage) -> std::borrow::Cow<'_, image::GrayImage> 
     }
 }
 
-/// The preview, zoomed on the wall point with the sharpest turn.
+/// The preview, zoomed on the wall point with the sharpest turn, with the
+/// worst cell by the paper's scaled Jacobian marked (the far field, added
+/// after, is rectangles).
 fn preview_picture<'a>(
     mesh: &QuadMesh,
     around: &PointQuads,
@@ -528,6 +530,7 @@ fn preview_picture<'a>(
         focus,
         &Default::default(),
     )
+    .with_mark(crate::pipeline::worst_quad(mesh).1)
 }
 
 /// Canvas rows drawn and encoded at a time: the buffer is 3 · 1600 · 128
