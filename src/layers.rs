@@ -255,9 +255,7 @@ fn insert(
         attempt += 1;
         let (mut out, topo_l, near, changed) = match last.take() {
             None => {
-                let mut out = pillow(mesh, &topo.ring, &heights, &scale, &offsets);
-                make_room_for_stack(&mut out.mesh, mesh, topo, &offsets, heights.len(), None);
-                let maps = Topology::new(&out.mesh);
+                let (out, maps) = pillowed_with_room(mesh, topo, (&offsets, &heights, &scale));
                 // The wall points and every core point make_room moved (a
                 // stack as high as a few cells pushes points beyond the
                 // rings of the walls).
@@ -405,9 +403,7 @@ fn again_near(
     // and its maps are built: at 8.2M quads they are hundreds of MB.
     let relaxed = std::mem::take(&mut out.mesh.points);
     drop((out, maps, poor));
-    let mut out = pillow(mesh, &topo.ring, heights, scale, offsets);
-    make_room_for_stack(&mut out.mesh, mesh, topo, offsets, heights.len(), None);
-    let maps = Topology::new(&out.mesh);
+    let (mut out, maps) = pillowed_with_room(mesh, topo, (offsets, heights, scale));
     let near = points_within_rings(&out.mesh, &maps.around, &squeezed, rings);
     out.mesh.points[..old_points]
         .par_iter_mut()
@@ -419,6 +415,19 @@ fn again_near(
             }
         });
     (out, maps, near, None)
+}
+
+/// A new pillow of the core with room made for its stacks everywhere, and
+/// its maps.
+fn pillowed_with_room(
+    mesh: &QuadMesh,
+    topo: &Topology,
+    (offsets, heights, scale): (&WallOffsets, &[f64], &[f64]),
+) -> (Pillowed, Topology) {
+    let mut out = pillow(mesh, &topo.ring, heights, scale, offsets);
+    make_room_for_stack(&mut out.mesh, mesh, topo, offsets, heights.len(), None);
+    let maps = Topology::new(&out.mesh);
+    (out, maps)
 }
 
 /// The quads at the `points`, each once, ascending. After a restack, the

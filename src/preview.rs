@@ -131,11 +131,7 @@ pub fn render_preview(
     focus: DVec2,
     opts: &PreviewOptions,
 ) -> RgbImage {
-    let picture = Picture::new(background, background_extent, mesh, focus, opts);
-    let (w, h) = (picture.width(), picture.height());
-    let mut bytes = vec![0u8; 3 * w as usize * h as usize];
-    picture.draw_rows(0, &mut bytes);
-    RgbImage::from_raw(w, h, bytes).unwrap_or_else(|| RgbImage::from_pixel(w, h, Rgb(PAPER)))
+    Picture::new(background, background_extent, mesh, focus, opts).image()
 }
 
 /// A preview ready to be drawn, a band of canvas rows at a time: its
@@ -250,6 +246,14 @@ impl<'a> Picture<'a> {
 
     pub fn width(&self) -> u32 {
         self.width
+    }
+
+    /// The whole picture in memory (the tests' and [`render_preview`]'s).
+    pub fn image(&self) -> RgbImage {
+        let (w, h) = (self.width, self.height);
+        let mut bytes = vec![0u8; 3 * w as usize * h as usize];
+        self.draw_rows(0, &mut bytes);
+        RgbImage::from_raw(w, h, bytes).unwrap_or_else(|| RgbImage::from_pixel(w, h, Rgb(PAPER)))
     }
 
     pub fn height(&self) -> u32 {
@@ -1310,13 +1314,6 @@ mod tests {
         (u32::from(p[0]) + u32::from(p[1]) + u32::from(p[2])) / 3
     }
 
-    /// The picture's pixels, drawn whole.
-    fn pixels_of(p: &Picture<'_>) -> RgbImage {
-        let mut bytes = vec![0u8; 3 * p.width() as usize * p.height() as usize];
-        p.draw_rows(0, &mut bytes);
-        RgbImage::from_raw(p.width(), p.height(), bytes).expect("sized")
-    }
-
     #[test]
     fn a_mark_squares_its_point_in_each_view_that_shows_it() {
         let (pts, quads) = grid(10);
@@ -1326,7 +1323,7 @@ mod tests {
         };
         let focus = DVec2::new(2.0, 2.0);
         let picture = || Picture::new(None, [0.0; 4], PreviewMesh::new(&pts, &quads), focus, &opts);
-        let plain = pixels_of(&picture());
+        let plain = picture().image();
         let is_mark = |p: &Rgb<u8>| p.0 == MARK_COLOUR;
         assert!(
             !plain.pixels().any(is_mark),
@@ -1334,12 +1331,12 @@ mod tests {
         );
         // Off the mesh's views, or not finite: nothing marked.
         for off in [DVec2::new(50.0, 50.0), DVec2::NAN] {
-            assert_eq!(pixels_of(&picture().with_mark(off)), plain, "{off}");
+            assert_eq!(picture().with_mark(off).image(), plain, "{off}");
         }
         // At (2.2, 1.8), inside both views: a square of side 2 · 9 px round
         // the point in each, drawn over the mesh, nowhere else.
         let at = DVec2::new(2.2, 1.8);
-        let marked = pixels_of(&picture().with_mark(at));
+        let marked = picture().with_mark(at).image();
         let layout = Layout::new(400, [0.0, 0.0, 10.0, 10.0], focus, &opts).unwrap();
         let squares: Vec<[f64; 2]> = [layout.main, layout.inset]
             .map(|v| v.canvas_of(at))
@@ -1366,7 +1363,7 @@ mod tests {
         // pixels falls outside, in the paper round the frame.
         let v = layout.inset;
         let edge = v.world_min() + DVec2::splat(1e-3);
-        let cut = pixels_of(&picture().with_mark(edge));
+        let cut = picture().with_mark(edge).image();
         let (l, t) = (v.left, v.top);
         for (i, j, p) in cut.enumerate_pixels() {
             let in_main = |[x, y]: [f64; 2]| {

@@ -1355,11 +1355,7 @@ fn free_active_points(mesh: &QuadMesh, around: &PointQuads, frozen: &[bool]) -> 
         .into_par_iter()
         .filter(|&v| !frozen[v as usize])
         .collect();
-    let reach = crate::topology::points_within_rings(mesh, around, &free, 2);
-    let reach: Vec<u32> = (0..reach.len() as u32)
-        .into_par_iter()
-        .filter(|&v| reach[v as usize])
-        .collect();
+    let (_, reach) = crate::topology::points_within_rings_listed(mesh, around, &free, 2);
     let distorted: Vec<usize> = quads_around(mesh, around, &reach)
         .into_par_iter()
         .map(|q| q as usize)
