@@ -3,7 +3,9 @@
 //!
 //! Wall vertices are marked; a closure step marks all four vertices of any
 //! quad with two diagonal marks, so only the patterns 0, 1, 2-adjacent, 3
-//! and 4 remain. Each edge is split at one third of its length
+//! and 4 remain. A vertex left unmarked between marked ones (a narrow gap
+//! between two walls' bands) is marked too, so that the gap is refined
+//! whole rather than by transition templates back to back. Each edge is split at one third of its length
 //! from each marked endpoint, and the points are shared by both quads of
 //! the edge, so neighbouring templates always agree:
 //! 1 mark → 3 quads, 2 adjacent → 7 quads, 3 → 8 quads, 4 → a 3×3 grid of 9.
@@ -64,6 +66,9 @@ pub struct RefineResult {
     pub refined_per_level: Vec<usize>,
     /// Vertices the closure step marked at each level.
     pub closure_added: Vec<usize>,
+    /// Vertices marked at each level because they stood between marked
+    /// ones (see `bridge_marks`): narrow gaps refined whole.
+    pub bridged: Vec<usize>,
 }
 
 /// Number of levels that `opts` asks for, given the starting cell size in metres.
@@ -98,7 +103,9 @@ pub fn refine(mut mesh: QuadMesh, levels: u32, frame_walls: u8) -> (QuadMesh, Re
     };
     for _ in 0..levels {
         let mut marks = band_marks(&mesh, frame_walls);
-        res.closure_added.push(close_marks(&mesh, &mut marks));
+        let (closed, bridged) = close_and_bridge(&mesh, &mut marks);
+        res.closure_added.push(closed);
+        res.bridged.push(bridged);
         let refined;
         (mesh, refined) = refine_once(mesh, &marks);
         res.refined_per_level.push(refined);
@@ -126,6 +133,77 @@ fn band_marks(mesh: &QuadMesh, frame_walls: u8) -> Vec<bool> {
         }
     });
     marks.into_iter().map(AtomicBool::into_inner).collect()
+}
+
+/// Closure and bridging until neither marks another vertex (each can make
+/// work for the other); returns how many vertices each marked.
+fn close_and_bridge(mesh: &QuadMesh, marks: &mut [bool]) -> (usize, usize) {
+    let mut closed = close_marks(mesh, marks);
+    let mut bridged = 0;
+    loop {
+        let more = bridge_marks(mesh, marks);
+        if more == 0 {
+            return (closed, bridged);
+        }
+        bridged += more;
+        closed += close_marks(mesh, marks);
+    }
+}
+
+/// Marks every unmarked vertex that stands between marked ones: three or
+/// more of its edge neighbours marked, or two that share none of its quads
+/// (across it, not round a corner). Such a vertex is a strip one vertex
+/// wide between two refined regions (a gap between two walls a few cells
+/// across): both its sides would take transition templates back to back,
+/// squeezed between the walls' refined bands, and smoothing cannot make
+/// those cells good. Returns how many vertices it marked.
+fn bridge_marks(mesh: &QuadMesh, marks: &mut [bool]) -> usize {
+    // Per unmarked corner of a quad with marks: that corner's marked
+    // neighbours along the quad's edges, and `CORNERED` if both are marked.
+    // Only the quads at the edge of the marked region give any, so these
+    // are few beside the mesh (an array over every point cost more than
+    // the pass that marks the bands).
+    const CORNERED: u16 = 0x100;
+    let mut seen: Vec<(u32, u16)> = {
+        let marks = &*marks;
+        mesh.quads
+            .par_iter()
+            .filter(|c| {
+                let n = c.iter().filter(|&&w| marks[w as usize]).count();
+                n > 0 && n < 4
+            })
+            .flat_map_iter(|c| {
+                let marked = c.map(|w| marks[w as usize]);
+                (0..4).filter(move |&k| !marked[k]).filter_map(move |k| {
+                    let (next, prev) = (marked[(k + 1) % 4], marked[(k + 3) % 4]);
+                    // Each inner edge v → w is the "next" edge of exactly
+                    // one of v's quads, and so is an edge on the frame that
+                    // leaves v counter-clockwise; the one that reaches v is
+                    // the "previous" edge of its only quad (v is on no
+                    // wall: wall points are marked). So each marked
+                    // neighbour counts once.
+                    let (v, w) = (c[k] as usize, c[(k + 3) % 4] as usize);
+                    let prev_on_frame = mesh.tags[v].frame & mesh.tags[w].frame != 0;
+                    let count = next as u16 + (prev && prev_on_frame) as u16;
+                    let code = count | if next && prev { CORNERED } else { 0 };
+                    (code != 0).then_some((c[k], code))
+                })
+            })
+            .collect()
+    };
+    // Sums and ors per point: the same in any order.
+    seen.par_sort_unstable_by_key(|&(v, _)| v);
+    let mut added = 0;
+    for run in seen.chunk_by(|a, b| a.0 == b.0) {
+        let v = run[0].0 as usize;
+        let count: u16 = run.iter().map(|&(_, code)| code & 0xff).sum();
+        let cornered = run.iter().any(|&(_, code)| code & CORNERED != 0);
+        if !marks[v] && (count >= 3 || (count == 2 && !cornered)) {
+            marks[v] = true;
+            added += 1;
+        }
+    }
+    added
 }
 
 /// The rotation r and kind of a quad's mark pattern after closure.

@@ -192,3 +192,76 @@ fn a_frame_wall_side_is_refined_like_a_wall() {
     assert_eq!(ground.len(), 13);
     assert!(ground.iter().all(|(_, t)| t.on_side(Side::Bottom)));
 }
+
+/// The refined-band marks and what bridging adds to them, on a 10 × 4 grid
+/// whose wall points are `wall(i, j)`.
+fn bridged_marks(wall: impl Fn(usize, usize) -> bool) -> (QuadMesh, Vec<bool>, Vec<bool>, usize) {
+    let m = unit_grid(10, wall);
+    let mut marks = band_marks(&m, 0);
+    close_marks(&m, &mut marks);
+    let before = marks.clone();
+    let (_, bridged) = close_and_bridge(&m, &mut marks);
+    (m, before, marks, bridged)
+}
+
+/// Walls on columns 0 and `gap` of a 10 × 10 grid: the bands mark columns
+/// 0–1 and gap−1 – gap.
+fn gap_walls(gap: usize) -> impl Fn(usize, usize) -> bool {
+    move |i, _| i == 0 || i == gap
+}
+
+#[test]
+fn a_column_between_two_refined_bands_is_bridged() {
+    // Gap of 4 cells: column 2 alone stays between the bands' columns 1 and 3.
+    let (m, before, after, bridged) = bridged_marks(gap_walls(4));
+    let column = |marks: &[bool], i: usize| {
+        (0..=10).all(|j| marks[j * 11 + i]) as usize + (0..=10).any(|j| marks[j * 11 + i]) as usize
+    };
+    assert_eq!(column(&before, 2), 0, "no band reaches column 2");
+    assert_eq!(column(&after, 2), 2, "every point of column 2 is marked");
+    assert_eq!(bridged, 11);
+    // Nothing else changed.
+    let changed: Vec<usize> = (0..m.points.len())
+        .filter(|&v| before[v] != after[v])
+        .collect();
+    assert!(changed.iter().all(|&v| v % 11 == 2), "{changed:?}");
+    // The gap is refined whole, and stays conforming.
+    let (r, res) = refine(m, 1, 0);
+    assert_eq!(res.bridged, vec![11]);
+    r.sanity_check().expect("conforming, convex");
+    approx::assert_relative_eq!(r.area(), 100.0, max_relative = 1e-12);
+}
+
+#[test]
+fn a_gap_of_a_whole_cell_between_the_bands_is_left_alone() {
+    // Gap of 5 cells: columns 2 and 3 each see one band only.
+    let (_, before, after, bridged) = bridged_marks(gap_walls(5));
+    assert_eq!(bridged, 0);
+    assert_eq!(before, after);
+}
+
+#[test]
+fn a_point_inside_a_bands_corner_is_not_bridged() {
+    // Walls along the left side and the bottom: the point at (2, 2) has
+    // marked neighbours at (1, 2) and (2, 1), corners of one of its quads.
+    let (_, before, after, bridged) = bridged_marks(|i, j| i == 0 || j == 0);
+    assert!(!before[2 * 11 + 2]);
+    assert_eq!(bridged, 0);
+    assert_eq!(before, after);
+}
+
+proptest! {
+    /// Closure and bridging end at a fixpoint of both, only add marks, and
+    /// leave marks the templates refine into a conforming mesh.
+    #[test]
+    fn closure_and_bridging_reach_a_fixpoint((mesh, raw) in grids()) {
+        let mut marks = raw.clone();
+        close_and_bridge(&mesh, &mut marks);
+        prop_assert!(raw.iter().zip(&marks).all(|(r, m)| !r || *m));
+        prop_assert!(mesh.quads.iter().all(|c| pattern(c, &marks) != Pattern::Open));
+        let mut again = marks.clone();
+        prop_assert_eq!(bridge_marks(&mesh, &mut again), 0);
+        let (refined, _) = refine_once(mesh, &marks);
+        prop_assert!(refined.sanity_check().is_ok());
+    }
+}
