@@ -5,9 +5,10 @@
 //! quad with two diagonal marks, so only the patterns 0, 1, 2-adjacent, 3
 //! and 4 remain. A vertex left unmarked between marked ones (a narrow gap
 //! between two walls' bands) is marked too, so that the gap is refined
-//! whole rather than by transition templates back to back. Each edge is split at one third of its length
-//! from each marked endpoint, and the points are shared by both quads of
-//! the edge, so neighbouring templates always agree:
+//! whole rather than by transition templates back to back. Each edge is
+//! split at one third of its length from each marked endpoint, and the
+//! points are shared by both quads of the edge, so neighbouring templates
+//! always agree:
 //! 1 mark → 3 quads, 2 adjacent → 7 quads, 3 → 8 quads, 4 → a 3×3 grid of 9.
 //! Repeating the step grades the size h, h/3, h/9, … towards the wall.
 
