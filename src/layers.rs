@@ -466,12 +466,13 @@ fn poor_quads(
     let old_points = layered.points.len() - owner.len();
     quads
         .flat_map_iter(|q| {
-            let (p, q_) = (layered.corners(q as usize), q as usize);
-            let points: Vec<(u32, u32)> = if q_ < core_quads {
+            let at = q as usize;
+            let p = layered.corners(at);
+            let points: Vec<(u32, u32)> = if at < core_quads {
                 if move_quality(p) >= POOR_CELL {
                     return Vec::new();
                 }
-                layered.quads[q_]
+                layered.quads[at]
                     .iter()
                     .filter_map(|&w| (w as usize).checked_sub(old_points))
                     .filter_map(|k| owner.get(k).copied())
@@ -480,7 +481,7 @@ fn poor_quads(
             } else if min_corner_sine(p) < POOR_CELL {
                 // The ends of a wall edge beside a corner block are the
                 // block's points on the wall: their stacks are the corner's.
-                wall_edge[q_ - core_quads]
+                wall_edge[at - core_quads]
                     .iter()
                     .map(|&w| match (w as usize).checked_sub(old_points) {
                         Some(k) => (q, owner[k]),

@@ -1341,6 +1341,10 @@ mod tests {
         let squares: Vec<[f64; 2]> = [layout.main, layout.inset]
             .map(|v| v.canvas_of(at))
             .to_vec();
+        // Pixel (i, j) lies within a mark's reach of the centre [x, y].
+        let near = |i: u32, j: u32, [x, y]: [f64; 2]| {
+            (f64::from(i) - x).abs() <= 10.0 && (f64::from(j) - y).abs() <= 10.0
+        };
         for [x, y] in &squares {
             let (x, y) = (x.round() as u32, y.round() as u32);
             for k in 0..=16 {
@@ -1350,12 +1354,10 @@ mod tests {
             }
         }
         for (i, j, p) in marked.enumerate_pixels() {
-            let near = |&[x, y]: &[f64; 2]| {
-                (f64::from(i) - x).abs() <= 10.0 && (f64::from(j) - y).abs() <= 10.0
-            };
+            let near_a_square = squares.iter().any(|&c| near(i, j, c));
             if is_mark(p) {
-                assert!(squares.iter().any(near), "stray mark pixel ({i}, {j})");
-            } else if !squares.iter().any(near) {
+                assert!(near_a_square, "stray mark pixel ({i}, {j})");
+            } else if !near_a_square {
                 assert_eq!(p, plain.get_pixel(i, j), "pixel ({i}, {j}) changed");
             }
         }
@@ -1366,10 +1368,7 @@ mod tests {
         let cut = picture().with_mark(edge).image();
         let (l, t) = (v.left, v.top);
         for (i, j, p) in cut.enumerate_pixels() {
-            let in_main = |[x, y]: [f64; 2]| {
-                (f64::from(i) - x).abs() <= 10.0 && (f64::from(j) - y).abs() <= 10.0
-            };
-            if is_mark(p) && !in_main(layout.main.canvas_of(edge)) {
+            if is_mark(p) && !near(i, j, layout.main.canvas_of(edge)) {
                 assert!(
                     i >= l && i < l + v.w && j >= t && j < t + v.h,
                     "({i}, {j}) outside the inset"

@@ -193,7 +193,7 @@ fn a_frame_wall_side_is_refined_like_a_wall() {
     assert!(ground.iter().all(|(_, t)| t.on_side(Side::Bottom)));
 }
 
-/// The refined-band marks and what bridging adds to them, on a 10 × 4 grid
+/// The refined-band marks and what bridging adds to them, on a 10 × 10 grid
 /// whose wall points are `wall(i, j)`.
 fn bridged_marks(wall: impl Fn(usize, usize) -> bool) -> (QuadMesh, Vec<bool>, Vec<bool>, usize) {
     let m = unit_grid(10, wall);
