@@ -151,6 +151,9 @@ pub struct MeshTable {
     pub spread_chamfers: Option<bool>,
     /// Try a grid's other variants below this worst scaled Jacobian. Default 0.3.
     pub retry_below_quality: Option<f64>,
+    /// Rebuild from half-size starting cells when the mesh fails the
+    /// solvers' checks. Default true.
+    pub finer_on_failed_checks: Option<bool>,
     /// Refuse runs estimated above this many cells. Default 20 million.
     pub max_cells: Option<u64>,
 }

@@ -174,6 +174,9 @@ pub struct MeshArgs {
     /// Refuse (exit 3, nothing written) a mesh that OpenFOAM's checkMesh or Fluent's orthogonal quality check would fail, instead of writing it with warnings.
     #[arg(long)]
     pub require_solver_checks: bool,
+    /// Keep the starting cell size when the mesh fails the solvers' checks, instead of building it again from cells half the size.
+    #[arg(long)]
+    pub keep_start_cell: bool,
     /// Extend to the ambient domain: the case's [extension], or 5H upstream, 15H downstream, 5H above.
     #[arg(long, conflicts_with = "no_extend")]
     pub extend: bool,
@@ -212,6 +215,7 @@ impl MeshArgs {
             frame_wall_layers: self.frame_wall_layers,
             openfoam_case: self.openfoam_case,
             require_solver_checks: self.require_solver_checks,
+            keep_start_cell: self.keep_start_cell,
             extend: self.extend,
             no_extend: self.no_extend,
             max_cells: self.max_cells,

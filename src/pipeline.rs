@@ -37,6 +37,13 @@ pub struct CoreOptions {
     /// 0.3 and 0.4 paid a second build for nothing (an 8.2M-quad skyline:
     /// 0.399 one way, invalid the other, 6 s).
     pub retry_below_quality: f64,
+    /// A run whose mesh fails the solvers' own checks (checkMesh's face
+    /// skewness above 4, say, at a cusp of the drawing that its starting
+    /// cells are too coarse for) is built again from starting cells half the
+    /// size, which usually mends it, and the finer mesh is written if it
+    /// passes them; else the first is. Not below 1 px starting cells.
+    /// Default true; false writes the first mesh with its warnings.
+    pub finer_on_failed_checks: bool,
 }
 
 impl Default for CoreOptions {
@@ -49,6 +56,7 @@ impl Default for CoreOptions {
             check_every_stage: false,
             max_cells: crate::estimate::DEFAULT_MAX_CELLS,
             retry_below_quality: 0.3,
+            finer_on_failed_checks: true,
         }
     }
 }

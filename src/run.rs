@@ -245,7 +245,86 @@ fn field_again(
     crate::field::field_from_image(img, &s.field, &s.image)
 }
 
+/// A run's mesh, rebuilt from starting cells half the size when it fails the
+/// solvers' own checks (see `CoreOptions::finer_on_failed_checks`): the
+/// finer mesh is written if it passes them, else the first is built again
+/// and written as before. Each rebuild is reported, and the earlier builds'
+/// stage times come first in the report's.
 pub fn run_mesh(s: &RunSettings, progress: &mut dyn Progress) -> Result<RunOutcome, ArchmeshError> {
+    let first = Earlier::default();
+    let (failures, cell_m, timings) = match attempt(s, progress, &first, true)? {
+        Attempt::Written(outcome) => return Ok(*outcome),
+        Attempt::FailsChecks {
+            failures,
+            start_cell_m,
+            timings,
+        } => (failures, start_cell_m, timings),
+    };
+    let half = cell_m / 2.0;
+    let tried = format!(
+        "the mesh on {cell_m:.4} m starting cells fails the solvers' checks ({}); rebuilt from {half:.4} m cells",
+        failures.join("; ")
+    );
+    let mut finer = s.clone();
+    finer.core.level.cell_size = Some(half);
+    finer.core.level.level = None;
+    let earlier = Earlier {
+        notes: vec![format!("{tried}, which pass them")],
+        timings: timings.clone(),
+    };
+    let (outcome, finer_timings) = match attempt(&finer, progress, &earlier, true) {
+        Ok(Attempt::Written(outcome)) => return Ok(*outcome),
+        Ok(Attempt::FailsChecks {
+            failures, timings, ..
+        }) => (
+            format!("which fail them too ({})", failures.join("; ")),
+            timings,
+        ),
+        Err(e) => (format!("which failed ({e})"), Vec::new()),
+    };
+    let mut timings = earlier.timings;
+    timings.extend(finer_timings);
+    let again = Earlier {
+        notes: vec![format!("{tried}, {outcome}; the first mesh is kept")],
+        timings,
+    };
+    match attempt(s, progress, &again, false)? {
+        Attempt::Written(outcome) => Ok(*outcome),
+        // Not reached: a build that may not stop writes its mesh.
+        Attempt::FailsChecks { failures, .. } => {
+            Err(ArchmeshError::SolverChecks(failures.join("; ")))
+        }
+    }
+}
+
+/// What the builds before this one left for its report.
+#[derive(Default)]
+struct Earlier {
+    notes: Vec<String>,
+    timings: Vec<StageTime>,
+}
+
+/// What one build of a run came to.
+enum Attempt {
+    Written(Box<RunOutcome>),
+    /// The mesh fails the solvers' checks and may be rebuilt finer: nothing
+    /// was written (the staged preview is removed).
+    FailsChecks {
+        failures: Vec<String>,
+        start_cell_m: f64,
+        timings: Vec<StageTime>,
+    },
+}
+
+/// One build of the run's mesh, written unless `may_stop` and the mesh
+/// fails the solvers' checks with starting cells of 2 px or more (and
+/// `finer_on_failed_checks` on).
+fn attempt(
+    s: &RunSettings,
+    progress: &mut dyn Progress,
+    earlier: &Earlier,
+    may_stop: bool,
+) -> Result<Attempt, ArchmeshError> {
     let (core, img) = mesh_image(&s.image, &s.field, &s.core, progress)?;
     // The colour labels outlive the image (dropped after the preview).
     let colors = if s.patches.by_color.is_empty() {
@@ -269,12 +348,16 @@ pub fn run_mesh(s: &RunSettings, progress: &mut dyn Progress) -> Result<RunOutco
         (Err(e), false) => return Err(e),
     };
     let Drawn {
-        core,
+        mut core,
         mesh: drawn,
         maps,
         layers,
         mut timings,
     } = drawn;
+    for note in &earlier.notes {
+        core.retries.push(note.clone());
+        core.warnings.push(note.clone());
+    }
     progress.stage("preview");
     // The preview shows the drawing with its mesh; the far field is plain rectangles.
     // One ring of the drawn mesh serves the preview's focus and the
@@ -366,6 +449,7 @@ pub fn run_mesh(s: &RunSettings, progress: &mut dyn Progress) -> Result<RunOutco
         unresolved_points = l.result.unresolved_points;
         mesh = l.mesh;
     }
+    let core_cell_px = core.start_cell_px;
     let mut report = build_report(s, &mesh, &patches, quality, core, timings);
     // From here on the model holds the mesh, its patches and the per-cell
     // metrics; report.json needs only the statistics. The model takes the
@@ -406,6 +490,18 @@ pub fn run_mesh(s: &RunSettings, progress: &mut dyn Progress) -> Result<RunOutco
     let t = Instant::now();
     let checked = crate::output::check_model(&model)?;
     report.timings.push(StageTime::since("checks", t));
+    let finer_px = core_cell_px / 2.0;
+    if may_stop && s.core.finer_on_failed_checks && finer_px >= 1.0 {
+        let failures = checked.checks.failures();
+        if !failures.is_empty() {
+            // Returning drops `staged`: the preview is not renamed into place.
+            return Ok(Attempt::FailsChecks {
+                failures,
+                start_cell_m: core_cell_px * s.field.pixel_size,
+                timings: report.timings,
+            });
+        }
+    }
     if s.output.require_solver_checks {
         let failed = checked.checks.failures();
         if !failed.is_empty() {
@@ -426,11 +522,13 @@ pub fn run_mesh(s: &RunSettings, progress: &mut dyn Progress) -> Result<RunOutco
     report.solver_checks = Some(checks);
     // The mesh files', for their writers' throughput.
     report.writes = staged.written[preview_writes..].to_vec();
+    // The earlier builds' stage times first: the run took them all.
+    report.timings.splice(0..0, earlier.timings.iter().cloned());
     let json = serde_json::to_vec_pretty(&report)
         .map_err(|e| ArchmeshError::Model(format!("report.json: {e}")))?;
     staged.file(&s.out_dir.join("report.json"), |w| w.write_all(&json))?;
     let files = staged.commit()?;
-    Ok(RunOutcome { files, report })
+    Ok(Attempt::Written(Box::new(RunOutcome { files, report })))
 }
 
 fn build_report(

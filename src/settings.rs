@@ -63,6 +63,9 @@ pub struct Overrides {
     /// Refuse a mesh a solver's own check fails (sets the case's
     /// `output.require_solver_checks`).
     pub require_solver_checks: bool,
+    /// Keep the starting cell when the checks fail (see
+    /// `CoreOptions::finer_on_failed_checks`).
+    pub keep_start_cell: bool,
     pub max_cells: Option<u64>,
     /// Extend to the ambient domain (the case's [extension] or the defaults).
     pub extend: bool,
@@ -145,6 +148,9 @@ pub fn resolve(
     core.smooth.cleanup_layer = m.cleanup_layer.unwrap_or(core.smooth.cleanup_layer);
     core.smooth.spread_chamfers = m.spread_chamfers.unwrap_or(core.smooth.spread_chamfers);
     core.retry_below_quality = m.retry_below_quality.unwrap_or(core.retry_below_quality);
+    core.finer_on_failed_checks = !o.keep_start_cell
+        && m.finer_on_failed_checks
+            .unwrap_or(core.finer_on_failed_checks);
     core.max_cells = o.max_cells.or(m.max_cells).unwrap_or(core.max_cells);
     check_core(&core)?;
     let p = case.patches;

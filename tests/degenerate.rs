@@ -273,38 +273,82 @@ fn a_drawing_a_whole_number_of_cells_wide_in_rounding_meshes() {
     check_mesh(name, &out);
 }
 
-/// A blob (the blob sweep's seed 152, 5 mm pixels) meshed on 0.06 m
-/// starting cells, which cannot keep the fluid gap its two lobes pinch,
-/// with two boundary layers: two faces come out highly skew (17.4). The
-/// run warns where, and report.json says what checkMesh then prints; with
-/// `--require-solver-checks` the run refuses the mesh (exit 3, one line)
-/// and writes nothing, not even its directory.
+/// `archmesh mesh` on the pinched blob (the blob sweep's seed 152, 5 mm
+/// pixels) on 0.06 m starting cells, with two boundary layers, into `out`.
+fn mesh_pinched_blob(out: &Path, extra: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_archmesh"))
+        .args([
+            "mesh",
+            image("blob_pinch.png").to_str().unwrap(),
+            "--pixel-size",
+            "0.005",
+        ])
+        .args([
+            "--cell-size",
+            "0.06",
+            "--refine-levels",
+            "2",
+            "--layers",
+            "2",
+        ])
+        .args(["--first-height", "0.002", "--growth", "1.2", "--quiet"])
+        .args(extra)
+        .arg("--out")
+        .arg(out)
+        .output()
+        .expect("runs")
+}
+
+/// The pinched blob on 0.06 m starting cells cannot keep the fluid gap its
+/// two lobes pinch: two faces come out highly skew (17.4), and checkMesh
+/// would fail the mesh. The run builds it again from 0.03 m cells, which
+/// pass, writes that mesh and says so; checkMesh passes it. With
+/// `--require-solver-checks` the finer mesh passes the gate.
+#[test]
+fn a_mesh_checkmesh_would_fail_is_built_again_from_finer_cells() {
+    let name = "blob_pinch.png";
+    let tmp = scratch(name);
+    for (dir, extra) in [
+        ("finer", &[][..]),
+        ("gated", &["--require-solver-checks"][..]),
+    ] {
+        let out = tmp.path().join(dir);
+        let done = mesh_pinched_blob(&out, extra);
+        let stderr = String::from_utf8_lossy(&done.stderr);
+        assert!(done.status.success(), "{dir}: {stderr}");
+        let report: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+        assert_eq!(report["stages"]["start_cell_px"], 6.0, "{dir}");
+        let foam = &report["solver_checks"]["openfoam"];
+        assert!(
+            foam["skewness_max"].as_f64().unwrap() < 4.0,
+            "{dir}: {foam}"
+        );
+        let notes = warnings(&report);
+        assert!(
+            notes.iter().any(|w| w.starts_with(
+                "the mesh on 0.0600 m starting cells fails the solvers' checks (checkMesh: 2 faces of OpenFOAM skewness above 4"
+            ) && w.ends_with("rebuilt from 0.0300 m cells, which pass them")),
+            "{dir}: {notes:?}"
+        );
+        check_mesh(name, &out);
+    }
+}
+
+/// With `--keep-start-cell` the pinched blob keeps its 0.06 m starting
+/// cells and their two highly skew faces: the run warns where, and
+/// report.json says what checkMesh then prints; with
+/// `--require-solver-checks` too the run refuses the mesh (exit 3, one
+/// line) and writes nothing, not even its directory. The case file's
+/// `finer_on_failed_checks = false` does the same.
 #[test]
 fn a_mesh_checkmesh_would_fail_is_warned_about_or_refused() {
     let name = "blob_pinch.png";
     let tmp = scratch(name);
     let run = |out: &Path, extra: &[&str]| {
-        Command::new(env!("CARGO_BIN_EXE_archmesh"))
-            .args([
-                "mesh",
-                image(name).to_str().unwrap(),
-                "--pixel-size",
-                "0.005",
-            ])
-            .args([
-                "--cell-size",
-                "0.06",
-                "--refine-levels",
-                "2",
-                "--layers",
-                "2",
-            ])
-            .args(["--first-height", "0.002", "--growth", "1.2", "--quiet"])
-            .args(extra)
-            .arg("--out")
-            .arg(out)
-            .output()
-            .expect("runs")
+        let mut args = vec!["--keep-start-cell"];
+        args.extend_from_slice(extra);
+        mesh_pinched_blob(out, &args)
     };
     let written = tmp.path().join("written");
     let done = run(&written, &[]);
@@ -341,7 +385,7 @@ fn a_mesh_checkmesh_would_fail_is_warned_about_or_refused() {
     // The case file's key refuses it alike.
     let case = tmp.path().join("case.toml");
     let toml = format!(
-        "image = {:?}\npixel_size = 0.005\n[mesh]\ncell_size = 0.06\nrefine_levels = 2\n[boundary_layer]\nfirst_height = 0.002\nlayers = 2\ngrowth = 1.2\n[output]\nrequire_solver_checks = true\n",
+        "image = {:?}\npixel_size = 0.005\n[mesh]\ncell_size = 0.06\nrefine_levels = 2\nfiner_on_failed_checks = false\n[boundary_layer]\nfirst_height = 0.002\nlayers = 2\ngrowth = 1.2\n[output]\nrequire_solver_checks = true\n",
         image(name)
     );
     std::fs::write(&case, toml).unwrap();
