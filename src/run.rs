@@ -262,7 +262,7 @@ pub fn run_mesh(s: &RunSettings, progress: &mut dyn Progress) -> Result<RunOutco
     };
     let half = cell_m / 2.0;
     let tried = format!(
-        "the mesh on {cell_m:.4} m starting cells fails the solvers' checks ({}); rebuilt from {half:.4} m cells",
+        "the mesh on {cell_m:.3e} m starting cells fails the solvers' checks ({}); rebuilt from {half:.3e} m cells",
         failures.join("; ")
     );
     let mut finer = s.clone();

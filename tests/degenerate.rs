@@ -273,8 +273,12 @@ fn a_drawing_a_whole_number_of_cells_wide_in_rounding_meshes() {
     check_mesh(name, &out);
 }
 
+/// Two boundary layers from 2 mm.
+const TWO_LAYERS: [&str; 4] = ["--layers", "2", "--first-height", "0.002"];
+
 /// `archmesh mesh` on the pinched blob (the blob sweep's seed 152, 5 mm
-/// pixels) on 0.06 m starting cells, with two boundary layers, into `out`.
+/// pixels) on 0.06 m starting cells, into `out`; `extra` gives its
+/// boundary layers (growth 1.2).
 fn mesh_pinched_blob(out: &Path, extra: &[&str]) -> std::process::Output {
     Command::new(env!("CARGO_BIN_EXE_archmesh"))
         .args([
@@ -283,15 +287,8 @@ fn mesh_pinched_blob(out: &Path, extra: &[&str]) -> std::process::Output {
             "--pixel-size",
             "0.005",
         ])
-        .args([
-            "--cell-size",
-            "0.06",
-            "--refine-levels",
-            "2",
-            "--layers",
-            "2",
-        ])
-        .args(["--first-height", "0.002", "--growth", "1.2", "--quiet"])
+        .args(["--cell-size", "0.06", "--refine-levels", "2"])
+        .args(["--growth", "1.2", "--quiet"])
         .args(extra)
         .arg("--out")
         .arg(out)
@@ -313,7 +310,7 @@ fn a_mesh_checkmesh_would_fail_is_built_again_from_finer_cells() {
         ("gated", &["--require-solver-checks"][..]),
     ] {
         let out = tmp.path().join(dir);
-        let done = mesh_pinched_blob(&out, extra);
+        let done = mesh_pinched_blob(&out, &[&TWO_LAYERS[..], extra].concat());
         let stderr = String::from_utf8_lossy(&done.stderr);
         assert!(done.status.success(), "{dir}: {stderr}");
         let report: serde_json::Value =
@@ -327,12 +324,47 @@ fn a_mesh_checkmesh_would_fail_is_built_again_from_finer_cells() {
         let notes = warnings(&report);
         assert!(
             notes.iter().any(|w| w.starts_with(
-                "the mesh on 0.0600 m starting cells fails the solvers' checks (checkMesh: 2 faces of OpenFOAM skewness above 4"
-            ) && w.ends_with("rebuilt from 0.0300 m cells, which pass them")),
+                "the mesh on 6.000e-2 m starting cells fails the solvers' checks (checkMesh: 2 faces of OpenFOAM skewness above 4"
+            ) && w.ends_with("rebuilt from 3.000e-2 m cells, which pass them")),
             "{dir}: {notes:?}"
         );
         check_mesh(name, &out);
     }
+}
+
+/// With twelve layers (2.65 cm) the pinched blob's finer rebuild fails, its
+/// layers not fitting 0.03 m cells: the first mesh is built again and
+/// written, the same bytes as with `--keep-start-cell`, and the run says so.
+#[test]
+fn a_finer_rebuild_that_fails_keeps_the_first_mesh() {
+    let tmp = scratch("blob_pinch.png");
+    let twelve = ["--layers", "12", "--first-height", "0.00067"];
+    let (rebuilt, kept) = (tmp.path().join("rebuilt"), tmp.path().join("kept"));
+    for (out, extra) in [(&rebuilt, &[][..]), (&kept, &["--keep-start-cell"][..])] {
+        let mut args = twelve.to_vec();
+        args.extend_from_slice(extra);
+        let done = mesh_pinched_blob(out, &args);
+        assert!(
+            done.status.success(),
+            "{}",
+            String::from_utf8_lossy(&done.stderr)
+        );
+    }
+    let vtu = |dir: &Path| std::fs::read(dir.join("mesh.vtu")).unwrap();
+    assert!(
+        vtu(&rebuilt) == vtu(&kept),
+        "the kept mesh differs from the first"
+    );
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(rebuilt.join("report.json")).unwrap()).unwrap();
+    assert_eq!(report["stages"]["start_cell_px"], 12.0);
+    let notes = warnings(&report);
+    assert!(
+        notes.iter().any(|w| w.contains(
+            "rebuilt from 3.000e-2 m cells, which failed (option `boundary_layer`: the layers"
+        ) && w.ends_with("; the first mesh is kept")),
+        "{notes:?}"
+    );
 }
 
 /// With `--keep-start-cell` the pinched blob keeps its 0.06 m starting
@@ -347,6 +379,7 @@ fn a_mesh_checkmesh_would_fail_is_warned_about_or_refused() {
     let tmp = scratch(name);
     let run = |out: &Path, extra: &[&str]| {
         let mut args = vec!["--keep-start-cell"];
+        args.extend_from_slice(&TWO_LAYERS);
         args.extend_from_slice(extra);
         mesh_pinched_blob(out, &args)
     };
