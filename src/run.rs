@@ -490,27 +490,21 @@ fn attempt(
     let t = Instant::now();
     let checked = crate::output::check_model(&model)?;
     report.timings.push(StageTime::since("checks", t));
+    // Returning below drops `staged`: the preview is not renamed into place.
+    let failures = checked.checks.failures();
     let finer_px = core_cell_px / 2.0;
-    if may_stop && s.core.finer_on_failed_checks && finer_px >= 1.0 {
-        let failures = checked.checks.failures();
-        if !failures.is_empty() {
-            // Returning drops `staged`: the preview is not renamed into place.
-            return Ok(Attempt::FailsChecks {
-                failures,
-                start_cell_m: core_cell_px * s.field.pixel_size,
-                timings: report.timings,
-            });
-        }
+    if !failures.is_empty() && may_stop && s.core.finer_on_failed_checks && finer_px >= 1.0 {
+        return Ok(Attempt::FailsChecks {
+            failures,
+            start_cell_m: core_cell_px * s.field.pixel_size,
+            timings: report.timings,
+        });
     }
-    if s.output.require_solver_checks {
-        let failed = checked.checks.failures();
-        if !failed.is_empty() {
-            // Returning drops `staged`: the preview is not renamed into place.
-            return Err(ArchmeshError::SolverChecks(format!(
-                "the mesh fails the solvers' own checks ({}); nothing was written. A finer cell_size or more refine_levels near that wall usually mends it; without require_solver_checks the mesh is written with warnings",
-                failed.join("; ")
-            )));
-        }
+    if !failures.is_empty() && s.output.require_solver_checks {
+        return Err(ArchmeshError::SolverChecks(format!(
+            "the mesh fails the solvers' own checks ({}); nothing was written. A finer cell_size or more refine_levels near that wall usually mends it; without require_solver_checks the mesh is written with warnings",
+            failures.join("; ")
+        )));
     }
     progress.stage("write");
     let preview_writes = staged.written.len();

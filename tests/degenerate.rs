@@ -12,6 +12,11 @@ fn image(name: &str) -> PathBuf {
         .join(name)
 }
 
+/// The report.json a run wrote into `out`.
+fn report_of(out: &Path) -> serde_json::Value {
+    serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap()
+}
+
 /// Meshes the image; returns report.json and the output folder.
 fn mesh(name: &str) -> (serde_json::Value, tempfile::TempDir) {
     mesh_with(name, &[])
@@ -42,8 +47,7 @@ fn mesh_with(name: &str, extra: &[&str]) -> (serde_json::Value, tempfile::TempDi
     let run = archmesh_on(name, extra, &out);
     let stderr = String::from_utf8_lossy(&run.stderr);
     assert!(run.status.success(), "{name}: {stderr}");
-    let report: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    let report = report_of(&out);
     assert_eq!(report["inverted_cells"], 0, "{name}");
     let sj = report["quality"]["scaled_jacobian"]["min"]
         .as_f64()
@@ -71,8 +75,7 @@ fn check_mesh(name: &str, out: &Path) {
         return;
     };
     assert!(success && log.contains("Mesh OK."), "{name}: {log}");
-    let report: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    let report = report_of(out);
     let foam = &report["solver_checks"]["openfoam"];
     for (printed, key) in [
         ("Mesh non-orthogonality Max: ", "non_orthogonality_max_deg"),
@@ -266,8 +269,7 @@ fn a_drawing_a_whole_number_of_cells_wide_in_rounding_meshes() {
         .expect("runs");
     let stderr = String::from_utf8_lossy(&run.stderr);
     assert!(run.status.success(), "{name}: {stderr}");
-    let report: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    let report = report_of(&out);
     assert_eq!(report["inverted_cells"], 0);
     assert_eq!(report["stages"]["start_cell_px"], 2.8);
     check_mesh(name, &out);
@@ -313,8 +315,7 @@ fn a_mesh_checkmesh_would_fail_is_built_again_from_finer_cells() {
         let done = mesh_pinched_blob(&out, &[&TWO_LAYERS[..], extra].concat());
         let stderr = String::from_utf8_lossy(&done.stderr);
         assert!(done.status.success(), "{dir}: {stderr}");
-        let report: serde_json::Value =
-            serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+        let report = report_of(&out);
         assert_eq!(report["stages"]["start_cell_px"], 6.0, "{dir}");
         let foam = &report["solver_checks"]["openfoam"];
         assert!(
@@ -355,8 +356,7 @@ fn a_finer_rebuild_that_fails_keeps_the_first_mesh() {
         vtu(&rebuilt) == vtu(&kept),
         "the kept mesh differs from the first"
     );
-    let report: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(rebuilt.join("report.json")).unwrap()).unwrap();
+    let report = report_of(&rebuilt);
     assert_eq!(report["stages"]["start_cell_px"], 12.0);
     let notes = warnings(&report);
     assert!(
@@ -390,8 +390,7 @@ fn a_mesh_checkmesh_would_fail_is_warned_about_or_refused() {
         "{}",
         String::from_utf8_lossy(&done.stderr)
     );
-    let report: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(written.join("report.json")).unwrap()).unwrap();
+    let report = report_of(&written);
     let foam = &report["solver_checks"]["openfoam"];
     assert!(foam["skewness_max"].as_f64().unwrap() > 4.0, "{foam}");
     assert!(foam["highly_skew_faces"].as_u64().unwrap() >= 1, "{foam}");
