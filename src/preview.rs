@@ -4,10 +4,12 @@
 //!
 //! * the **main view** shows the whole mesh bounding box, fitted to the
 //!   requested width with a light margin and the aspect ratio kept;
-//! * the **zoom inset**, in the top-right corner, magnifies a square region
-//!   around a focus point (typically a sharp wall corner). It has a coloured
-//!   frame, and a rectangle of the same colour in the main view marks the
-//!   region it shows.
+//! * the **zoom inset**, below the main view (a mesh at least as wide as
+//!   tall; the inset spans the picture's width) or beside it on the right
+//!   (a taller mesh; a square), never over it, magnifies a region around a
+//!   focus point (typically a sharp wall corner), kept inside the mesh's
+//!   box. It has a coloured frame, and a rectangle of the same colour in
+//!   the main view marks the region it shows.
 //!
 //! A blue square ([`Picture::with_mark`]) can mark one point in each view
 //! that shows it: archmesh marks the worst cell.
@@ -39,14 +41,17 @@ use rayon::prelude::*;
 #[derive(Debug, Clone, PartialEq)]
 pub struct PreviewOptions {
     /// Output picture width in pixels. Default 1600; values below 16 are
-    /// raised to 16. The height follows from the mesh aspect ratio (at most
-    /// twice the width) and is at least tall enough for the inset.
+    /// raised to 16. The height follows from the mesh aspect ratio (the
+    /// main view at most twice the width tall) and the inset's place.
     pub width: u32,
-    /// Side of the (square) zoom inset as a fraction of the picture width,
-    /// in 0..1. Default 0.35. Values outside 0.05..0.9 are clamped.
+    /// Height of the zoom inset (and its width, beside a tall mesh) as a
+    /// fraction of the picture width, in 0..1. Default 0.35. Values outside
+    /// 0.05..0.9 are clamped.
     pub inset_fraction: f64,
-    /// Half-width of the square region shown in the inset, in metres.
-    /// `None` (default) = 6 % of the larger side of the mesh bounding box.
+    /// Half the height of the region shown in the inset, in metres (its
+    /// width follows from the inset's shape). `None` (default) = 6 % of
+    /// the larger side of the mesh bounding box, at most a quarter of the
+    /// smaller side.
     pub inset_half_width: Option<f64>,
 }
 
@@ -468,7 +473,13 @@ impl View {
     }
 }
 
-/// Picture size and the two views.
+/// Picture size and the two views. The inset never covers the main view:
+/// below it for a mesh at least as wide as tall (the inset then spans the
+/// picture's width, showing a region as much wider than tall as its panel
+/// is), beside it on the right for a taller one (a square). Its region is
+/// moved, as little as it takes, inside the mesh's box where it fits
+/// there, so that it shows mesh rather than paper past the domain's edge;
+/// the focus stays in it.
 #[derive(Debug, Clone, Copy)]
 struct Layout {
     width: u32,
@@ -483,63 +494,75 @@ impl Layout {
         let (bw, bh) = (xmax - xmin, ymax - ymin);
         let margin = (f64::from(width) * 0.015).round().max(4.0) as u32;
         let avail_w = width.checked_sub(2 * margin).filter(|&w| w >= 4)?;
-        let max_h = 2 * width;
-        let mut scale = f64::from(avail_w) / bw;
-        if bh * scale > f64::from(max_h) {
-            scale = f64::from(max_h) / bh;
-        }
-        if !(scale.is_finite() && scale > 0.0) {
-            return None;
-        }
-        let main_w = ((bw * scale).ceil() as u32).clamp(1, avail_w);
-        let main_h = ((bh * scale).ceil() as u32).clamp(1, max_h);
-
         let frac = if opts.inset_fraction.is_finite() {
             opts.inset_fraction.clamp(0.05, 0.9)
         } else {
             0.35
         };
         let side = ((f64::from(width) * frac).round() as u32).clamp(8, avail_w);
-        let height = (main_h + 2 * margin).max(side + 2 * margin);
-
-        // Main view: centred horizontally, at the bottom of the picture when
-        // the picture is taller than the mesh (to leave room for the inset).
-        let left = (width - main_w) / 2;
-        let top = height - margin - main_h;
-        // Centre the world box in the (rounded-up) pixel box.
-        let cx = 0.5 * (xmin + xmax);
-        let cy = 0.5 * (ymin + ymax);
+        // Beside needs room for a main view left of the inset.
+        let beside_w = avail_w.checked_sub(side + margin).filter(|&w| w >= 4);
+        let beside = match beside_w {
+            Some(w) if bh > bw => Some(w),
+            _ => None,
+        };
+        let room_w = beside.unwrap_or(avail_w);
+        let max_h = 2 * width;
+        let scale = (f64::from(room_w) / bw).min(f64::from(max_h) / bh);
+        if !(scale.is_finite() && scale > 0.0) {
+            return None;
+        }
+        let main_w = ((bw * scale).ceil() as u32).clamp(1, room_w);
+        let main_h = ((bh * scale).ceil() as u32).clamp(1, max_h);
+        let centre = DVec2::new(0.5 * (xmin + xmax), 0.5 * (ymin + ymax));
+        // Both views' tops on the margin when side by side.
         let main = View {
-            left,
-            top,
+            left: margin + (room_w - main_w) / 2,
+            top: margin,
             w: main_w,
             h: main_h,
-            wx0: cx - 0.5 * f64::from(main_w) / scale,
-            wy1: cy + 0.5 * f64::from(main_h) / scale,
+            // The world box centred in the (rounded-up) pixel box.
+            wx0: centre.x - 0.5 * f64::from(main_w) / scale,
+            wy1: centre.y + 0.5 * f64::from(main_h) / scale,
             scale,
         };
-
-        let default_hw = 0.06 * bw.max(bh);
+        let (left, top, w, h, height) = match beside {
+            Some(_) => (
+                width - margin - side,
+                margin,
+                side,
+                side,
+                main_h.max(side) + 2 * margin,
+            ),
+            None => (
+                margin,
+                2 * margin + main_h,
+                avail_w,
+                side,
+                main_h + side + 3 * margin,
+            ),
+        };
         let hw = opts
             .inset_half_width
             .filter(|h| h.is_finite() && *h > 0.0)
-            .unwrap_or(default_hw);
-        let focus = if focus.is_finite() {
-            focus
-        } else {
-            DVec2::new(cx, cy)
-        };
-        let inset_scale = f64::from(side) / (2.0 * hw);
+            .unwrap_or_else(|| default_half_height(bw, bh));
+        let inset_scale = f64::from(h) / (2.0 * hw);
         if !(inset_scale.is_finite() && inset_scale > 0.0) {
             return None;
         }
+        let half = DVec2::new(0.5 * f64::from(w) / inset_scale, hw);
+        let focus = if focus.is_finite() { focus } else { centre };
+        let at = DVec2::new(
+            into_span(focus.x, half.x, xmin, xmax),
+            into_span(focus.y, half.y, ymin, ymax),
+        );
         let inset = View {
-            left: width - margin - side,
-            top: margin,
-            w: side,
-            h: side,
-            wx0: focus.x - hw,
-            wy1: focus.y + hw,
+            left,
+            top,
+            w,
+            h,
+            wx0: at.x - half.x,
+            wy1: at.y + half.y,
             scale: inset_scale,
         };
         Some(Self {
@@ -548,6 +571,24 @@ impl Layout {
             main,
             inset,
         })
+    }
+}
+
+/// The inset region's default half-height, metres: 6 % of the mesh box's
+/// longer side, and no more than a quarter of its shorter one, so that a
+/// long, low domain (a street of buildings) is still magnified.
+fn default_half_height(bw: f64, bh: f64) -> f64 {
+    (0.06 * bw.max(bh)).min(0.25 * bw.min(bh))
+}
+
+/// The centre of a region of half-extent `half` round `at`, moved as
+/// little as it takes to lie within `lo..hi`; the span's middle when the
+/// region is wider than the span (it then shows all of it).
+fn into_span(at: f64, half: f64, lo: f64, hi: f64) -> f64 {
+    if 2.0 * half >= hi - lo {
+        0.5 * (lo + hi)
+    } else {
+        at.clamp(lo + half, hi - half)
     }
 }
 
@@ -1393,21 +1434,19 @@ mod tests {
 
         let layout = Layout::new(400, [0.0, 0.0, 10.0, 10.0], focus, &opts).unwrap();
         assert_eq!(img.height(), layout.height);
+        // A square mesh: the inset below the main view, the picture's
+        // width less its margins wide, 0.35 · 400 px tall.
         let v = layout.inset;
-        assert_eq!(v.w, 140);
-        for k in 0..v.w {
-            for (i, j) in [
-                (v.left + k, v.top),
-                (v.left + k, v.top + v.h - 1),
-                (v.left, v.top + k),
-                (v.left + v.w - 1, v.top + k),
-            ] {
-                assert_eq!(
-                    img.get_pixel(i, j).0,
-                    FRAME_COLOUR,
-                    "frame pixel ({i}, {j})"
-                );
-            }
+        assert_eq!((v.left, v.w, v.h), (6, 388, 140));
+        assert_eq!(v.top, layout.main.top + layout.main.h + 6);
+        let sides = (0..v.w).flat_map(|k| [(v.left + k, v.top), (v.left + k, v.top + v.h - 1)]);
+        let ends = (0..v.h).flat_map(|k| [(v.left, v.top + k), (v.left + v.w - 1, v.top + k)]);
+        for (i, j) in sides.chain(ends) {
+            assert_eq!(
+                img.get_pixel(i, j).0,
+                FRAME_COLOUR,
+                "frame pixel ({i}, {j})"
+            );
         }
         // Marker in the main view around the focus.
         let [mx, my] = layout.main.canvas_of(focus - DVec2::splat(0.6));
@@ -1419,15 +1458,84 @@ mod tests {
         assert!(lum(img.get_pixel(centre.0, centre.1)) < 200);
     }
 
+    /// Two pixel rectangles share no pixel.
+    fn apart(a: &View, b: &View) -> bool {
+        a.left + a.w <= b.left
+            || b.left + b.w <= a.left
+            || a.top + a.h <= b.top
+            || b.top + b.h <= a.top
+    }
+
+    proptest::proptest! {
+        /// Whatever the mesh box's shape and the focus in it: both views
+        /// lie in the picture and apart (the inset never hides the mesh),
+        /// below for a box at least as wide as tall and beside it for a
+        /// taller one (room allowing); the main view shows the whole box;
+        /// the inset's region holds the focus, and lies inside the box
+        /// along each axis it fits in.
+        #[test]
+        fn the_inset_never_covers_the_main_view_and_shows_the_mesh(
+            width in 16u32..2400,
+            frac in 0.0f64..1.0,
+            (x0, y0) in (-1e3f64..1e3, -1e3f64..1e3),
+            (bw, bh) in (1e-2f64..1e4, 1e-2f64..1e4),
+            (fx, fy) in (0.0f64..=1.0, 0.0f64..=1.0),
+            half in proptest::option::of(1e-3f64..1e3),
+        ) {
+            let bbox = [x0, y0, x0 + bw, y0 + bh];
+            let focus = DVec2::new(x0 + fx * bw, y0 + fy * bh);
+            let opts = PreviewOptions { width, inset_fraction: frac, inset_half_width: half };
+            let l = Layout::new(width, bbox, focus, &opts).expect("a layout");
+            let (m, v) = (l.main, l.inset);
+            proptest::prop_assert_eq!(l.width, width);
+            for view in [&m, &v] {
+                proptest::prop_assert!(view.left + view.w <= l.width && view.top + view.h <= l.height);
+            }
+            proptest::prop_assert!(apart(&m, &v), "{:?} over {:?}", v, m);
+            if bw >= bh {
+                proptest::prop_assert!(v.top >= m.top + m.h, "not below");
+            }
+            let (lo, hi) = (m.world_min(), m.world_max());
+            let slack = 1e-9 * (bw + bh + x0.abs() + y0.abs());
+            proptest::prop_assert!(lo.x <= x0 + slack && lo.y <= y0 + slack);
+            proptest::prop_assert!(hi.x >= x0 + bw - slack && hi.y >= y0 + bh - slack);
+            let (lo, hi) = (v.world_min(), v.world_max());
+            proptest::prop_assert!(focus.cmpge(lo - slack).all() && focus.cmple(hi + slack).all());
+            for (a, b, start, span) in [(lo.x, hi.x, x0, bw), (lo.y, hi.y, y0, bh)] {
+                if b - a < span {
+                    proptest::prop_assert!(a >= start - slack && b <= start + span + slack);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn a_tall_mesh_has_its_inset_beside_it() {
+        let opts = PreviewOptions::default();
+        let focus = DVec2::new(1.0, 5.0);
+        let l = Layout::new(1600, [0.0, 0.0, 2.0, 6.0], focus, &opts).unwrap();
+        // 24 px margins, a 560 px square on the right, the main view left
+        // of it: the room is 1600 - 3 · 24 - 560 = 968 px wide.
+        assert_eq!(
+            (l.inset.left, l.inset.top, l.inset.w, l.inset.h),
+            (1016, 24, 560, 560)
+        );
+        assert_eq!((l.main.top, l.main.w, l.main.h), (24, 968, 2904));
+        assert_eq!(l.height, 2904 + 48);
+        // The region's default half-height: 6 % of 6 m, at most 2 m / 4.
+        assert!((l.inset.world_max().y - l.inset.world_min().y - 0.72).abs() < 1e-9);
+    }
+
     /// The picture of one scene (a warped grid over a drawing, both views,
     /// the marker and the frame) is pinned by its checksum, so a change of
-    /// any pixel shows. Its value is that of the picture the preview drew
-    /// before the views were drawn into the canvas (through tiny-skia
-    /// pixmaps); a deliberate change of the drawing updates it.
+    /// any pixel shows. Its value was last set when the inset moved from
+    /// over the main view to below it (the lines and the ink, looked at,
+    /// are those drawn before); a deliberate change of the drawing
+    /// updates it.
     #[test]
     fn a_scene_draws_the_pinned_picture() {
-        const PINNED_HEIGHT: u32 = 166;
-        const PINNED_CRC32: u32 = 3_643_287_290;
+        const PINNED_HEIGHT: u32 = 283;
+        const PINNED_CRC32: u32 = 3_789_774_353;
         let (pts, quads, bg) = pinned_scene();
         let img = render_preview(
             Some(&bg),
