@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Show the limit that blocks the occupant's buoyant case, on a mesh archmesh did not make.
 
-Usage: buoyant_limit.py [--iterations N] [--jitter F]
+Usage: buoyant_limit.py [--iterations N] [--jitter F] [--buoyant-solver PATH]
 
 Builds OpenFOAM's own blockMesh box (3 m x 2.6 m, 37 x 32 cells, the heated
 room's size), moves every interior point by a random offset of up to
@@ -11,11 +11,15 @@ gravity off, laminar, from a small uniform velocity:
   1. buoyantBoussinesqSimpleFoam with the settings archmesh writes for a
      buoyant case (tests/data/heated_room);
   2. simpleFoam with the same schemes, relaxation and solvers.
-With g = 0 both solve the same equations. It prints each solver's
+  3. with --buoyant-solver, that solver too (buoyantCellSimpleFoam, which
+     scripts/build_buoyant_solver.sh builds: the buoyant equations with the
+     velocity corrected by cell gradients).
+With g = 0 they all solve the same equations. It prints each solver's
 continuity error at the end. On OpenFOAM v1912 the buoyant solver diverges
 and simpleFoam converges; the buoyant solvers correct the velocity through
 fvc::reconstruct of the face fluxes, simpleFoam through the cell gradient.
-The unjittered box (--jitter 0) converges with both.
+The unjittered box (--jitter 0) converges with both. buoyantCellSimpleFoam
+converges on the jittered box as simpleFoam does.
 
 A diagnostic, not a test: it exits 0 whatever the outcome, 2 when OpenFOAM
 is missing. OpenFOAM's environment must be loaded.
@@ -105,6 +109,7 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--iterations", type=int, default=300)
     ap.add_argument("--jitter", type=float, default=0.08)
+    ap.add_argument("--buoyant-solver", help="also run this buoyant solver (buoyantCellSimpleFoam)")
     args = ap.parse_args()
     if shutil.which("blockMesh") is None:
         print("OpenFOAM is not available")
@@ -122,15 +127,18 @@ def main():
         check = run(["checkMesh"], base).stdout
         print(f"blockMesh box, interior points jittered by up to {args.jitter} of a cell: "
               f"{'Mesh OK' if 'Mesh OK' in check else 'checkMesh FAILED'}")
-        for solver in ("buoyantBoussinesqSimpleFoam", "simpleFoam"):
-            case = tmp / solver
+        solvers = ["buoyantBoussinesqSimpleFoam", "simpleFoam"]
+        if args.buoyant_solver:
+            solvers.append(str(Path(args.buoyant_solver).resolve()))
+        for solver in solvers:
+            case = tmp / Path(solver).name
             shutil.copytree(base, case)
             if solver == "simpleFoam":
                 as_simple_foam(case)
             res = run([solver], case)
             log = res.stdout + res.stderr
             iterations = len(re.findall(r"^Time = ", log, re.M))
-            print(f"{solver}: exit {res.returncode}, {iterations} of {args.iterations} iterations, "
+            print(f"{Path(solver).name}: exit {res.returncode}, {iterations} of {args.iterations} iterations, "
                   f"last continuity error (sum local) {last_continuity(log)}")
 
 

@@ -3,16 +3,23 @@
 
 Usage: run_openfoam_case.py DIR [--min-iterations N] [--max-speed-ratio R]
                              [--max-speed U] [--json FILE]
+                             [--buoyant-solver PATH]
 
 Runs the solver named in DIR/openfoam/system/controlDict (`application`) in
-a scratch copy of the case, then checks:
+a scratch copy of the case; with --buoyant-solver, a case written for
+buoyantBoussinesqSimpleFoam is run with that solver instead (the
+cell-gradient one that scripts/build_buoyant_solver.sh builds, which reads
+the same files: OpenFOAM v1912's own diverges on distorted meshes, see
+scripts/buoyant_limit.py). Then it checks:
   1. the solver exits 0 and ran every iteration up to endTime, and at least
      --min-iterations (default 200);
   2. the last initial residuals are finite and below 1 (no divergence);
   3. the final velocity field, read back with VTK's OpenFOAM reader, stays
      below --max-speed-ratio (default 5) times the inlet speed in the case,
      and below --max-speed (m/s) when given (a closed room has no inlet);
-  4. the yPlus function object wrote the wall y+ for every wall patch.
+  4. the yPlus function object wrote the wall y+ for every wall patch;
+  5. with --min-below-3 PATCH=SHARE, at least SHARE of PATCH's faces have
+     y+ below 3 (the occupant's goal, beside the paper's Fig. 10).
 It prints the y+ distribution on each wall patch in the paper's bins
 (< 30, 30-300, > 300; Fig. 7) and the share below 3 (Fig. 10); --json writes
 them, with the wall face centres and their y+, for the validation report.
@@ -85,11 +92,16 @@ def main():
     ap.add_argument("--max-speed-ratio", type=float, default=5.0)
     ap.add_argument("--max-speed", type=float, help="bound on max |U|, m/s")
     ap.add_argument("--json", help="write iterations, residuals and wall y+ here")
+    ap.add_argument("--buoyant-solver", help="run a buoyantBoussinesqSimpleFoam case with this solver")
+    ap.add_argument("--min-below-3", metavar="PATCH=SHARE", help="least share of PATCH's faces with y+ below 3")
     args = ap.parse_args()
     src = Path(args.dir) / "openfoam"
     if not (src / "0").is_dir():
         fail(f"{src} has no 0/ directory; mesh with --openfoam-case")
-    solver = control(src, "application")
+    application = control(src, "application")
+    solver = application
+    if args.buoyant_solver and application == "buoyantBoussinesqSimpleFoam":
+        solver = str(Path(args.buoyant_solver).resolve())
     if shutil.which(solver) is None:
         print(f"solver {solver} not found")
         sys.exit(2)
@@ -99,11 +111,12 @@ def main():
         shutil.copytree(src, case)
         res = subprocess.run([solver, "-case", str(case)], capture_output=True, text=True)
         log = res.stdout + res.stderr
-        (Path(args.dir) / f"log.{solver}").write_text(log)
+        name = Path(solver).name
+        (Path(args.dir) / f"log.{name}").write_text(log)
         iterations = len(re.findall(r"^Time = ", log, re.M))
-        print(f"{solver}: exit {res.returncode}, {iterations} of {end} iterations")
+        print(f"{name} (case written for {application}): exit {res.returncode}, {iterations} of {end} iterations")
         if res.returncode != 0:
-            fail(f"{solver} exited {res.returncode} after {iterations} iterations (log in {args.dir}/log.{solver})")
+            fail(f"{name} exited {res.returncode} after {iterations} iterations (log in {args.dir}/log.{name})")
         if iterations < max(end, args.min_iterations):
             fail(f"{iterations} iterations, expected {max(end, args.min_iterations)}")
         residuals = last_residuals(log)
@@ -122,7 +135,7 @@ def main():
         missing = [w for w in walls if w not in yplus]
         if missing:
             fail(f"no yPlus on wall patches {missing}")
-        summary = {"solver": solver, "iterations": iterations, "residuals": residuals, "max_speed": speed, "inlet_speed": inlet, "walls": {}}
+        summary = {"solver": name, "application": application, "iterations": iterations, "residuals": residuals, "max_speed": speed, "inlet_speed": inlet, "walls": {}}
         for name, v in yplus.items():
             n = v.size
             summary["walls"][name] = {
@@ -137,6 +150,13 @@ def main():
                 f"<30 {below30} ({100 * below30 / n:.1f}%), 30-300 {mid} ({100 * mid / n:.1f}%), "
                 f">300 {above} ({100 * above / n:.1f}%); <3 {(v < 3).sum()} ({100 * (v < 3).sum() / n:.1f}%)"
             )
+        if args.min_below_3:
+            patch, _, share = args.min_below_3.partition("=")
+            if patch not in summary["walls"]:
+                fail(f"--min-below-3: no wall patch {patch} (walls: {', '.join(summary['walls'])})")
+            w = summary["walls"][patch]
+            if w["below_3"] < float(share) * w["faces"]:
+                fail(f"{patch}: {w['below_3']} of {w['faces']} faces with y+ below 3, fewer than {float(share):.0%}")
         if args.json:
             Path(args.json).write_text(json.dumps(summary, indent=1))
     print("OK")

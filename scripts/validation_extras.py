@@ -12,13 +12,17 @@ For every run OUT/<case>/<run>/:
   - with cfd.json (written by run_openfoam_case.py): <case>_<run>_yplus.png,
     the wall y+ along the wall against x with the 30 and 300 lines (Fig. 7),
     and a CFD section in report.md / report.json beside the paper's Fig. 7.
-The Reichstag's goal, a 30-300 share well above the paper's 43 %, is reported
-as met or missed. With OUT/heated_room/cfd.json, the buoyant solver's run on
-the closed room is reported too.
+The Reichstag's goal, a 30-300 share well above the paper's 43 %, and the
+occupant's, y+ below 3 on over 90 % of the body's faces (beside Fig. 10), are
+reported as met or missed. With OUT/heated_room/cfd.json, the buoyant
+solver's run on the closed room is reported too, and with
+OUT/heated_cavity/cavity.json the buoyant solvers' Nusselt numbers on de
+Vahl Davis's cavity.
 """
 import json
 import shutil
 import sys
+import tomllib
 from pathlib import Path
 
 import matplotlib
@@ -108,6 +112,13 @@ def check_preview(png):
         sys.exit(f"{png}: no paper, inset frame or edge pixels; the preview is not drawn")
 
 
+def drawing_wall(case):
+    """The name of the patch on the drawing's walls (`[patches] wall`), if any."""
+    table = tomllib.loads(Path("cases", case, "case.toml").read_text())
+    wall = table.get("patches", {}).get("wall", {})
+    return wall.get("name") if isinstance(wall, dict) else None
+
+
 def main():
     out = Path(sys.argv[1])
     report_json = json.loads((out / "report.json").read_text())
@@ -133,6 +144,11 @@ def main():
                 md += cfd_markdown(name, run["name"], cfd, fig7)
                 run["cfd"] = {k: v for k, v in cfd.items() if k != "walls"}
                 run["cfd"]["walls"] = {w: {k: v for k, v in s.items() if k not in ("x", "y", "yplus")} for w, s in cfd["walls"].items()}
+                body = drawing_wall(name)
+                if not fig7 and body in cfd["walls"]:
+                    s = cfd["walls"][body]
+                    share = s["below_3"] / s["faces"]
+                    goals.append(f"{name} {run['name']} {body}: y+ below 3 on {100 * share:.1f} % of the faces, beside the paper's Fig. 10 (\"the majority falls under 3\") — goal (above 90 %) {'met' if share > 0.9 else 'missed'}")
                 if fig7:
                     walls = [w for w in cfd["walls"] if w != "ground"]
                     for w in walls:
@@ -152,6 +168,18 @@ def main():
                f"`tests/data/heated_room` (floor 310 K, ceiling 300 K): {room['solver']} ran {room['iterations']} iterations; "
                f"last initial residuals {res}; max |U| {room['max_speed']:.3f} m/s (bound 0.93 m/s, the buoyancy velocity scale).", ""]
         report_json["heated_room"] = {k: v for k, v in room.items() if k != "walls"}
+    cavity_file = out / "heated_cavity" / "cavity.json"
+    if cavity_file.exists():
+        cavity = json.loads(cavity_file.read_text())
+        md += ["### The buoyant solvers on de Vahl Davis's heated cavity (Ra = 1e5)", "",
+               "`tests/data/heated_cavity`, laminar; the mean Nusselt number on the hot wall (`scripts/buoyant_cavity.py`).", "",
+               "| run | solver | mesh | iterations | Nu | against 4.519 |", "|---|---|---|---|---|---|"]
+        for run_name, r in cavity["runs"].items():
+            nu = r["nusselt"]
+            md.append(f"| {run_name} | {r['solver']} | {r['mesh']} | {r['iterations']} | "
+                      + (f"{nu:.4f} | {100 * (nu / cavity['reference_nusselt'] - 1):+.1f} % |" if nu is not None else "did not run to the end | |"))
+        md.append("")
+        report_json["heated_cavity"] = cavity
     report_json["cfd_goals"] = goals
     (out / "report.md").write_text("\n".join(md) + "\n")
     (out / "report.json").write_text(json.dumps(report_json, indent=2))
