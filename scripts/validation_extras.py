@@ -59,10 +59,12 @@ def yplus_plot(cfd, png):
     plt.close(fig)
 
 
-def cfd_markdown(case, run, cfd, fig7):
+def cfd_markdown(case, run, cfd, fig7, fig10_wall=None):
     lines = [f"### Real CFD: `{case}` run `{run}`", ""]
     lines.append(
-        f"{cfd['solver']}: {cfd['iterations']} iterations, last initial residuals "
+        f"{cfd['solver']}"
+        + (f" (the case is written for {cfd['application']})" if cfd.get("application", cfd["solver"]) != cfd["solver"] else "")
+        + f": {cfd['iterations']} iterations, last initial residuals "
         + ", ".join(f"{k} {v:.1e}" for k, v in cfd["residuals"].items())
         + f"; max |U| {cfd['max_speed']:.2f} m/s (inlet {cfd['inlet_speed']:.2f} m/s)."
     )
@@ -73,6 +75,8 @@ def cfd_markdown(case, run, cfd, fig7):
             f"| {name} | {w['faces']} | {w['min']:.2f} | {w['mean']:.2f} | {w['max']:.2f} | {pct('below_30', w)} | "
             f"{pct('between_30_300', w)} | {pct('above_300', w)} | {pct('below_3', w)} |"
         )
+    if fig10_wall:
+        lines.append(f"| paper Fig. 10 ({fig10_wall}) | | | | | | | | \"the majority\" |")
     if fig7:
         n = fig7["faces"]
         lines.append(
@@ -141,11 +145,12 @@ def main():
                 cfd = json.loads(cfd_file.read_text())
                 yplus_plot(cfd, out / f"{stem}_yplus.png")
                 plots.append(f"{stem}_yplus.png")
-                md += cfd_markdown(name, run["name"], cfd, fig7)
+                body = drawing_wall(name)
+                fig10_wall = body if not fig7 and body in cfd["walls"] else None
+                md += cfd_markdown(name, run["name"], cfd, fig7, fig10_wall)
                 run["cfd"] = {k: v for k, v in cfd.items() if k != "walls"}
                 run["cfd"]["walls"] = {w: {k: v for k, v in s.items() if k not in ("x", "y", "yplus")} for w, s in cfd["walls"].items()}
-                body = drawing_wall(name)
-                if not fig7 and body in cfd["walls"]:
+                if fig10_wall:
                     s = cfd["walls"][body]
                     share = s["below_3"] / s["faces"]
                     goals.append(f"{name} {run['name']} {body}: y+ below 3 on {100 * share:.1f} % of the faces, beside the paper's Fig. 10 (\"the majority falls under 3\") — goal (above 90 %) {'met' if share > 0.9 else 'missed'}")

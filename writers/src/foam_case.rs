@@ -190,9 +190,15 @@ fn num(x: f64) -> String {
     format!("{x}")
 }
 
+/// The note a buoyant case's controlDict carries above its `application`.
+const BUOYANT_SOLVER_NOTE: &str = "// OpenFOAM v1912's buoyantBoussinesqSimpleFoam diverges on distorted\n// cells (it reconstructs U from face fluxes); buoyantCellSimpleFoam,\n// built by archmesh's scripts/build_buoyant_solver.sh, runs this case\n// as it is, with U corrected by cell gradients.\n";
+
 fn control_dict(setup: &CaseSetup) -> String {
     let n = setup.iterations;
     let mut s = header("dictionary", "system", "controlDict");
+    if let Flow::Buoyant(_) = setup.flow {
+        s.push_str(BUOYANT_SOLVER_NOTE);
+    }
     let _ = write!(
         s,
         "application     {};\nstartFrom       startTime;\nstartTime       0;\nstopAt          endTime;\nendTime         {n};\ndeltaT          1;\nwriteControl    timeStep;\nwriteInterval   {n};\npurgeWrite      0;\nwriteFormat     ascii;\nwritePrecision  8;\nwriteCompression off;\ntimeFormat      general;\ntimePrecision   6;\nrunTimeModifiable false;\n\nfunctions\n{{\n    yPlus\n    {{\n        type            yPlus;\n        libs            (\"libfieldFunctionObjects.so\");\n        writeControl    writeTime;\n    }}\n}}\n",
@@ -541,5 +547,41 @@ mod tests {
         approx::assert_relative_eq!(k, 0.96, max_relative = 1e-12);
         approx::assert_relative_eq!(e, 0.154557, max_relative = 1e-5);
         approx::assert_relative_eq!(w, 1.788854, max_relative = 1e-6);
+    }
+
+    #[test]
+    fn only_a_buoyant_control_dict_names_the_cell_gradient_solver() {
+        let buoyant = Flow::Buoyant(Buoyant {
+            nu: 1.5e-5,
+            beta: 3.37e-3,
+            reference_temperature: 305.0,
+            wall_temperatures: vec![("body".into(), 310.0)],
+            prandtl: 0.71,
+            prandtl_turbulent: 0.85,
+            gravity: 9.81,
+            velocity_scale: 0.1,
+            length_scale: 0.1,
+        });
+        let wind = Flow::Wind(Wind {
+            inlet_velocity: 4.0,
+            turbulence_intensity: 0.2,
+            length_scale: 1.0,
+            nu: 1.5e-5,
+        });
+        for (flow, noted) in [(buoyant, true), (wind, false)] {
+            let text = control_dict(&CaseSetup {
+                flow,
+                iterations: 10,
+            });
+            assert_eq!(text.contains("buoyantCellSimpleFoam"), noted, "{text}");
+            let application = format!(
+                "application     {};",
+                match noted {
+                    true => "buoyantBoussinesqSimpleFoam",
+                    false => "simpleFoam",
+                }
+            );
+            assert!(text.contains(&application), "{text}");
+        }
     }
 }
