@@ -28,7 +28,6 @@ OpenFOAM's environment must be loaded.
 """
 import argparse
 import json
-import random
 import re
 import shutil
 import subprocess
@@ -37,6 +36,8 @@ from pathlib import Path
 
 import numpy as np
 import pyvista as pv
+
+from buoyant_limit import edit, jitter_points
 
 ROOT = Path(__file__).resolve().parent.parent
 CASE = ROOT / "tests/data/heated_cavity/case.toml"
@@ -57,41 +58,10 @@ def fail(msg):
     sys.exit(1)
 
 
-def edit(path, pattern, replacement):
-    text = path.read_text()
-    new, n = re.subn(pattern, replacement, text)
-    if n == 0:
-        fail(f"`{pattern}` not found in {path}")
-    path.write_text(new)
-
-
 def laminar(case):
     """The written case, laminar and without the yPlus function object."""
     edit(case / "constant/turbulenceProperties", r"simulationType\s+RAS;", "simulationType laminar;")
     edit(case / "system/controlDict", r"\n\s*yPlus\s*\{[^}]*\}", "")
-
-
-def jitter(case, fraction, seed=1):
-    """Moves every interior point by up to `fraction` of a cell in x and y,
-    alike in both z layers; the frame's points stay."""
-    path = case / "constant/polyMesh/points"
-    text = path.read_text()
-    if "format      binary" in text or "format binary" in text:
-        fail(f"{path} is binary; mesh with --foam-format ascii")
-    start = text.index("\n(\n") + 3
-    end = text.rindex("\n)")
-    xy = [tuple(map(float, line.strip("()").split())) for line in text[start:end].split("\n")]
-    h = SIDE / 99
-    rng = random.Random(seed)
-    offsets, lines = {}, []
-    for x, y, z in xy:
-        key = (round(x, 12), round(y, 12))
-        if key not in offsets:
-            inside = 1e-9 < x < SIDE - 1e-9 and 1e-9 < y < SIDE - 1e-9
-            offsets[key] = (rng.uniform(-1, 1) * fraction * h, rng.uniform(-1, 1) * fraction * h) if inside else (0.0, 0.0)
-        ox, oy = offsets[key]
-        lines.append(f"({x + ox!r} {y + oy!r} {z!r})")
-    path.write_text(text[:start] + "\n".join(lines) + text[end:])
 
 
 def solve(solver, case):
@@ -142,7 +112,7 @@ def main():
     laminar(base)
     jittered = out / "jittered"
     shutil.copytree(base, jittered)
-    jitter(jittered, args.jitter)
+    jitter_points(jittered, args.jitter, box=(SIDE, SIDE), cells=(99, 99))
     check = subprocess.run(["checkMesh", "-case", str(jittered)], capture_output=True, text=True).stdout
     if "Mesh OK" not in check:
         fail(f"checkMesh rejects the jittered cavity (jitter {args.jitter})")

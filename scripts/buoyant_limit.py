@@ -52,20 +52,25 @@ def run(cmd, case):
     return subprocess.run(cmd + ["-case", str(case)], capture_output=True, text=True)
 
 
-def jitter_points(case, fraction, seed=1):
-    """Move interior points by up to `fraction` of a cell, the same for both z layers."""
+def jitter_points(case, fraction, box=(3, 2.6), cells=(37, 32), seed=1):
+    """Move the interior points of the text polyMesh of a `box` of `cells`
+    by up to `fraction` of a cell in x and y, alike in both z layers; the
+    frame's points stay. Seeded, so a run repeats."""
     path = case / "constant/polyMesh/points"
     text = path.read_text()
+    if re.search(r"format\s+binary;", text):
+        sys.exit(f"{path} is binary; write the polyMesh as text")
     start = text.index("\n(\n") + 3
     end = text.rindex("\n)")
     rng = random.Random(seed)
-    dx, dy = 3 / 37, 2.6 / 32
+    (w, h), (nx, ny) = box, cells
+    dx, dy = w / nx, h / ny
     offsets, lines = {}, []
     for line in text[start:end].split("\n"):
         x, y, z = map(float, line.strip("()").split())
         key = (round(x, 9), round(y, 9))
         if key not in offsets:
-            inside = 1e-9 < x < 3 - 1e-9 and 1e-9 < y < 2.6 - 1e-9
+            inside = 1e-9 < x < w - 1e-9 and 1e-9 < y < h - 1e-9
             offsets[key] = (rng.uniform(-1, 1) * fraction * dx, rng.uniform(-1, 1) * fraction * dy) if inside else (0.0, 0.0)
         ox, oy = offsets[key]
         lines.append(f"({x + ox!r} {y + oy!r} {z!r})")
@@ -90,7 +95,7 @@ def edit(path, pattern, replacement):
     text = path.read_text()
     new, n = re.subn(pattern, replacement, text)
     if n == 0:
-        sys.exit(f"buoyant_limit: `{pattern}` not found in {path}")
+        sys.exit(f"`{pattern}` not found in {path}")
     path.write_text(new)
 
 

@@ -52,7 +52,7 @@ pub struct PreviewOptions {
     /// width follows from the inset's shape). `None` (default) = 6 % of
     /// the larger side of the mesh bounding box, at most a quarter of the
     /// smaller side.
-    pub inset_half_width: Option<f64>,
+    pub inset_half_height: Option<f64>,
 }
 
 impl Default for PreviewOptions {
@@ -60,7 +60,7 @@ impl Default for PreviewOptions {
         Self {
             width: 1600,
             inset_fraction: 0.35,
-            inset_half_width: None,
+            inset_half_height: None,
         }
     }
 }
@@ -500,12 +500,11 @@ impl Layout {
             0.35
         };
         let side = ((f64::from(width) * frac).round() as u32).clamp(8, avail_w);
-        // Beside needs room for a main view left of the inset.
-        let beside_w = avail_w.checked_sub(side + margin).filter(|&w| w >= 4);
-        let beside = match beside_w {
-            Some(w) if bh > bw => Some(w),
-            _ => None,
-        };
+        // The main view's width beside the inset, for a tall mesh, when
+        // there is room for one left of it.
+        let beside = avail_w
+            .checked_sub(side + margin)
+            .filter(|&w| w >= 4 && bh > bw);
         let room_w = beside.unwrap_or(avail_w);
         let max_h = 2 * width;
         let scale = (f64::from(room_w) / bw).min(f64::from(max_h) / bh);
@@ -543,7 +542,7 @@ impl Layout {
             ),
         };
         let hw = opts
-            .inset_half_width
+            .inset_half_height
             .filter(|h| h.is_finite() && *h > 0.0)
             .unwrap_or_else(|| default_half_height(bw, bh));
         let inset_scale = f64::from(h) / (2.0 * hw);
@@ -1484,7 +1483,7 @@ mod tests {
         ) {
             let bbox = [x0, y0, x0 + bw, y0 + bh];
             let focus = DVec2::new(x0 + fx * bw, y0 + fy * bh);
-            let opts = PreviewOptions { width, inset_fraction: frac, inset_half_width: half };
+            let opts = PreviewOptions { width, inset_fraction: frac, inset_half_height: half };
             let l = Layout::new(width, bbox, focus, &opts).expect("a layout");
             let (m, v) = (l.main, l.inset);
             proptest::prop_assert_eq!(l.width, width);
@@ -1707,7 +1706,7 @@ mod tests {
         let opts = PreviewOptions {
             width: 300,
             inset_fraction: 0.4,
-            inset_half_width: Some(1.5),
+            inset_half_height: Some(1.5),
         };
         let img = render_preview(
             Some(&bg),
