@@ -22,6 +22,8 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 say() { echo "build_buoyant_solver: $*" >&2; }
 die() { say "$*"; exit 1; }
+# No silent exit: a command that fails under `set -e` names itself.
+trap 'say "failed (exit $?) at line $LINENO: $BASH_COMMAND"' ERR
 
 # A deb-src entry for each of the system's deb entries (as root).
 add_deb_src() {
@@ -67,8 +69,11 @@ fi
 
 command -v dpkg-query >/dev/null || die "dpkg-query missing: the solver is built against the openfoam Debian package"
 VERSION=$(dpkg-query -W -f='${Version}' openfoam 2>/dev/null) || die "the openfoam Debian package is not installed (apt-get install openfoam)"
-LIBS=$(dpkg -L libopenfoam | grep -m1 '/libfiniteVolume.so$' | xargs -r dirname)
-[ -n "$LIBS" ] || die "libfiniteVolume.so not found in the libopenfoam package"
+# grep reads the whole list: `grep -m1` would close the pipe early and,
+# under pipefail, dpkg's SIGPIPE would fail the script one run in three.
+FV_LIB=$(dpkg -L libopenfoam | grep '/libfiniteVolume.so$' || true)
+[ -n "$FV_LIB" ] || die "libfiniteVolume.so not found in the libopenfoam package"
+LIBS=$(dirname "${FV_LIB%%$'\n'*}")
 
 if ! command -v g++ >/dev/null; then
   [ "$(id -u)" = 0 ] || die "g++ is missing and this is not root (apt-get install g++)"
@@ -85,8 +90,9 @@ if [ ! -f "$HEADERS/.linked" ]; then
     add_deb_src
     fetch || die "apt-get source openfoam failed even with deb-src entries"
   fi
-  TARBALL=$(ls "$HEADERS"/openfoam_*.orig.tar.* 2>/dev/null | head -1)
-  [ -n "$TARBALL" ] || die "apt-get source openfoam gave no source tarball"
+  TARBALLS=("$HEADERS"/openfoam_*.orig.tar.*)
+  TARBALL=${TARBALLS[0]}
+  [ -f "$TARBALL" ] || die "apt-get source openfoam gave no source tarball"
   say "unpacking the headers of $(basename "$TARBALL") (package $VERSION)"
   tar -xf "$TARBALL" -C "$HEADERS" --strip-components=1 --wildcards \
     '*/src/OpenFOAM/*' '*/src/OSspecific/POSIX/*' '*/src/finiteVolume/*' \
