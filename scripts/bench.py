@@ -457,6 +457,35 @@ def page_cache_write_speed(folder: Path, megabytes: int) -> dict:
     return {"megabytes": megabytes, "first_pass": speeds[0], "second_pass": speeds[1]}
 
 
+def cpu_probe(megabytes: int) -> float:
+    """A yardstick for the machine's speed that no archmesh code moves:
+    SHA-256 over `megabytes` of zeros in one thread (hashlib's C code),
+    best of three, in MB/s. The same binary's figures moved by up to 1.7x
+    between two benches hours apart on this shared virtual machine; this
+    probe, taken before and after the runs and with each Gmsh row, tells
+    a slower machine from slower code, and a reused Gmsh row measured in
+    another spell from one measured beside the runs."""
+    block = bytes(1 << 20)
+    best = float("inf")
+    for _ in range(3):
+        h = hashlib.sha256()
+        start = time.perf_counter()
+        for _ in range(megabytes):
+            h.update(block)
+        best = min(best, time.perf_counter() - start)
+    return megabytes * (1 << 20) / MEGA / best
+
+
+def gmsh_probe_note(gmsh_rows: list) -> str:
+    """The CPU probe beside the Gmsh rows, when they carry one (rows from a
+    bench before the probe, reused, do not)."""
+    probes = [g["cpu_probe_mb_per_s"] for g in gmsh_rows if "cpu_probe_mb_per_s" in g]
+    if not probes:
+        return "; the Gmsh rows carry none" if gmsh_rows else ""
+    reused = " (reused rows: their own bench's spell)" if any(g.get("reused") for g in gmsh_rows) else ""
+    return f"; {min(probes):.0f}–{max(probes):.0f} MB/s beside the Gmsh runs{reused}"
+
+
 def all_writers_mb_per_s(report: dict) -> float | None:
     """Every written byte over the write stage's wall time (2 threads)."""
     total = sum(w["bytes"] for w in report["writes"])
@@ -894,6 +923,8 @@ def main() -> int:
     OUT.mkdir(parents=True, exist_ok=True)
     (OUT / "runs").mkdir(exist_ok=True)
     disk = page_cache_write_speed(OUT / "runs", 256 if args.small else 2048)
+    probe_mb = 64 if args.small else 512
+    probe_before = cpu_probe(probe_mb)
     floor = memory_floor()
     repeats = args.repeats if args.repeats is not None else (1 if args.small else 3)
     # A --repeats given is kept to; the CI's small bench stays one turn.
@@ -922,14 +953,17 @@ def main() -> int:
             for variant in GMSH_VARIANTS:
                 print(f"gmsh {variant} skyline at cell {r['cell_size_m']} m", flush=True)
                 g = bench_gmsh(r, variant, threads=2)
+                g["cpu_probe_mb_per_s"] = cpu_probe(probe_mb)
                 g["ours"] = {k: r[k] for k in ("quads", "meshing_quads_per_s", "wall_s")}
                 gmsh_rows.append(g)
     model = scaling_model(rows)
+    probe = {"megabytes": probe_mb, "before_runs": probe_before, "after_runs": cpu_probe(probe_mb)}
     result = {
         "machine": {
             "cpus": os.cpu_count(),
             "note": "times with RAYON_NUM_THREADS=2 unless named one_thread",
             "page_cache_write_mb_per_s": disk,
+            "cpu_probe_sha256_mb_per_s": probe,
             "memory_floor": floor,
         },
         "small": args.small,
@@ -942,6 +976,9 @@ def main() -> int:
     table = fmt_table(rows, gmsh_rows) + fmt_stage_table(rows) + fmt_model(model) + fmt_ascii(ascii_rows) + (
         f"\nPage cache, {disk['megabytes']} MB of zeros to a new file before the runs: "
         f"{disk['first_pass']:.0f} MB/s, then {disk['second_pass']:.0f} MB/s written again.\n"
+        f"CPU probe (SHA-256 of {probe_mb} MB in one thread, best of 3; no archmesh code): "
+        f"{probe['before_runs']:.0f} MB/s before the runs, {probe['after_runs']:.0f} MB/s after"
+        f"{gmsh_probe_note(gmsh_rows)}.\n"
         f"Memory floor (the smallest run, {floor['quads']:,} quads): "
         f"{floor['peak_rss_bytes'] / MEGA:.1f} MB peak resident; \"above floor\" is the peak less this.\n"
     )
