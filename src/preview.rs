@@ -291,21 +291,41 @@ impl<'a> Picture<'a> {
     }
 
     /// The picture's rows to `out`, `band` rows at a time (the last band
-    /// shorter), drawn into one buffer of `band` rows.
+    /// shorter), drawn into two buffers of `band` rows: while `out` takes
+    /// one band on this thread (the PNG encoder, which is serial and took
+    /// two thirds of a small run's preview), the next band is drawn on the
+    /// pool's other threads, so the drawing hides behind the encoding.
+    /// Each band's bytes are drawn as before, whatever the threads.
     pub fn in_bands(
         &self,
         band: usize,
         mut out: impl FnMut(&[u8]) -> std::io::Result<()>,
     ) -> std::io::Result<()> {
         let (row, height) = (3 * self.width as usize, self.height as usize);
-        let band = band.clamp(1, height.max(1));
-        let mut buffer = vec![0u8; row * band];
-        for first in (0..height).step_by(band) {
-            let rows = &mut buffer[..row * band.min(height - first)];
-            self.draw_rows(first, rows);
-            out(rows)?;
+        if height == 0 {
+            return Ok(());
         }
-        Ok(())
+        let band = band.clamp(1, height);
+        let bytes_from = |first: usize| row * band.min(height - first);
+        let mut ready = vec![0u8; row * band];
+        let mut next = vec![0u8; row * band];
+        self.draw_rows(0, &mut ready[..bytes_from(0)]);
+        let mut first = 0;
+        loop {
+            let after = first + band;
+            if after >= height {
+                return out(&ready[..bytes_from(first)]);
+            }
+            let mut written = Ok(());
+            let next_rows = &mut next[..bytes_from(after)];
+            rayon::in_place_scope(|scope| {
+                scope.spawn(|_| self.draw_rows(after, next_rows));
+                written = out(&ready[..bytes_from(first)]);
+            });
+            written?;
+            std::mem::swap(&mut ready, &mut next);
+            first = after;
+        }
     }
 }
 

@@ -625,9 +625,10 @@ fn preview_picture<'a>(
     .with_mark(crate::pipeline::worst_quad(mesh).1)
 }
 
-/// Canvas rows drawn and encoded at a time: the buffer is 3 · 1600 · 128
-/// bytes (0.6 MB) at the default width, where the canvas was 3.1 MB.
-const PREVIEW_BAND_ROWS: usize = 128;
+/// Canvas rows drawn and encoded at a time: each of the two buffers (one
+/// encoded while the next is drawn) is 3 · 1600 · 64 bytes (0.3 MB) at the
+/// default width, where the whole canvas is 5.9 MB.
+const PREVIEW_BAND_ROWS: usize = 64;
 
 /// The picture as a PNG into `w`, drawn and compressed a band of rows at
 /// a time. One filter for every row: the default tries all five per row,
