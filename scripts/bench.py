@@ -66,6 +66,7 @@ import random
 import shutil
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -457,33 +458,50 @@ def page_cache_write_speed(folder: Path, megabytes: int) -> dict:
     return {"megabytes": megabytes, "first_pass": speeds[0], "second_pass": speeds[1]}
 
 
-def cpu_probe(megabytes: int) -> float:
-    """A yardstick for the machine's speed that no archmesh code moves:
-    SHA-256 over `megabytes` of zeros in one thread (hashlib's C code),
-    best of three, in MB/s. The same binary's figures moved by up to 1.7x
-    between two benches hours apart on this shared virtual machine; this
-    probe, taken before and after the runs and with each Gmsh row, tells
-    a slower machine from slower code, and a reused Gmsh row measured in
-    another spell from one measured beside the runs."""
+def cpu_probe(megabytes: int) -> dict:
+    """Yardsticks for the machine's speed that no archmesh code moves:
+    SHA-256 over `megabytes` of zeros (hashlib's C code, which lets go of
+    the GIL while it hashes), best of three, in MB/s: in one thread, and
+    in two threads at once (their bytes over the wall time). The same
+    binary's figures moved by up to 1.7x between two benches hours apart
+    on this shared virtual machine, and its 2-thread speed-ups with them:
+    the one-thread probe tells a slower core, the two-thread one a second
+    core that is busy elsewhere. Taken before and after the runs and with
+    each Gmsh row, they tell a slower machine from slower code, and a
+    reused Gmsh row measured in another spell from one measured beside
+    the runs."""
     block = bytes(1 << 20)
-    best = float("inf")
-    for _ in range(3):
+
+    def hash_all() -> None:
         h = hashlib.sha256()
-        start = time.perf_counter()
         for _ in range(megabytes):
             h.update(block)
-        best = min(best, time.perf_counter() - start)
-    return megabytes * (1 << 20) / MEGA / best
+
+    def best_seconds(threads: int) -> float:
+        best = float("inf")
+        for _ in range(3):
+            workers = [threading.Thread(target=hash_all) for _ in range(threads)]
+            start = time.perf_counter()
+            for w in workers:
+                w.start()
+            for w in workers:
+                w.join()
+            best = min(best, time.perf_counter() - start)
+        return best
+
+    mb = megabytes * (1 << 20) / MEGA
+    return {"one_thread": mb / best_seconds(1), "two_threads": 2 * mb / best_seconds(2)}
 
 
 def gmsh_probe_note(gmsh_rows: list) -> str:
     """The CPU probe beside the Gmsh rows, when they carry one (rows from a
     bench before the probe, reused, do not)."""
-    probes = [g["cpu_probe_mb_per_s"] for g in gmsh_rows if "cpu_probe_mb_per_s" in g]
+    probes = [g["cpu_probe_mb_per_s"]["one_thread"] for g in gmsh_rows
+              if isinstance(g.get("cpu_probe_mb_per_s"), dict)]
     if not probes:
         return "; the Gmsh rows carry none" if gmsh_rows else ""
     reused = " (reused rows: their own bench's spell)" if any(g.get("reused") for g in gmsh_rows) else ""
-    return f"; {min(probes):.0f}–{max(probes):.0f} MB/s beside the Gmsh runs{reused}"
+    return f"; one thread {min(probes):.0f}–{max(probes):.0f} MB/s beside the Gmsh runs{reused}"
 
 
 def all_writers_mb_per_s(report: dict) -> float | None:
@@ -976,8 +994,9 @@ def main() -> int:
     table = fmt_table(rows, gmsh_rows) + fmt_stage_table(rows) + fmt_model(model) + fmt_ascii(ascii_rows) + (
         f"\nPage cache, {disk['megabytes']} MB of zeros to a new file before the runs: "
         f"{disk['first_pass']:.0f} MB/s, then {disk['second_pass']:.0f} MB/s written again.\n"
-        f"CPU probe (SHA-256 of {probe_mb} MB in one thread, best of 3; no archmesh code): "
-        f"{probe['before_runs']:.0f} MB/s before the runs, {probe['after_runs']:.0f} MB/s after"
+        f"CPU probe (SHA-256 of {probe_mb} MB, best of 3; no archmesh code), one thread / two threads at once: "
+        f"{probe['before_runs']['one_thread']:.0f} / {probe['before_runs']['two_threads']:.0f} MB/s before the runs, "
+        f"{probe['after_runs']['one_thread']:.0f} / {probe['after_runs']['two_threads']:.0f} MB/s after"
         f"{gmsh_probe_note(gmsh_rows)}.\n"
         f"Memory floor (the smallest run, {floor['quads']:,} quads): "
         f"{floor['peak_rss_bytes'] / MEGA:.1f} MB peak resident; \"above floor\" is the peak less this.\n"
