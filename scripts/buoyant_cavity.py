@@ -38,6 +38,7 @@ import numpy as np
 import pyvista as pv
 
 from buoyant_limit import edit, jitter_points
+from run_openfoam_case import control, fail
 
 ROOT = Path(__file__).resolve().parent.parent
 CASE = ROOT / "tests/data/heated_cavity/case.toml"
@@ -53,11 +54,6 @@ blocks (hex (0 1 2 3 4 5 6 7) (99 99 1) simpleGrading (1 1 1));
 boundary (\n hot { type wall; faces ((0 4 7 3)); }\n cold { type wall; faces ((1 2 6 5)); }\n bottom { type wall; faces ((0 1 5 4)); }\n top { type wall; faces ((3 7 6 2)); }\n frontAndBack { type empty; faces ((0 3 2 1) (4 5 6 7)); }\n);\n"""
 
 
-def fail(msg):
-    print(f"FAILED: {msg}")
-    sys.exit(1)
-
-
 def laminar(case):
     """The written case, laminar and without the yPlus function object."""
     edit(case / "constant/turbulenceProperties", r"simulationType\s+RAS;", "simulationType laminar;")
@@ -70,7 +66,7 @@ def solve(solver, case):
     log = res.stdout + res.stderr
     (case / f"log.{Path(solver).name}").write_text(log)
     iterations = len(re.findall(r"^Time = ", log, re.M))
-    end = int(re.search(r"^endTime\s+(\d+);", (case / "system/controlDict").read_text(), re.M).group(1))
+    end = int(control(case, "endTime"))
     return res.returncode == 0 and iterations == end, iterations, log
 
 

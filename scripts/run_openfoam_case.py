@@ -54,6 +54,18 @@ def control(case, key):
     return m.group(1).strip()
 
 
+def patch_share(text):
+    """`PATCH=SHARE` (SHARE in 0..1) as (patch, share), for argparse."""
+    patch, sep, share = text.partition("=")
+    try:
+        value = float(share)
+    except ValueError:
+        value = math.nan
+    if not patch or not sep or not 0.0 <= value <= 1.0:
+        raise argparse.ArgumentTypeError(f"{text!r}: give PATCH=SHARE with SHARE from 0 to 1, e.g. body=0.9")
+    return patch, value
+
+
 def inlet_speed(case):
     """Largest fixedValue velocity on any patch (0 for a closed room)."""
     text = (case / "0/U").read_text()
@@ -93,7 +105,8 @@ def main():
     ap.add_argument("--max-speed", type=float, help="bound on max |U|, m/s")
     ap.add_argument("--json", help="write iterations, residuals and wall y+ here")
     ap.add_argument("--buoyant-solver", help="run a buoyantBoussinesqSimpleFoam case with this solver")
-    ap.add_argument("--min-below-3", metavar="PATCH=SHARE", help="least share of PATCH's faces with y+ below 3")
+    ap.add_argument("--min-below-3", metavar="PATCH=SHARE", type=patch_share,
+                    help="least share of PATCH's faces with y+ below 3")
     args = ap.parse_args()
     src = Path(args.dir) / "openfoam"
     if not (src / "0").is_dir():
@@ -111,12 +124,12 @@ def main():
         shutil.copytree(src, case)
         res = subprocess.run([solver, "-case", str(case)], capture_output=True, text=True)
         log = res.stdout + res.stderr
-        name = Path(solver).name
-        (Path(args.dir) / f"log.{name}").write_text(log)
+        solver_name = Path(solver).name
+        (Path(args.dir) / f"log.{solver_name}").write_text(log)
         iterations = len(re.findall(r"^Time = ", log, re.M))
-        print(f"{name} (case written for {application}): exit {res.returncode}, {iterations} of {end} iterations")
+        print(f"{solver_name} (case written for {application}): exit {res.returncode}, {iterations} of {end} iterations")
         if res.returncode != 0:
-            fail(f"{name} exited {res.returncode} after {iterations} iterations (log in {args.dir}/log.{name})")
+            fail(f"{solver_name} exited {res.returncode} after {iterations} iterations (log in {args.dir}/log.{solver_name})")
         if iterations < max(end, args.min_iterations):
             fail(f"{iterations} iterations, expected {max(end, args.min_iterations)}")
         residuals = last_residuals(log)
@@ -135,7 +148,7 @@ def main():
         missing = [w for w in walls if w not in yplus]
         if missing:
             fail(f"no yPlus on wall patches {missing}")
-        summary = {"solver": name, "application": application, "iterations": iterations, "residuals": residuals, "max_speed": speed, "inlet_speed": inlet, "walls": {}}
+        summary = {"solver": solver_name, "application": application, "iterations": iterations, "residuals": residuals, "max_speed": speed, "inlet_speed": inlet, "walls": {}}
         for name, v in yplus.items():
             n = v.size
             summary["walls"][name] = {
@@ -151,12 +164,12 @@ def main():
                 f">300 {above} ({100 * above / n:.1f}%); <3 {(v < 3).sum()} ({100 * (v < 3).sum() / n:.1f}%)"
             )
         if args.min_below_3:
-            patch, _, share = args.min_below_3.partition("=")
+            patch, share = args.min_below_3
             if patch not in summary["walls"]:
                 fail(f"--min-below-3: no wall patch {patch} (walls: {', '.join(summary['walls'])})")
             w = summary["walls"][patch]
-            if w["below_3"] < float(share) * w["faces"]:
-                fail(f"{patch}: {w['below_3']} of {w['faces']} faces with y+ below 3, fewer than {float(share):.0%}")
+            if w["below_3"] < share * w["faces"]:
+                fail(f"{patch}: {w['below_3']} of {w['faces']} faces with y+ below 3, fewer than {share:.0%}")
         if args.json:
             Path(args.json).write_text(json.dumps(summary, indent=1))
     print("OK")
