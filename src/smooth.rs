@@ -669,6 +669,35 @@ pub(crate) fn surely_reaches(p: &[DVec2; 4], floor: f64) -> bool {
         & ratio_clears
 }
 
+/// True only if `move_quality(p) < floor` (so the quality is no NaN),
+/// decided as [`surely_reaches`] decides its side: a corner whose area is
+/// not positive, or whose area² is below floor² times the product of its
+/// squared edges, by [`SURE_MARGIN`]; false when unsure and outside the
+/// same range. The hill climb's trials are mostly refused by one quad (see
+/// `Star::quality_above`), and this refuses them without a square root or
+/// a division.
+#[inline]
+pub(crate) fn surely_below(p: &[DVec2; 4], floor: f64) -> bool {
+    let l = edge_vectors(p);
+    let sq = l.map(|e| e.length_squared());
+    let areas = corner_areas_of(&l);
+    let f2 = floor * floor * (1.0 - SURE_MARGIN);
+    let in_range = |x: f64| (SURE_TINY..=SURE_HUGE).contains(&x);
+    // In range, every square and product is a normal number, the areas are
+    // finite, and so is the quality: no NaN can hide behind a refusal.
+    let corner_below = |k: usize| {
+        let d2 = sq[(k + 3) % 4] * sq[k];
+        (areas[k] <= 0.0) | (areas[k] * areas[k] < f2 * d2)
+    };
+    (floor >= SURE_FLOOR_MIN)
+        & in_range(sq[0] * sq[1])
+        & in_range(sq[1] * sq[2])
+        & in_range(sq[2] * sq[3])
+        & in_range(sq[3] * sq[0])
+        & sq.iter().all(|&x| x <= SURE_HUGE)
+        & (corner_below(0) | corner_below(1) | corner_below(2) | corner_below(3))
+}
+
 /// Lengths of the edges k → k + 1 (spelt out: the array `map` did not
 /// inline in the smoother's inner loop).
 #[inline]
@@ -1563,9 +1592,39 @@ mod tests {
                     if surely_reaches(&p, f) {
                         proptest::prop_assert!(q >= f, "quality {q} below floor {f} at scale {scale}");
                     }
+                    if surely_below(&p, f) {
+                        proptest::prop_assert!(q < f, "quality {q} not below floor {f} at scale {scale}");
+                    }
                 }
             }
         }
+    }
+
+    #[test]
+    fn the_sure_refusal_refuses_poor_quads_and_no_sound_ones() {
+        let square = jittered_quad(&[(0.0, 0.0); 4], 0.25);
+        assert!(!surely_below(&square, 0.999_999) && !surely_below(&square, 1.0));
+        assert!(surely_below(&square, 1.001), "the common case is answered");
+        let sheared =
+            [(0.0, 0.0), (1.0, 0.0), (1.75, 1.0), (0.75, 1.0)].map(|(x, y)| DVec2::new(x, y));
+        assert!(surely_below(&sheared, 0.81) && !surely_below(&sheared, 0.79));
+        assert!(!surely_below(&sheared, 0.8), "within the margin: unsure");
+        // Folded: a corner of negative area refuses any floor it may judge.
+        let folded =
+            [(0.0, 0.0), (1.0, 0.0), (0.2, 0.2), (0.0, 1.0)].map(|(x, y)| DVec2::new(x, y));
+        assert!(move_quality(folded) < 0.0 && surely_below(&folded, 0.01));
+        // Never sure of what a NaN or an infinity measures, of a collapsed
+        // edge, or below the range's floor.
+        for bad in [DVec2::NAN, DVec2::INFINITY] {
+            for k in 0..4 {
+                let mut p = square;
+                p[k] = bad;
+                assert!(!surely_below(&p, 0.9), "{p:?}");
+            }
+        }
+        let collapsed = [DVec2::ZERO, DVec2::X, DVec2::X, DVec2::Y];
+        assert!(!surely_below(&collapsed, 0.9));
+        assert!(!surely_below(&folded, 1e-4));
     }
 
     #[test]

@@ -8,7 +8,7 @@
 //! those of reading the mesh.
 
 use crate::mesh::{corner_mask, with_corner, QuadMesh};
-use crate::smooth::{edge_lengths, move_quality, surely_reaches};
+use crate::smooth::{edge_lengths, move_quality, surely_below, surely_reaches};
 use crate::topology::PointQuads;
 use glam::DVec2;
 use smallvec::SmallVec;
@@ -142,6 +142,13 @@ impl Star {
     /// next, so most refusals measure one quad. A minimum does not depend
     /// on the order of its terms, so neither does the answer.
     pub(crate) fn quality_above(&mut self, at: DVec2, floor: f64) -> Option<f64> {
+        // The front quad, surely below, is the refusal the loop would find
+        // first (it is not NaN): no quad is measured, nothing moves.
+        if let (Some(c), Some(&k)) = (self.quads.first(), self.slots.first()) {
+            if surely_below(&with_corner(c, k as usize, at), floor) {
+                return None;
+            }
+        }
         let mut worst = f64::INFINITY;
         let refused = self
             .qualities_at(at)
