@@ -640,28 +640,16 @@ const SURE_FLOOR_MIN: f64 = 1e-3;
 /// square root at all.
 #[inline]
 pub(crate) fn surely_reaches(p: &[DVec2; 4], floor: f64) -> bool {
-    // The four edge vectors serve both the squares and the areas:
-    // |P_k − P_{k+1}|² is |L_k|² to the bit (negation is exact).
-    let l = edge_vectors(p);
-    let sq = l.map(|e| e.length_squared());
-    let areas = corner_areas_of(&l);
+    let t = SureTerms::of(p);
     let f2 = floor * floor * (1.0 + SURE_MARGIN);
     // Every test is made, and combined with `&`, not `&&`: no branch.
-    let corner_clears = |k: usize| {
-        let d2 = sq[(k + 3) % 4] * sq[k];
-        (areas[k] > 0.0) & (d2 >= SURE_TINY) & (areas[k] * areas[k] >= f2 * d2)
-    };
-    // Plain comparisons, not the NaN-aware `max` and `min`: a NaN square
-    // comes from a NaN in its edge, which makes that edge's corner areas
-    // NaN, and their test false, whatever these two hold.
-    let larger = |a: f64, b: f64| if a > b { a } else { b };
-    let smaller = |a: f64, b: f64| if a < b { a } else { b };
-    let longest = larger(larger(sq[0], sq[1]), larger(sq[2], sq[3]));
-    let shortest = smaller(smaller(sq[0], sq[1]), smaller(sq[2], sq[3]));
+    let corner_clears =
+        |k: usize| (t.areas[k] > 0.0) & (t.areas[k] * t.areas[k] >= f2 * t.corner_sq[k]);
+    let (longest, shortest) = t.longest_and_shortest();
     // 100 · shortest / longest ≥ floor, squared.
     let ratio_clears = 1e4 * shortest >= f2 * longest;
     (floor >= SURE_FLOOR_MIN)
-        & (longest <= SURE_HUGE)
+        & t.in_range()
         & corner_clears(0)
         & corner_clears(1)
         & corner_clears(2)
@@ -678,24 +666,67 @@ pub(crate) fn surely_reaches(p: &[DVec2; 4], floor: f64) -> bool {
 /// a division.
 #[inline]
 pub(crate) fn surely_below(p: &[DVec2; 4], floor: f64) -> bool {
-    let l = edge_vectors(p);
-    let sq = l.map(|e| e.length_squared());
-    let areas = corner_areas_of(&l);
+    let t = SureTerms::of(p);
     let f2 = floor * floor * (1.0 - SURE_MARGIN);
-    let in_range = |x: f64| (SURE_TINY..=SURE_HUGE).contains(&x);
-    // In range, every square and product is a normal number, the areas are
-    // finite, and so is the quality: no NaN can hide behind a refusal.
-    let corner_below = |k: usize| {
-        let d2 = sq[(k + 3) % 4] * sq[k];
-        (areas[k] <= 0.0) | (areas[k] * areas[k] < f2 * d2)
-    };
+    let corner_below =
+        |k: usize| (t.areas[k] <= 0.0) | (t.areas[k] * t.areas[k] < f2 * t.corner_sq[k]);
     (floor >= SURE_FLOOR_MIN)
-        & in_range(sq[0] * sq[1])
-        & in_range(sq[1] * sq[2])
-        & in_range(sq[2] * sq[3])
-        & in_range(sq[3] * sq[0])
-        & sq.iter().all(|&x| x <= SURE_HUGE)
+        & t.in_range()
         & (corner_below(0) | corner_below(1) | corner_below(2) | corner_below(3))
+}
+
+/// What both sure bounds compare, from the four edge vectors, which serve
+/// both the squares and the areas (|P_k − P_{k+1}|² is |L_k|² to the bit:
+/// negation is exact). The areas are `corner_areas`' own.
+struct SureTerms {
+    /// Squared length of edge k → k + 1.
+    sq: [f64; 4],
+    /// Signed area of corner k.
+    areas: [f64; 4],
+    /// Product of the squared edges that meet at corner k.
+    corner_sq: [f64; 4],
+}
+
+impl SureTerms {
+    #[inline]
+    fn of(p: &[DVec2; 4]) -> Self {
+        let l = edge_vectors(p);
+        let sq = l.map(|e| e.length_squared());
+        SureTerms {
+            sq,
+            areas: corner_areas_of(&l),
+            corner_sq: [sq[3] * sq[0], sq[0] * sq[1], sq[1] * sq[2], sq[2] * sq[3]],
+        }
+    }
+
+    /// The longest and shortest squared edges, by plain comparisons, not
+    /// the NaN-aware `max` and `min`: a NaN square makes its corners'
+    /// products NaN, which [`SureTerms::in_range`] refuses whatever these
+    /// two hold.
+    #[inline]
+    fn longest_and_shortest(&self) -> (f64, f64) {
+        let sq = &self.sq;
+        let larger = |a: f64, b: f64| if a > b { a } else { b };
+        let smaller = |a: f64, b: f64| if a < b { a } else { b };
+        (
+            larger(larger(sq[0], sq[1]), larger(sq[2], sq[3])),
+            smaller(smaller(sq[0], sq[1]), smaller(sq[2], sq[3])),
+        )
+    }
+
+    /// Inside the range where the bounds answer: every corner's product at
+    /// least [`SURE_TINY`] (false for a NaN) and every square at most
+    /// [`SURE_HUGE`]. There every square, product and area is a finite
+    /// normal number carrying only its rounding, and so is the quality.
+    #[inline]
+    fn in_range(&self) -> bool {
+        let c = &self.corner_sq;
+        (c[0] >= SURE_TINY)
+            & (c[1] >= SURE_TINY)
+            & (c[2] >= SURE_TINY)
+            & (c[3] >= SURE_TINY)
+            & (self.longest_and_shortest().0 <= SURE_HUGE)
+    }
 }
 
 /// Lengths of the edges k → k + 1 (spelt out: the array `map` did not
