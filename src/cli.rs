@@ -1,10 +1,10 @@
 //! Command-line parsing (clap). The structs here are turned into typed
 //! settings by `into_settings`; nothing below the CLI sees a raw flag.
 
-use crate::case::CaseFile;
-use crate::paper_layers::PaperStep;
-use crate::settings::{from_case_file, resolve, Overrides, RunSettings};
-use crate::ArchmeshError;
+use archmesh::case::CaseFile;
+use archmesh::paper_layers::PaperStep;
+use archmesh::settings::{from_case_file, resolve, Overrides, RunSettings};
+use archmesh::ArchmeshError;
 use archmesh_writers::foam::FoamFormat;
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
@@ -68,8 +68,8 @@ pub struct YplusArgs {
 
 impl YplusArgs {
     /// The typed sizing input.
-    pub fn into_input(self) -> Result<crate::yplus::YplusInput, ArchmeshError> {
-        use crate::yplus::{Correlation, Fluid, YplusInput};
+    pub fn into_input(self) -> Result<archmesh::yplus::YplusInput, ArchmeshError> {
+        use archmesh::yplus::{Correlation, Fluid, YplusInput};
         let correlation: Correlation =
             self.correlation
                 .parse()
@@ -136,7 +136,8 @@ pub struct MeshArgs {
     /// Wall element size in metres (decides the refinement levels).
     #[arg(long)]
     pub wall_cell_size: Option<f64>,
-    /// Smoothing sweeps. Default 10.
+    /// Smoothing sweeps, before and after refinement. Default 10 before,
+    /// 6 after (10 in the paper's layer mode).
     #[arg(long)]
     pub smoothing_iterations: Option<u32>,
     /// Outputs, comma separated: msh, foam, vtu, vtk. Default msh,foam,vtu.

@@ -5,7 +5,6 @@
 //! extend → quality, then patches and the writers.
 #![forbid(unsafe_code)]
 pub mod case;
-pub mod cli;
 pub mod contour;
 pub mod error;
 pub mod estimate;

@@ -4,8 +4,10 @@
 // project's two unsafe calls (the library crates forbid it).
 #![deny(unsafe_code)]
 
-use archmesh::cli::{Cli, Command};
+mod cli;
+
 use clap::Parser;
+use cli::{Cli, Command};
 use std::io::IsTerminal;
 use std::process::ExitCode;
 

@@ -78,15 +78,29 @@ pub struct Overrides {
 pub fn from_case_file(path: &std::path::Path, o: Overrides) -> Result<RunSettings, ArchmeshError> {
     let case = crate::case::read_case(path)?;
     let dir = path.parent().map(PathBuf::from).unwrap_or_default();
-    let stem = dir
-        .file_name()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "case".into());
+    let stem = run_name(&dir);
     let image = case.image.clone().ok_or_else(|| ArchmeshError::Case {
         path: path.to_path_buf(),
         why: "key `image` is missing; give the drawing's path relative to the case file".into(),
     })?;
     resolve(case, Some(dir), image, &stem, o)
+}
+
+/// A case's run is named after the folder its file is in, resolved, so that
+/// `case.toml`, `./case.toml` and `../case.toml` are named after theirs too;
+/// "case" when it has no name (the root).
+fn run_name(dir: &std::path::Path) -> String {
+    let dir = if dir.as_os_str().is_empty() {
+        std::path::Path::new(".")
+    } else {
+        dir
+    };
+    std::fs::canonicalize(dir)
+        .ok()
+        .as_deref()
+        .and_then(std::path::Path::file_name)
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "case".into())
 }
 
 /// Merges a case (or a bare image) with the overrides.

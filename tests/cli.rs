@@ -1170,3 +1170,34 @@ fn mesh_vtu_holds_the_solver_checks_cell_by_cell() {
         "a mesh with leaning faces"
     );
 }
+
+#[test]
+fn a_case_in_the_current_folder_is_named_after_it() {
+    let dir = scratch("bare-name");
+    let folder = dir.path().join("tower");
+    std::fs::create_dir(&folder).unwrap();
+    box_case(&folder, "case.toml", "");
+    for (given, name) in [("case.toml", "tower"), ("./case.toml", "tower")] {
+        let out = folder.join("out");
+        let _ = std::fs::remove_dir_all(&out);
+        let run = Command::new(env!("CARGO_BIN_EXE_archmesh"))
+            .args(["mesh", given, "--quiet", "--formats", "vtu"])
+            .current_dir(&folder)
+            .output()
+            .expect("runs");
+        assert!(
+            run.status.success(),
+            "{given}: {}",
+            String::from_utf8_lossy(&run.stderr)
+        );
+        assert!(
+            out.join(name).join("mesh.vtu").is_file(),
+            "{given}: not in out/{name}"
+        );
+        assert_eq!(
+            report_in(&out.join(name))["title"],
+            name,
+            "{given}: the title"
+        );
+    }
+}
