@@ -186,6 +186,12 @@ fn side_distance(
             })?
         }
     };
+    if !reach.is_finite() {
+        return Err(ArchmeshError::Option {
+            key: format!("extension.{}", extent_key(side)),
+            why: "comes to more metres than a number holds; shorten the extent".into(),
+        });
+    }
     let f = b.frame;
     let s = b.solids.unwrap_or(f);
     Ok(match side {
@@ -260,29 +266,71 @@ pub const MAX_BLOCK_ASPECT: f64 = 500.0;
 /// with None, when no layer passes the cap; else `Some(cap)`, the bound
 /// (the equal layers are at most that thick).
 pub fn capped(offsets: Vec<f64>, cap: f64, max_ratio: f64) -> (Vec<f64>, Option<f64>) {
-    let thickness = |k: usize| offsets[k] - if k == 0 { 0.0 } else { offsets[k - 1] };
-    let Some(mut kept) = (0..offsets.len()).find(|&k| thickness(k) > cap) else {
+    let Some(cut) = CapCut::of(&offsets, cap, max_ratio) else {
         return (offsets, None);
     };
     let distance = offsets.last().copied().unwrap_or(0.0);
-    let start = |kept: usize| if kept == 0 { 0.0 } else { offsets[kept - 1] };
-    let equal = |kept: usize| {
-        let rest = distance - start(kept);
-        let n = (rest / cap).ceil().max(1.0);
-        (n as usize, rest / n)
-    };
-    while kept > 0 && thickness(kept - 1) > max_ratio * equal(kept).1 {
-        kept -= 1;
-    }
-    let (n, h) = equal(kept);
-    let from = start(kept);
-    let mut out = offsets[..kept].to_vec();
-    out.extend((1..=n).map(|i| from + h * i as f64));
+    let from = cut.start(&offsets);
+    let mut out = offsets[..cut.kept].to_vec();
+    out.extend((1..=cut.equal as usize).map(|i| from + cut.thickness * i as f64));
     // The last offset is the extent itself, not a rounding of it.
     if let Some(last) = out.last_mut() {
         *last = distance;
     }
     (out, Some(cap))
+}
+
+/// How many layers [`capped`] would make of `offsets`, counted without
+/// listing them (a float: an absurd extent must be refused, not allocated).
+pub fn capped_len(offsets: &[f64], cap: f64, max_ratio: f64) -> f64 {
+    CapCut::of(offsets, cap, max_ratio).map_or(offsets.len() as f64, |c| c.kept as f64 + c.equal)
+}
+
+/// The thinnest layer [`capped`] would make of `offsets`.
+fn capped_thinnest(offsets: &[f64], cap: f64, max_ratio: f64) -> f64 {
+    let Some(cut) = CapCut::of(offsets, cap, max_ratio) else {
+        return thicknesses(offsets).fold(f64::INFINITY, f64::min);
+    };
+    thicknesses(&offsets[..cut.kept]).fold(cut.thickness, f64::min)
+}
+
+/// Where [`capped`] cuts graded offsets: the graded layers it keeps, then
+/// `equal` layers of `thickness` each to the distance.
+struct CapCut {
+    kept: usize,
+    equal: f64,
+    thickness: f64,
+}
+
+impl CapCut {
+    /// None when no layer is thicker than `cap`.
+    fn of(offsets: &[f64], cap: f64, max_ratio: f64) -> Option<CapCut> {
+        let thickness = |k: usize| offsets[k] - if k == 0 { 0.0 } else { offsets[k - 1] };
+        let mut kept = (0..offsets.len()).find(|&k| thickness(k) > cap)?;
+        let distance = offsets.last().copied().unwrap_or(0.0);
+        let equal = |kept: usize| {
+            let rest = distance - if kept == 0 { 0.0 } else { offsets[kept - 1] };
+            let n = (rest / cap).ceil().max(1.0);
+            CapCut {
+                kept,
+                equal: n,
+                thickness: rest / n,
+            }
+        };
+        while kept > 0 && thickness(kept - 1) > max_ratio * equal(kept).thickness {
+            kept -= 1;
+        }
+        Some(equal(kept))
+    }
+
+    /// The offset the equal layers start from.
+    fn start(&self, offsets: &[f64]) -> f64 {
+        if self.kept == 0 {
+            0.0
+        } else {
+            offsets[self.kept - 1]
+        }
+    }
 }
 
 /// More layers than this on a side is a typo in the extents.
@@ -412,24 +460,17 @@ pub fn extend_owned_with(
             cap: MAX_BLOCK_ASPECT * thinnest_row,
         });
     }
+    for plan in plans.iter().flatten() {
+        refuse_too_many_layers(plan, opts.max_ratio)?;
+    }
     cap_at_corners(&mut plans, opts.max_ratio);
     let mut blocks: [Option<SideBlock>; 4] = [None, None, None, None];
     let mut sides = Vec::new();
     for (k, plan) in plans.into_iter().enumerate() {
         let Some(plan) = plan else { continue };
+        refuse_too_many_layers(&plan, opts.max_ratio)?;
         let (offsets, capped_at) = capped(plan.graded, plan.cap, opts.max_ratio);
         let side = plan.side;
-        if offsets.len() > MAX_LAYERS {
-            return Err(ArchmeshError::Option {
-                key: format!("extension.{}", extent_key(side)),
-                why: format!(
-                    "its cells may be at most {:.3e} m thick ({MAX_BLOCK_ASPECT} times the thinnest row or column they meet: a first layer on the ground, or a corner block's), so {:.1} m takes {} layers, more than {MAX_LAYERS}; shorten the extent, or thicken the first layer",
-                    plan.cap,
-                    plan.distance,
-                    offsets.len()
-                ),
-            });
-        }
         sides.push(SideExtension {
             side,
             distance: plan.distance,
@@ -466,6 +507,22 @@ pub fn extend_owned_with(
     Ok((out, report))
 }
 
+/// Refuses a side whose capped layers would be more than [`MAX_LAYERS`],
+/// counted before any is listed.
+fn refuse_too_many_layers(plan: &Plan, max_ratio: f64) -> Result<(), ArchmeshError> {
+    let layers = capped_len(&plan.graded, plan.cap, max_ratio);
+    if layers <= MAX_LAYERS as f64 {
+        return Ok(());
+    }
+    Err(ArchmeshError::Option {
+        key: format!("extension.{}", extent_key(plan.side)),
+        why: format!(
+            "its cells may be at most {:.3e} m thick ({MAX_BLOCK_ASPECT} times the thinnest row or column they meet: a first layer on the ground, or a corner block's), so {:.4e} m takes {layers:.4e} layers, more than {MAX_LAYERS}; shorten the extent, or thicken the first layer",
+            plan.cap, plan.distance
+        ),
+    })
+}
+
 /// One extended side before its blocks are built.
 struct Plan {
     side: Side,
@@ -488,10 +545,8 @@ fn cap_at_corners(plans: &mut [Option<Plan>; 4], max_ratio: f64) {
     let thinnest: Vec<Option<f64>> = plans
         .iter()
         .map(|p| {
-            p.as_ref().map(|p| {
-                let (offsets, _) = capped(p.graded.clone(), p.cap, max_ratio);
-                thicknesses(&offsets).fold(f64::INFINITY, f64::min)
-            })
+            p.as_ref()
+                .map(|p| capped_thinnest(&p.graded, p.cap, max_ratio))
         })
         .collect();
     for (k, plan) in plans.iter_mut().enumerate() {

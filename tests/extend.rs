@@ -3,7 +3,9 @@
 //! whole, refusals, and random shapes staying valid.
 mod common;
 
-use archmesh::extend::{capped, extend, grading, ExtendOptions, Extent, MAX_BLOCK_ASPECT};
+use archmesh::extend::{
+    capped, capped_len, extend, grading, ExtendOptions, Extent, MAX_BLOCK_ASPECT,
+};
 use archmesh::mesh::Side;
 use archmesh::patches::{assign, PatchOptions};
 use archmesh::pipeline::{mesh_field, CoreOptions};
@@ -78,7 +80,37 @@ fn capped_layers_stop_growing_and_still_end_at_the_distance() {
         assert!(w[0] / w[1] <= 1.2 * (1.0 + 1e-12), "{t:?}");
     }
     // A cap no layer reaches changes nothing.
-    assert_eq!(capped(d.clone(), 1e3, 1.2), (d, None));
+    assert_eq!(capped(d.clone(), 1e3, 1.2), (d.clone(), None));
+    // The count is what capping lists, counted without listing it.
+    for cap in [1e3, 10.0, 7.3, 4.0, 0.99 * last] {
+        let n = capped(d.clone(), cap, 1.2).0.len();
+        assert_eq!(capped_len(&d, cap, 1.2), n as f64, "{cap}");
+    }
+}
+
+/// An absurd extent is refused by its count, never listed: 1e308 m (and
+/// 1e15 m) once asked for more layers than memory holds (a capacity
+/// overflow, then an allocation abort), and "1e308H" for infinitely many.
+#[test]
+fn absurd_extents_are_refused_before_any_layer_is_listed() {
+    let core = block_core();
+    for (extent, needle) in [
+        (Extent::Metres(1e308), "layers, more than 10000"),
+        (Extent::Metres(1e15), "layers, more than 10000"),
+        (Extent::Heights(1e308), "more metres than a number holds"),
+    ] {
+        let opts = ExtendOptions {
+            upstream: extent,
+            ..ExtendOptions::default()
+        };
+        let err = extend(&core, &opts, &[Side::Bottom])
+            .unwrap_err()
+            .to_string();
+        assert!(err.starts_with("option `extension.upstream`: "), "{err}");
+        assert!(err.contains(needle), "{extent:?}: {err}");
+    }
+    let (d, _, _) = grading(1.0, 1e308, 1.2);
+    assert!(capped_len(&d, 500.0, 1.2) > 1e300);
 }
 
 /// The block's cells against the thinnest frame row they continue: a
