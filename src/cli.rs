@@ -7,7 +7,7 @@ use archmesh::settings::{from_case_file, resolve, Overrides, RunSettings};
 use archmesh::ArchmeshError;
 use archmesh_writers::foam::FoamFormat;
 use clap::{Args, Parser, Subcommand, ValueEnum};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 #[derive(Debug, Parser)]
 #[command(
@@ -192,6 +192,7 @@ pub struct MeshArgs {
 impl MeshArgs {
     /// Reads the case file (if any) and applies the flags over it.
     pub fn into_settings(self) -> Result<RunSettings, ArchmeshError> {
+        refuse_unreadable_kind(&self.input)?;
         let is_case = self
             .input
             .extension()
@@ -231,6 +232,32 @@ impl MeshArgs {
                 .unwrap_or_else(|| "mesh".into());
             resolve(CaseFile::default(), None, self.input, &stem, overrides)
         }
+    }
+}
+
+/// Refuses an INPUT that is a directory, or a file that is neither a case
+/// file (by its `.toml` ending) nor an image by its first bytes, before
+/// any option is asked for (an image needs `--pixel-size`). A missing file
+/// is left to the reader, which names it.
+fn refuse_unreadable_kind(input: &Path) -> Result<(), ArchmeshError> {
+    let bad = |why: &str| {
+        Err(ArchmeshError::Image {
+            path: input.to_path_buf(),
+            why: why.into(),
+        })
+    };
+    if input.is_dir() {
+        return bad("is a directory; give a case file (.toml) or a drawing");
+    }
+    let is_toml = input
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("toml"));
+    let guessed = image::ImageReader::open(input).and_then(|r| r.with_guessed_format());
+    match guessed {
+        Ok(reader) if !is_toml && reader.format().is_none() => bad(
+            "is neither a case file (a case file's name ends in .toml) nor an image archmesh reads (PNG, JPEG, BMP, TIFF, PGM)",
+        ),
+        _ => Ok(()),
     }
 }
 

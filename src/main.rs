@@ -11,17 +11,44 @@ use cli::{Cli, Command};
 use std::io::IsTerminal;
 use std::process::ExitCode;
 
+/// A flag error in one line, like every other error: clap's message, with
+/// what it lists on the lines below it (the arguments missing, a tip), but
+/// not its usage hint.
+fn one_line(clap_error: &str) -> String {
+    let parts: Vec<&str> = clap_error
+        .lines()
+        .take_while(|l| !l.starts_with("Usage:") && !l.starts_with("For more information"))
+        .map(str::trim)
+        .filter(|l| !l.is_empty())
+        .collect();
+    let mut line = parts.first().copied().unwrap_or_default().to_string();
+    for part in parts.iter().skip(1) {
+        let joint = if part.starts_with("tip:") {
+            "; "
+        } else if line.ends_with(':') || part.starts_with('[') {
+            " "
+        } else {
+            ", "
+        };
+        line.push_str(joint);
+        line.push_str(part);
+    }
+    line
+}
+
 fn main() -> ExitCode {
     one_malloc_arena();
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,
+        Err(e) if e.kind() == clap::error::ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand => {
+            eprintln!(
+                "archmesh: error: give a command: mesh or yplus (archmesh --help tells more)"
+            );
+            return ExitCode::from(1);
+        }
         Err(e) if !e.use_stderr() => e.exit(),
-        // Flag errors in one line, like every other error (clap adds a
-        // usage hint on further lines).
         Err(e) => {
-            let text = e.to_string();
-            let first = text.lines().next().unwrap_or_default();
-            eprintln!("archmesh: {first}");
+            eprintln!("archmesh: {}", one_line(&e.to_string()));
             return ExitCode::from(1);
         }
     };

@@ -134,6 +134,52 @@ pub struct FileWrite {
     pub seconds: f64,
 }
 
+/// The files a run may write straight into its output directory (the
+/// OpenFOAM case goes into `openfoam/` below it).
+pub const OUTPUT_NAMES: [&str; 7] = [
+    "mesh.msh",
+    "mesh_binary.msh",
+    "mesh.vtu",
+    "boundary.vtu",
+    "mesh.vtk",
+    "report.json",
+    "preview.png",
+];
+
+/// Refuses, before any meshing, an output directory that is a file, and
+/// one where the run would write over its own drawing (`preview.png`
+/// given as the input and its folder as the output).
+pub fn refuse_unusable_out_dir(out: &Path, drawing: &Path) -> Result<(), ArchmeshError> {
+    if out.exists() && !out.is_dir() {
+        return Err(ArchmeshError::Write {
+            path: out.to_path_buf(),
+            source: std::io::Error::new(
+                std::io::ErrorKind::NotADirectory,
+                "it is a file, not a directory",
+            ),
+        });
+    }
+    let (Ok(out), Ok(drawing)) = (out.canonicalize(), drawing.canonicalize()) else {
+        return Ok(());
+    };
+    let named_as_output = drawing.parent() == Some(out.as_path())
+        && drawing
+            .file_name()
+            .and_then(|n| n.to_str())
+            .is_some_and(|n| OUTPUT_NAMES.contains(&n));
+    if named_as_output || drawing.starts_with(out.join("openfoam")) {
+        return Err(ArchmeshError::Option {
+            key: "out".into(),
+            why: format!(
+                "{} would write over the drawing {}; give another output directory",
+                out.display(),
+                drawing.display()
+            ),
+        });
+    }
+    Ok(())
+}
+
 /// Files written to temporary names, renamed together by `commit`.
 pub struct Staged {
     pending: Vec<(PathBuf, PathBuf)>,
@@ -240,10 +286,26 @@ impl Staged {
         Ok(tmp)
     }
 
-    /// Renames every staged file to its final name, in staging order. A
-    /// file leaves the pending list only once renamed, so if a rename
-    /// fails, the drop removes the temporary files not yet renamed.
-    pub fn commit(mut self) -> Result<Vec<PathBuf>, ArchmeshError> {
+    /// Renames every staged file to its final name, in staging order, once
+    /// no final name is a directory: a rename onto one fails, and would
+    /// have left the files renamed before it beside the old ones after it.
+    pub fn commit(self) -> Result<Vec<PathBuf>, ArchmeshError> {
+        if let Some((_, fin)) = self.pending.iter().find(|(_, fin)| fin.is_dir()) {
+            return Err(ArchmeshError::Write {
+                path: fin.clone(),
+                source: std::io::Error::new(
+                    std::io::ErrorKind::IsADirectory,
+                    "a directory has the file's name; move it away",
+                ),
+            });
+        }
+        self.rename_all()
+    }
+
+    /// The renames of `commit`. A file leaves the pending list only once
+    /// renamed, so if a rename fails, the drop removes the temporary files
+    /// not yet renamed.
+    fn rename_all(mut self) -> Result<Vec<PathBuf>, ArchmeshError> {
         let mut done = Vec::new();
         let pending = std::mem::take(&mut self.pending);
         let mut left = pending.into_iter();
@@ -687,15 +749,50 @@ mod tests {
                 .file(&dir.path().join(name), |w| w.write_all(name.as_bytes()))
                 .expect("staged");
         }
-        let err = staged.commit().expect_err("b cannot be replaced");
+        let err = staged.rename_all().expect_err("b cannot be replaced");
         assert!(err.to_string().contains('b'), "{err}");
-        let mut left: Vec<String> = std::fs::read_dir(dir.path())
+        assert_eq!(
+            names_in(dir.path()),
+            ["a", "b"],
+            "a renamed, b the directory it was"
+        );
+    }
+
+    /// The commit itself sees the directory in the way before it renames
+    /// anything: no file of the run replaces one of an earlier run.
+    #[test]
+    fn a_directory_in_the_way_stops_the_commit_before_any_rename() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        std::fs::write(dir.path().join("a"), b"old").expect("file");
+        std::fs::create_dir_all(dir.path().join("b/inside")).expect("dir");
+        let mut staged = Staged::new();
+        for name in ["a", "b", "c"] {
+            staged
+                .file(&dir.path().join(name), |w| w.write_all(name.as_bytes()))
+                .expect("staged");
+        }
+        let err = staged.commit().expect_err("b is a directory").to_string();
+        assert!(
+            err.contains("/b: cannot write") && err.contains("directory"),
+            "{err}"
+        );
+        assert_eq!(
+            names_in(dir.path()),
+            ["a", "b"],
+            "nothing renamed, nothing left"
+        );
+        assert_eq!(std::fs::read(dir.path().join("a")).expect("a"), b"old");
+    }
+
+    /// The names in `dir`, sorted.
+    fn names_in(dir: &Path) -> Vec<String> {
+        let mut names: Vec<String> = std::fs::read_dir(dir)
             .expect("dir")
             .flatten()
             .map(|e| e.file_name().to_string_lossy().into_owned())
             .collect();
-        left.sort();
-        assert_eq!(left, ["a", "b"], "a renamed, b the directory it was");
+        names.sort();
+        names
     }
 
     /// A model whose face list cannot be built (a boundary edge left out)

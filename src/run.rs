@@ -251,6 +251,7 @@ fn field_again(
 /// and written as before. Each rebuild is reported, and the earlier builds'
 /// stage times come first in the report's.
 pub fn run_mesh(s: &RunSettings, progress: &mut dyn Progress) -> Result<RunOutcome, ArchmeshError> {
+    crate::output::refuse_unusable_out_dir(&s.out_dir, &s.image)?;
     let first = Earlier::default();
     let (failures, cell_m, timings) = match attempt(s, progress, &first, true)? {
         Attempt::Written(outcome) => return Ok(*outcome),

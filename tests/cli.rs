@@ -1201,3 +1201,121 @@ fn a_case_in_the_current_folder_is_named_after_it() {
         );
     }
 }
+
+/// An output directory that is a file is refused before meshing, and so is
+/// one where the run would write its preview over the drawing itself.
+#[test]
+fn an_output_that_is_a_file_or_the_drawing_is_refused() {
+    let dir = scratch("clobber");
+    let d = dir.path();
+    let file = d.join("afile");
+    std::fs::write(&file, b"x").unwrap();
+    let png = box_png(d);
+    let (code, err) = mesh_image(&png, "0.1", &file, &[]);
+    assert_eq!(code, 1, "{err}");
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(err.contains("afile: cannot write (it is a file"), "{err}");
+    assert_eq!(std::fs::read(&file).unwrap(), b"x");
+    let drawing = d.join("preview.png");
+    std::fs::copy(&png, &drawing).unwrap();
+    let before = std::fs::read(&drawing).unwrap();
+    let (code, err) = mesh_image(&drawing, "0.1", d, &[]);
+    assert_eq!(code, 1, "{err}");
+    assert!(err.contains("would write over the drawing"), "{err}");
+    assert_eq!(
+        std::fs::read(&drawing).unwrap(),
+        before,
+        "the drawing is kept"
+    );
+    assert!(!d.join("mesh.vtu").exists(), "nothing written");
+}
+
+/// A directory where a file of the run goes stops the run before any of
+/// its files replaces an earlier one.
+#[test]
+fn a_directory_in_a_files_place_replaces_nothing() {
+    let dir = scratch("dir-in-place");
+    let d = dir.path();
+    let png = box_png(d);
+    let out = d.join("out");
+    std::fs::create_dir_all(out.join("mesh.vtu/keep")).unwrap();
+    std::fs::write(out.join("mesh.msh"), b"earlier").unwrap();
+    let (code, err) = mesh_image(&png, "0.1", &out, &[]);
+    assert_eq!(code, 1, "{err}");
+    assert!(err.contains("mesh.vtu: cannot write"), "{err}");
+    assert_eq!(std::fs::read(out.join("mesh.msh")).unwrap(), b"earlier");
+    let mut left: Vec<String> = std::fs::read_dir(&out)
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .collect();
+    left.sort();
+    assert_eq!(
+        left,
+        ["mesh.msh", "mesh.vtu"],
+        "no file of the run, no staging file"
+    );
+}
+
+/// Flag errors are one line that still says what is missing or wrong:
+/// clap lists the missing arguments, and its tips, on lines below.
+#[test]
+fn flag_errors_keep_what_clap_lists_below_them() {
+    for (args, needle) in [
+        (&["mesh"][..], "not provided: <INPUT>"),
+        (
+            &["yplus"][..],
+            "not provided: --velocity <VELOCITY>, --length <LENGTH>",
+        ),
+        (
+            &["mesh", "x.png", "--layer", "3"][..],
+            "tip: a similar argument exists: '--layers'",
+        ),
+        (
+            &["mesh", "x.png", "--foam-format", "hex"][..],
+            "[possible values: ascii, binary]",
+        ),
+        (&[][..], "give a command: mesh or yplus"),
+    ] {
+        let (code, err) = archmesh(args);
+        assert_eq!(code, 1, "{args:?}: {err}");
+        assert_eq!(err.lines().count(), 1, "{args:?}: {err}");
+        assert!(err.starts_with("archmesh: error: "), "{args:?}: {err}");
+        assert!(err.contains(needle), "{args:?}: {err}");
+        assert!(!err.contains("For more information"), "{args:?}: {err}");
+    }
+}
+
+/// An INPUT that is a directory, or a file neither a case file nor an
+/// image, is named as such, not met with a request for `--pixel-size`.
+#[test]
+fn an_input_of_the_wrong_kind_is_named() {
+    let dir = scratch("kind");
+    let d = dir.path();
+    let case = box_case(d, "case.txt", "");
+    for (input, needle) in [
+        (
+            d.to_path_buf(),
+            "is a directory; give a case file (.toml) or a drawing",
+        ),
+        (
+            case,
+            "is neither a case file (a case file's name ends in .toml) nor an image",
+        ),
+    ] {
+        let out = d.join("out");
+        let (code, err) = archmesh(&[
+            "mesh",
+            input.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert_eq!(code, 1, "{err}");
+        assert_eq!(err.lines().count(), 1, "{err}");
+        assert!(
+            err.contains(&format!("{}: {needle}", input.display())),
+            "{err}"
+        );
+        assert!(!out.exists());
+    }
+}
