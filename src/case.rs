@@ -51,7 +51,10 @@ pub struct ExtensionTable {
 
 /// Metres, or a multiple of H written "5H".
 #[derive(Debug, Clone, PartialEq, serde::Deserialize)]
-#[serde(untagged)]
+#[serde(
+    untagged,
+    expecting = "give metres (a number, e.g. 200.0) or building heights (a string, e.g. \"5H\")"
+)]
 pub enum ExtentValue {
     Metres(f64),
     Text(String),

@@ -30,3 +30,36 @@ pub enum ArchmeshError {
     #[error("{0}")]
     Geometry(String),
 }
+
+/// A number as an error message shows it: six significant digits, in
+/// exponent form when it is very large or very small (1e308 as `1e308`,
+/// not 309 digits; 0.1 m over 1 m/px as `0.1`, not `0.09999999999999999`).
+pub fn shown(v: f64) -> String {
+    if !v.is_finite() || v == 0.0 {
+        return format!("{v}");
+    }
+    let rounded: f64 = format!("{v:.5e}").parse().unwrap_or(v);
+    if (1e-4..1e9).contains(&rounded.abs()) {
+        format!("{rounded}")
+    } else {
+        format!("{rounded:e}")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::shown;
+
+    #[test]
+    fn numbers_are_shown_short() {
+        assert_eq!(shown(1e308), "1e308");
+        assert_eq!(shown(0.1 / 1.0000000000000002), "0.1");
+        assert_eq!(shown(0.09999999999999999), "0.1");
+        assert_eq!(shown(4.0), "4");
+        assert_eq!(shown(-2.5e-7), "-2.5e-7");
+        assert_eq!(shown(123456789.0), "123457000");
+        assert_eq!(shown(f64::NAN), "NaN");
+        assert_eq!(shown(f64::INFINITY), "inf");
+        assert_eq!(shown(0.0), "0");
+    }
+}

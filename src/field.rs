@@ -7,7 +7,7 @@
 //! interpolation between pixel centres; its gradient (for contour normals)
 //! is the bilinear interpolation of central differences.
 
-use crate::error::ArchmeshError;
+use crate::error::{shown, ArchmeshError};
 use glam::DVec2;
 use rayon::prelude::*;
 use std::path::Path;
@@ -503,7 +503,7 @@ fn check_isovalue<T>(
     });
     Err(ArchmeshError::Option {
         key: "isovalue".into(),
-        why: format!("{alpha} is outside the image's value range [{lo}, {hi}] (0–255 scale); choose an α inside it"),
+        why: format!("{} is outside the image's value range [{lo}, {hi}] (0–255 scale); choose an α inside it", shown(alpha)),
     })
 }
 

@@ -3,6 +3,7 @@
 //! typed [`CaseSetup`]. Every value is checked here, with its key named.
 
 use crate::case::{LayerTable, OpenfoamTable};
+use crate::error::shown;
 use crate::yplus::Fluid;
 use crate::ArchmeshError;
 use archmesh_writers::foam_case::{Buoyant, CaseSetup, Flow, Wind};
@@ -30,9 +31,35 @@ fn positive(key: &str, v: f64) -> Result<f64, ArchmeshError> {
     if v.is_finite() && v > 0.0 {
         Ok(v)
     } else {
-        Err(bad(key, format!("{v} must be a finite number > 0")))
+        Err(bad(
+            key,
+            format!("{} must be a finite number > 0", shown(v)),
+        ))
     }
 }
+
+/// [`positive`], and at most `max` (in `unit`): past it the value is a
+/// typo, and the case would be written with it all the same.
+fn positive_up_to(key: &str, v: f64, max: f64, unit: &str) -> Result<f64, ArchmeshError> {
+    let v = positive(key, v)?;
+    if v > max {
+        return Err(bad(
+            key,
+            format!(
+                "{} {unit} is more than {max:e} {unit}; give the value in {unit}",
+                shown(v)
+            ),
+        ));
+    }
+    Ok(v)
+}
+
+/// Upper bounds of the physical inputs, past any building flow: a wind of
+/// 1 km/s, a fluid a thousand times more viscous than glycerine, 10,000 K.
+const MAX_VELOCITY: f64 = 1e3;
+const MAX_NU: f64 = 1.0;
+const MAX_TEMPERATURE: f64 = 1e4;
+const MAX_BETA: f64 = 1.0;
 
 /// The setup for `--openfoam-case`.
 pub fn case_setup(
@@ -56,7 +83,7 @@ pub fn case_setup(
     )?;
     let flow = match t.solver.as_deref().unwrap_or("simpleFoam") {
         "simpleFoam" => Flow::Wind(Wind {
-            inlet_velocity: positive(
+            inlet_velocity: positive_up_to(
                 "inlet_velocity",
                 velocity.ok_or_else(|| {
                     bad(
@@ -64,6 +91,8 @@ pub fn case_setup(
                         "is required for simpleFoam (or give boundary_layer.velocity)".into(),
                     )
                 })?,
+                MAX_VELOCITY,
+                "m/s",
             )?,
             turbulence_intensity: positive(
                 "turbulence_intensity",
@@ -98,22 +127,34 @@ fn buoyant(
         ));
     }
     for (name, k) in &walls {
-        positive(&format!("wall_temperatures.{name}"), *k)?;
+        positive_up_to(
+            &format!("wall_temperatures.{name}"),
+            *k,
+            MAX_TEMPERATURE,
+            "K",
+        )?;
     }
     let mean = walls.values().sum::<f64>() / walls.len() as f64;
-    let reference = positive(
+    let reference = positive_up_to(
         "reference_temperature",
         t.reference_temperature.unwrap_or(mean),
+        MAX_TEMPERATURE,
+        "K",
     )?;
     Ok(Buoyant {
         nu,
-        beta: positive("beta", t.beta.unwrap_or(1.0 / reference))?,
+        beta: positive_up_to("beta", t.beta.unwrap_or(1.0 / reference), MAX_BETA, "1/K")?,
         reference_temperature: reference,
         wall_temperatures: walls.into_iter().collect(),
         prandtl: PRANDTL,
         prandtl_turbulent: PRANDTL_TURBULENT,
         gravity: GRAVITY,
-        velocity_scale: positive("inlet_velocity", velocity.unwrap_or(0.1))?,
+        velocity_scale: positive_up_to(
+            "inlet_velocity",
+            velocity.unwrap_or(0.1),
+            MAX_VELOCITY,
+            "m/s",
+        )?,
         length_scale,
     })
 }
@@ -124,7 +165,7 @@ fn kinematic_viscosity(
     layers: Option<&LayerTable>,
 ) -> Result<f64, ArchmeshError> {
     if let Some(nu) = t.kinematic_viscosity {
-        return positive("kinematic_viscosity", nu);
+        return positive_up_to("kinematic_viscosity", nu, MAX_NU, "m²/s");
     }
     let fluid = layers.and_then(|l| match (l.density, l.viscosity, l.fluid.as_deref()) {
         (Some(density), Some(viscosity), _) => Some(Fluid::Given { density, viscosity }),
@@ -140,5 +181,5 @@ fn kinematic_viscosity(
     let (rho, mu) = fluid
         .properties()
         .map_err(|e| bad("kinematic_viscosity", e.to_string()))?;
-    positive("kinematic_viscosity", mu / rho)
+    positive_up_to("kinematic_viscosity", mu / rho, MAX_NU, "m²/s")
 }

@@ -10,6 +10,7 @@
 //! (4-connected) and solid (8-connected) components, no saddle cell and no
 //! cell edge crossed by the contour more than once.
 
+use crate::error::shown;
 use crate::field::{Field, SignBits};
 use crate::ArchmeshError;
 use rayon::prelude::*;
@@ -143,7 +144,7 @@ fn check(opts: &LevelOptions, field: &Field) -> Result<(), ArchmeshError> {
         let px = c / field.pixel_size;
         let limit = field.width.min(field.height) as f64 / 2.0;
         if !(c.is_finite() && px >= 0.25 && px <= limit) {
-            return bad("cell_size", format!("{c} m is {px} pixels; give a size between 0.25 px and {limit} px (half the image's smaller side)"));
+            return bad("cell_size", format!("{} m is {} pixels; give a size between 0.25 px and {limit} px (half the image's smaller side)", shown(c), shown(px)));
         }
     }
     Ok(())

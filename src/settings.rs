@@ -3,6 +3,7 @@
 //! library below this point never sees raw flags or TOML.
 
 use crate::case::{CaseFile, ExtensionTable, ExtentValue};
+use crate::error::shown;
 use crate::extend::{ExtendOptions, Extent};
 use crate::field::{FieldOptions, Selection};
 use crate::layers::LayerOptions;
@@ -79,10 +80,16 @@ pub fn from_case_file(path: &std::path::Path, o: Overrides) -> Result<RunSetting
     let case = crate::case::read_case(path)?;
     let dir = path.parent().map(PathBuf::from).unwrap_or_default();
     let stem = run_name(&dir);
-    let image = case.image.clone().ok_or_else(|| ArchmeshError::Case {
-        path: path.to_path_buf(),
-        why: "key `image` is missing; give the drawing's path relative to the case file".into(),
-    })?;
+    let image = case
+        .image
+        .clone()
+        .filter(|i| !i.as_os_str().is_empty())
+        .ok_or_else(|| ArchmeshError::Case {
+            path: path.to_path_buf(),
+            why:
+                "key `image` is missing or empty; give the drawing's path relative to the case file"
+                    .into(),
+        })?;
     resolve(case, Some(dir), image, &stem, o)
 }
 
@@ -263,7 +270,7 @@ fn check_core(core: &CoreOptions) -> Result<(), ArchmeshError> {
         if !(w.is_finite() && w > 0.0) {
             return bad(
                 "wall_cell_size",
-                format!("{w} must be a finite length > 0 in metres"),
+                format!("{} must be a finite length > 0 in metres", shown(w)),
             );
         }
     }
@@ -327,15 +334,21 @@ fn output_options(
         }
     }
     if let Some(dz) = out.extrusion {
-        if !(dz.is_finite() && dz > 0.0) {
+        if !(dz.is_finite() && dz > 0.0 && dz <= MAX_EXTRUSION) {
             return Err(ArchmeshError::Option {
                 key: "output.extrusion".into(),
-                why: format!("{dz} must be a finite thickness > 0 in metres"),
+                why: format!(
+                    "{} must be a thickness > 0 and at most {MAX_EXTRUSION:e} m, in metres",
+                    shown(dz)
+                ),
             });
         }
     }
     Ok(out)
 }
+
+/// The thickest one-cell slab: past it the cells' volumes near overflow.
+const MAX_EXTRUSION: f64 = 1e6;
 
 /// Share of the first core cell the boundary-layer stack is planned to take.
 const LAYER_SHARE: f64 = 0.8;
@@ -518,7 +531,10 @@ fn color_patches(
             if !(tolerance.is_finite() && (0.0..=442.0).contains(&tolerance)) {
                 return Err(ArchmeshError::Option {
                     key: format!("patches.by_color[{k}].tolerance"),
-                    why: format!("{tolerance} must be an RGB distance between 0 and 442"),
+                    why: format!(
+                        "{} must be an RGB distance between 0 and 442",
+                        shown(tolerance)
+                    ),
                 });
             }
             Ok(ColorPatch {

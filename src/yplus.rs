@@ -100,7 +100,7 @@ impl Correlation {
     /// Skin-friction coefficient `Cf` (dimensionless) at Reynolds number `re`;
     /// an error if `re` is not finite or outside [`Correlation::validity`].
     pub fn cf(self, re: f64) -> Result<f64, YplusError> {
-        check_positive("reynolds", re)?;
+        check_positive(REYNOLDS, re)?;
         if !self.in_range(re) {
             let (min, max) = self.validity();
             return Err(YplusError::ReynoldsOutOfRange {
@@ -195,7 +195,7 @@ impl Fluid {
 /// Dynamic viscosity of air by Sutherland's law, Pa·s:
 /// `μ = μ0 (T/T0)^{3/2} (T0 + S)/(T + S)`.
 pub fn sutherland_viscosity(temperature_k: f64) -> Result<f64, YplusError> {
-    check_positive("temperature_k", temperature_k)?;
+    check_positive("temperature", temperature_k)?;
     let t = temperature_k;
     Ok(
         SUTHERLAND_MU0 * (t / SUTHERLAND_T0).powf(1.5) * (SUTHERLAND_T0 + SUTHERLAND_S)
@@ -205,7 +205,7 @@ pub fn sutherland_viscosity(temperature_k: f64) -> Result<f64, YplusError> {
 
 /// Density of dry air by the ideal gas law, kg/m³: `ρ = p / (R T)`.
 pub fn air_density(temperature_k: f64, pressure_pa: f64) -> Result<f64, YplusError> {
-    check_positive("temperature_k", temperature_k)?;
+    check_positive("temperature", temperature_k)?;
     check_positive("pressure_pa", pressure_pa)?;
     Ok(pressure_pa / (R_AIR * temperature_k))
 }
@@ -296,6 +296,10 @@ pub enum YplusError {
     UnknownCorrelation(String),
 }
 
+/// The Reynolds number's name in errors: it is derived, so the message
+/// says from what.
+const REYNOLDS: &str = "the Reynolds number ρUL/μ (from density, velocity, length and viscosity)";
+
 fn check_finite(name: &'static str, value: f64) -> Result<f64, YplusError> {
     if value.is_finite() {
         Ok(value)
@@ -319,12 +323,18 @@ pub fn size_first_cell(input: &YplusInput) -> Result<YplusResult, YplusError> {
     let length = check_positive("length", input.length)?;
     let yplus = check_positive("yplus", input.yplus)?;
     let (density, viscosity) = input.fluid.properties()?;
-    let reynolds = check_positive("reynolds", density * velocity * length / viscosity)?;
+    let reynolds = check_positive(REYNOLDS, density * velocity * length / viscosity)?;
     let cf = input.correlation.cf(reynolds)?;
-    let tau_w = check_positive("tau_w", 0.5 * cf * density * velocity * velocity)?;
-    let u_tau = check_positive("u_tau", (tau_w / density).sqrt())?;
-    let wall_distance = check_positive("wall_distance", yplus * viscosity / (density * u_tau))?;
-    let first_cell_height = check_positive("first_cell_height", 2.0 * wall_distance)?;
+    let tau_w = check_positive(
+        "the wall shear stress τw",
+        0.5 * cf * density * velocity * velocity,
+    )?;
+    let u_tau = check_positive("the friction velocity uτ", (tau_w / density).sqrt())?;
+    let wall_distance = check_positive(
+        "the first cell centre's wall distance",
+        yplus * viscosity / (density * u_tau),
+    )?;
+    let first_cell_height = check_positive("the first cell height", 2.0 * wall_distance)?;
     Ok(YplusResult {
         reynolds,
         cf,
@@ -375,7 +385,7 @@ pub fn natural_convection_velocity(
 
 /// Thermal expansion coefficient of an ideal gas, 1/K: `β = 1 / T_film`.
 pub fn ideal_gas_beta(film_temperature_k: f64) -> Result<f64, YplusError> {
-    check_positive("film_temperature_k", film_temperature_k)?;
+    check_positive("the film temperature", film_temperature_k)?;
     Ok(1.0 / film_temperature_k)
 }
 

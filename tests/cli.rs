@@ -800,6 +800,58 @@ fn openfoam_case_and_extension_settings_are_checked() {
     run(&ground, &[], "extension.below");
     let encoding = case("g.toml", "[output]\nfoam_format = \"hex\"\n");
     run(&encoding, &[], "output.foam_format");
+    // Values a case would be written with, inf and 309-digit numbers
+    // among them: refused with their keys.
+    let wind = "[openfoam]\ninlet_velocity = 4.0\nkinematic_viscosity = 1.5e-5\n";
+    for (k, (extra, needle)) in [
+        (
+            "turbulence_intensity = 20.0",
+            "turbulence_intensity = 20 is a fraction",
+        ),
+        ("turbulence_intensity = 1e-200", "the inlet's k comes to"),
+        ("length_scale = 1e308", "the inlet's epsilon comes to 0"),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let p = case(&format!("w{k}.toml"), &format!("{wind}{extra}\n"));
+        run(&p, &["--openfoam-case"], needle);
+    }
+    let fast = case(
+        "v.toml",
+        "[openfoam]\ninlet_velocity = 1e308\nkinematic_viscosity = 1.5e-5\n",
+    );
+    run(
+        &fast,
+        &["--openfoam-case"],
+        "openfoam.inlet_velocity`: 1e308 m/s is more than 1e3 m/s",
+    );
+    let thick = case("x.toml", "[output]\nextrusion = 1e308\n");
+    run(&thick, &[], "output.extrusion");
+    let hot = "[openfoam]\nsolver = \"buoyantBoussinesqSimpleFoam\"\nkinematic_viscosity = 1e-5\n";
+    let beta = case(
+        "y.toml",
+        &format!("{hot}wall_temperatures = {{ wall = 310.0 }}\nbeta = 1e308\n"),
+    );
+    run(&beta, &["--openfoam-case"], "openfoam.beta");
+    let sun = case(
+        "z.toml",
+        &format!("{hot}wall_temperatures = {{ wall = 1e308 }}\n"),
+    );
+    run(
+        &sun,
+        &["--openfoam-case"],
+        "openfoam.wall_temperatures.wall",
+    );
+    let kind = case("t.toml", "[extension]\nupstream = true\n");
+    run(
+        &kind,
+        &[],
+        "key `extension.upstream`: give metres (a number, e.g. 200.0) or building heights",
+    );
+    let nothing = d.join("empty_image.toml");
+    std::fs::write(&nothing, "image = \"\"\npixel_size = 0.1\n").unwrap();
+    run(&nothing, &[], "key `image` is missing or empty");
 }
 
 /// The `format` entry of a polyMesh file's header.

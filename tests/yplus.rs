@@ -243,7 +243,7 @@ fn invalid_inputs_are_errors_naming_the_input() {
                 fluid: Fluid::air(-5.0),
                 ..ok
             },
-            "temperature_k",
+            "temperature",
         ),
         (
             YplusInput {

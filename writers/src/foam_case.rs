@@ -92,6 +92,10 @@ pub enum CaseError {
     NotAWall { name: String, walls: Vec<String> },
     #[error("iterations must be at least 1")]
     NoIterations,
+    #[error("turbulence_intensity = {0} is a fraction, 0–1 (0.2 for 20 %)")]
+    NotAFraction(f64),
+    #[error("the inlet's {what} comes to {value}, not a number OpenFOAM can start from; bring the velocity, intensity and length scale to physical values")]
+    Derived { what: &'static str, value: f64 },
 }
 
 impl Flow {
@@ -133,6 +137,19 @@ pub fn case_files(
     Ok(files)
 }
 
+/// A derived start value must be a normal number: an overflow (inf), an
+/// underflow (0 or subnormal) or NaN would be written as it is.
+fn normal(what: &'static str, value: f64) -> Result<(), CaseError> {
+    if value.is_normal() && value > 0.0 {
+        Ok(())
+    } else {
+        Err(CaseError::Derived { what, value })
+    }
+}
+
+/// The buoyant case's turbulence intensity for its start values of k and ω.
+const BUOYANT_INTENSITY: f64 = 0.05;
+
 fn check(patches: &[Patch], setup: &CaseSetup) -> Result<(), CaseError> {
     let positive = |what: &'static str, value: f64| {
         if value.is_finite() && value > 0.0 {
@@ -148,8 +165,15 @@ fn check(patches: &[Patch], setup: &CaseSetup) -> Result<(), CaseError> {
         Flow::Wind(w) => {
             positive("inlet_velocity", w.inlet_velocity)?;
             positive("turbulence_intensity", w.turbulence_intensity)?;
+            if w.turbulence_intensity > 1.0 {
+                return Err(CaseError::NotAFraction(w.turbulence_intensity));
+            }
             positive("length_scale", w.length_scale)?;
             positive("kinematic viscosity", w.nu)?;
+            let (k, epsilon, _) =
+                inlet_turbulence(w.inlet_velocity, w.turbulence_intensity, w.length_scale);
+            normal("k", k)?;
+            normal("epsilon", epsilon)?;
         }
         Flow::Buoyant(b) => {
             positive("kinematic viscosity", b.nu)?;
@@ -160,6 +184,10 @@ fn check(patches: &[Patch], setup: &CaseSetup) -> Result<(), CaseError> {
             positive("gravity", b.gravity)?;
             positive("velocity_scale", b.velocity_scale)?;
             positive("length_scale", b.length_scale)?;
+            let (k, _, omega) =
+                inlet_turbulence(b.velocity_scale, BUOYANT_INTENSITY, b.length_scale);
+            normal("k", k)?;
+            normal("omega", omega)?;
             let walls: Vec<String> = patches
                 .iter()
                 .filter(|p| p.kind == PatchKind::Wall)
@@ -416,7 +444,7 @@ fn turbulence_field(
 }
 
 fn buoyant_fields(b: &Buoyant) -> Vec<FieldSpec> {
-    let (k, _, omega) = inlet_turbulence(b.velocity_scale, 0.05, b.length_scale);
+    let (k, _, omega) = inlet_turbulence(b.velocity_scale, BUOYANT_INTENSITY, b.length_scale);
     let t_ref = uniform(b.reference_temperature);
     let walls: Vec<(String, String)> = b
         .wall_temperatures
