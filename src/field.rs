@@ -450,6 +450,7 @@ pub fn field_from_image(
     let alpha = opts.isovalue;
     let grey = opts.selection == Selection::Luminance
         && opts.smoothing_sigma == 0.0
+        && !img.color().has_alpha()
         && img.color().bytes_per_pixel() == img.color().channel_count();
     let values = if grey {
         // An 8-bit grey image is copied as it is (its conversion to grey
@@ -466,6 +467,7 @@ pub fn field_from_image(
         }
     } else {
         let mut f = raw_values(img, &opts.selection);
+        refuse_unmatched_colour(&f, &opts.selection)?;
         if opts.smoothing_sigma > 0.0 {
             f = gaussian(f, w, h, opts.smoothing_sigma as f32);
         }
@@ -489,6 +491,39 @@ pub fn field_from_image(
     Ok(field)
 }
 
+/// A colour selection must match some pixel: with none, the fluid (or the
+/// solid) is nowhere, and the errors that followed (no fluid; extents in H
+/// need a solid) sent the user to the isovalue or the extents instead.
+/// `f` is [`raw_values`]'s: a pixel at the colour's distance `tolerance`
+/// or nearer has F ≥ 128 (fluid colour), F ≤ 128 (solid colour).
+fn refuse_unmatched_colour(f: &[f32], sel: &Selection) -> Result<(), ArchmeshError> {
+    let (key, rgb, tolerance, matched) = match *sel {
+        Selection::Luminance => return Ok(()),
+        Selection::FluidColor { rgb, tolerance } => (
+            "field.fluid_color",
+            rgb,
+            tolerance,
+            f.iter().any(|&v| v >= 128.0),
+        ),
+        Selection::SolidColor { rgb, tolerance } => (
+            "field.solid_color",
+            rgb,
+            tolerance,
+            f.iter().any(|&v| v <= 128.0),
+        ),
+    };
+    if matched {
+        return Ok(());
+    }
+    Err(ArchmeshError::Option {
+        key: key.into(),
+        why: format!(
+            "{rgb:?} is in no pixel within color_tolerance {} (RGB distance); pick the colour from the drawing, or raise the tolerance",
+            shown(tolerance)
+        ),
+    })
+}
+
 /// α must lie on the 0–255 scale; the error gives the image's range.
 fn check_isovalue<T>(
     alpha: f64,
@@ -507,6 +542,12 @@ fn check_isovalue<T>(
     })
 }
 
+/// The range of pixel sizes, metres: a picometre to 1,000 km a pixel. Far
+/// outside it the squares of coordinates and areas leave f64's range (1e160
+/// m a pixel gave non-finite points, reported as a meshing failure).
+pub const MIN_PIXEL_SIZE: f64 = 1e-12;
+pub const MAX_PIXEL_SIZE: f64 = 1e6;
+
 fn check_options(opts: &FieldOptions) -> Result<(), ArchmeshError> {
     let bad = |key: &str, why: String| {
         Err(ArchmeshError::Option {
@@ -519,7 +560,16 @@ fn check_options(opts: &FieldOptions) -> Result<(), ArchmeshError> {
             "pixel_size",
             format!(
                 "{} must be a finite length > 0 in metres per pixel",
-                opts.pixel_size
+                shown(opts.pixel_size)
+            ),
+        );
+    }
+    if !(MIN_PIXEL_SIZE..=MAX_PIXEL_SIZE).contains(&opts.pixel_size) {
+        return bad(
+            "pixel_size",
+            format!(
+                "{} m per pixel is outside {MIN_PIXEL_SIZE:e} … {MAX_PIXEL_SIZE:e}; give metres per pixel",
+                shown(opts.pixel_size)
             ),
         );
     }
@@ -555,8 +605,16 @@ fn check_options(opts: &FieldOptions) -> Result<(), ArchmeshError> {
 }
 
 /// F per pixel, top row first, on the 0–255 scale.
+/// A drawing with transparency is read as if laid on white paper: a
+/// transparent background is fluid, an opaque dark building solid (read
+/// without its alpha, a transparent black background was solid).
 fn raw_values(img: &image::DynamicImage, sel: &Selection) -> Vec<f32> {
     match sel {
+        Selection::Luminance if img.color().has_alpha() => img
+            .to_luma_alpha16()
+            .pixels()
+            .map(|p| over_white(p.0[0], p.0[1]) / 257.0)
+            .collect(),
         Selection::Luminance => {
             if img.color().bytes_per_pixel() / img.color().channel_count().max(1) > 1 {
                 img.to_luma16()
@@ -577,18 +635,36 @@ fn raw_values(img: &image::DynamicImage, sel: &Selection) -> Vec<f32> {
     }
 }
 
+/// A 16-bit value of coverage `alpha` laid over white (65535).
+fn over_white(value: u16, alpha: u16) -> f32 {
+    let a = f32::from(alpha) / 65535.0;
+    f32::from(value) * a + 65535.0 * (1.0 - a)
+}
+
 fn colour_values(img: &image::DynamicImage, rgb: [u8; 3], tol: f64, solid: bool) -> Vec<f32> {
-    img.to_rgb8()
-        .pixels()
-        .map(|p| {
-            let d = (0..3)
-                .map(|k| (p.0[k] as f64 - rgb[k] as f64).powi(2))
-                .sum::<f64>()
-                .sqrt();
-            let f = (128.0 + 127.0 * (tol - d) / tol).clamp(0.0, 255.0);
-            (if solid { 256.0 - f } else { f }) as f32
-        })
-        .collect()
+    let value = |p: [f64; 3]| {
+        let d = (0..3)
+            .map(|k| (p[k] - rgb[k] as f64).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        let f = (128.0 + 127.0 * (tol - d) / tol).clamp(0.0, 255.0);
+        (if solid { 256.0 - f } else { f }) as f32
+    };
+    if img.color().has_alpha() {
+        img.to_rgba16()
+            .pixels()
+            .map(|p| {
+                value(std::array::from_fn(|k| {
+                    f64::from(over_white(p.0[k], p.0[3]) / 257.0)
+                }))
+            })
+            .collect()
+    } else {
+        img.to_rgb8()
+            .pixels()
+            .map(|p| value(p.0.map(f64::from)))
+            .collect()
+    }
 }
 
 /// Swaps row r with row h − 1 − r, the pairs in parallel (a middle row
@@ -753,5 +829,76 @@ mod tests {
         };
         let f = field_from_image(&img, &colour, Path::new("t.png")).unwrap();
         assert!(matches!(f.values, Values::Float(_)));
+    }
+
+    /// A building drawn opaque on a transparent background: laid on white,
+    /// the background is fluid and the building solid, whatever colour the
+    /// transparent pixels hold (black here), by luminance and by colour.
+    #[test]
+    fn transparency_reads_as_white_paper() {
+        // 4 × 2: the left column opaque black, the rest transparent black;
+        // the right column half covered by black.
+        let mut img = image::RgbaImage::new(4, 2);
+        for (x, _, p) in img.enumerate_pixels_mut() {
+            *p = image::Rgba([0, 0, 0, [255, 0, 0, 128][x as usize]]);
+        }
+        let img = image::DynamicImage::ImageRgba8(img);
+        let by_colour = FieldOptions {
+            selection: Selection::FluidColor {
+                rgb: [255, 255, 255],
+                tolerance: 40.0,
+            },
+            ..opts(128.0)
+        };
+        for o in [opts(128.0), by_colour] {
+            let f = field_from_image(&img, &o, Path::new("t.png")).unwrap();
+            for row in 0..2 {
+                assert!(f.at(0, row) < 0.0, "{o:?}: the opaque building is solid");
+                assert!(
+                    f.at(1, row) > 0.0 && f.at(2, row) > 0.0,
+                    "{o:?}: the background is fluid"
+                );
+            }
+        }
+        let f = field_from_image(&img, &opts(128.0), Path::new("t.png")).unwrap();
+        // Half black over white: 255 · (1 − 128/255) = 127.
+        approx::assert_relative_eq!(f.at(3, 0), 127.0 - 128.0, max_relative = 1e-3);
+    }
+
+    /// A colour in no pixel is named, not reported as a drawing without
+    /// fluid (the fluid colour) or without solids (the solid colour).
+    #[test]
+    fn a_colour_in_no_pixel_is_named() {
+        let img = grey_image(2, 2, &[0, 255, 255, 0]);
+        for (selection, key) in [
+            (
+                Selection::FluidColor {
+                    rgb: [12, 200, 7],
+                    tolerance: 40.0,
+                },
+                "field.fluid_color",
+            ),
+            (
+                Selection::SolidColor {
+                    rgb: [12, 200, 7],
+                    tolerance: 40.0,
+                },
+                "field.solid_color",
+            ),
+        ] {
+            let o = FieldOptions {
+                selection,
+                ..opts(128.0)
+            };
+            let err = field_from_image(&img, &o, Path::new("t.png"))
+                .unwrap_err()
+                .to_string();
+            assert!(
+                err.starts_with(&format!(
+                    "option `{key}`: [12, 200, 7] is in no pixel within color_tolerance 40"
+                )),
+                "{err}"
+            );
+        }
     }
 }

@@ -171,6 +171,18 @@ fn bad_values_are_named() {
         "pixel_size",
     );
     assert_refused(&["mesh", p, "--out", o], &out, "pixel_size");
+    for (size, needle) in [
+        ("1e160", "1e160 m per pixel is outside 1e-12 … 1e6"),
+        ("1e-300", "1e-300 m per pixel is outside"),
+    ] {
+        let (code, err) = mesh_image(&png, size, &out, &[]);
+        assert_eq!(code, 1, "{err}");
+        assert!(
+            err.contains(&format!("option `pixel_size`: {needle}")),
+            "{err}"
+        );
+        assert!(!out.exists());
+    }
     assert_refused(
         &[
             "mesh",
