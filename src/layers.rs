@@ -8,7 +8,7 @@
 //! Layers grow from the solids' contours only; walls on the image frame
 //! (the ground) keep their first core cell.
 
-use crate::mesh::QuadMesh;
+use crate::mesh::{MeshDefect, QuadMesh, COLLAPSED_EDGE_RATIO};
 use crate::pillow::{
     pillow, restack, wall_offsets_with, with_corner_blocks, with_fan_tips, with_leaning_neighbours,
     Pillowed, WallOffsets,
@@ -308,6 +308,16 @@ fn insert(
     let squeezed = scale.iter().filter(|&&s| s < 1.0).count();
     // The last insertion's map of the layered quads (relaxing moves points only).
     let checked = layered.sanity_check_with(&topo_l);
+    if let Err(MeshDefect::Collapsed { quad, ratio }) = checked {
+        if out.layer.get(quad as usize).is_some_and(|&l| l > 0) {
+            // Thinning the layers, as the general advice says, collapses
+            // the cell further.
+            return Err(ArchmeshError::Geometry(format!(
+                "the first layer ({:.3e} m) is too thin for the wall cells it lines: layer cell {quad}'s shortest edge is {ratio:.1e} of its longest, under the {COLLAPSED_EDGE_RATIO:e} a solver takes; thicken the first layer (a larger yplus or first_height), or add refine_levels so the wall cells are shorter",
+                heights.first().copied().unwrap_or(0.0)
+            )));
+        }
+    }
     if let Err(defect) = checked {
         return Err(ArchmeshError::Geometry(format!(
             "the boundary layer ({} layers, {total:.3e} m thick) leaves an invalid cell ({defect}); use fewer layers, a smaller growth or a thinner first layer, or fewer refine_levels so the wall cells are larger",

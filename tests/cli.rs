@@ -1383,3 +1383,37 @@ fn an_input_of_the_wrong_kind_is_named() {
         assert!(!out.exists());
     }
 }
+
+/// A first layer too thin for the wall cells is told to thicken: the
+/// general advice (thinner layers, a smaller growth) collapses it further.
+#[test]
+fn a_first_layer_too_thin_is_told_to_thicken() {
+    let dir = scratch("thin");
+    let d = dir.path();
+    let png = box_png(d);
+    let out = d.join("out");
+    let (code, err) = mesh_image(
+        &png,
+        "0.1",
+        &out,
+        &["--first-height", "1e-9", "--layers", "1"],
+    );
+    assert_eq!(code, 1, "{err}");
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(
+        err.contains("the first layer (1.000e-9 m) is too thin for the wall cells it lines"),
+        "{err}"
+    );
+    assert!(err.contains("thicken the first layer"), "{err}");
+    assert!(!out.exists());
+    let (code, err) = mesh_image(
+        &png,
+        "0.1",
+        &out,
+        &["--first-height", "1e-4", "--layers", "1"],
+    );
+    assert_eq!(
+        code, 0,
+        "a first layer a thousandth of the wall cells fits: {err}"
+    );
+}
