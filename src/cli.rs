@@ -83,7 +83,13 @@ impl YplusArgs {
             self.fluid.as_deref(),
             self.temperature,
         ) {
-            (Some(density), Some(viscosity), None, _) => Fluid::Given { density, viscosity },
+            (Some(_), Some(_), None, Some(_)) => {
+                return Err(ArchmeshError::Option {
+                    key: "temperature".into(),
+                    why: "is for --fluid air; with --density and --viscosity it would not be used, so leave it out".into(),
+                })
+            }
+            (Some(density), Some(viscosity), None, None) => Fluid::Given { density, viscosity },
             (None, None, Some("air"), Some(t)) => Fluid::air(t),
             (None, None, Some(other), _) => {
                 return Err(ArchmeshError::Option {

@@ -6,7 +6,7 @@ use crate::contour::{dual_contour, ContourOptions, ContourResult};
 use crate::field::{Field, FieldOptions};
 use crate::level::{choose_level, GridSigns, LevelOptions, LevelResult};
 use crate::mesh::QuadMesh;
-use crate::refine::{levels_for, refine, RefineOptions, RefineResult};
+use crate::refine::{level_plan, levels_for, refine, RefineOptions, RefineResult};
 use crate::smooth::{smooth, untangle, SmoothOptions, SmoothResult};
 use crate::topology::Topology;
 use crate::ArchmeshError;
@@ -217,6 +217,7 @@ pub fn mesh_field_keeping_topology(
     let mut warnings = level.warnings.clone();
     warnings.extend(retries.iter().cloned());
     warnings.extend(contour.warnings.iter().cloned());
+    warnings.extend(level_plan(&opts.refine, cell_px * field.pixel_size).warning());
     let report = CoreReport {
         start_cell_px: cell_px,
         retries,

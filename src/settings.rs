@@ -132,6 +132,12 @@ pub fn resolve(
         })?;
     let f = &case.field;
     let tolerance = f.color_tolerance.unwrap_or(40.0);
+    if f.color_tolerance.is_some() && f.fluid_color.is_none() && f.solid_color.is_none() {
+        return Err(ArchmeshError::Option {
+            key: "field.color_tolerance".into(),
+            why: "is set, but neither fluid_color nor solid_color is; give one, or leave the tolerance out".into(),
+        });
+    }
     let selection = match (f.fluid_color, f.solid_color) {
         (Some(_), Some(_)) => {
             return Err(ArchmeshError::Option {
@@ -315,6 +321,12 @@ fn output_options(
         ..Default::default()
     };
     if let Some(formats) = o.formats.clone().or_else(|| t.formats.clone()) {
+        if formats.is_empty() {
+            return Err(ArchmeshError::Option {
+                key: "formats".into(),
+                why: "is empty, so no mesh would be written; give at least one of msh, foam, vtu, vtk".into(),
+            });
+        }
         out.msh = false;
         out.foam = false;
         out.vtu = false;
@@ -404,12 +416,19 @@ fn layer_options(
         opts.layers = n;
         return Ok((opts, sizing));
     }
-    if opts.first_height.is_some() || o.layers.is_some() {
+    if opts.first_height.is_some() || o.layers.is_some() || o.growth.is_some() {
         crate::layers::check(&opts)?;
     }
-    if o.layers.is_some() && opts.first_height.is_none() {
+    // A layer flag with no layers to shape would be dropped without a word.
+    let flag = [
+        ("layers", o.layers.is_some()),
+        ("growth", o.growth.is_some()),
+    ]
+    .into_iter()
+    .find(|&(_, given)| given);
+    if let (Some((key, _)), None) = (flag, opts.first_height) {
         return Err(ArchmeshError::Option {
-            key: "layers".into(),
+            key: key.into(),
             why: "needs a first-layer height: give --first-height or a [boundary_layer] table"
                 .into(),
         });
@@ -450,6 +469,12 @@ fn yplus_input(t: &crate::case::LayerTable, yplus: f64) -> Result<YplusInput, Ar
         })
     };
     let fluid = match (t.density, t.viscosity, t.fluid.as_deref()) {
+        (Some(_), Some(_), None) if t.temperature.is_some() => {
+            return Err(ArchmeshError::Option {
+                key: "boundary_layer.temperature".into(),
+                why: "is for fluid = \"air\"; with density and viscosity it would not be used, so leave it out".into(),
+            })
+        }
         (Some(density), Some(viscosity), None) => Fluid::Given { density, viscosity },
         (None, None, Some("air")) => Fluid::air(need("temperature", t.temperature)?),
         _ => {

@@ -1417,3 +1417,78 @@ fn a_first_layer_too_thin_is_told_to_thicken() {
         "a first layer a thousandth of the wall cells fits: {err}"
     );
 }
+
+/// Values that would be dropped without a word are refused (or, for
+/// refinement levels the layers hold back, warned of).
+#[test]
+fn values_that_would_go_unused_are_refused_or_warned_of() {
+    let dir = scratch("unused");
+    let d = dir.path();
+    let png = box_png(d);
+    let out = d.join("out");
+    let (code, err) = mesh_image(&png, "0.1", &out, &["--growth", "1.5"]);
+    assert_eq!(code, 1, "{err}");
+    assert!(
+        err.contains("option `growth`: needs a first-layer height"),
+        "{err}"
+    );
+    for (name, body, needle) in [
+        ("f.toml", "[output]\nformats = []\n", "option `formats`: is empty"),
+        ("c.toml", "[field]\ncolor_tolerance = 20\n", "option `field.color_tolerance`: is set, but neither"),
+        (
+            "t.toml",
+            "[boundary_layer]\nyplus = 30\nvelocity = 4.0\nlength = 8.0\ndensity = 1.2\nviscosity = 1.8e-5\ntemperature = 300\nlayers = 2\n",
+            "option `boundary_layer.temperature`: is for fluid = \"air\"",
+        ),
+    ] {
+        let case = box_case(d, name, body);
+        let (code, err) = mesh_case(&case, &out, &[]);
+        assert_eq!(code, 1, "{name}: {err}");
+        assert!(err.contains(needle), "{name}: {err}");
+        assert!(!out.exists(), "{name}");
+    }
+    let (code, err) = archmesh(&[
+        "yplus",
+        "--velocity",
+        "4",
+        "--length",
+        "137",
+        "--yplus",
+        "30",
+        "--density",
+        "1.2",
+        "--viscosity",
+        "1.8e-5",
+        "--temperature",
+        "300",
+    ]);
+    assert_eq!(code, 1, "{err}");
+    assert!(
+        err.contains("option `temperature`: is for --fluid air"),
+        "{err}"
+    );
+    // Six levels asked for beside a stack that leaves room for fewer.
+    let (code, err) = mesh_image(
+        &png,
+        "0.1",
+        &out,
+        &[
+            "--first-height",
+            "0.01",
+            "--layers",
+            "2",
+            "--refine-levels",
+            "6",
+        ],
+    );
+    assert_eq!(code, 0, "{err}");
+    let warnings = report_in(&out)["warnings"].to_string();
+    assert!(
+        warnings.contains("6 refinement levels asked for, "),
+        "{warnings}"
+    );
+    assert!(
+        warnings.contains(" made: the boundary-layer stack needs wall cells of at least"),
+        "{warnings}"
+    );
+}

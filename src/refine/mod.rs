@@ -74,13 +74,46 @@ pub struct RefineResult {
 
 /// Number of levels that `opts` asks for, given the starting cell size in metres.
 pub fn levels_for(opts: &RefineOptions, start_cell_m: f64) -> u32 {
+    level_plan(opts, start_cell_m).used
+}
+
+/// The levels asked for and those made, and why they differ.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LevelPlan {
+    /// What `levels` or `wall_cell_size` asks for, uncapped.
+    pub asked: u32,
+    pub used: u32,
+    /// The wall cell the boundary-layer stack needs (`min_wall_cell`), when
+    /// it is what held the levels back.
+    pub held_by_layers: Option<f64>,
+}
+
+impl LevelPlan {
+    /// The warning a run gives when fewer levels are made than asked for.
+    pub fn warning(&self) -> Option<String> {
+        (self.used < self.asked).then(|| match self.held_by_layers {
+            Some(m) => format!(
+                "{} refinement levels asked for, {} made: the boundary-layer stack needs wall cells of at least {m:.3e} m; a thinner stack (fewer layers, a smaller yplus) allows more",
+                self.asked, self.used
+            ),
+            None => format!(
+                "{} refinement levels asked for, {} made (the most there may be)",
+                self.asked, self.used
+            ),
+        })
+    }
+}
+
+/// [`levels_for`] with what was asked.
+pub fn level_plan(opts: &RefineOptions, start_cell_m: f64) -> LevelPlan {
     let asked = match opts.wall_cell_size {
         Some(w) if w > 0.0 && w < start_cell_m => ((start_cell_m / w).ln() / 3f64.ln())
             .ceil()
-            .min(MAX_LEVELS as f64) as u32,
+            .min(u32::MAX as f64) as u32,
         Some(_) => 0,
-        None => opts.levels.min(MAX_LEVELS),
+        None => opts.levels,
     };
+    let capped = asked.min(MAX_LEVELS);
     match opts.min_wall_cell {
         // The most levels that keep the wall cell at least this large.
         Some(m) if m > 0.0 => {
@@ -89,9 +122,17 @@ pub fn levels_for(opts: &RefineOptions, start_cell_m: f64) -> u32 {
             } else {
                 0
             };
-            asked.min(room)
+            LevelPlan {
+                asked,
+                used: capped.min(room),
+                held_by_layers: (room < capped).then_some(m),
+            }
         }
-        _ => asked,
+        _ => LevelPlan {
+            asked,
+            used: capped,
+            held_by_layers: None,
+        },
     }
 }
 
