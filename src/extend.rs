@@ -180,7 +180,7 @@ fn side_distance(
             k * height.ok_or_else(|| {
                 ArchmeshError::Option {
             key: "extension".into(),
-            why: "extents in building heights (H) need a solid in the drawing; give them in metres"
+            why: "extents in building heights (H) need a solid in the drawing; give them in metres in the case file's [extension], or leave the extension out (--no-extend)"
                 .into(),
         }
             })?
@@ -362,7 +362,7 @@ fn side_chain(mesh: &QuadMesh, ring: &BoundaryRing, side: Side) -> Result<Vec<u3
         if !reaches(v, end) {
             let p = v.map_or(DVec2::ZERO, |&v| mesh.points[v as usize]);
             return Err(ArchmeshError::Geometry(format!(
-                "a solid touches the {side:?} side of the image near ({:.3}, {:.3}) m, so the fluid does not reach its {end:?} corner; that side cannot be extended: leave a margin of fluid in the drawing, or set its extent to 0 in [extension]",
+                "a solid touches the {side:?} side of the image near ({:.3}, {:.3}) m, so the fluid does not reach its {end:?} corner; that side cannot be extended: leave a margin of fluid in the drawing, or set its extent to 0 in [extension] (or --no-extend)",
                 p.x, p.y
             )));
         }
@@ -373,7 +373,7 @@ fn side_chain(mesh: &QuadMesh, ring: &BoundaryRing, side: Side) -> Result<Vec<u3
         if !joined || mesh.tags[a as usize].wall || mesh.tags[b as usize].wall {
             let p = mesh.points[a as usize];
             return Err(ArchmeshError::Geometry(format!(
-                "a solid touches the {side:?} side of the image at ({:.3}, {:.3}) m; that side cannot be extended: leave a margin of fluid in the drawing, or set its extent to 0 in [extension]",
+                "a solid touches the {side:?} side of the image at ({:.3}, {:.3}) m; that side cannot be extended: leave a margin of fluid in the drawing, or set its extent to 0 in [extension] (or --no-extend)",
                 p.x, p.y
             )));
         }

@@ -549,8 +549,14 @@ fn build(
     timed("untangle", t);
     *untangled = Some(untangle_res.clone());
     if mesh.quads.is_empty() {
+        // At one pixel there is no smaller cell to suggest.
+        let fix = if cell_px > 1.0 {
+            "set a smaller cell_size or level"
+        } else {
+            "the fluid is under a pixel wide everywhere: draw it at a higher resolution, or smooth it (smoothing_sigma)"
+        };
         return Err(ArchmeshError::Geometry(format!(
-            "the fluid region is thinner than one {cell_px} px starting cell everywhere, so no quad can be made; set a smaller cell_size or level"
+            "the fluid region is thinner than one {cell_px} px starting cell everywhere, so no quad can be made; {fix}"
         )));
     }
     check(opts, "untangle", &mesh)?;

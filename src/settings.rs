@@ -465,7 +465,7 @@ fn yplus_input(t: &crate::case::LayerTable, yplus: f64) -> Result<YplusInput, Ar
     let need = |key: &str, v: Option<f64>| {
         v.ok_or_else(|| ArchmeshError::Option {
             key: format!("boundary_layer.{key}"),
-            why: "is required with boundary_layer.yplus".into(),
+            why: "is required with boundary_layer.yplus (a case file's [boundary_layer]: --yplus on an image has no flow to size for; give --first-height)".into(),
         })
     };
     let fluid = match (t.density, t.viscosity, t.fluid.as_deref()) {
@@ -480,7 +480,7 @@ fn yplus_input(t: &crate::case::LayerTable, yplus: f64) -> Result<YplusInput, Ar
         _ => {
             return Err(ArchmeshError::Option {
                 key: "boundary_layer.fluid".into(),
-                why: "give density and viscosity, or fluid = \"air\" with temperature".into(),
+                why: "give density and viscosity, or fluid = \"air\" with temperature, in the case file's [boundary_layer] (on an image, give --first-height instead of --yplus)".into(),
             })
         }
     };

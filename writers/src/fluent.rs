@@ -39,8 +39,8 @@ pub enum FluentEncoding {
 #[derive(Debug, Clone, Default)]
 pub struct FluentOptions {
     pub encoding: FluentEncoding,
-    /// Text of the leading `(0 "...")` comment; `"` and line breaks are
-    /// replaced, since the section cannot escape them.
+    /// Text of the leading `(0 "...")` comment; `"` and control characters
+    /// (line breaks, NUL) are replaced, since the section cannot escape them.
     pub comment: String,
 }
 
@@ -132,7 +132,10 @@ fn write_preamble<W: Write + ?Sized>(mesh: &FaceMesh<'_>, comment: &str, o: &mut
         .chars()
         .map(|c| match c {
             '"' => '\'',
-            '\n' | '\r' => ' ',
+            // Line breaks, NUL and the other control characters: a reader
+            // scanning the comment for its closing quote need not expect
+            // them.
+            c if c.is_control() => ' ',
             c => c,
         })
         .collect();

@@ -30,3 +30,18 @@ fn polymesh_two_quads() {
         insta::assert_snapshot!(format!("polymesh_{name}"), s);
     }
 }
+
+/// The comment cannot escape a quote or hold a control character: the
+/// section would end early, or a reader meet a NUL or a line break in it.
+#[test]
+fn fluent_comment_is_one_clean_line() {
+    let m = common::two_quads();
+    let fm = m.validate().expect("valid");
+    let opts = FluentOptions {
+        comment: "a \"tower\"\nwith\0a\ttab\r".into(),
+        ..Default::default()
+    };
+    let out = text(|w| write_fluent(&fm, &opts, w));
+    let first = out.lines().next().expect("a first line");
+    assert_eq!(first, "(0 \"a 'tower' with a tab \")");
+}
