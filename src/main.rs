@@ -8,7 +8,7 @@ mod cli;
 
 use clap::Parser;
 use cli::{Cli, Command};
-use std::io::IsTerminal;
+use std::io::{IsTerminal, Write};
 use std::process::ExitCode;
 
 /// A flag error in one line, like every other error: clap's message, with
@@ -195,16 +195,24 @@ fn run(cli: Cli) -> Result<(), archmesh::ArchmeshError> {
                     why: e.to_string(),
                 }
             })?;
-            if json {
-                println!(
-                    "{}",
-                    serde_json::to_string_pretty(&r)
-                        .map_err(|e| archmesh::ArchmeshError::Model(e.to_string()))?
-                );
+            let text = if json {
+                serde_json::to_string_pretty(&r)
+                    .map_err(|e| archmesh::ArchmeshError::Model(e.to_string()))?
+                    + "\n"
             } else {
-                print!("{}", archmesh::yplus::describe(&r));
-            }
-            Ok(())
+                archmesh::yplus::describe(&r)
+            };
+            // The result is the output: failing to print it is the error
+            // (println! would panic).
+            let mut stdout = std::io::stdout().lock();
+            stdout
+                .write_all(text.as_bytes())
+                .and_then(|()| stdout.flush())
+                .map_err(|e| {
+                    archmesh::ArchmeshError::Model(format!(
+                        "cannot write the result to standard output ({e})"
+                    ))
+                })
         }
     }
 }
@@ -221,16 +229,28 @@ fn on_worker<T: Send>(job: impl FnOnce() -> T + Send) -> T {
     }
 }
 
+/// `println!` that does not panic when standard output is closed or full:
+/// the summary is for a person, and the files are written by then.
+macro_rules! say {
+    ($($t:tt)*) => {{
+        let _ = writeln!(std::io::stdout(), $($t)*);
+    }};
+}
+
 fn print_summary(o: &archmesh::run::RunOutcome, verbose: bool) {
     let r = &o.report;
     let q = &r.quality.paper;
-    println!(
+    say!(
         "{} quads, {} points; scaled Jacobian min {:.3}, skew angle {:.1}–{:.1}°",
-        r.cells, r.points, q.scaled_jacobian.min, q.skew_angle.min, q.skew_angle.max
+        r.cells,
+        r.points,
+        q.scaled_jacobian.min,
+        q.skew_angle.min,
+        q.skew_angle.max
     );
     if let Some(c) = &r.solver_checks {
         let (foam, fluent) = (&c.openfoam, &c.fluent);
-        println!(
+        say!(
             "checkMesh will see non-orthogonality max {:.1}° (average {:.1}°), skewness max {:.2}, aspect ratio max {:.0}; Fluent orthogonal quality min {:.3}",
             foam.non_orthogonality_max_deg,
             foam.non_orthogonality_avg_deg,
@@ -240,13 +260,16 @@ fn print_summary(o: &archmesh::run::RunOutcome, verbose: bool) {
         );
     }
     for w in r.warnings.iter().take(if verbose { usize::MAX } else { 5 }) {
-        println!("warning: {w}");
+        say!("warning: {w}");
     }
     if verbose {
         for w in &r.worst_cells {
-            println!(
+            say!(
                 "worst cell {}: scaled Jacobian {:.3} at ({:.3}, {:.3}) m",
-                w.cell, w.scaled_jacobian, w.x, w.y
+                w.cell,
+                w.scaled_jacobian,
+                w.x,
+                w.y
             );
         }
     }
@@ -256,7 +279,7 @@ fn print_summary(o: &archmesh::run::RunOutcome, verbose: bool) {
                 .components()
                 .any(|c| c.as_os_str() == "polyMesh" || c.as_os_str() == "system")
         {
-            println!("wrote {}", f.display());
+            say!("wrote {}", f.display());
         }
     }
 }

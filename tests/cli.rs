@@ -1492,3 +1492,58 @@ fn values_that_would_go_unused_are_refused_or_warned_of() {
         "{warnings}"
     );
 }
+
+/// Standard output full: the mesh run's summary is for a person and the
+/// files are written, so it succeeds; `yplus`'s result is its output, so it
+/// fails in one line. Neither panics (exit 70).
+#[test]
+fn a_full_standard_output_is_no_panic() {
+    let Ok(full) = std::fs::OpenOptions::new().write(true).open("/dev/full") else {
+        panic!("/dev/full is needed for this test (Linux)");
+    };
+    let dir = scratch("full");
+    let png = box_png(dir.path());
+    let out = dir.path().join("out");
+    let run = |args: &[&str]| {
+        Command::new(env!("CARGO_BIN_EXE_archmesh"))
+            .args(args)
+            .stdout(full.try_clone().unwrap())
+            .output()
+            .expect("runs")
+    };
+    let mesh = run(&[
+        "mesh",
+        png.to_str().unwrap(),
+        "--pixel-size",
+        "0.1",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(
+        mesh.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&mesh.stderr)
+    );
+    assert!(out.join("mesh.vtu").is_file());
+    let yplus = run(&[
+        "yplus",
+        "--velocity",
+        "4",
+        "--length",
+        "137",
+        "--yplus",
+        "30",
+        "--fluid",
+        "air",
+        "--temperature",
+        "300",
+    ]);
+    let err = String::from_utf8_lossy(&yplus.stderr);
+    assert_eq!(yplus.status.code(), Some(1), "{err}");
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(
+        err.contains("cannot write the result to standard output"),
+        "{err}"
+    );
+}

@@ -93,7 +93,7 @@ impl LevelPlan {
     pub fn warning(&self) -> Option<String> {
         (self.used < self.asked).then(|| match self.held_by_layers {
             Some(m) => format!(
-                "{} refinement levels asked for, {} made: the boundary-layer stack needs wall cells of at least {m:.3e} m; a thinner stack (fewer layers, a smaller yplus) allows more",
+                "{} refinement levels asked for, {} made: the boundary-layer stack needs wall cells of at least {m:.3e} m; a thinner stack (fewer layers, a thinner first layer or a smaller yplus) allows more",
                 self.asked, self.used
             ),
             None => format!(
