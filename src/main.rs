@@ -38,6 +38,7 @@ fn one_line(clap_error: &str) -> String {
 
 fn main() -> ExitCode {
     one_malloc_arena();
+    remove_temporary_files_on_interrupt();
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,
         Err(e) if e.kind() == clap::error::ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand => {
@@ -83,6 +84,23 @@ fn main() -> ExitCode {
             ExitCode::from(70)
         }
     }
+}
+
+/// On Ctrl-C, SIGTERM or SIGHUP: the temporary files being written are
+/// removed (a commit under way ends first) and the run exits as a shell
+/// reports a SIGINT, 130, with one line. Without this a stopped run left
+/// its `.NAME.PID.tmp` files behind.
+fn remove_temporary_files_on_interrupt() {
+    // No handler (another already set) leaves the default: the next run
+    // into the directory sweeps what this one leaves.
+    let _ = ctrlc::set_handler(|| {
+        archmesh::in_flight::abandon_all();
+        let _ = writeln!(
+            std::io::stderr(),
+            "archmesh: interrupted; the files being written were removed"
+        );
+        std::process::exit(130);
+    });
 }
 
 /// The first panic's message and place, for the one-line report.

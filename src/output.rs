@@ -7,7 +7,7 @@ use crate::mesh::QuadMesh;
 use crate::patches::Assignment;
 use crate::quality::{Metric, PerCell};
 use crate::solver_checks::{checks_and_cell_figures, CellFigures, SolverChecks};
-use crate::ArchmeshError;
+use crate::{in_flight, ArchmeshError};
 use archmesh_writers::{
     fluent, foam, foam_case, vtk, BoundaryEdge, CellField, CellZone, FaceMesh, Mesh2d, ModelError,
     Patch,
@@ -270,17 +270,16 @@ impl Staged {
     fn prepare(&mut self, path: &Path) -> Result<PathBuf, ArchmeshError> {
         let tmp = tmp_name(path);
         if let Some(dir) = path.parent() {
-            let mut missing: Vec<PathBuf> = dir
-                .ancestors()
-                .take_while(|a| !a.as_os_str().is_empty() && !a.exists())
-                .map(Path::to_path_buf)
-                .collect();
-            std::fs::create_dir_all(dir).map_err(|source| ArchmeshError::Write {
-                path: path.to_path_buf(),
-                source,
-            })?;
+            let mut missing =
+                in_flight::create_dirs(dir).map_err(|source| ArchmeshError::Write {
+                    path: path.to_path_buf(),
+                    source,
+                })?;
             // Deepest first, so an abort can remove them in order.
             self.created.append(&mut missing);
+            if let Some(name) = path.file_name().and_then(|n| n.to_str()) {
+                in_flight::sweep_stale(dir, &[name]);
+            }
         }
         self.pending.push((tmp.clone(), path.to_path_buf()));
         Ok(tmp)
@@ -299,24 +298,27 @@ impl Staged {
                 ),
             });
         }
-        self.rename_all()
+        let mut this = self;
+        in_flight::commit(|| this.rename_all())
     }
 
-    /// The renames of `commit`. A file leaves the pending list only once
-    /// renamed, so if a rename fails, the drop removes the temporary files
-    /// not yet renamed.
-    fn rename_all(mut self) -> Result<Vec<PathBuf>, ArchmeshError> {
+    /// The renames of `commit`, and the temporary names renamed. A file
+    /// leaves the pending list only once renamed, so if a rename fails, the
+    /// drop removes the temporary files not yet renamed.
+    fn rename_all(&mut self) -> (Result<Vec<PathBuf>, ArchmeshError>, Vec<PathBuf>) {
         let mut done = Vec::new();
+        let mut renamed = Vec::new();
         let pending = std::mem::take(&mut self.pending);
         let mut left = pending.into_iter();
         while let Some((tmp, fin)) = left.next() {
             if let Err(source) = std::fs::rename(&tmp, &fin) {
                 self.pending = std::iter::once((tmp, fin.clone())).chain(left).collect();
-                return Err(ArchmeshError::Write { path: fin, source });
+                return (Err(ArchmeshError::Write { path: fin, source }), renamed);
             }
+            renamed.push(tmp);
             done.push(fin);
         }
-        Ok(done)
+        (Ok(done), renamed)
     }
 }
 
@@ -345,6 +347,8 @@ impl Drop for Staged {
                 let _ = std::fs::remove_dir(dir);
             }
         }
+        let tmps: Vec<PathBuf> = self.pending.iter().map(|(tmp, _)| tmp.clone()).collect();
+        in_flight::forget(&tmps, &self.created);
     }
 }
 
@@ -377,7 +381,7 @@ fn write_tmp(
         path: path.to_path_buf(),
         source,
     };
-    let file = std::fs::File::create(tmp).map_err(fail)?;
+    let file = in_flight::create(tmp).map_err(fail)?;
     let start = std::time::Instant::now();
     let mut buf = std::io::BufWriter::with_capacity(WRITE_BUFFER_BYTES, CountingWriter::new(file));
     write(&mut buf).map_err(fail)?;
@@ -749,7 +753,8 @@ mod tests {
                 .file(&dir.path().join(name), |w| w.write_all(name.as_bytes()))
                 .expect("staged");
         }
-        let err = staged.rename_all().expect_err("b cannot be replaced");
+        let err = staged.rename_all().0.expect_err("b cannot be replaced");
+        drop(staged);
         assert!(err.to_string().contains('b'), "{err}");
         assert_eq!(
             names_in(dir.path()),

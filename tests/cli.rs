@@ -1,6 +1,6 @@
 //! The binary's contract on bad input: a one-line error naming the file,
 //! key or value, a non-zero exit, and nothing written.
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::Command;
 
 fn archmesh(args: &[&str]) -> (i32, String) {
@@ -1124,6 +1124,78 @@ fn killing_a_run_leaves_previous_or_complete_files_only() {
         let a: Vec<String> = args(&live, "2");
         let refs: Vec<&str> = a.iter().map(String::as_str).collect();
         assert_eq!(archmesh(&refs).0, 0);
+        // The killed run could not clean up; this run removed what it left.
+        let left: Vec<PathBuf> = files_under(&live)
+            .into_iter()
+            .filter(|p| is_staging(p))
+            .collect();
+        assert!(left.is_empty(), "{phase}: left behind {left:?}");
+    }
+}
+
+/// Ctrl-C (SIGINT), SIGTERM or SIGHUP while the files are staged removes
+/// them, and the directories the run made, and exits 130 with one line; a
+/// previous run's files stay as they were.
+#[cfg(unix)]
+#[test]
+fn an_interrupted_run_removes_its_temporary_files() {
+    let tmp = scratch("interrupt");
+    let d = tmp.path();
+    let png = box_png(d);
+    let args = |out: &Path| -> Vec<String> {
+        let mut a: Vec<String> = ["mesh", png.to_str().unwrap(), "--pixel-size", "0.1"]
+            .map(String::from)
+            .to_vec();
+        a.extend(["--cell-size", "0.05", "--refine-levels", "1", "--out"].map(String::from));
+        a.push(out.to_str().unwrap().into());
+        a
+    };
+    let kept = d.join("kept");
+    let a = args(&kept);
+    let refs: Vec<&str> = a.iter().map(String::as_str).collect();
+    assert_eq!(archmesh(&refs).0, 0);
+    let before = final_files(&kept);
+    for (signal, out) in [
+        ("INT", d.join("fresh/nested")),
+        ("TERM", kept.clone()),
+        ("HUP", kept.clone()),
+    ] {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_archmesh"))
+            .args(args(&out))
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .expect("runs");
+        let started = std::time::Instant::now();
+        while !has_staging_file(&out) && child.try_wait().unwrap().is_none() {
+            assert!(
+                started.elapsed().as_secs() < 60,
+                "{signal}: no staging seen"
+            );
+            std::thread::sleep(std::time::Duration::from_micros(200));
+        }
+        let sent = Command::new("kill")
+            .args([format!("-{signal}"), child.id().to_string()])
+            .status()
+            .expect("kill runs");
+        assert!(sent.success(), "{signal}: the run ended before the signal");
+        let done = child.wait_with_output().expect("waits");
+        let err = String::from_utf8_lossy(&done.stderr);
+        assert_eq!(done.status.code(), Some(130), "{signal}: {err}");
+        assert_eq!(err.lines().count(), 1, "{signal}: {err}");
+        assert!(err.contains("interrupted"), "{signal}: {err}");
+        let left: Vec<PathBuf> = files_under(d)
+            .into_iter()
+            .filter(|p| is_staging(p))
+            .collect();
+        assert!(left.is_empty(), "{signal}: left behind {left:?}");
+        assert!(
+            !d.join("fresh").exists(),
+            "{signal}: the directories made stay"
+        );
+        assert!(
+            final_files(&kept) == before,
+            "{signal}: the previous run's files changed"
+        );
     }
 }
 
