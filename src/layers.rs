@@ -16,7 +16,7 @@ use crate::pillow::{
 use crate::quality::{paper_stats, skew_within, PaperStats, PerCell};
 use crate::room::{make_room, WallSegment};
 use crate::smooth::{min_corner_sine, move_quality, relax_free, SmoothOptions};
-use crate::topology::{points_within_rings, points_within_rings_listed, Topology};
+use crate::topology::{points_within_rings, points_within_rings_listed, BoundaryRing, Topology};
 use crate::ArchmeshError;
 use glam::DVec2;
 use rayon::prelude::*;
@@ -68,6 +68,35 @@ const CORE_CONVERGED_STEP: f64 = 0.01;
 
 /// The most layers allowed.
 pub const MAX_LAYERS: u32 = 100;
+
+/// Refuses, before any layer is inserted, layers that would take the mesh
+/// past `max_cells`: `layers` cells on each boundary edge that takes them
+/// (a floor: corner blocks add more). The core's estimate counts no layer
+/// cells, and without an extension nothing else counted them (100 layers
+/// over 1,800 wall edges wrote 180,000 cells past `--max-cells 20000`).
+pub fn refuse_too_many_cells(
+    mesh: &QuadMesh,
+    ring: &BoundaryRing,
+    layers: u32,
+    frame_walls: u8,
+    max_cells: u64,
+) -> Result<(), ArchmeshError> {
+    let edges = ring
+        .edges()
+        .filter(|&[a, b]| crate::pillow::is_layer_edge(&mesh.tags, a, b, frame_walls))
+        .count() as u64;
+    let added = edges * u64::from(layers);
+    let total = mesh.quads.len() as u64 + added;
+    if total <= max_cells {
+        return Ok(());
+    }
+    Err(ArchmeshError::Option {
+        key: "max_cells".into(),
+        why: format!(
+            "the boundary layers would take the mesh to at least {total} cells ({layers} layers on {edges} wall edges), more than {max_cells}; use fewer --layers, coarsen the wall cells (a larger --wall-cell-size or fewer --refine-levels) or raise --max-cells"
+        ),
+    })
+}
 
 /// What the stage did.
 #[derive(Debug, Clone, serde::Serialize)]

@@ -107,6 +107,19 @@ fn with_layers(
             timings,
         });
     }
+    let layers = if paper {
+        s.layers.paper_steps.len() as u32
+    } else {
+        s.layers.layers
+    };
+    let frame_walls = if paper { 0 } else { s.layers.frame_walls };
+    crate::layers::refuse_too_many_cells(
+        &core_mesh,
+        &core_topology.ring,
+        layers,
+        frame_walls,
+        s.core.max_cells,
+    )?;
     progress.stage("layers");
     let t = Instant::now();
     let Layered {

@@ -1002,6 +1002,63 @@ fn a_run_estimated_too_large_is_refused_before_meshing() {
     );
 }
 
+/// Layer cells count towards `max_cells` without an extension too: the
+/// refusal comes before the layers are made, and its count (a floor) is
+/// within a tenth of what is meshed.
+#[test]
+fn boundary_layers_count_towards_max_cells() {
+    let tmp = scratch("max-cells-layers");
+    let d = tmp.path();
+    let png = box_png(d);
+    let out = d.join("out");
+    let args = |max: &str| -> Vec<String> {
+        let mut a: Vec<String> = ["mesh", png.to_str().unwrap(), "--pixel-size", "0.1"]
+            .map(String::from)
+            .to_vec();
+        a.extend(
+            [
+                "--no-extend",
+                "--first-height",
+                "0.002",
+                "--layers",
+                "40",
+                "--growth",
+                "1",
+            ]
+            .map(String::from),
+        );
+        a.extend(["--quiet", "--max-cells", max, "--out"].map(String::from));
+        a.push(out.to_str().unwrap().into());
+        a
+    };
+    let run = |max: &str| {
+        let a = args(max);
+        let refs: Vec<&str> = a.iter().map(String::as_str).collect();
+        archmesh(&refs)
+    };
+    let (code, err) = run("20000000");
+    assert_eq!(code, 0, "{err}");
+    let cells = report_in(&out)["cells"].as_u64().unwrap();
+    std::fs::remove_dir_all(&out).unwrap();
+    let (code, err) = run(&(cells - 1).to_string());
+    assert_eq!(code, 1, "{err}");
+    assert!(
+        err.contains("max_cells") && err.contains("boundary layers"),
+        "{err}"
+    );
+    assert!(!out.exists(), "{err}");
+    let floor: u64 = err
+        .split("at least ")
+        .nth(1)
+        .and_then(|s| s.split(' ').next())
+        .and_then(|n| n.parse().ok())
+        .expect("a count in the message");
+    assert!(
+        floor <= cells && floor as f64 >= 0.9 * cells as f64,
+        "{floor} of {cells}"
+    );
+}
+
 /// Every file under `dir`, recursively.
 fn files_under(dir: &Path) -> Vec<std::path::PathBuf> {
     let mut out = Vec::new();
