@@ -483,6 +483,9 @@ pub fn stage_mesh_files(
         .zip(checked.figures.columns())
         .map(|(name, values)| vtk::CellArray { name, values })
         .collect();
+    if opts.foam {
+        refuse_thin_extrusion(opts.extrusion, faces.mesh())?;
+    }
     let jobs = mesh_file_jobs(dir, faces, &figures, opts, title);
     // Largest first: the volume file, then the largest file of faces, the
     // other big ones, the rest.
@@ -576,6 +579,16 @@ fn mesh_file_jobs<'a>(
 
 /// 1 % of the smaller side of the mesh's bounding box.
 pub fn default_extrusion(model: &Mesh2d) -> f64 {
+    let size = smaller_side(model);
+    if size.is_finite() && size > 0.0 {
+        0.01 * size
+    } else {
+        1.0
+    }
+}
+
+/// The smaller side of the model's bounding box, metres.
+fn smaller_side(model: &Mesh2d) -> f64 {
     let (mut lo, mut hi) = ([f64::MAX; 2], [f64::MIN; 2]);
     for p in &model.points {
         for k in 0..2 {
@@ -583,12 +596,34 @@ pub fn default_extrusion(model: &Mesh2d) -> f64 {
             hi[k] = hi[k].max(p[k]);
         }
     }
-    let size = (hi[0] - lo[0]).min(hi[1] - lo[1]);
-    if size.is_finite() && size > 0.0 {
-        0.01 * size
-    } else {
-        1.0
+    (hi[0] - lo[0]).min(hi[1] - lo[1])
+}
+
+/// The thinnest extrusion, as a share of the domain's smaller side: the
+/// Reichstag case (its domain's smaller side 282 m) passes `checkMesh` at 1e-15 m
+/// and fails it at 1e-20 m (57 faces skewed up to 379), though our own
+/// solver checks, taken in 2D, pass; 1e-8 of the side leaves a wide margin
+/// and refuses only slabs no one means.
+const MIN_EXTRUSION_SHARE: f64 = 1e-8;
+
+/// Refuses an `output.extrusion` too thin for the mesh's size.
+fn refuse_thin_extrusion(extrusion: Option<f64>, model: &Mesh2d) -> Result<(), ArchmeshError> {
+    let (Some(dz), side) = (extrusion, smaller_side(model)) else {
+        return Ok(());
+    };
+    let least = MIN_EXTRUSION_SHARE * side;
+    if !side.is_finite() || dz >= least {
+        return Ok(());
     }
+    Err(ArchmeshError::Option {
+        key: "output.extrusion".into(),
+        why: format!(
+            "{} m is too thin for a domain whose smaller side is {} m (OpenFOAM's checkMesh finds such a slab's faces skewed); use at least {} m, or leave it out for 1 % of the domain's smaller side",
+            crate::error::shown(dz),
+            crate::error::shown(side),
+            crate::error::shown(least)
+        ),
+    })
 }
 
 #[cfg(test)]

@@ -840,6 +840,10 @@ fn openfoam_case_and_extension_settings_are_checked() {
     );
     let thick = case("x.toml", "[output]\nextrusion = 1e308\n");
     run(&thick, &[], "output.extrusion");
+    // Refused after meshing (it is measured against the domain), nothing
+    // written; checkMesh fails the Reichstag's slab at 1e-20 m.
+    let thin = case("t.toml", "[output]\nextrusion = 1e-20\n");
+    run(&thin, &[], "output.extrusion`: 1e-20 m is too thin");
     let hot = "[openfoam]\nsolver = \"buoyantBoussinesqSimpleFoam\"\nkinematic_viscosity = 1e-5\n";
     let beta = case(
         "y.toml",
