@@ -426,11 +426,35 @@ pub fn decode_image(path: &Path) -> Result<image::DynamicImage, ArchmeshError> {
     limits.max_image_height = Some(65_536);
     limits.max_alloc = Some(4 << 30);
     reader.limits(limits);
-    reader.decode().map_err(|e| {
+    let undecodable = |e: image::ImageError| {
         bad(format!(
             "cannot decode it as an image ({e}); give a PNG, JPEG, BMP, TIFF or PGM file"
         ))
-    })
+    };
+    let decoder = reader.into_decoder().map_err(undecodable)?;
+    refuse_unaffordable(&decoder, crate::headroom::bytes()).map_err(bad)?;
+    image::DynamicImage::from_decoder(decoder).map_err(undecodable)
+}
+
+/// Refuses, before decoding, a drawing whose pixels and field would not
+/// fit in `headroom` bytes: the decoded pixels plus up to 4 bytes a pixel
+/// of field (a failed allocation would abort the run).
+fn refuse_unaffordable(
+    decoder: &impl image::ImageDecoder,
+    headroom: Option<u64>,
+) -> Result<(), String> {
+    let (w, h) = decoder.dimensions();
+    let need = decoder
+        .total_bytes()
+        .saturating_add(4 * u64::from(w) * u64::from(h));
+    match headroom {
+        Some(room) if need > room => Err(format!(
+            "the drawing is {w} x {h} px and needs about {} MB to read, more than the {} MB this run may still take; scale it down (and raise pixel_size to match) or free memory",
+            need >> 20,
+            room >> 20
+        )),
+        _ => Ok(()),
+    }
 }
 
 /// Converts decoded pixels into F − α, checks α against the data range.
@@ -701,6 +725,29 @@ mod tests {
             let want: Vec<u32> = (0..h).rev().flat_map(|r| r * w..(r + 1) * w).collect();
             assert_eq!(f, want, "{w} × {h}");
         }
+    }
+
+    /// A 300 × 200 RGB drawing needs its 180,000 decoded bytes and 4
+    /// bytes a pixel of field: refused below that headroom, read at it, and
+    /// read when no headroom is known.
+    #[test]
+    fn a_drawing_that_would_not_fit_is_refused_before_decoding() {
+        let img = image::DynamicImage::ImageRgb8(image::RgbImage::new(300, 200));
+        let mut png = Vec::new();
+        img.write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
+            .expect("encoded");
+        let decoder = || {
+            image::codecs::png::PngDecoder::new(std::io::Cursor::new(png.as_slice()))
+                .expect("decoder")
+        };
+        let need = 300 * 200 * 3 + 4 * 300 * 200;
+        let why = refuse_unaffordable(&decoder(), Some(need - 1)).expect_err("refused");
+        assert!(
+            why.contains("300 x 200 px") && why.contains("scale it down"),
+            "{why}"
+        );
+        assert!(refuse_unaffordable(&decoder(), Some(need)).is_ok());
+        assert!(refuse_unaffordable(&decoder(), None).is_ok());
     }
 
     fn grey_image(w: u32, h: u32, levels: &[u8]) -> image::DynamicImage {

@@ -11,6 +11,7 @@ pub mod estimate;
 pub mod extend;
 pub mod field;
 pub mod foam_setup;
+pub mod headroom;
 pub mod in_flight;
 pub mod layers;
 pub mod level;

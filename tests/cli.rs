@@ -57,6 +57,50 @@ fn assert_refused(args: &[&str], out: &Path, needle: &str) {
     );
 }
 
+/// A drawing too large for the memory the run may take (here an
+/// address-space limit, `ulimit -v`) is refused in one line before it is
+/// decoded; the failed allocation had aborted the run (SIGABRT).
+#[cfg(target_os = "linux")]
+#[test]
+fn a_drawing_too_large_for_memory_is_refused_before_decoding() {
+    let tmp = scratch("huge");
+    let d = tmp.path();
+    let png = d.join("huge.png");
+    image::GrayImage::from_fn(8000, 8000, |x, y| {
+        image::Luma([if (3000..5000).contains(&x) && y > 3000 {
+            0
+        } else {
+            255
+        }])
+    })
+    .save(&png)
+    .unwrap();
+    let out = d.join("out");
+    // 8000² px need about 305 MB to read; the limit leaves the binary less.
+    let run = std::process::Command::new("sh")
+        .arg("-c")
+        .arg("ulimit -v 250000 && exec \"$0\" \"$@\"")
+        .arg(env!("CARGO_BIN_EXE_archmesh"))
+        .args([
+            "mesh",
+            png.to_str().unwrap(),
+            "--pixel-size",
+            "0.01",
+            "--out",
+        ])
+        .arg(&out)
+        .output()
+        .expect("runs");
+    let err = String::from_utf8_lossy(&run.stderr);
+    assert_eq!(run.status.code(), Some(1), "{err}");
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+    assert!(
+        err.contains("8000 x 8000 px") && err.contains("huge.png"),
+        "{err}"
+    );
+    assert!(!out.exists());
+}
+
 #[test]
 fn missing_image_is_named() {
     let tmp = scratch("missing");
