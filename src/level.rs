@@ -91,7 +91,13 @@ pub fn choose_level(
     };
     drop(bits);
     let cell_px = grid.h;
-    if !topology_preserved {
+    if let Some([(i, j), (k, l)]) = frame_strip_lost(&grid) {
+        let at = (point(i, j, cell_px) + point(k, l, cell_px)) * 0.5 * field.pixel_size;
+        warnings.push(format!(
+            "the {cell_px} px starting grid loses the fluid between the image frame and a wall near ({}, {}) m, thinner there than a starting cell; set a smaller cell_size or level",
+            shown(at.x), shown(at.y)
+        ));
+    } else if !topology_preserved {
         warnings.push(format!(
             "the {cell_px} px starting grid does not keep the drawing's topology ({fluid_components} fluid / {solid_components} solid regions); thin features or pinches will be simplified"
         ));
@@ -251,11 +257,34 @@ fn signs_keep_topology(
     (fluid, solid): (usize, usize),
 ) -> bool {
     let (gw, gh) = (g.nx + 1, g.ny + 1);
-    if has_saddle(g) || edges_cross_twice(field, bits, g) {
+    if has_saddle(g) || frame_strip_lost(g).is_some() || edges_cross_twice(field, bits, g) {
         return false;
     }
     count_components(&g.fluid, gw, gh, true) == fluid
         && count_components(&g.fluid, gw, gh, false) == solid
+}
+
+/// The first grid point on the frame that is fluid while its neighbour
+/// inwards (across the frame side) is solid, as [frame (i, j), inner
+/// (i, j)]: the fluid between
+/// that frame side and a wall is thinner than a cell there, and no quad
+/// covers it, since quads come from the grid points inside the frame and
+/// a frame cell's one vertex is on the frame. As a thin channel between
+/// two walls crosses a cell edge twice, the frame and the wall here cross
+/// it once each: the topology check counts it so, and a finer grid is
+/// taken. (A 12.8 m grid on the Reichstag, whose facade stands 10 m from
+/// the upstream frame, dropped that 10 × 24 m strip of air, and the check
+/// had passed.)
+pub fn frame_strip_lost(g: &GridSigns) -> Option<[(usize, usize); 2]> {
+    let lost = |(i, j): (usize, usize), (k, l): (usize, usize)| g.at(i, j) && !g.at(k, l);
+    let (nx, ny) = (g.nx, g.ny);
+    let sides = (0..=ny)
+        .flat_map(|j| [((0, j), (1, j)), ((nx, j), (nx - 1, j))])
+        .chain((0..=nx).flat_map(|i| [((i, 0), (i, 1)), ((i, ny), (i, ny - 1))]));
+    sides
+        .filter(|&(p, q)| lost(p, q))
+        .map(|(p, q)| [p, q])
+        .next()
 }
 
 fn has_saddle(g: &GridSigns) -> bool {

@@ -64,3 +64,48 @@ fn contour_normals_follow_a_slanted_edge() {
         angle(gradient)
     );
 }
+
+/// A block 3 px from the left frame: the fluid strip between them is
+/// thinner than any coarse starting cell.
+fn block_near_the_frame() -> archmesh::field::Field {
+    common::field_from_shape(256, 128, |x, y| (3.0..60.0).contains(&x) && y <= 40.0)
+}
+
+/// Area of the quads whose centroid lies in the strip x < 0.3 m, y < 4 m.
+fn strip_area(mesh: &archmesh::mesh::QuadMesh) -> f64 {
+    (0..mesh.quads.len())
+        .map(|q| mesh.corners(q))
+        .filter(|c| {
+            let mid = (c[0] + c[1] + c[2] + c[3]) * 0.25;
+            mid.x < 0.3 && mid.y < 4.0
+        })
+        .map(|c| (0..4).map(|k| c[k].perp_dot(c[(k + 1) % 4])).sum::<f64>() * 0.5)
+        .sum()
+}
+
+#[test]
+fn the_starting_level_keeps_a_strip_of_fluid_between_the_frame_and_a_wall() {
+    let (mesh, _, report) = mesh_field(block_near_the_frame(), &opts(), &mut ()).expect("meshes");
+    mesh.sanity_check().expect("valid");
+    let strip = strip_area(&mesh);
+    assert!(
+        (strip - 1.2).abs() < 0.1,
+        "the 0.3 × 4 m strip is meshed: {strip} m² at a {} px start",
+        report.level.cell_px
+    );
+    assert!(report.level.topology_preserved, "{:?}", report.level);
+}
+
+#[test]
+fn a_forced_level_that_loses_the_strip_says_where() {
+    let mut o = opts();
+    o.level.cell_size = Some(1.6);
+    let (_, _, report) = mesh_field(block_near_the_frame(), &o, &mut ()).expect("meshes");
+    let warning = report
+        .warnings
+        .iter()
+        .find(|w| w.contains("between the image frame and a wall"))
+        .unwrap_or_else(|| panic!("no warning in {:?}", report.warnings));
+    assert!(warning.contains("near (0.8, 0) m"), "{warning}");
+    assert!(!report.level.topology_preserved);
+}
