@@ -431,21 +431,40 @@ pub fn decode_image(path: &Path) -> Result<image::DynamicImage, ArchmeshError> {
             "cannot decode it as an image ({e}); give a PNG, JPEG, BMP, TIFF or PGM file"
         ))
     };
-    let decoder = reader.into_decoder().map_err(undecodable)?;
-    refuse_unaffordable(&decoder, crate::headroom::bytes()).map_err(bad)?;
-    image::DynamicImage::from_decoder(decoder).map_err(undecodable)
+    let mut decoder = reader.into_decoder().map_err(undecodable)?;
+    // A photographed or scanned drawing is often stored sideways with an
+    // Exif orientation that every viewer applies: mesh what they show.
+    let orientation = image::ImageDecoder::orientation(&mut decoder).map_err(undecodable)?;
+    let copies = if turns_by_copy(orientation) { 2 } else { 1 };
+    refuse_unaffordable(&decoder, copies, crate::headroom::bytes()).map_err(bad)?;
+    let mut img = image::DynamicImage::from_decoder(decoder).map_err(undecodable)?;
+    img.apply_orientation(orientation);
+    Ok(img)
+}
+
+/// Whether applying the orientation makes a second copy of the pixels
+/// (a quarter turn does; flips and a half turn are done in place).
+fn turns_by_copy(o: image::metadata::Orientation) -> bool {
+    use image::metadata::Orientation as O;
+    matches!(
+        o,
+        O::Rotate90 | O::Rotate270 | O::Rotate90FlipH | O::Rotate270FlipH
+    )
 }
 
 /// Refuses, before decoding, a drawing whose pixels and field would not
-/// fit in `headroom` bytes: the decoded pixels plus up to 4 bytes a pixel
-/// of field (a failed allocation would abort the run).
+/// fit in `headroom` bytes: `copies` of the decoded pixels (two while a
+/// quarter turn is applied) plus up to 4 bytes a pixel of field (a failed
+/// allocation would abort the run).
 fn refuse_unaffordable(
     decoder: &impl image::ImageDecoder,
+    copies: u64,
     headroom: Option<u64>,
 ) -> Result<(), String> {
     let (w, h) = decoder.dimensions();
     let need = decoder
         .total_bytes()
+        .saturating_mul(copies)
         .saturating_add(4 * u64::from(w) * u64::from(h));
     match headroom {
         Some(room) if need > room => Err(format!(
@@ -741,13 +760,59 @@ mod tests {
                 .expect("decoder")
         };
         let need = 300 * 200 * 3 + 4 * 300 * 200;
-        let why = refuse_unaffordable(&decoder(), Some(need - 1)).expect_err("refused");
+        let why = refuse_unaffordable(&decoder(), 1, Some(need - 1)).expect_err("refused");
         assert!(
             why.contains("300 x 200 px") && why.contains("scale it down"),
             "{why}"
         );
-        assert!(refuse_unaffordable(&decoder(), Some(need)).is_ok());
-        assert!(refuse_unaffordable(&decoder(), None).is_ok());
+        assert!(refuse_unaffordable(&decoder(), 1, Some(need)).is_ok());
+        assert!(refuse_unaffordable(&decoder(), 1, None).is_ok());
+        assert!(
+            refuse_unaffordable(&decoder(), 2, Some(need)).is_err(),
+            "a quarter turn needs a second copy of the pixels"
+        );
+    }
+
+    /// Exif for a TIFF-style block with one entry: orientation `value`.
+    fn exif_orientation(value: u16) -> Vec<u8> {
+        let mut exif = b"MM\0\x2a\0\0\0\x08\0\x01\x01\x12\0\x03\0\0\0\x01".to_vec();
+        exif.extend(value.to_be_bytes());
+        exif.extend([0, 0, 0, 0, 0, 0]);
+        exif
+    }
+
+    /// A 3 × 2 drawing whose Exif says "turn a quarter clockwise to view"
+    /// (orientation 6) is meshed as a viewer shows it: 2 × 3, its top-left
+    /// pixel the stored bottom-left one.
+    #[test]
+    fn a_drawing_is_read_in_the_orientation_its_exif_gives() {
+        let stored = image::GrayImage::from_raw(3, 2, vec![10, 20, 30, 40, 50, 60]).expect("3 × 2");
+        let dir = std::env::temp_dir().join(format!("archmesh-exif-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("dir");
+        for (value, want) in [(1u16, (3, 2, 10)), (6, (2, 3, 40)), (3, (3, 2, 60))] {
+            let path = dir.join(format!("turned{value}.png"));
+            let mut file = std::io::BufWriter::new(std::fs::File::create(&path).expect("file"));
+            let mut encoder = image::codecs::png::PngEncoder::new(&mut file);
+            image::ImageEncoder::set_exif_metadata(&mut encoder, exif_orientation(value))
+                .expect("png takes exif");
+            image::ImageEncoder::write_image(
+                encoder,
+                stored.as_raw(),
+                3,
+                2,
+                image::ExtendedColorType::L8,
+            )
+            .expect("encoded");
+            drop(file);
+            let img = decode_image(&path).expect("decoded");
+            let top_left = img.to_luma8().get_pixel(0, 0)[0];
+            assert_eq!(
+                (img.width(), img.height(), top_left),
+                want,
+                "orientation {value}"
+            );
+        }
+        std::fs::remove_dir_all(&dir).ok();
     }
 
     fn grey_image(w: u32, h: u32, levels: &[u8]) -> image::DynamicImage {
