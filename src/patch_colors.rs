@@ -53,13 +53,7 @@ pub fn label_pixels(
     let mut labels = vec![0u8; width * height];
     let mut found = vec![0usize; patches.len()];
     for (x, y, p) in rgb.enumerate_pixels() {
-        let hit = patches.iter().position(|c| {
-            let d2: f64 = (0..3)
-                .map(|k| (p.0[k] as f64 - c.color[k] as f64).powi(2))
-                .sum();
-            d2 <= c.tolerance * c.tolerance
-        });
-        if let Some(k) = hit {
+        if let Some(k) = patches.iter().position(|c| c.matches(p.0)) {
             let row = height - 1 - y as usize;
             labels[row * width + x as usize] = k as u8 + 1;
             found[k] += 1;
@@ -67,15 +61,28 @@ pub fn label_pixels(
     }
     if let Some(k) = found.iter().position(|&n| n == 0) {
         let c = &patches[k];
-        return Err(ArchmeshError::Option {
-            key: format!("patches.by_color[{k}].color"),
-            why: format!(
+        let why = match taken_by_earlier(&rgb, patches, k) {
+            Some(j) => format!(
+                "{:?} (patch `{}`) labels no pixel of {}: every pixel within {} of it is also within {} of patches.by_color[{j}] {:?} (patch `{}`), listed first, which takes it; lower a tolerance so that the two do not overlap",
+                c.color,
+                c.patch.name,
+                path.display(),
+                c.tolerance,
+                patches[j].tolerance,
+                patches[j].color,
+                patches[j].patch.name
+            ),
+            None => format!(
                 "{:?} (patch `{}`) is in no pixel of {} within a distance of {}; check the colour, or raise its tolerance",
                 c.color,
                 c.patch.name,
                 path.display(),
                 c.tolerance
             ),
+        };
+        return Err(ArchmeshError::Option {
+            key: format!("patches.by_color[{k}].color"),
+            why,
         });
     }
     Ok(ColorLabels {
@@ -84,6 +91,24 @@ pub fn label_pixels(
         pixel_size,
         labels,
     })
+}
+
+impl ColorPatch {
+    /// Whether a pixel is within `tolerance` (RGB distance) of the colour.
+    fn matches(&self, p: [u8; 3]) -> bool {
+        let d2: f64 = (0..3)
+            .map(|k| (p[k] as f64 - self.color[k] as f64).powi(2))
+            .sum();
+        d2 <= self.tolerance * self.tolerance
+    }
+}
+
+/// For colour `k`, which labelled no pixel: the entry listed before it
+/// that took the first pixel `k` matches, if one did (their tolerances
+/// overlap, and the first listed wins). Only on the error path.
+fn taken_by_earlier(rgb: &image::RgbImage, patches: &[ColorPatch], k: usize) -> Option<usize> {
+    let p = rgb.pixels().find(|p| patches[k].matches(p.0))?;
+    patches[..k].iter().position(|c| c.matches(p.0))
 }
 
 impl ColorLabels {

@@ -121,6 +121,21 @@ fn a_colour_not_in_the_drawing_is_refused() {
         "{err}"
     );
     assert!(!out.exists() || std::fs::read_dir(&out).unwrap().next().is_none());
+    // A colour whose every pixel an earlier entry takes is not "in no
+    // pixel": the overlap is named.
+    let c = case(
+        d,
+        "[[patches.by_color]]\ncolor = [200, 40, 40]\nname = \"warm\"\ntype = \"wall\"\n[[patches.by_color]]\ncolor = [220, 20, 20]\nname = \"heater\"\ntype = \"wall\"\n",
+    );
+    let (code, _, err) = archmesh(&["mesh", c.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert_ne!(code, 0);
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+    assert!(
+        err.contains("patches.by_color[1].color")
+            && err.contains("patches.by_color[0] [200, 40, 40] (patch `warm`)")
+            && err.contains("lower a tolerance"),
+        "{err}"
+    );
     // A bad tolerance is named too.
     let c = case(
         d,
