@@ -404,16 +404,8 @@ fn layer_options(
     };
     if !opts.paper_steps.is_empty() {
         crate::paper_layers::check(&opts.paper_steps)?;
-        let n = opts.paper_steps.len() as u32;
-        if let Some(asked) = o.layers.or(t.layers).filter(|&k| k != n) {
-            return Err(ArchmeshError::Option {
-                key: "boundary_layer.layers".into(),
-                why: format!(
-                    "{asked} layers, but paper_steps gives {n}; leave layers out in the paper mode"
-                ),
-            });
-        }
-        opts.layers = n;
+        refuse_direct_mode_values(t, o, opts.paper_steps.len() as u32)?;
+        opts.layers = opts.paper_steps.len() as u32;
         return Ok((opts, sizing));
     }
     if opts.first_height.is_some() || o.layers.is_some() || o.growth.is_some() {
@@ -434,6 +426,41 @@ fn layer_options(
         });
     }
     Ok((opts, sizing))
+}
+
+/// In the paper's mode the steps set the layers and their thickness: a
+/// layer count that differs from the steps', or a growth ratio, given
+/// beside them would go unused. `--paper-steps` replaces the case's layer
+/// mode, so the case table's `layers` and `growth` stand aside for it (the
+/// validation runs the paper's mode on the cases so); beside the table's
+/// own `paper_steps` they are refused, as the flags are.
+fn refuse_direct_mode_values(
+    t: &crate::case::LayerTable,
+    o: &Overrides,
+    n: u32,
+) -> Result<(), ArchmeshError> {
+    let from_table = o.paper_steps.is_none();
+    let layers = o.layers.or(t.layers.filter(|_| from_table));
+    if let Some(asked) = layers.filter(|&k| k != n) {
+        return Err(ArchmeshError::Option {
+            key: "boundary_layer.layers".into(),
+            why: format!(
+                "{asked} layers, but paper_steps gives {n}; leave layers out in the paper mode"
+            ),
+        });
+    }
+    let growth = match (o.growth, t.growth.filter(|_| from_table)) {
+        (Some(_), _) => Some("growth"),
+        (None, Some(_)) => Some("boundary_layer.growth"),
+        (None, None) => None,
+    };
+    match growth {
+        Some(key) => Err(ArchmeshError::Option {
+            key: key.into(),
+            why: "is for the direct mode; in the paper's mode (paper_steps) each layer's smoothing steps set its thickness: leave growth out".into(),
+        }),
+        None => Ok(()),
+    }
 }
 
 /// The `Side` bits of the frame sides whose patch is a wall, for

@@ -756,6 +756,35 @@ fn the_paper_mode_runs_from_the_case_file_and_the_flag() {
         &fresh,
         "boundary_layer.layers",
     );
+    assert_refused(
+        &["mesh", c, "--out", o, "--growth", "1.2"],
+        &fresh,
+        "option `growth`: is for the direct mode",
+    );
+    let with_growth = box_case(
+        d,
+        "growth.toml",
+        "[boundary_layer]\npaper_steps = [[60, 0.01]]\ngrowth = 1.2\n",
+    );
+    assert_refused(
+        &["mesh", with_growth.to_str().unwrap(), "--out", o],
+        &fresh,
+        "option `boundary_layer.growth`",
+    );
+    // The flag replaces a direct-mode table: its layers and growth stand
+    // aside (one step here, though the table asks for 3 layers).
+    let direct = box_case(
+        d,
+        "direct.toml",
+        "[boundary_layer]\nfirst_height = 0.01\nlayers = 3\ngrowth = 1.2\n",
+    );
+    let (code, err) = mesh_case(
+        &direct,
+        &out,
+        &["--formats", "vtu", "--paper-steps", "40:0.01"],
+    );
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(report_in(&out)["boundary_layer"]["layers"], 1);
 }
 
 #[test]
