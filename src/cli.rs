@@ -19,11 +19,27 @@ pub struct Cli {
     #[command(subcommand)]
     pub command: Command,
     /// Print nothing but errors.
-    #[arg(long, short, global = true)]
+    #[arg(long, short, global = true, conflicts_with = "verbose")]
     pub quiet: bool,
     /// Print stage diagnostics and warnings in full.
     #[arg(long, short, global = true)]
     pub verbose: bool,
+}
+
+impl Cli {
+    /// Parses the flags. Clap checks a conflict between global flags only
+    /// where both stand on one side of the command (`-q mesh … -v` passed
+    /// it), so the pair is checked here too.
+    pub fn parse_checked() -> Result<Self, clap::Error> {
+        let cli = Self::try_parse()?;
+        if cli.quiet && cli.verbose {
+            return Err(<Self as clap::CommandFactory>::command().error(
+                clap::error::ErrorKind::ArgumentConflict,
+                "the argument '--quiet' cannot be used with '--verbose'",
+            ));
+        }
+        Ok(cli)
+    }
 }
 
 #[derive(Debug, Subcommand)]
@@ -147,7 +163,9 @@ pub struct MeshArgs {
     #[arg(long)]
     pub smoothing_iterations: Option<u32>,
     /// Outputs, comma separated: msh, foam, vtu, vtk. Default msh,foam,vtu.
-    #[arg(long, value_delimiter = ',')]
+    // Set, not the Vec default Append: a second --formats is refused
+    // rather than joined to the first.
+    #[arg(long, value_delimiter = ',', action = clap::ArgAction::Set)]
     pub formats: Option<Vec<String>>,
     /// Also write mesh_binary.msh (Fluent binary sections 3010/2013).
     #[arg(long)]
@@ -170,7 +188,7 @@ pub struct MeshArgs {
     /// Boundary layers, the paper's mode: STEPS:SIZE per layer, the first at
     /// the wall (e.g. 500:0.001,800:0.01). Each layer's thickness comes from
     /// that many smoothing steps moving points SIZE of the way (0–1).
-    #[arg(long, value_delimiter = ',', value_parser = parse_paper_step)]
+    #[arg(long, value_delimiter = ',', value_parser = parse_paper_step, action = clap::ArgAction::Set)]
     pub paper_steps: Option<Vec<PaperStep>>,
     /// Boundary layers on the frame sides whose patch is a wall (the ground) too, not only on the solids.
     #[arg(long)]

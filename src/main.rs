@@ -6,7 +6,6 @@
 
 mod cli;
 
-use clap::Parser;
 use cli::{Cli, Command};
 use std::io::{IsTerminal, Write};
 use std::process::ExitCode;
@@ -39,7 +38,7 @@ fn one_line(clap_error: &str) -> String {
 fn main() -> ExitCode {
     one_malloc_arena();
     remove_temporary_files_on_interrupt();
-    let cli = match Cli::try_parse() {
+    let cli = match Cli::parse_checked() {
         Ok(cli) => cli,
         Err(e) if e.kind() == clap::error::ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand => {
             eprintln!(

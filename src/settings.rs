@@ -345,6 +345,7 @@ fn output_options(
             }
         }
     }
+    refuse_unused_foam_settings(t, o, out.foam)?;
     if let Some(dz) = out.extrusion {
         if !(dz.is_finite() && dz > 0.0 && dz <= MAX_EXTRUSION) {
             return Err(ArchmeshError::Option {
@@ -357,6 +358,32 @@ fn output_options(
         }
     }
     Ok(out)
+}
+
+/// The polyMesh's encoding and extrusion go unused without the foam
+/// format: refused when given beside the formats that leave it out (the
+/// flag, or the case file's own `formats`). A case file's settings stand
+/// aside for a `--formats` that leaves foam out, as for a quick look.
+fn refuse_unused_foam_settings(
+    t: &crate::case::OutputTable,
+    o: &Overrides,
+    foam: bool,
+) -> Result<(), ArchmeshError> {
+    let same_source = o.formats.is_none();
+    let unused = [
+        ("foam-format", o.foam_format.is_some()),
+        ("output.foam_format", same_source && t.foam_format.is_some()),
+        ("output.extrusion", same_source && t.extrusion.is_some()),
+    ]
+    .into_iter()
+    .find(|&(_, given)| given && !foam);
+    match unused {
+        Some((key, _)) => Err(ArchmeshError::Option {
+            key: key.into(),
+            why: "is for the OpenFOAM polyMesh, which the formats leave out; add foam to the formats or leave it out".into(),
+        }),
+        None => Ok(()),
+    }
 }
 
 /// The thickest one-cell slab: past it the cells' volumes near overflow.

@@ -294,6 +294,19 @@ pub enum YplusError {
     /// A correlation name that is not one of schlichting, white, power-law, blasius.
     #[error("unknown correlation {0:?}; expected one of schlichting, white, power-law, blasius")]
     UnknownCorrelation(String),
+    /// The first cell is not thinner than the body it lines: the flat-plate
+    /// chain has no boundary layer left to resolve.
+    #[error(
+        "the first cell height 2y = {height:.6e} m for y+ = {yplus:.4e} is not below the length L = {length:.6e} m, so no boundary layer fits on the body; lower yplus, or check velocity, length and the fluid"
+    )]
+    FirstCellTallerThanLength {
+        /// The target y+.
+        yplus: f64,
+        /// The first cell height 2y (m).
+        height: f64,
+        /// The length L (m).
+        length: f64,
+    },
 }
 
 /// The Reynolds number's name in errors: it is derived, so the message
@@ -335,6 +348,13 @@ pub fn size_first_cell(input: &YplusInput) -> Result<YplusResult, YplusError> {
         yplus * viscosity / (density * u_tau),
     )?;
     let first_cell_height = check_positive("the first cell height", 2.0 * wall_distance)?;
+    if first_cell_height >= length {
+        return Err(YplusError::FirstCellTallerThanLength {
+            yplus,
+            height: first_cell_height,
+            length,
+        });
+    }
     Ok(YplusResult {
         reynolds,
         cf,
@@ -422,14 +442,24 @@ pub fn beta_from_densities(
 }
 
 /// A human-readable table of the whole chain, one quantity per line with its unit.
+/// `decimals` places for values a person types (0.001 to a million),
+/// else the exponent form: 1e200 m/s is not printed as 201 digits.
+fn fixed_or_exponent(v: f64, decimals: usize) -> String {
+    if (1e-3..1e6).contains(&v.abs()) {
+        format!("{v:.decimals$}")
+    } else {
+        format!("{v:.6e}")
+    }
+}
+
 pub fn describe(r: &YplusResult) -> String {
     let mut s = String::new();
     let mut line = |name: &str, value: String, unit: &str| {
         let _ = writeln!(s, "  {name:<28} {value:>14} {unit}");
     };
-    line("velocity U", format!("{:.6}", r.velocity), "m/s");
-    line("length L", format!("{:.6}", r.length), "m");
-    line("density rho", format!("{:.6}", r.density), "kg/m^3");
+    line("velocity U", fixed_or_exponent(r.velocity, 6), "m/s");
+    line("length L", fixed_or_exponent(r.length, 6), "m");
+    line("density rho", fixed_or_exponent(r.density, 6), "kg/m^3");
     line("viscosity mu", format!("{:.6e}", r.viscosity), "Pa s");
     line(
         "Reynolds Re = rho U L / mu",
@@ -447,7 +477,7 @@ pub fn describe(r: &YplusResult) -> String {
         format!("{:.6e}", r.u_tau),
         "m/s",
     );
-    line("target y+", format!("{:.4}", r.yplus), "-");
+    line("target y+", fixed_or_exponent(r.yplus, 4), "-");
     line(
         "y = y+ mu / (rho u_tau)",
         format!("{:.6e}", r.wall_distance),

@@ -885,6 +885,15 @@ fn openfoam_case_and_extension_settings_are_checked() {
     run(&ground, &[], "extension.below");
     let encoding = case("g.toml", "[output]\nfoam_format = \"hex\"\n");
     run(&encoding, &[], "output.foam_format");
+    // polyMesh settings beside formats that leave foam out would go unused.
+    let plain = case("h.toml", "");
+    run(
+        &plain,
+        &["--formats", "vtu", "--foam-format", "ascii"],
+        "option `foam-format`: is for the OpenFOAM polyMesh",
+    );
+    let vtu_only = case("i.toml", "[output]\nformats = [\"vtu\"]\nextrusion = 0.5\n");
+    run(&vtu_only, &[], "option `output.extrusion`");
     // Values a case would be written with, inf and 309-digit numbers
     // among them: refused with their keys.
     let wind = "[openfoam]\ninlet_velocity = 4.0\nkinematic_viscosity = 1.5e-5\n";
@@ -1546,6 +1555,25 @@ fn flag_errors_keep_what_clap_lists_below_them() {
             "[possible values: ascii, binary]",
         ),
         (&[][..], "give a command: mesh or yplus"),
+        (
+            &["-q", "mesh", "x.png", "-v"][..],
+            "'--quiet' cannot be used with '--verbose'",
+        ),
+        (
+            &["mesh", "x.png", "--formats", "vtu", "--formats", "msh"][..],
+            "'--formats <FORMATS>' cannot be used multiple times",
+        ),
+        (
+            &[
+                "mesh",
+                "x.png",
+                "--paper-steps",
+                "9:0.1",
+                "--paper-steps",
+                "9:0.1",
+            ][..],
+            "cannot be used multiple times",
+        ),
     ] {
         let (code, err) = archmesh(args);
         assert_eq!(code, 1, "{args:?}: {err}");

@@ -286,6 +286,20 @@ fn invalid_inputs_are_errors_naming_the_input() {
     assert!(natural_convection_velocity(0.0, 3e-3, 10.0, 1.0).is_err());
     assert!(ideal_gas_beta(0.0).is_err());
     assert!(beta_from_densities(1.2, 300.0, 1.1, 290.0).is_err()); // hot denser than cold
+                                                                   // A first cell as tall as the body: with U = 10 m/s, L = 1 m in air,
+                                                                   // 2y = 6.677e-5 m per unit y+, so y+ = 2e4 asks for 1.34 m > L.
+    let e = size_first_cell(&YplusInput { yplus: 2e4, ..ok }).unwrap_err();
+    assert!(
+        matches!(e, YplusError::FirstCellTallerThanLength { .. }),
+        "{e}"
+    );
+    assert!(e.to_string().contains("lower yplus"), "{e}");
+    let e = size_first_cell(&YplusInput { yplus: 1e308, ..ok }).unwrap_err();
+    assert!(
+        e.to_string().contains("6.677167e303 m for y+ = 1.0000e308"),
+        "{e}"
+    );
+    assert!(size_first_cell(&YplusInput { yplus: 1e4, ..ok }).is_ok());
     let r = size_first_cell(&ok).unwrap();
     assert!(yplus_of(&r, -1.0).is_err());
     assert!(yplus_of(&r, f64::NAN).is_err());
@@ -312,4 +326,11 @@ fn description_lists_every_quantity() {
         assert!(d.contains(needle), "missing {needle:?} in\n{d}");
     }
     assert!(d.lines().count() >= 12);
+    // Values far from typed ones are printed with an exponent.
+    let thin = size_first_cell(&input(10.0, 1.0, 1.0, given(1e-4, 1.805e-5))).unwrap();
+    assert!(
+        describe(&thin).contains("1.000000e-4 kg/m^3"),
+        "{}",
+        describe(&thin)
+    );
 }
