@@ -4,6 +4,7 @@
 
 use crate::patches::PatchSpec;
 use crate::ArchmeshError;
+use std::io::Read;
 use std::path::{Path, PathBuf};
 
 #[derive(Debug, Clone, Default, PartialEq, serde::Deserialize)]
@@ -128,8 +129,10 @@ pub struct FieldTable {
     /// Gaussian pre-smoothing σ, pixels.
     pub smoothing_sigma: Option<f64>,
     /// RGB of the fluid in a coloured drawing.
+    #[serde(default, deserialize_with = "some_rgb")]
     pub fluid_color: Option<[u8; 3]>,
     /// RGB of the solids in a coloured drawing.
+    #[serde(default, deserialize_with = "some_rgb")]
     pub solid_color: Option<[u8; 3]>,
     /// RGB distance counted as the same colour. Default 40.
     pub color_tolerance: Option<f64>,
@@ -179,6 +182,7 @@ pub struct PatchTable {
 #[serde(deny_unknown_fields)]
 pub struct ColorPatchTable {
     /// RGB of the marking pixels.
+    #[serde(deserialize_with = "rgb")]
     pub color: [u8; 3],
     pub name: String,
     #[serde(rename = "type")]
@@ -210,9 +214,26 @@ pub fn read_case(path: &Path) -> Result<CaseFile, ArchmeshError> {
         path: path.to_path_buf(),
         why,
     };
-    let text = std::fs::read_to_string(path).map_err(|e| bad(format!("cannot read it ({e})")))?;
+    let cannot = |e: std::io::Error| bad(format!("cannot read it ({e})"));
+    let mut text = String::new();
+    // Read one byte past the limit to tell a file at it from one beyond.
+    std::io::Read::take(
+        std::fs::File::open(path).map_err(cannot)?,
+        MAX_CASE_BYTES + 1,
+    )
+    .read_to_string(&mut text)
+    .map_err(cannot)?;
+    if text.len() as u64 > MAX_CASE_BYTES {
+        return Err(bad(format!(
+            "is larger than {} kB, which no case file needs (a few tables of settings); give the case's .toml, not the drawing or a mesh",
+            MAX_CASE_BYTES >> 10
+        )));
+    }
     parse_case(&text).map_err(bad)
 }
+
+/// The largest case file read: 254 colour patches take about 30 kB.
+pub const MAX_CASE_BYTES: u64 = 1 << 20;
 
 /// Parses case-file text; the error is one line with the line number and,
 /// for a value of the wrong type or range, the key that holds it (its path
@@ -240,6 +261,20 @@ pub fn parse_case(text: &str) -> Result<CaseFile, String> {
             None => format!("{key}{msg}"),
         }
     })
+}
+
+/// Exactly three components, red, green and blue: a `[u8; 3]` field takes
+/// the first three of a longer list and drops the rest without a word (an
+/// RGBA colour's alpha, say).
+fn rgb<'de, D: serde::Deserializer<'de>>(d: D) -> Result<[u8; 3], D::Error> {
+    let v: Vec<u8> = serde::Deserialize::deserialize(d)?;
+    <[u8; 3]>::try_from(v.as_slice()).map_err(|_| {
+        serde::de::Error::invalid_length(v.len(), &"3 components: red, green, blue (0-255)")
+    })
+}
+
+fn some_rgb<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<[u8; 3]>, D::Error> {
+    rgb(d).map(Some)
 }
 
 #[cfg(test)]
@@ -281,5 +316,27 @@ mod tests {
         assert!(e.contains("key `patches.left.type`"), "{e}");
         let e = parse_case("bogus = 1\n").err().unwrap_or_default();
         assert!(e.starts_with("line 1: unknown field `bogus`"), "{e}");
+    }
+
+    /// An RGBA colour or a two-number one is refused, not cut to three.
+    #[test]
+    fn a_colour_has_three_components() {
+        for (text, key) in [
+            (
+                "[field]\nfluid_color = [255, 255, 255, 0]\n",
+                "field.fluid_color",
+            ),
+            ("[field]\nsolid_color = [0, 0]\n", "field.solid_color"),
+            (
+                "[[patches.by_color]]\ncolor = [1, 2, 3, 4]\nname = \"a\"\ntype = \"wall\"\n",
+                "patches.by_color",
+            ),
+        ] {
+            let e = parse_case(text).err().unwrap_or_default();
+            assert!(e.contains(key) && e.contains("3 components"), "{text}: {e}");
+        }
+        let ok = parse_case("[field]\nfluid_color = [255, 255, 255]\n").expect("three");
+        assert_eq!(ok.field.fluid_color, Some([255, 255, 255]));
+        assert_eq!(parse_case("").expect("empty").field.fluid_color, None);
     }
 }

@@ -83,11 +83,12 @@ pub fn from_case_file(path: &std::path::Path, o: Overrides) -> Result<RunSetting
     let image = case
         .image
         .clone()
-        .filter(|i| !i.as_os_str().is_empty())
+        // Blank (spaces) counts as empty unless a file has that name.
+        .filter(|i| !i.to_string_lossy().trim().is_empty() || dir.join(i).is_file())
         .ok_or_else(|| ArchmeshError::Case {
             path: path.to_path_buf(),
             why:
-                "key `image` is missing or empty; give the drawing's path relative to the case file"
+                "key `image` is missing or blank; give the drawing's path relative to the case file"
                     .into(),
         })?;
     resolve(case, Some(dir), image, &stem, o)

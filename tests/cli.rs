@@ -949,7 +949,9 @@ fn openfoam_case_and_extension_settings_are_checked() {
     );
     let nothing = d.join("empty_image.toml");
     std::fs::write(&nothing, "image = \"\"\npixel_size = 0.1\n").unwrap();
-    run(&nothing, &[], "key `image` is missing or empty");
+    run(&nothing, &[], "key `image` is missing or blank");
+    std::fs::write(&nothing, "image = \"  \"\npixel_size = 0.1\n").unwrap();
+    run(&nothing, &[], "key `image` is missing or blank");
 }
 
 /// The `format` entry of a polyMesh file's header.
@@ -1779,5 +1781,36 @@ fn a_full_standard_output_is_no_panic() {
     assert!(
         err.contains("cannot write the result to standard output"),
         "{err}"
+    );
+}
+
+/// A case file past 1 MiB is refused before it is read whole (a path to
+/// /dev/zero, or a mesh given a .toml name, would be read until memory
+/// ran out); one at the limit is read.
+#[test]
+fn a_case_file_too_large_for_one_is_refused() {
+    let tmp = scratch("huge-case");
+    let d = tmp.path();
+    let at_limit = box_case(d, "limit.toml", "");
+    let mut text = std::fs::read(&at_limit).unwrap();
+    text.resize(archmesh::case::MAX_CASE_BYTES as usize - 1, b'#');
+    text.push(b'\n');
+    std::fs::write(&at_limit, &text).unwrap();
+    let out = d.join("out");
+    let (code, err) = mesh_case(&at_limit, &out, &["--formats", "vtu"]);
+    assert_eq!(code, 0, "{err}");
+    let past = d.join("past.toml");
+    text.insert(text.len() - 1, b'#');
+    std::fs::write(&past, &text).unwrap();
+    let fresh = d.join("refused");
+    assert_refused(
+        &[
+            "mesh",
+            past.to_str().unwrap(),
+            "--out",
+            fresh.to_str().unwrap(),
+        ],
+        &fresh,
+        "past.toml: is larger than 1024 kB",
     );
 }
