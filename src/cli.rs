@@ -248,6 +248,11 @@ impl MeshArgs {
         };
         if is_case {
             from_case_file(&self.input, overrides)
+        } else if overrides.openfoam_case {
+            Err(ArchmeshError::Option {
+                key: "openfoam-case".into(),
+                why: "needs a case file: the OpenFOAM case takes its flow (solver, inlet velocity, viscosity) from a case's [openfoam] and [boundary_layer] tables, and an image has none; write a case.toml that names the drawing (cases/reichstag/case.toml is one)".into(),
+            })
         } else {
             let stem = self
                 .input

@@ -894,6 +894,22 @@ fn openfoam_case_and_extension_settings_are_checked() {
     );
     let vtu_only = case("i.toml", "[output]\nformats = [\"vtu\"]\nextrusion = 0.5\n");
     run(&vtu_only, &[], "option `output.extrusion`");
+    // An image has no flow settings to write an OpenFOAM case from.
+    let png = d.join("box.png");
+    let o = out.to_str().unwrap();
+    assert_refused(
+        &[
+            "mesh",
+            png.to_str().unwrap(),
+            "--pixel-size",
+            "0.1",
+            "--out",
+            o,
+            "--openfoam-case",
+        ],
+        &out,
+        "option `openfoam-case`: needs a case file",
+    );
     // Values a case would be written with, inf and 309-digit numbers
     // among them: refused with their keys.
     let wind = "[openfoam]\ninlet_velocity = 4.0\nkinematic_viscosity = 1.5e-5\n";
