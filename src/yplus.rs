@@ -184,13 +184,25 @@ impl Fluid {
             Fluid::Air {
                 temperature_k,
                 pressure_pa,
-            } => Ok((
-                air_density(temperature_k, pressure_pa)?,
-                sutherland_viscosity(temperature_k)?,
-            )),
+            } => {
+                check_finite("temperature", temperature_k)?;
+                if !AIR_TEMPERATURE_K.contains(&temperature_k) {
+                    return Err(YplusError::AirTemperatureOutOfRange(temperature_k));
+                }
+                Ok((
+                    air_density(temperature_k, pressure_pa)?,
+                    sutherland_viscosity(temperature_k)?,
+                ))
+            }
         }
     }
 }
+
+/// Temperatures (K) at which `Fluid::Air` is taken: Sutherland's law for
+/// air holds within about 2 % from 170 to 1900 K (White, Viscous Fluid
+/// Flow, Table 1-2); past that range the viscosity, and the y+ sizing built
+/// on it, is a guess.
+pub const AIR_TEMPERATURE_K: std::ops::RangeInclusive<f64> = 170.0..=1900.0;
 
 /// Dynamic viscosity of air by Sutherland's law, Pa·s:
 /// `μ = μ0 (T/T0)^{3/2} (T0 + S)/(T + S)`.
@@ -291,6 +303,11 @@ pub enum YplusError {
         /// Upper limit.
         max: f64,
     },
+    /// An air temperature outside [`AIR_TEMPERATURE_K`].
+    #[error(
+        "temperature {0:e} K is outside 170-1900 K, where Sutherland's law gives air's viscosity; give the temperature in kelvin (310 for 37 °C), or density and viscosity directly"
+    )]
+    AirTemperatureOutOfRange(f64),
     /// A correlation name that is not one of schlichting, white, power-law, blasius.
     #[error("unknown correlation {0:?}; expected one of schlichting, white, power-law, blasius")]
     UnknownCorrelation(String),

@@ -300,6 +300,17 @@ fn invalid_inputs_are_errors_naming_the_input() {
         "{e}"
     );
     assert!(size_first_cell(&YplusInput { yplus: 1e4, ..ok }).is_ok());
+    // Air outside the range of Sutherland's law: 20 (°C typed for K) and
+    // 1e308 K (its Reynolds number came to 0).
+    for t in [20.0, 1e308, 1901.0] {
+        let e = Fluid::air(t).properties().unwrap_err();
+        assert!(
+            matches!(e, YplusError::AirTemperatureOutOfRange(_)),
+            "{t}: {e}"
+        );
+        assert!(e.to_string().contains("outside 170-1900 K"), "{e}");
+    }
+    assert!(Fluid::air(170.0).properties().is_ok() && Fluid::air(1900.0).properties().is_ok());
     let r = size_first_cell(&ok).unwrap();
     assert!(yplus_of(&r, -1.0).is_err());
     assert!(yplus_of(&r, f64::NAN).is_err());
