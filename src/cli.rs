@@ -257,7 +257,7 @@ impl MeshArgs {
             let stem = self
                 .input
                 .file_stem()
-                .map(|s| s.to_string_lossy().into_owned())
+                .map(std::ffi::OsStr::to_os_string)
                 .unwrap_or_else(|| "mesh".into());
             resolve(CaseFile::default(), None, self.input, &stem, overrides)
         }

@@ -127,11 +127,17 @@ pub fn single(values: Vec<f64>) -> Vec<f32> {
 /// writer throughput).
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct FileWrite {
-    /// The final path.
+    /// The final path (in report.json with any bytes that are not UTF-8
+    /// replaced, as JSON holds text).
+    #[serde(serialize_with = "path_as_text")]
     pub path: PathBuf,
     pub bytes: u64,
     /// Seconds from the first byte to the last one handed to the kernel.
     pub seconds: f64,
+}
+
+fn path_as_text<S: serde::Serializer>(path: &Path, s: S) -> Result<S::Ok, S::Error> {
+    s.serialize_str(&path.to_string_lossy())
 }
 
 /// The files a run may write straight into its output directory (the
@@ -146,6 +152,32 @@ pub const OUTPUT_NAMES: [&str; 7] = [
     "preview.png",
 ];
 
+/// The deepest folder on the way to `dir` that is in its way: a file, or
+/// a symbolic link to nothing, with what it is.
+fn blocking_ancestor(dir: &Path) -> Option<(PathBuf, String)> {
+    for a in dir.ancestors().filter(|a| !a.as_os_str().is_empty()) {
+        let Ok(meta) = std::fs::symlink_metadata(a) else {
+            continue;
+        };
+        if a.is_dir() {
+            return None;
+        }
+        let why = if meta.file_type().is_symlink() {
+            match std::fs::read_link(a) {
+                Ok(to) => format!(
+                    "a symbolic link to {}, which is not a directory; make that directory",
+                    to.display()
+                ),
+                Err(_) => "a symbolic link that leads nowhere; remove it".into(),
+            }
+        } else {
+            "a file where the run needs a directory; move it away".into()
+        };
+        return Some((a.to_path_buf(), why));
+    }
+    None
+}
+
 /// Refuses, before any meshing, an output directory that is a file, and
 /// one where the run would write over its own drawing (`preview.png`
 /// given as the input and its folder as the output).
@@ -157,6 +189,12 @@ pub fn refuse_unusable_out_dir(out: &Path, drawing: &Path) -> Result<(), Archmes
                 std::io::ErrorKind::NotADirectory,
                 "it is a file, not a directory",
             ),
+        });
+    }
+    if let Some((blocker, why)) = blocking_ancestor(out) {
+        return Err(ArchmeshError::Write {
+            path: blocker,
+            source: std::io::Error::new(std::io::ErrorKind::NotADirectory, why),
         });
     }
     let (Ok(out), Ok(drawing)) = (out.canonicalize(), drawing.canonicalize()) else {
@@ -270,11 +308,19 @@ impl Staged {
     fn prepare(&mut self, path: &Path) -> Result<PathBuf, ArchmeshError> {
         let tmp = tmp_name(path);
         if let Some(dir) = path.parent() {
-            let mut missing =
-                in_flight::create_dirs(dir).map_err(|source| ArchmeshError::Write {
-                    path: path.to_path_buf(),
-                    source,
-                })?;
+            let mut missing = in_flight::create_dirs(dir).map_err(|source| {
+                // "File exists" alone does not say which file.
+                match blocking_ancestor(dir) {
+                    Some((blocker, why)) => ArchmeshError::Write {
+                        path: blocker,
+                        source: std::io::Error::new(std::io::ErrorKind::NotADirectory, why),
+                    },
+                    None => ArchmeshError::Write {
+                        path: path.to_path_buf(),
+                        source,
+                    },
+                }
+            })?;
             // Deepest first, so an abort can remove them in order.
             self.created.append(&mut missing);
             if let Some(name) = path.file_name().and_then(|n| n.to_str()) {

@@ -97,7 +97,7 @@ pub fn from_case_file(path: &std::path::Path, o: Overrides) -> Result<RunSetting
 /// A case's run is named after the folder its file is in, resolved, so that
 /// `case.toml`, `./case.toml` and `../case.toml` are named after theirs too;
 /// "case" when it has no name (the root).
-fn run_name(dir: &std::path::Path) -> String {
+fn run_name(dir: &std::path::Path) -> std::ffi::OsString {
     let dir = if dir.as_os_str().is_empty() {
         std::path::Path::new(".")
     } else {
@@ -107,7 +107,7 @@ fn run_name(dir: &std::path::Path) -> String {
         .ok()
         .as_deref()
         .and_then(std::path::Path::file_name)
-        .map(|s| s.to_string_lossy().into_owned())
+        .map(std::ffi::OsStr::to_os_string)
         .unwrap_or_else(|| "case".into())
 }
 
@@ -116,7 +116,9 @@ pub fn resolve(
     case: CaseFile,
     case_dir: Option<PathBuf>,
     image: PathBuf,
-    stem: &str,
+    // The OS's name, not a lossy string: two names that differ only in
+    // bytes that are not UTF-8 get two output folders.
+    stem: &std::ffi::OsStr,
     o: Overrides,
 ) -> Result<RunSettings, ArchmeshError> {
     let image = match case_dir {
@@ -247,7 +249,9 @@ pub fn resolve(
         layers,
         yplus,
         image,
-        title: case.title.unwrap_or_else(|| stem.to_string()),
+        title: case
+            .title
+            .unwrap_or_else(|| stem.to_string_lossy().into_owned()),
         field,
         core,
         patches,

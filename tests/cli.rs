@@ -1468,6 +1468,44 @@ fn mesh_vtu_holds_the_solver_checks_cell_by_cell() {
     );
 }
 
+/// Two drawings whose names differ only in bytes that are not UTF-8 are
+/// written to two folders (a lossy name gave both `out/a\u{fffd}`).
+#[test]
+fn names_that_are_not_utf8_keep_their_own_output_folders() {
+    use std::os::unix::ffi::OsStrExt;
+    let dir = scratch("non-utf8");
+    let d = dir.path();
+    let png = box_png(d);
+    let names: Vec<&std::ffi::OsStr> = [b"a\xff".as_slice(), b"a\xfe"]
+        .into_iter()
+        .map(std::ffi::OsStr::from_bytes)
+        .collect();
+    for name in &names {
+        let mut file = name.to_os_string();
+        file.push(".png");
+        std::fs::copy(&png, d.join(&file)).unwrap();
+        let run = Command::new(env!("CARGO_BIN_EXE_archmesh"))
+            .arg("mesh")
+            .arg(&file)
+            .args(["--pixel-size", "0.1", "--quiet", "--formats", "vtu"])
+            .current_dir(d)
+            .output()
+            .expect("runs");
+        assert!(
+            run.status.success(),
+            "{}",
+            String::from_utf8_lossy(&run.stderr)
+        );
+    }
+    for name in names {
+        assert!(
+            d.join("out").join(name).join("mesh.vtu").is_file(),
+            "{name:?}"
+        );
+    }
+    assert_eq!(std::fs::read_dir(d.join("out")).unwrap().count(), 2);
+}
+
 #[test]
 fn a_case_in_the_current_folder_is_named_after_it() {
     let dir = scratch("bare-name");
@@ -1525,6 +1563,31 @@ fn an_output_that_is_a_file_or_the_drawing_is_refused() {
         "the drawing is kept"
     );
     assert!(!d.join("mesh.vtu").exists(), "nothing written");
+    // What blocks the way is named, not met with "File exists": an --out
+    // that is a link to nothing, a file where openfoam/ must go.
+    let dangling = d.join("dangling");
+    std::os::unix::fs::symlink(d.join("gone"), &dangling).unwrap();
+    let (code, err) = mesh_image(&png, "0.1", &dangling.join("run"), &[]);
+    assert_eq!(code, 1, "{err}");
+    assert!(
+        err.contains("dangling: cannot write (a symbolic link to") && !err.contains("File exists"),
+        "{err}"
+    );
+    assert!(!d.join("gone").exists());
+    let out = d.join("blocked");
+    std::fs::create_dir(&out).unwrap();
+    std::fs::write(out.join("openfoam"), b"x").unwrap();
+    let (code, err) = mesh_image(&png, "0.1", &out, &[]);
+    assert_eq!(code, 1, "{err}");
+    assert!(
+        err.contains("blocked/openfoam: cannot write (a file where the run needs a directory"),
+        "{err}"
+    );
+    let left: Vec<_> = std::fs::read_dir(&out)
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    assert_eq!(left, ["openfoam"], "nothing else written");
 }
 
 /// A directory where a file of the run goes stops the run before any of
