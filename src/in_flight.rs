@@ -20,12 +20,39 @@ struct InFlight {
     /// Directories made for the files, deepest last (removed deepest
     /// first, when empty).
     dirs: Vec<PathBuf>,
+    /// Files renamed to their final names so far.
+    committed: usize,
 }
 
 static IN_FLIGHT: Mutex<InFlight> = Mutex::new(InFlight {
     files: Vec::new(),
     dirs: Vec::new(),
+    committed: 0,
 });
+
+/// What an interrupt found: for its one line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Abandoned {
+    /// Temporary files were being written, and were removed.
+    Removed(usize),
+    /// None was in flight, and files had been committed: they are complete.
+    AfterCommit(usize),
+    /// Nothing had been written yet.
+    Nothing,
+}
+
+impl Abandoned {
+    /// The interrupt's line on the terminal.
+    pub fn message(self) -> &'static str {
+        match self {
+            Abandoned::Removed(_) => "interrupted; the files being written were removed",
+            Abandoned::AfterCommit(_) => {
+                "interrupted after the files were written; they are complete"
+            }
+            Abandoned::Nothing => "interrupted before any file was written",
+        }
+    }
+}
 
 /// The list, whatever a panicking holder left (a panic in a writer does not
 /// hold the lock: files are created and renamed under it, nothing else).
@@ -65,6 +92,7 @@ pub(crate) fn commit<T>(renames: impl FnOnce() -> (T, Vec<PathBuf>)) -> T {
     let mut list = lock();
     let (done, renamed) = renames();
     list.files.retain(|f| !renamed.contains(f));
+    list.committed += renamed.len();
     done
 }
 
@@ -78,17 +106,23 @@ pub(crate) fn forget(files: &[PathBuf], dirs: &[PathBuf]) {
 /// Removes every listed temporary file, then every listed directory left
 /// empty, and keeps the lock, so that no file is created or renamed after:
 /// for a signal handler that exits next.
-pub fn abandon_all() {
+pub fn abandon_all() -> Abandoned {
     let mut list = lock();
     for file in &list.files {
         let _ = std::fs::remove_file(file);
     }
+    let found = match (list.files.len(), list.committed) {
+        (0, 0) => Abandoned::Nothing,
+        (0, written) => Abandoned::AfterCommit(written),
+        (removed, _) => Abandoned::Removed(removed),
+    };
     list.dirs
         .sort_by_key(|d| std::cmp::Reverse(d.components().count()));
     for dir in &list.dirs {
         let _ = std::fs::remove_dir(dir);
     }
     std::mem::forget(list);
+    found
 }
 
 /// Removes from `dir` the temporary files of `names` that a process no

@@ -93,11 +93,8 @@ fn remove_temporary_files_on_interrupt() {
     // No handler (another already set) leaves the default: the next run
     // into the directory sweeps what this one leaves.
     let _ = ctrlc::set_handler(|| {
-        archmesh::in_flight::abandon_all();
-        let _ = writeln!(
-            std::io::stderr(),
-            "archmesh: interrupted; the files being written were removed"
-        );
+        let found = archmesh::in_flight::abandon_all();
+        let _ = writeln!(std::io::stderr(), "archmesh: {}", found.message());
         std::process::exit(130);
     });
 }

@@ -1315,47 +1315,75 @@ fn an_interrupted_run_removes_its_temporary_files() {
     let a = args(&kept);
     let refs: Vec<&str> = a.iter().map(String::as_str).collect();
     assert_eq!(archmesh(&refs).0, 0);
-    let before = final_files(&kept);
+    let mut before = final_files(&kept);
     for (signal, out) in [
         ("INT", d.join("fresh/nested")),
         ("TERM", kept.clone()),
         ("HUP", kept.clone()),
     ] {
-        let mut child = Command::new(env!("CARGO_BIN_EXE_archmesh"))
-            .args(args(&out))
-            .stderr(std::process::Stdio::piped())
-            .spawn()
-            .expect("runs");
-        let started = std::time::Instant::now();
-        while !has_staging_file(&out) && child.try_wait().unwrap().is_none() {
+        // A signal that lands in the commit or after it finds nothing to
+        // remove, and the files are complete: that is retried (the window
+        // is the few milliseconds of writing).
+        let mut interrupted = None;
+        for _ in 0..10 {
+            let mut child = Command::new(env!("CARGO_BIN_EXE_archmesh"))
+                .args(args(&out))
+                .stderr(std::process::Stdio::piped())
+                .spawn()
+                .expect("runs");
+            let started = std::time::Instant::now();
+            while !has_staging_file(&out) && child.try_wait().unwrap().is_none() {
+                assert!(
+                    started.elapsed().as_secs() < 60,
+                    "{signal}: no staging seen"
+                );
+                std::thread::sleep(std::time::Duration::from_micros(200));
+            }
+            let sent = Command::new("kill")
+                .args([format!("-{signal}"), child.id().to_string()])
+                .status()
+                .expect("kill runs");
+            let done = child.wait_with_output().expect("waits");
+            let err = String::from_utf8_lossy(&done.stderr).into_owned();
+            let left: Vec<PathBuf> = files_under(d)
+                .into_iter()
+                .filter(|p| is_staging(p))
+                .collect();
+            assert!(left.is_empty(), "{signal}: left behind {left:?}");
+            if sent.success() && err.contains("the files being written were removed") {
+                assert_eq!(done.status.code(), Some(130), "{signal}: {err}");
+                interrupted = Some(err);
+                break;
+            }
+            // Or it came after the commit (130, saying the files are
+            // complete) or after the run's end (0).
+            let late = done.status.code() == Some(130)
+                && err.contains("interrupted after the files were written; they are complete");
             assert!(
-                started.elapsed().as_secs() < 60,
-                "{signal}: no staging seen"
+                late || done.status.code() == Some(0),
+                "{signal}: {:?} {err}",
+                done.status.code()
             );
-            std::thread::sleep(std::time::Duration::from_micros(200));
+            // Complete: start again from what it wrote.
+            let _ = std::fs::remove_dir_all(d.join("fresh"));
+            before = final_files(&kept);
         }
-        let sent = Command::new("kill")
-            .args([format!("-{signal}"), child.id().to_string()])
-            .status()
-            .expect("kill runs");
-        assert!(sent.success(), "{signal}: the run ended before the signal");
-        let done = child.wait_with_output().expect("waits");
-        let err = String::from_utf8_lossy(&done.stderr);
-        assert_eq!(done.status.code(), Some(130), "{signal}: {err}");
+        let err = interrupted.unwrap_or_else(|| panic!("{signal}: 10 runs ended before it"));
         assert_eq!(err.lines().count(), 1, "{signal}: {err}");
         assert!(err.contains("interrupted"), "{signal}: {err}");
-        let left: Vec<PathBuf> = files_under(d)
-            .into_iter()
-            .filter(|p| is_staging(p))
-            .collect();
-        assert!(left.is_empty(), "{signal}: left behind {left:?}");
         assert!(
             !d.join("fresh").exists(),
             "{signal}: the directories made stay"
         );
+        let after = final_files(&kept);
+        let changed: Vec<&String> = after
+            .keys()
+            .chain(before.keys())
+            .filter(|k| after.get(*k) != before.get(*k))
+            .collect();
         assert!(
-            final_files(&kept) == before,
-            "{signal}: the previous run's files changed"
+            changed.is_empty(),
+            "{signal}: the previous run's files changed: {changed:?}"
         );
     }
 }
