@@ -12,7 +12,7 @@ fuzz_target!(|data: &[u8]| {
         case,
         Some(std::path::PathBuf::from("cases/x")),
         image,
-        "x",
+        std::ffi::OsStr::new("x"),
         Default::default(),
     );
 });
