@@ -20,23 +20,23 @@ struct InFlight {
     /// Directories made for the files, deepest last (removed deepest
     /// first, when empty).
     dirs: Vec<PathBuf>,
-    /// Files renamed to their final names so far.
-    committed: usize,
+    /// Whether a commit has renamed files to their final names.
+    committed: bool,
 }
 
 static IN_FLIGHT: Mutex<InFlight> = Mutex::new(InFlight {
     files: Vec::new(),
     dirs: Vec::new(),
-    committed: 0,
+    committed: false,
 });
 
 /// What an interrupt found: for its one line.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Abandoned {
     /// Temporary files were being written, and were removed.
-    Removed(usize),
+    Removed,
     /// None was in flight, and files had been committed: they are complete.
-    AfterCommit(usize),
+    AfterCommit,
     /// Nothing had been written yet.
     Nothing,
 }
@@ -45,10 +45,8 @@ impl Abandoned {
     /// The interrupt's line on the terminal.
     pub fn message(self) -> &'static str {
         match self {
-            Abandoned::Removed(_) => "interrupted; the files being written were removed",
-            Abandoned::AfterCommit(_) => {
-                "interrupted after the files were written; they are complete"
-            }
+            Abandoned::Removed => "interrupted; the files being written were removed",
+            Abandoned::AfterCommit => "interrupted after the files were written; they are complete",
             Abandoned::Nothing => "interrupted before any file was written",
         }
     }
@@ -92,7 +90,7 @@ pub(crate) fn commit<T>(renames: impl FnOnce() -> (T, Vec<PathBuf>)) -> T {
     let mut list = lock();
     let (done, renamed) = renames();
     list.files.retain(|f| !renamed.contains(f));
-    list.committed += renamed.len();
+    list.committed |= !renamed.is_empty();
     done
 }
 
@@ -111,10 +109,10 @@ pub fn abandon_all() -> Abandoned {
     for file in &list.files {
         let _ = std::fs::remove_file(file);
     }
-    let found = match (list.files.len(), list.committed) {
-        (0, 0) => Abandoned::Nothing,
-        (0, written) => Abandoned::AfterCommit(written),
-        (removed, _) => Abandoned::Removed(removed),
+    let found = match (list.files.is_empty(), list.committed) {
+        (true, false) => Abandoned::Nothing,
+        (true, true) => Abandoned::AfterCommit,
+        (false, _) => Abandoned::Removed,
     };
     list.dirs
         .sort_by_key(|d| std::cmp::Reverse(d.components().count()));

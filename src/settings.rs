@@ -374,18 +374,27 @@ fn refuse_unused_foam_settings(
     o: &Overrides,
     foam: bool,
 ) -> Result<(), ArchmeshError> {
+    if foam {
+        return Ok(());
+    }
     let same_source = o.formats.is_none();
-    let unused = [
-        ("foam-format", o.foam_format.is_some()),
-        ("output.foam_format", same_source && t.foam_format.is_some()),
-        ("output.extrusion", same_source && t.extrusion.is_some()),
-    ]
-    .into_iter()
-    .find(|&(_, given)| given && !foam);
-    match unused {
-        Some((key, _)) => Err(ArchmeshError::Option {
+    refuse_first_given(
+        &[
+            ("foam-format", o.foam_format.is_some()),
+            ("output.foam_format", same_source && t.foam_format.is_some()),
+            ("output.extrusion", same_source && t.extrusion.is_some()),
+        ],
+        "is for the OpenFOAM polyMesh, which the formats leave out; add foam to the formats or leave it out",
+    )
+}
+
+/// Refuses the first of `keys` that is given (true), with `why`: for
+/// values that would go unused.
+fn refuse_first_given(keys: &[(&str, bool)], why: &str) -> Result<(), ArchmeshError> {
+    match keys.iter().find(|&&(_, given)| given) {
+        Some(&(key, _)) => Err(ArchmeshError::Option {
             key: key.into(),
-            why: "is for the OpenFOAM polyMesh, which the formats leave out; add foam to the formats or leave it out".into(),
+            why: why.into(),
         }),
         None => Ok(()),
     }
@@ -444,18 +453,14 @@ fn layer_options(
         crate::layers::check(&opts)?;
     }
     // A layer flag with no layers to shape would be dropped without a word.
-    let flag = [
-        ("layers", o.layers.is_some()),
-        ("growth", o.growth.is_some()),
-    ]
-    .into_iter()
-    .find(|&(_, given)| given);
-    if let (Some((key, _)), None) = (flag, opts.first_height) {
-        return Err(ArchmeshError::Option {
-            key: key.into(),
-            why: "needs a first-layer height: give --first-height or a [boundary_layer] table"
-                .into(),
-        });
+    if opts.first_height.is_none() {
+        refuse_first_given(
+            &[
+                ("layers", o.layers.is_some()),
+                ("growth", o.growth.is_some()),
+            ],
+            "needs a first-layer height: give --first-height or a [boundary_layer] table",
+        )?;
     }
     Ok((opts, sizing))
 }
@@ -481,18 +486,13 @@ fn refuse_direct_mode_values(
             ),
         });
     }
-    let growth = match (o.growth, t.growth.filter(|_| from_table)) {
-        (Some(_), _) => Some("growth"),
-        (None, Some(_)) => Some("boundary_layer.growth"),
-        (None, None) => None,
-    };
-    match growth {
-        Some(key) => Err(ArchmeshError::Option {
-            key: key.into(),
-            why: "is for the direct mode; in the paper's mode (paper_steps) each layer's smoothing steps set its thickness: leave growth out".into(),
-        }),
-        None => Ok(()),
-    }
+    refuse_first_given(
+        &[
+            ("growth", o.growth.is_some()),
+            ("boundary_layer.growth", from_table && t.growth.is_some()),
+        ],
+        "is for the direct mode; in the paper's mode (paper_steps) each layer's smoothing steps set its thickness: leave growth out",
+    )
 }
 
 /// The `Side` bits of the frame sides whose patch is a wall, for

@@ -305,7 +305,8 @@ pub enum YplusError {
     },
     /// An air temperature outside [`AIR_TEMPERATURE_K`].
     #[error(
-        "temperature {0:e} K is outside 170-1900 K, where Sutherland's law gives air's viscosity; give the temperature in kelvin (310 for 37 °C), or density and viscosity directly"
+        "temperature {} K is outside 170-1900 K, where Sutherland's law gives air's viscosity; give the temperature in kelvin (310 for 37 °C), or density and viscosity directly",
+        crate::error::shown(*.0)
     )]
     AirTemperatureOutOfRange(f64),
     /// A correlation name that is not one of schlichting, white, power-law, blasius.
