@@ -135,19 +135,20 @@ impl Star {
         })
     }
 
-    /// [`Star::quality_at`] if it is above `floor`, else None, stopping at
-    /// the first quad that is not (NaN passed over, as there). That quad
-    /// moves to the front: the hill climb tries eight positions around one
-    /// point, and the quad that refused one is the likeliest to refuse the
-    /// next, so most refusals measure one quad. A minimum does not depend
-    /// on the order of its terms, so neither does the answer.
+    /// [`Star::quality_at`] if it is above `floor`, else None (NaN passed
+    /// over, as there). The hill climb tries eight positions around one
+    /// point, and most are refused by a quad that [`surely_below`] refuses
+    /// without a square root: every quad is put to that test before any is
+    /// measured (on a 4 m skyline, 163,000 of the core's 618,000 trials
+    /// were refused by a later quad after one or two full measures, and a
+    /// sure test caught all but 85 of them). The refusing quad moves to the
+    /// front, where the next trial meets it first. A minimum does not
+    /// depend on the order of its terms, so neither does the answer.
     pub(crate) fn quality_above(&mut self, at: DVec2, floor: f64) -> Option<f64> {
-        // The front quad, surely below, is the refusal the loop would find
-        // first (it is not NaN): no quad is measured, nothing moves.
-        if let (Some(c), Some(&k)) = (self.quads.first(), self.slots.first()) {
-            if surely_below(&with_corner(c, k as usize, at), floor) {
-                return None;
-            }
+        let sure = self.corners_at(at).position(|c| surely_below(&c, floor));
+        if let Some(i) = sure {
+            self.move_to_front(i);
+            return None;
         }
         let mut worst = f64::INFINITY;
         let refused = self
@@ -161,12 +162,17 @@ impl Star {
             });
         match refused {
             Some(i) => {
-                self.quads.swap(0, i);
-                self.slots.swap(0, i);
+                self.move_to_front(i);
                 None
             }
             None => Some(worst),
         }
+    }
+
+    /// Puts quad i first (the others keep their places but the first's).
+    fn move_to_front(&mut self, i: usize) {
+        self.quads.swap(0, i);
+        self.slots.swap(0, i);
     }
 
     /// The smallest corner sine of the quads at their corners opposite the
