@@ -303,6 +303,29 @@ pub enum YplusError {
         /// Upper limit.
         max: f64,
     },
+    /// The Reynolds number from finite, positive inputs is not a finite
+    /// positive number: their product overflows (a velocity of 1e308 m/s)
+    /// or vanishes. The message shows the four values, since no one of
+    /// them is wrong by itself.
+    #[error(
+        "the Reynolds number ρUL/μ = {} · {} · {} / {} (density, velocity, length, viscosity) comes to {reynolds}, which no correlation takes; check those values and their units (kg/m³, m/s, m, Pa·s)",
+        crate::error::shown(*.density),
+        crate::error::shown(*.velocity),
+        crate::error::shown(*.length),
+        crate::error::shown(*.viscosity)
+    )]
+    ReynoldsNotFinite {
+        /// ρ, kg/m³.
+        density: f64,
+        /// U, m/s.
+        velocity: f64,
+        /// L, m.
+        length: f64,
+        /// μ, Pa·s.
+        viscosity: f64,
+        /// What ρUL/μ came to: infinite or 0.
+        reynolds: f64,
+    },
     /// An air temperature outside [`AIR_TEMPERATURE_K`].
     #[error(
         "temperature {} K is outside 170-1900 K, where Sutherland's law gives air's viscosity; give the temperature in kelvin (310 for 37 °C), or density and viscosity directly",
@@ -354,7 +377,16 @@ pub fn size_first_cell(input: &YplusInput) -> Result<YplusResult, YplusError> {
     let length = check_positive("length", input.length)?;
     let yplus = check_positive("yplus", input.yplus)?;
     let (density, viscosity) = input.fluid.properties()?;
-    let reynolds = check_positive(REYNOLDS, density * velocity * length / viscosity)?;
+    let reynolds = density * velocity * length / viscosity;
+    if !(reynolds.is_finite() && reynolds > 0.0) {
+        return Err(YplusError::ReynoldsNotFinite {
+            density,
+            velocity,
+            length,
+            viscosity,
+            reynolds,
+        });
+    }
     let cf = input.correlation.cf(reynolds)?;
     let tau_w = check_positive(
         "the wall shear stress τw",

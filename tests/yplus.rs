@@ -300,6 +300,21 @@ fn invalid_inputs_are_errors_naming_the_input() {
         "{e}"
     );
     assert!(size_first_cell(&YplusInput { yplus: 1e4, ..ok }).is_ok());
+    // Finite inputs whose Reynolds number overflows or vanishes: the four
+    // values are shown (it came to `inf` from "density, velocity, length
+    // and viscosity" before, naming none of them).
+    for (velocity, came_to) in [(1e308, "comes to inf"), (1e-300, "comes to 0")] {
+        let tiny = YplusInput {
+            velocity,
+            length: if velocity < 1.0 { 1e-300 } else { 137.0 },
+            ..ok
+        };
+        let e = size_first_cell(&tiny).unwrap_err();
+        assert!(matches!(e, YplusError::ReynoldsNotFinite { .. }), "{e}");
+        let text = e.to_string();
+        assert!(text.contains(came_to), "{text}");
+        assert!(text.contains(&format!(" · {velocity:e} · ")), "{text}");
+    }
     // Air outside the range of Sutherland's law: 20 (°C typed for K) and
     // 1e308 K (its Reynolds number came to 0).
     for t in [20.0, 1e308, 1901.0] {
