@@ -303,13 +303,16 @@ fn invalid_inputs_are_errors_naming_the_input() {
     // Finite inputs whose Reynolds number overflows or vanishes: the four
     // values are shown (it came to `inf` from "density, velocity, length
     // and viscosity" before, naming none of them).
-    for (velocity, came_to) in [(1e308, "comes to inf"), (1e-300, "comes to 0")] {
-        let tiny = YplusInput {
+    for (velocity, length, came_to) in [
+        (1e308, 137.0, "comes to inf"),
+        (1e-300, 1e-300, "comes to 0"),
+    ] {
+        let out_of_range = YplusInput {
             velocity,
-            length: if velocity < 1.0 { 1e-300 } else { 137.0 },
+            length,
             ..ok
         };
-        let e = size_first_cell(&tiny).unwrap_err();
+        let e = size_first_cell(&out_of_range).unwrap_err();
         assert!(matches!(e, YplusError::ReynoldsNotFinite { .. }), "{e}");
         let text = e.to_string();
         assert!(text.contains(came_to), "{text}");
